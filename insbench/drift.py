@@ -1,0 +1,33 @@
+"""Perfect-sensor runs: the integrator's own error budget (conservation check)."""
+
+import time
+
+import numpy as np
+
+from . import imu_model, pipeline, units
+from .motions import table4_motions
+from .trajectory import Trajectory
+
+
+def perfect_sensor_drift(motion="stationary", lat_deg=36.0, hours=24.0, rate_hz=100.0,
+                         out_interval_s=60.0):
+    """Integrate exact increments of a named motion; return the largest errors (dict, SI)."""
+    dt = 1.0 / rate_hz
+    out_every = max(1, int(round(out_interval_s / dt)))
+    traj = Trajectory(table4_motions(lat_deg * units.DEG)[motion])
+    batch = pipeline.Batch(traj, imu_model.ImuErrors.fixed(1), [np.random.default_rng(0)], dt,
+                           out_every=out_every)
+    duration = round(hours * 3600.0 * rate_hz) * dt
+    t0 = time.perf_counter()
+    truth, nav = pipeline.simulate(batch, duration)
+    wall = time.perf_counter() - t0
+    e = pipeline.nav_errors(truth, nav)
+    return dict(
+        motion=motion, lat_deg=lat_deg, hours=hours, rate_hz=rate_hz,
+        samples=int(round(duration / dt)),
+        max_horizontal_error_m=float(np.max(e["radial"], initial=0.0)),
+        final_horizontal_error_m=float(e["radial"][0, -1]) if e["radial"].size else 0.0,
+        max_attitude_error_rad=float(np.max(np.abs(e["phi"]), initial=0.0)),
+        max_velocity_error_mps=float(max(np.max(np.abs(e[k]), initial=0.0) for k in ("v_N", "v_E"))),
+        wall_s=wall,
+    )

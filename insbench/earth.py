@@ -1,0 +1,103 @@
+"""WGS-84 Earth model: constants, radii of curvature, normal gravity, rates.
+
+Frames (stated once for the whole package):
+
+* ``e``  Earth-centred Earth-fixed; ``i`` inertial (coincides with ``e`` at t=0).
+* ``n``  local navigation frame, **NED** (north, east, down), attached to the
+  geodetic position (latitude L, longitude lambda, ellipsoidal height h).
+* ``b``  body frame, **FRD** (forward, right, down).
+* ``C_bn`` is the DCM from b to n (v_n = C_bn @ v_b); ``q_bn`` the same
+  rotation as a scalar-first unit quaternion.  Attitude is given as ZYX Euler
+  angles (heading/yaw clockwise from north, pitch nose up, roll right wing
+  down): C_bn = Rz(yaw) Ry(pitch) Rx(roll).
+
+Angles in rad, lengths in m, times in s.  Gravity is the Somigliana normal
+gravity with the second-order height correction (Groves 2013, eqs 2.134 and
+2.139); it points along the ellipsoid normal, i.e. along n's down axis (the
+small north component above the ellipsoid, about 1e-8 g per metre, is
+neglected the same way in the truth and in the mechanization).
+"""
+
+import numpy as np
+
+A = 6378137.0  #: semi-major axis [m]
+F = 1.0 / 298.257223563  #: flattening
+E2 = F * (2.0 - F)  #: first eccentricity squared
+B = A * (1.0 - F)  #: semi-minor axis [m]
+OMEGA_IE = 7.292115e-5  #: Earth rotation rate [rad/s]
+GM = 3.986004418e14  #: gravitational constant [m^3/s^2]
+GAMMA_E = 9.7803253359  #: normal gravity at the equator [m/s^2]
+K_SOMIGLIANA = 0.00193185265241  #: Somigliana constant
+M_RATIO = OMEGA_IE**2 * A**2 * B / GM  #: omega^2 a^2 b / GM
+
+#: sidereal day, Schuler and Foucault periods are derived from these in tests.
+EARTH_PERIOD = 2.0 * np.pi / OMEGA_IE  #: sidereal day [s]
+
+
+def radii(lat):
+    """Meridian and transverse radii of curvature R_N, R_E [m] at latitude [rad]."""
+    s2 = np.sin(lat) ** 2
+    w = 1.0 - E2 * s2
+    R_E = A / np.sqrt(w)
+    R_N = R_E * (1.0 - E2) / w
+    return R_N, R_E
+
+
+def gravity(lat, h):
+    """Normal gravity magnitude [m/s^2] at latitude [rad], height h [m] (down in NED)."""
+    s2 = np.sin(lat) ** 2
+    g0 = GAMMA_E * (1.0 + K_SOMIGLIANA * s2) / np.sqrt(1.0 - E2 * s2)
+    return g0 * (1.0 - 2.0 / A * (1.0 + F + M_RATIO - 2.0 * F * s2) * h + 3.0 * h**2 / A**2)
+
+
+def omega_ie_n(lat):
+    """Earth rate in NED [rad/s], shape (..., 3)."""
+    lat = np.asarray(lat, dtype=float)
+    return np.stack([OMEGA_IE * np.cos(lat), np.zeros_like(lat), -OMEGA_IE * np.sin(lat)], axis=-1)
+
+
+def omega_en_n(lat, h, v_n):
+    """Transport rate in NED [rad/s] for NED velocity v_n (..., 3)."""
+    v_n = np.asarray(v_n, dtype=float)
+    R_N, R_E = radii(lat)
+    return np.stack(
+        [
+            v_n[..., 1] / (R_E + h),
+            -v_n[..., 0] / (R_N + h),
+            -v_n[..., 1] * np.tan(lat) / (R_E + h),
+        ],
+        axis=-1,
+    )
+
+
+def schuler_omega(lat, h=0.0):
+    """Schuler angular frequency sqrt(g/R) [rad/s] with R the Gaussian mean radius."""
+    R_N, R_E = radii(lat)
+    return np.sqrt(gravity(lat, h) / np.sqrt((R_N + h) * (R_E + h)))
+
+
+def local_ne(lat, lon, lat0, lon0, h=0.0):
+    """North/east distance [m] of (lat, lon) from (lat0, lon0), small-offset form.
+
+    Uses the radii at lat0; for the error offsets handled in insbench (km) the
+    neglected curvature terms are below 1e-6 relative.
+    """
+    R_N, R_E = radii(lat0)
+    return (lat - lat0) * (R_N + h), (lon - lon0) * (R_E + h) * np.cos(lat0)
+
+
+# --- scalar kernels for compiled code (same constants, same formulas) -------
+from numba import njit  # noqa: E402
+
+
+@njit(cache=True, inline="always")
+def radii_gravity(sin_lat, h):
+    """(R_N, R_E, g) for sin(latitude) and height: the compiled twin of radii()/gravity()."""
+    s2 = sin_lat * sin_lat
+    w = 1.0 - E2 * s2
+    rw = 1.0 / np.sqrt(w)
+    R_E = A * rw
+    R_N = R_E * (1.0 - E2) / w
+    g0 = GAMMA_E * (1.0 + K_SOMIGLIANA * s2) * rw
+    g = g0 * (1.0 - 2.0 / A * (1.0 + F + M_RATIO - 2.0 * F * s2) * h + 3.0 * h * h / (A * A))
+    return R_N, R_E, g

@@ -1,0 +1,40 @@
+"""Named ship motions: the post-alignment manoeuvres of the paper's Table 4.
+
+Readings of the paper's wording (until the scenario files of a later issue say
+more): row 3 turns 90 deg at 13 deg/s every 2 h (clockwise, after 2 h of
+holding); rows 5 and 6 swing +-30 deg about the base course with a triangle
+wave of 30 deg per 2 h (period 8 h); row 6 adds a steady 360 deg/48 h turn;
+row 7 turns 180 deg at a constant rate during the first hour.  The sea-state
+case (roll 5 deg/10 s, pitch 2 deg/7 s, heave 1 m/8 s) is not in the paper.
+"""
+
+import math
+
+from . import trajectory as tr
+from . import units as u
+
+
+def table4_motions(lat=36.0 * u.DEG, lon=0.0):
+    """Dict name -> MotionProfile for the Table 4 manoeuvres and a sea-state case."""
+    kn10 = 10 * u.KNOT
+    day = 86400.0
+    swing = tr.Swing(30 * u.DEG, 8 * 3600.0, day)
+    return {
+        "stationary": tr.MotionProfile(lat=lat, lon=lon),
+        "heading180": tr.MotionProfile(lat=lat, lon=lon, heading=math.pi),
+        "turn90_every_2h": tr.MotionProfile(lat=lat, lon=lon, heading_segments=(
+            tr.Repeat((tr.Hold(7200.0), tr.TurnBy(90 * u.DEG, 13 * u.DEG)), 12),)),
+        "10kn_360deg_per_24h": tr.MotionProfile(lat=lat, lon=lon, speed=kn10, heading_segments=(
+            tr.Turn(2 * math.pi / day, day),)),
+        "10kn_swing_30deg": tr.MotionProfile(lat=lat, lon=lon, speed=kn10, heading_segments=(swing,)),
+        "10kn_360deg_per_48h_with_swing": tr.MotionProfile(
+            lat=lat, lon=lon, speed=kn10,
+            heading_segments=(tr.Swing(30 * u.DEG, 8 * 3600.0, day, drift_rate=math.pi / day),)),
+        "10kn_180deg_in_1h": tr.MotionProfile(lat=lat, lon=lon, speed=kn10, heading_segments=(
+            tr.TurnBy(math.pi, math.pi / 3600.0),)),
+        "10kn_sea_state": tr.MotionProfile(
+            lat=lat, lon=lon, speed=kn10, heading=40 * u.DEG,
+            sea=tr.SeaState(roll=(tr.Sinusoid(5 * u.DEG, 10.0),),
+                            pitch=(tr.Sinusoid(2 * u.DEG, 7.0, 0.3),),
+                            heave=(tr.Sinusoid(1.0, 8.0),))),
+    }

@@ -1,0 +1,133 @@
+"""Streaming truth -> IMU errors -> strapdown pipeline for a batch of runs.
+
+Thin orchestration over the compiled kernels: the true increments of a chunk
+are generated once and shared by every run; each run corrupts them with its
+own errors and generator and integrates them, on a pool of threads (the
+kernels release the GIL).  The next truth chunk is generated while the runs
+integrate the current one.  Memory is bounded by the chunk size and by what
+the consumer keeps of the records, not by the duration.
+"""
+
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+import os
+import threading
+
+import numpy as np
+
+from . import attitude, earth, imu_model, strapdown
+from .imu import TruthStream
+from .trajectory import Trajectory
+
+
+@dataclass
+class Chunk:
+    """Records of one chunk: truth (m, 10) and navigation records (runs, m, 11) at the same epochs."""
+    truth: np.ndarray
+    nav: np.ndarray
+
+
+def default_workers():
+    return max(1, min(os.cpu_count() or 1, 2 if os.cpu_count() is None else os.cpu_count()))
+
+
+class Batch:
+    """A batch of runs on one trajectory: the integrator states and the error states."""
+
+    def __init__(self, trajectory: Trajectory, errors: imu_model.ImuErrors, rngs, dt,
+                 out_every=1, vert_mode=strapdown.VERT_HOLD, tau_v=100.0, initial=None):
+        self.trajectory = trajectory
+        self.errors = errors
+        self.rngs = list(rngs)
+        self.dt = float(dt)
+        self.out_every = int(out_every)
+        self.vert = (vert_mode, float(trajectory.h0), float(tau_v))
+        if len(self.rngs) != errors.runs:
+            raise ValueError(f"{len(self.rngs)} generators for {errors.runs} runs")
+        if len({id(g) for g in self.rngs}) != len(self.rngs):
+            raise ValueError("each run needs its own Generator (runs are integrated concurrently)")
+        t0 = trajectory.at([0.0])[0]
+        q0 = attitude.euler_to_quat(t0[7], t0[8], t0[9])
+        x0 = strapdown.initial_state(t0[1], t0[2], t0[3], t0[4:7], q0)
+        self.x = np.tile(x0, (errors.runs, 1)) if initial is None else np.array(initial, dtype=float)
+        self.err_state = np.stack([imu_model.initial_state(errors, r) for r in range(errors.runs)])
+        self._kargs = [imu_model.kernel_args(errors, r, self.dt) for r in range(errors.runs)]
+        self._perfect = errors.is_perfect
+        self._local = threading.local()
+
+    @property
+    def runs(self):
+        return self.errors.runs
+
+    def _buffers(self, n):
+        b = getattr(self._local, "buf", None)
+        if b is None or b[0].shape[0] < n:
+            b = (np.empty((n, 3)), np.empty((n, 3)))
+            self._local.buf = b
+        return b[0][:n], b[1][:n]
+
+    def step_run(self, r, dtheta, dv, out):
+        """Corrupt and integrate one chunk of true increments for run r."""
+        if self._perfect:
+            mt, mv = dtheta, dv
+        else:
+            mt, mv = self._buffers(dtheta.shape[0])
+            imu_model.corrupt_chunk(dtheta, dv, self.dt, *self._kargs[r], self.err_state[r],
+                                    self.rngs[r], mt, mv)
+        strapdown.integrate(self.x[r], mt, mv, self.dt, self.out_every, out, *self.vert)
+
+
+def stream(batch: Batch, duration, chunk_s=600.0, workers=None):
+    """Yield a :class:`Chunk` per chunk of IMU samples until ``duration`` [s] is integrated."""
+    dt = batch.dt
+    n_total = int(round(duration / dt))
+    if abs(n_total * dt - duration) > 1e-9 * max(1.0, duration):
+        raise ValueError(f"duration {duration} s is not a whole number of IMU samples of {dt} s")
+    n_chunk = max(1, int(round(chunk_s / dt)))
+    truth_stream = TruthStream(batch.trajectory, dt, batch.out_every)
+    workers = workers or default_workers()
+    with ThreadPoolExecutor(max_workers=max(1, workers)) as pool:
+        k = 0
+        pending = pool.submit(truth_stream.next, min(n_chunk, n_total)) if n_total else None
+        while k < n_total:
+            n = min(n_chunk, n_total - k)
+            dtheta, dv, truth = pending.result()
+            if k + n < n_total:
+                pending = pool.submit(truth_stream.next, min(n_chunk, n_total - k - n))
+            m = strapdown.n_records(k, n, batch.out_every)
+            nav = np.empty((batch.runs, m, strapdown.N_OUT))
+            list(pool.map(lambda r: batch.step_run(r, dtheta, dv, nav[r]), range(batch.runs)))
+            k += n
+            yield Chunk(truth=truth, nav=nav)
+
+
+def simulate(batch: Batch, duration, chunk_s=600.0, workers=None):
+    """Run the whole duration and return (truth (m, 10), nav (runs, m, 11))."""
+    chunks = list(stream(batch, duration, chunk_s, workers))
+    if not chunks:
+        return np.empty((0, 10)), np.empty((batch.runs, 0, strapdown.N_OUT))
+    return (np.concatenate([c.truth for c in chunks]),
+            np.concatenate([c.nav for c in chunks], axis=1))
+
+
+def nav_errors(truth, nav):
+    """Navigation errors (computed - true) at the record epochs.
+
+    Returns a dict of arrays (..., m): ``north``, ``east``, ``down`` [m] (down
+    from the height error), ``radial`` [m], ``dlat``, ``dlon`` [rad],
+    ``v_N``, ``v_E``, ``v_D`` [m/s] and ``phi`` (..., m, 3) [rad] in the
+    phi-angle convention of ``insbench.attitude``.
+    """
+    lat_t, lon_t = truth[:, 1], truth[:, 2]
+    dlat = nav[..., 1] - lat_t
+    dlon = nav[..., 2] - lon_t
+    R_N, R_E = earth.radii(lat_t)
+    north = dlat * (R_N + truth[:, 3])
+    east = dlon * (R_E + truth[:, 3]) * np.cos(lat_t)
+    q_true = attitude.euler_to_quat(truth[:, 7], truth[:, 8], truth[:, 9])
+    return dict(
+        north=north, east=east, down=-(nav[..., 3] - truth[:, 3]), radial=np.hypot(north, east),
+        dlat=dlat, dlon=dlon,
+        v_N=nav[..., 4] - truth[:, 4], v_E=nav[..., 5] - truth[:, 5], v_D=nav[..., 6] - truth[:, 6],
+        phi=attitude.attitude_error(nav[..., 7:11], q_true),
+    )

@@ -1,0 +1,268 @@
+"""Full-state nonlinear strapdown mechanization in the NED frame (compiled).
+
+Per IMU sample k (interval dt, increments dtheta_k, dv_k) the algorithm is
+Savage's two-speed formulation with the previous sample for coning and
+sculling (Savage 1998, JGCD 21(1) and 21(2); Titterton & Weston 2004, 11.2):
+
+* attitude: q_bn <- q(-zeta) (x) q_bn (x) q(phi), with
+  phi  = dtheta_k + (1/12) dtheta_k-1 x dtheta_k            (coning),
+  zeta = (omega_ie_n + omega_en_n) dt at the interval midpoint: the exact
+  rotation of the navigation frame (rotation vector to quaternion, not I - [zeta x]);
+* velocity: v_n <- v_n + (I - [zeta x]/2) C_bn dv_b + (g_n - (2 omega_ie_n + omega_en_n) x v_n) dt,
+  dv_b = dv_k + (1/2) dtheta_k x dv_k + (1/12)(dtheta_k-1 x dv_k + dv_k-1 x dtheta_k)
+  (rotation and sculling), with the Coriolis and transport terms at the
+  midpoint velocity extrapolated from the last two samples;
+* position: trapezoidal integration of lat_dot = v_N/(R_N+h), lon_dot = v_E/((R_E+h) cos lat).
+* vertical channel: ``VERT_HOLD`` (default, marine: h held at the reference
+  height and v_D = 0), ``VERT_DAMPED`` (second-order loop to the reference
+  height, critically damped with time constant tau: k1 = 2/tau, k2 = 1/tau^2),
+  or ``VERT_FREE`` (pure inertial, unstable with time constant sqrt(R/2g) ~ 9.5 min).
+
+Every run's state is a flat float64 vector (layout below).  The kernel is
+chunk-invariant: running N samples in one call or in several calls gives
+bit-identical results, because everything carried between samples lives in
+the state vector and epochs are counted from the run's start.
+"""
+
+import numpy as np
+from numba import njit
+
+from . import earth
+from .earth import OMEGA_IE
+
+# state layout
+Q = slice(0, 4)  #: q_bn, scalar first
+V = slice(4, 7)  #: v_n [m/s]
+LAT, LON, HGT = 7, 8, 9  #: geodetic position [rad, rad, m]
+DTH_P = slice(10, 13)  #: previous dtheta (coning/sculling memory)
+DV_P = slice(13, 16)  #: previous dv
+V_P = slice(16, 19)  #: previous velocity (midpoint extrapolation)
+HAS_PREV = 19  #: 1 once a previous sample exists
+K_SAMPLE = 20  #: samples integrated since the start of the run (float)
+SIN_LAT, COS_LAT = 21, 22  #: sin, cos of LAT, carried incrementally (resynchronised)
+RN_P, RE_P, G_P = 23, 24, 25  #: radii and gravity at the previous step's midpoint
+N_STATE = 26
+
+#: sin/cos(lat) are updated by the angle-sum formula each sample and recomputed
+#: exactly every RESYNC samples (counted from the run start, so chunk-invariant)
+RESYNC = 65536
+
+# output record layout
+OUT_COLUMNS = ("t", "lat", "lon", "h", "v_N", "v_E", "v_D", "q0", "q1", "q2", "q3")
+N_OUT = len(OUT_COLUMNS)
+
+VERT_HOLD, VERT_DAMPED, VERT_FREE = 0, 1, 2
+
+
+def initial_state(lat, lon, h, v_n, q_bn):
+    """A state vector at rest in the algorithm's memory (no previous sample)."""
+    x = np.zeros(N_STATE)
+    x[Q] = np.asarray(q_bn, dtype=float) / np.linalg.norm(q_bn)
+    x[V] = v_n
+    x[LAT], x[LON], x[HGT] = lat, lon, h
+    x[V_P] = v_n
+    x[SIN_LAT], x[COS_LAT] = np.sin(lat), np.cos(lat)
+    x[RN_P], x[RE_P] = earth.radii(lat)
+    x[G_P] = earth.gravity(lat, h)
+    return x
+
+
+def correct(x, dphi=None, dv=None, dpos=None):
+    """Apply error-state corrections (estimated errors are *subtracted*) to state(s) x in place.
+
+    dphi: phi-angle attitude error [rad] (C_computed = (I - [phi x]) C_true);
+    dv: velocity error [m/s]; dpos: (dlat, dlon, dh) [rad, rad, m].  Works on
+    a single state (N_STATE,) or a batch (runs, N_STATE).  The coning/sculling
+    memory is kept; the velocity memory is shifted by the same correction so
+    the midpoint extrapolation stays consistent.
+    """
+    from .attitude import apply_attitude_correction
+    if dphi is not None:
+        x[..., Q] = apply_attitude_correction(x[..., Q], dphi)
+    if dv is not None:
+        x[..., V] -= dv
+        x[..., V_P] -= dv
+    if dpos is not None:
+        dpos = np.asarray(dpos, dtype=float)
+        x[..., LAT] -= dpos[..., 0]
+        x[..., LON] -= dpos[..., 1]
+        x[..., HGT] -= dpos[..., 2]
+        x[..., SIN_LAT] = np.sin(x[..., LAT])
+        x[..., COS_LAT] = np.cos(x[..., LAT])
+
+
+@njit(cache=True, inline="always")
+def _rotvec_quat(x, y, z):
+    """Quaternion of a rotation vector: short series below 1e-2 rad (error < 1e-17)."""
+    a2 = x * x + y * y + z * z
+    if a2 < 1e-4:
+        w = 1.0 - a2 * (1.0 / 8.0) + a2 * a2 * (1.0 / 384.0)
+        k = 0.5 - a2 * (1.0 / 48.0) + a2 * a2 * (1.0 / 3840.0)
+    else:
+        a = np.sqrt(a2)
+        w = np.cos(0.5 * a)
+        k = np.sin(0.5 * a) / a
+    return w, k * x, k * y, k * z
+
+
+@njit(cache=True, nogil=True)
+def integrate(x, dtheta, dv, dt, out_every, out, vert_mode=VERT_HOLD, h_ref=0.0, tau_v=100.0):
+    """Integrate n samples of increments (n, 3) into state x (updated in place).
+
+    Writes a record (``OUT_COLUMNS``) into ``out`` at the end of every sample
+    whose run-global index + 1 is a multiple of ``out_every``; returns the
+    number of records written.
+    """
+    q0, q1, q2, q3 = x[0], x[1], x[2], x[3]
+    vN, vE, vD = x[4], x[5], x[6]
+    lat, lon, h = x[7], x[8], x[9]
+    ap0, ap1, ap2 = x[10], x[11], x[12]
+    up0, up1, up2 = x[13], x[14], x[15]
+    vpN, vpE, vpD = x[16], x[17], x[18]
+    has_prev = x[19] != 0.0
+    ks = int(x[20])
+    slat, clat = x[21], x[22]
+    RN_p, RE_p, g_p = x[23], x[24], x[25]
+    k1 = 2.0 / tau_v
+    k2 = 1.0 / (tau_v * tau_v)
+    c12 = 1.0 / 12.0
+    io = 0
+    for k in range(dtheta.shape[0]):
+        a0, a1, a2 = dtheta[k, 0], dtheta[k, 1], dtheta[k, 2]
+        u0, u1, u2 = dv[k, 0], dv[k, 1], dv[k, 2]
+        # coning, rotation and sculling (previous-sample algorithm)
+        p0 = a0
+        p1 = a1
+        p2 = a2
+        w0 = u0 + 0.5 * (a1 * u2 - a2 * u1)
+        w1 = u1 + 0.5 * (a2 * u0 - a0 * u2)
+        w2 = u2 + 0.5 * (a0 * u1 - a1 * u0)
+        if has_prev:
+            p0 += c12 * (ap1 * a2 - ap2 * a1)
+            p1 += c12 * (ap2 * a0 - ap0 * a2)
+            p2 += c12 * (ap0 * a1 - ap1 * a0)
+            w0 += c12 * (ap1 * u2 - ap2 * u1 + up1 * a2 - up2 * a1)
+            w1 += c12 * (ap2 * u0 - ap0 * u2 + up2 * a0 - up0 * a2)
+            w2 += c12 * (ap0 * u1 - ap1 * u0 + up0 * a1 - up1 * a0)
+            mN = 1.5 * vN - 0.5 * vpN
+            mE = 1.5 * vE - 0.5 * vpE
+            mD = 1.5 * vD - 0.5 * vpD
+        else:
+            mN, mE, mD = vN, vE, vD
+        # navigation-frame quantities at the midpoint (latitude extrapolated);
+        # sin/cos by the angle-sum formula, second order in the tiny step
+        if ks % RESYNC == 0:
+            slat = np.sin(lat)
+            clat = np.cos(lat)
+        dm = 0.5 * dt * mN / (RN_p + h)
+        e = 1.0 - 0.5 * dm * dm
+        sl = slat * e + clat * dm
+        cl = clat * e - slat * dm
+        # radii and gravity of the previous midpoint: off the latitude dependency
+        # chain (relative lag error ~ dR/dlat dlat / R < 1e-10 per step)
+        iRN = 1.0 / (RN_p + h)
+        iRE = 1.0 / (RE_p + h)
+        g = g_p
+        RN_p, RE_p, g_p = earth.radii_gravity(sl, h)
+        icl = 1.0 / cl
+        wieN = OMEGA_IE * cl
+        wieD = -OMEGA_IE * sl
+        wenN = mE * iRE
+        wenE = -mN * iRN
+        wenD = -mE * sl * icl * iRE
+        z0 = (wieN + wenN) * dt
+        z1 = wenE * dt
+        z2 = (wieD + wenD) * dt
+        # velocity: C_bn(k-1) dv_b, nav-frame rotation, gravity and Coriolis
+        c00 = 1.0 - 2.0 * (q2 * q2 + q3 * q3)
+        c01 = 2.0 * (q1 * q2 - q0 * q3)
+        c02 = 2.0 * (q1 * q3 + q0 * q2)
+        c10 = 2.0 * (q1 * q2 + q0 * q3)
+        c11 = 1.0 - 2.0 * (q1 * q1 + q3 * q3)
+        c12_ = 2.0 * (q2 * q3 - q0 * q1)
+        c20 = 2.0 * (q1 * q3 - q0 * q2)
+        c21 = 2.0 * (q2 * q3 + q0 * q1)
+        c22 = 1.0 - 2.0 * (q1 * q1 + q2 * q2)
+        fN = c00 * w0 + c01 * w1 + c02 * w2
+        fE = c10 * w0 + c11 * w1 + c12_ * w2
+        fD = c20 * w0 + c21 * w1 + c22 * w2
+        fN2 = fN - 0.5 * (z1 * fD - z2 * fE)
+        fE2 = fE - 0.5 * (z2 * fN - z0 * fD)
+        fD2 = fD - 0.5 * (z0 * fE - z1 * fN)
+        cx = 2.0 * wieN + wenN
+        cy = wenE
+        cz = 2.0 * wieD + wenD
+        nN = vN + fN2 - (cy * mD - cz * mE) * dt
+        nE = vE + fE2 - (cz * mN - cx * mD) * dt
+        nD = vD + fD2 + (g - (cx * mE - cy * mN)) * dt
+        # vertical channel
+        if vert_mode == VERT_HOLD:
+            nD = 0.0
+            h_new = h_ref
+        elif vert_mode == VERT_DAMPED:
+            dh = h - h_ref
+            nD += k2 * dh * dt
+            h_new = h - (0.5 * (vD + nD) + k1 * dh) * dt
+        else:
+            h_new = h - 0.5 * (vD + nD) * dt
+        # position (trapezoidal)
+        dlat = 0.5 * (vN + nN) * dt * iRN
+        lat_new = lat + dlat
+        lon += 0.5 * (vE + nE) * dt * iRE * icl
+        e = 1.0 - 0.5 * dlat * dlat
+        slat, clat = slat * e + clat * dlat, clat * e - slat * dlat
+        # attitude: q <- q(-zeta) q q(phi)
+        b0, b1, b2, b3 = _rotvec_quat(p0, p1, p2)
+        e0, e1, e2, e3 = _rotvec_quat(-z0, -z1, -z2)
+        r0 = q0 * b0 - q1 * b1 - q2 * b2 - q3 * b3
+        r1 = q0 * b1 + q1 * b0 + q2 * b3 - q3 * b2
+        r2 = q0 * b2 - q1 * b3 + q2 * b0 + q3 * b1
+        r3 = q0 * b3 + q1 * b2 - q2 * b1 + q3 * b0
+        q0 = e0 * r0 - e1 * r1 - e2 * r2 - e3 * r3
+        q1 = e0 * r1 + e1 * r0 + e2 * r3 - e3 * r2
+        q2 = e0 * r2 - e1 * r3 + e2 * r0 + e3 * r1
+        q3 = e0 * r3 + e1 * r2 - e2 * r1 + e3 * r0
+        # renormalise to first order: exact to 1e-32 while |q| stays 1 +- 1e-16
+        nq = 1.5 - 0.5 * (q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3)
+        q0 *= nq
+        q1 *= nq
+        q2 *= nq
+        q3 *= nq
+        # shift memories
+        vpN, vpE, vpD = vN, vE, vD
+        vN, vE, vD = nN, nE, nD
+        lat = lat_new
+        h = h_new
+        ap0, ap1, ap2 = a0, a1, a2
+        up0, up1, up2 = u0, u1, u2
+        has_prev = True
+        ks += 1
+        if ks % out_every == 0:
+            out[io, 0] = ks * dt
+            out[io, 1] = lat
+            out[io, 2] = lon
+            out[io, 3] = h
+            out[io, 4] = vN
+            out[io, 5] = vE
+            out[io, 6] = vD
+            out[io, 7] = q0
+            out[io, 8] = q1
+            out[io, 9] = q2
+            out[io, 10] = q3
+            io += 1
+    x[0], x[1], x[2], x[3] = q0, q1, q2, q3
+    x[4], x[5], x[6] = vN, vE, vD
+    x[7], x[8], x[9] = lat, lon, h
+    x[10], x[11], x[12] = ap0, ap1, ap2
+    x[13], x[14], x[15] = up0, up1, up2
+    x[16], x[17], x[18] = vpN, vpE, vpD
+    x[19] = 1.0 if has_prev else 0.0
+    x[20] = ks
+    x[21], x[22] = slat, clat
+    x[23], x[24], x[25] = RN_p, RE_p, g_p
+    return io
+
+
+def n_records(ks, n, out_every):
+    """Number of records ``integrate`` writes for n samples starting at run sample ks."""
+    return (ks + n) // out_every - ks // out_every

@@ -1,0 +1,415 @@
+"""True ship trajectories: motion profiles and their exact propagation.
+
+A :class:`MotionProfile` is a start point, a heading profile made of
+segments, a speed-over-ground profile and an optional sea state.  Segments are
+compiled into *pieces* on which every quantity is analytic,
+
+    x(t) = c0 + c1 tau + c2 tau^2 + amp sin(omega tau + phase),  tau = t - t0,
+
+so that velocity, acceleration, attitude and Euler rates are exact at any
+time, and the only integrals (position on the ellipsoid, IMU increments) are
+taken piece by piece with Gauss-Legendre quadrature (see ``insbench.imu``).
+
+Conventions: NED velocity, ZYX attitude (see ``insbench.earth``).  The ship
+moves along its heading (no crab angle): v_N = s cos(yaw), v_E = s sin(yaw),
+where s is the speed over ground; heave h(t) is the height above the start
+height (v_D = -dh/dt); roll and pitch are sums of sinusoids.  All inputs are SI
+(rad, rad/s, s, m/s, m); convert field units with ``insbench.units``.
+"""
+
+from dataclasses import dataclass, field
+import math
+
+import numpy as np
+from numba import njit
+
+from . import earth
+from .imu import ideal_imu
+
+#: columns of a truth record
+TRUTH_COLUMNS = ("t", "lat", "lon", "h", "v_N", "v_E", "v_D", "yaw", "pitch", "roll")
+T, LAT, LON, H, VN, VE, VD, YAW, PITCH, ROLL = range(10)
+
+# ---------------------------------------------------------------- segments
+
+
+@dataclass(frozen=True)
+class Hold:
+    """Hold the current heading (or speed) for ``duration`` [s]."""
+    duration: float
+
+
+@dataclass(frozen=True)
+class Turn:
+    """Turn at constant ``rate`` [rad/s, positive clockwise] for ``duration`` [s]."""
+    rate: float
+    duration: float
+
+
+@dataclass(frozen=True)
+class TurnBy:
+    """Turn by ``angle`` [rad, sign = sense] at the constant rate ``|rate|`` [rad/s]."""
+    angle: float
+    rate: float
+
+    @property
+    def duration(self):
+        return abs(self.angle) / abs(self.rate)
+
+
+@dataclass(frozen=True)
+class Swing:
+    """Swing about the current heading with amplitude ``amplitude`` [rad] and ``period`` [s].
+
+    ``wave="triangle"``: constant rate +-4 amplitude/period, starting towards
+    positive (clockwise); ``wave="sine"``: amplitude sin(2 pi tau/period).
+    ``drift_rate`` [rad/s] adds a steady turn on top (for example 360 deg/48 h).
+    The swing is cut after ``duration`` [s] (default: a whole number of periods is
+    not required).
+    """
+    amplitude: float
+    period: float
+    duration: float
+    wave: str = "triangle"
+    drift_rate: float = 0.0
+
+
+@dataclass(frozen=True)
+class Repeat:
+    """Repeat ``segments`` ``count`` times."""
+    segments: tuple
+    count: int
+
+    @property
+    def duration(self):
+        return self.count * sum(s.duration for s in self.segments)
+
+
+@dataclass(frozen=True)
+class Accelerate:
+    """Change speed linearly to ``speed`` [m/s] over ``duration`` [s] (speed profile only)."""
+    speed: float
+    duration: float
+
+
+@dataclass(frozen=True)
+class Sinusoid:
+    """amplitude sin(2 pi t / period + phase); amplitude in rad (roll, pitch) or m (heave)."""
+    amplitude: float
+    period: float
+    phase: float = 0.0
+
+
+@dataclass(frozen=True)
+class SeaState:
+    roll: tuple = ()
+    pitch: tuple = ()
+    heave: tuple = ()
+
+
+@dataclass(frozen=True)
+class MotionProfile:
+    """Start point (lat, lon [rad], height [m]), initial heading and speed, and segments.
+
+    After the last segment the heading (speed) is held for ever.
+    """
+    lat: float
+    lon: float = 0.0
+    height: float = 0.0
+    heading: float = 0.0
+    heading_segments: tuple = ()
+    speed: float = 0.0
+    speed_segments: tuple = ()
+    sea: SeaState = field(default_factory=SeaState)
+
+
+# ---------------------------------------------------------------- compile
+
+_PIECE = 8  # t0, t1, c0, c1, c2, amp, omega, phase
+
+
+def _flatten(segments):
+    for s in segments:
+        if isinstance(s, Repeat):
+            for _ in range(int(s.count)):
+                yield from _flatten(s.segments)
+        else:
+            yield s
+
+
+def _heading_pieces(x0, segments):
+    """Pieces of a heading (or speed) profile, continuous in value."""
+    pieces = []
+    t, x = 0.0, float(x0)
+
+    def add(duration, c1, c2=0.0, amp=0.0, omega=0.0):
+        nonlocal t, x
+        if duration <= 0.0:
+            return
+        pieces.append([t, t + duration, x, c1, c2, amp, omega, 0.0])
+        x = x + c1 * duration + c2 * duration**2 + amp * math.sin(omega * duration)
+        t = t + duration
+
+    for s in _flatten(segments):
+        if isinstance(s, Hold):
+            add(s.duration, 0.0)
+        elif isinstance(s, Turn):
+            add(s.duration, s.rate)
+        elif isinstance(s, TurnBy):
+            add(s.duration, math.copysign(abs(s.rate), s.angle))
+        elif isinstance(s, Accelerate):
+            add(s.duration, (s.speed - x) / s.duration)
+        elif isinstance(s, Swing):
+            _swing_pieces(s, add)
+        else:
+            raise TypeError(f"unknown motion segment {s!r}")
+    pieces.append([t, np.inf, x, 0.0, 0.0, 0.0, 0.0, 0.0])
+    return np.array(pieces, dtype=float)
+
+
+def _swing_pieces(s, add):
+    if s.wave == "sine":
+        add(s.duration, s.drift_rate, amp=s.amplitude, omega=2.0 * math.pi / s.period)
+        return
+    if s.wave != "triangle":
+        raise ValueError(f"swing wave must be 'triangle' or 'sine', not {s.wave!r}")
+    rate = 4.0 * s.amplitude / s.period
+    legs = [(s.period / 4, rate)] + [(s.period / 2, -rate), (s.period / 2, rate)] * int(
+        math.ceil(s.duration / s.period) + 1)
+    left = s.duration
+    for d, r in legs:
+        d = min(d, left)
+        add(d, r + s.drift_rate)
+        left -= d
+        if left <= 0.0:
+            break
+
+
+def _sines(components):
+    return np.array([[c.amplitude, 2.0 * math.pi / c.period, c.phase] for c in components],
+                    dtype=float).reshape(-1, 3)
+
+
+class Trajectory:
+    """A compiled motion profile: exact kinematics and propagation of the true state."""
+
+    def __init__(self, profile: MotionProfile):
+        self.profile = profile
+        self.lat0 = float(profile.lat)
+        self.lon0 = float(profile.lon)
+        self.h0 = float(profile.height)
+        self.heading_pieces = _heading_pieces(profile.heading, profile.heading_segments)
+        self.speed_pieces = _heading_pieces(profile.speed, profile.speed_segments)
+        self.roll = _sines(profile.sea.roll)
+        self.pitch = _sines(profile.sea.pitch)
+        self.heave = _sines(profile.sea.heave)
+        bp = np.concatenate([self.heading_pieces[:, 0], self.speed_pieces[:, 0]])
+        self.breakpoints = np.append(np.unique(bp[bp > 0.0]), np.inf)
+        if np.any(self.speed_pieces[:, 2] < -1e-9) or np.any(
+                self.speed_pieces[:, 2] + self.speed_pieces[:, 3]
+                * np.minimum(self.speed_pieces[:, 1] - self.speed_pieces[:, 0], 1e300) < -1e-9):
+            raise ValueError("speed over ground must not be negative")
+
+    def _args(self):
+        return (self.heading_pieces, self.speed_pieces, self.roll, self.pitch, self.heave,
+                self.breakpoints, self.h0)
+
+    def propagate_samples(self, pos, k0, n, dt, out_every, dtheta, dv):
+        """Advance the true position ``pos`` = [lat, lon] over samples k0..k0+n-1.
+
+        Sample k integrates over [k dt, (k+1) dt].  Fills ``dtheta``/``dv``
+        (n, 3) with the exact increments and returns the truth records (see
+        ``TRUTH_COLUMNS``) at the end of every sample whose global index + 1 is
+        a multiple of ``out_every``.  ``pos`` is updated in place.
+        """
+        first = (-(k0 + 1)) % out_every  # first local sample that ends an epoch
+        n_out = 0 if first >= n else (n - 1 - first) // out_every + 1
+        truth = np.empty((n_out, len(TRUTH_COLUMNS)))
+        times = (k0 + np.arange(n + 1)) * dt
+        _propagate(pos, times, first, out_every, *self._args(), True, dtheta, dv, truth)
+        return truth
+
+    def at(self, times, max_step=1.0):
+        """Truth records at non-decreasing ``times`` >= 0 [s].
+
+        Position is integrated from t = 0 on a grid no coarser than ``max_step``.
+        """
+        times = np.asarray(times, dtype=float)
+        if times.ndim != 1 or np.any(np.diff(times) < 0) or (times.size and times[0] < 0):
+            raise ValueError("times must be a 1-D non-decreasing array of t >= 0")
+        t_end = times[-1] if times.size else 0.0
+        grid = np.union1d(np.union1d(times, [0.0]), np.arange(0.0, t_end, max_step))
+        n = len(grid) - 1
+        truth = np.empty((n, len(TRUTH_COLUMNS)))
+        dummy = np.empty((max(n, 1), 3))
+        pos = np.array([self.lat0, self.lon0])
+        _propagate(pos, grid, 0, 1, *self._args(), False, dummy, dummy, truth)
+        start = np.empty((1, len(TRUTH_COLUMNS)))
+        _record(start, 0, 0.0, self.lat0, self.lon0, self.heading_pieces, 0, self.speed_pieces, 0,
+                self.roll, self.pitch, self.heave, self.h0)
+        return np.concatenate([start, truth])[np.searchsorted(grid, times)]
+
+
+# ---------------------------------------------------------------- kernels
+
+_GL = 1.0 / math.sqrt(3.0)  # two-point Gauss-Legendre nodes at +-1/sqrt(3), weights 1
+
+
+@njit(cache=True, inline="always")
+def _poly(p, i, t):
+    """Value and rate at t of the analytic piece p[i] = [t0, t1, c0, c1, c2, amp, omega, phase].
+
+    (Scalar indexing on purpose: a row view p[i] costs refcounting in the hot loop.)
+    """
+    tau = t - p[i, 0]
+    x = p[i, 2] + tau * (p[i, 3] + tau * p[i, 4])
+    xd = p[i, 3] + 2.0 * p[i, 4] * tau
+    if p[i, 5] != 0.0:
+        arg = p[i, 6] * tau + p[i, 7]
+        x += p[i, 5] * np.sin(arg)
+        xd += p[i, 5] * p[i, 6] * np.cos(arg)
+    return x, xd
+
+
+@njit(cache=True, inline="always")
+def _sum_sines(s, t):
+    """Value, rate and second derivative of a sum of sinusoids s = [[amp, omega, phase], ...]."""
+    x = 0.0
+    xd = 0.0
+    xdd = 0.0
+    for i in range(s.shape[0]):
+        a, w, ph = s[i, 0], s[i, 1], s[i, 2]
+        sn = np.sin(w * t + ph)
+        x += a * sn
+        xd += a * w * np.cos(w * t + ph)
+        xdd -= a * w * w * sn
+    return x, xd, xdd
+
+
+@njit(cache=True, inline="always")
+def kinematics(t, hp, ih, sp, isp, roll, pitch, heave, h0):
+    """Exact truth kinematics at t, on the heading piece hp[ih] and speed piece sp[isp] holding t.
+
+    Returns yaw, cos(yaw), sin(yaw), yaw_dot, pitch, pitch_dot, roll, roll_dot,
+    v_N, v_E, v_D, a_N, a_E, a_D, h (SI; a = d/dt of the NED velocity components).
+    """
+    yaw, yaw_dot = _poly(hp, ih, t)
+    s, s_dot = _poly(sp, isp, t)
+    r, r_dot, _ = _sum_sines(roll, t)
+    p, p_dot, _ = _sum_sines(pitch, t)
+    z, z_dot, z_ddot = _sum_sines(heave, t)
+    cy, sy = np.cos(yaw), np.sin(yaw)
+    v_N = s * cy
+    v_E = s * sy
+    a_N = s_dot * cy - s * yaw_dot * sy
+    a_E = s_dot * sy + s * yaw_dot * cy
+    return yaw, cy, sy, yaw_dot, p, p_dot, r, r_dot, v_N, v_E, -z_dot, a_N, a_E, -z_ddot, h0 + z
+
+
+@njit(cache=True, inline="always")
+def _advance(pieces, i, t):
+    """Index of the piece holding t, searching forward from i."""
+    while pieces[i, 1] <= t:
+        i += 1
+    return i
+
+
+@njit(cache=True, inline="always")
+def _integrate_interval(a, b, lat, lon, ih, isp, j, hp, sp, roll, pitch, heave, bps, h0,
+                        want_imu):
+    """Integrate position and the IMU increments over [a, b], split at breakpoints.
+
+    (ih, isp, j) are the current heading piece, speed piece and next breakpoint;
+    they only move forward.  Returns the new lat, lon, pointers and increments.
+    """
+    dth0 = dth1 = dth2 = dv0 = dv1 = dv2 = 0.0
+    level = roll.shape[0] == 0 and pitch.shape[0] == 0
+    u = a
+    while bps[j] <= u:
+        j += 1
+    while u < b:
+        w = min(b, bps[j])
+        m = 0.5 * (u + w)
+        hw = 0.5 * (w - u)
+        ih = _advance(hp, ih, m)
+        isp = _advance(sp, isp, m)
+        s0 = np.sin(lat)
+        c0 = np.cos(lat)
+        R_N, _, _ = earth.radii_gravity(s0, h0)
+        dlat = 0.0
+        dlon = 0.0
+        for node in range(2):
+            tn = m + (_GL if node else -_GL) * hw
+            (_, cy, sy, yaw_dot, p, p_dot, r, r_dot, v_N, v_E, v_D,
+             a_N, a_E, a_D, h) = kinematics(tn, hp, ih, sp, isp, roll, pitch, heave, h0)
+            cp = sp_ = cr = sr = 0.0
+            if level:
+                cp, sp_, cr, sr = 1.0, 0.0, 1.0, 0.0
+            else:
+                cp, sp_, cr, sr = np.cos(p), np.sin(p), np.cos(r), np.sin(r)
+            # latitude at the node to first order (see the insbench.imu docstring)
+            d = (tn - u) * v_N / (R_N + h)
+            wx, wy, wz, fx, fy, fz, lat_dot, lon_dot = ideal_imu(
+                cy, sy, yaw_dot, cp, sp_, p_dot, cr, sr, r_dot, v_N, v_E, v_D, a_N, a_E, a_D,
+                s0 + c0 * d, c0 - s0 * d, h)
+            dlat += hw * lat_dot
+            dlon += hw * lon_dot
+            if want_imu:
+                dth0 += hw * wx
+                dth1 += hw * wy
+                dth2 += hw * wz
+                dv0 += hw * fx
+                dv1 += hw * fy
+                dv2 += hw * fz
+        lat += dlat
+        lon += dlon
+        u = w
+        if w == bps[j]:
+            j += 1
+    return lat, lon, ih, isp, j, dth0, dth1, dth2, dv0, dv1, dv2
+
+
+@njit(cache=True, inline="always")
+def _record(out, i, t, lat, lon, hp, ih, sp, isp, roll, pitch, heave, h0):
+    """Write the truth record at time t (hp[ih], sp[isp]: the pieces holding t)."""
+    (yaw, _, _, _, p, _, r, _, v_N, v_E, v_D, _, _, _, h) = kinematics(
+        t, hp, ih, sp, isp, roll, pitch, heave, h0)
+    out[i, 0] = t
+    out[i, 1] = lat
+    out[i, 2] = lon
+    out[i, 3] = h
+    out[i, 4] = v_N
+    out[i, 5] = v_E
+    out[i, 6] = v_D
+    out[i, 7] = yaw
+    out[i, 8] = p
+    out[i, 9] = r
+
+
+@njit(cache=True, nogil=True)
+def _propagate(pos, times, first, out_every, hp, sp, roll, pitch, heave, bps, h0,
+               want_imu, dtheta, dv, truth):
+    """Propagate over the intervals of ``times``; truth at every out_every-th end from first."""
+    lat, lon = pos[0], pos[1]
+    ih = _advance(hp, 0, times[0])
+    isp = _advance(sp, 0, times[0])
+    j = 0
+    io = 0
+    for i in range(len(times) - 1):
+        b = times[i + 1]
+        lat, lon, ih, isp, j, t0, t1, t2, v0, v1, v2 = _integrate_interval(
+            times[i], b, lat, lon, ih, isp, j, hp, sp, roll, pitch, heave, bps, h0, want_imu)
+        if want_imu:
+            dtheta[i, 0] = t0
+            dtheta[i, 1] = t1
+            dtheta[i, 2] = t2
+            dv[i, 0] = v0
+            dv[i, 1] = v1
+            dv[i, 2] = v2
+        if i >= first and (i - first) % out_every == 0:
+            jh = _advance(hp, ih, b)
+            js = _advance(sp, isp, b)
+            _record(truth, io, b, lat, lon, hp, jh, sp, js, roll, pitch, heave, h0)
+            io += 1
+    pos[0] = lat
+    pos[1] = lon

@@ -1,0 +1,110 @@
+"""Trajectory propagation and exact IMU increments, against independent computations."""
+
+import numpy as np
+import pytest
+from scipy import integrate, optimize
+
+from insbench import attitude as att
+from insbench import earth
+from insbench import trajectory as tr
+from insbench import units as u
+from insbench.imu import TruthStream
+
+LAT = 36 * u.DEG
+
+
+def test_segments_compile_to_continuous_pieces():
+    traj = tr.Trajectory(tr.MotionProfile(lat=LAT, heading=0.1, heading_segments=(
+        tr.Repeat((tr.Hold(100.0), tr.TurnBy(-90 * u.DEG, 13 * u.DEG)), 3),
+        tr.Swing(30 * u.DEG, 800.0, 1000.0))))
+    p = traj.heading_pieces
+    assert np.all(p[1:, 0] == p[:-1, 1])  # contiguous
+    turn = 90 / 13
+    assert p[1, 1] - p[1, 0] == pytest.approx(turn)
+    t_swing = 3 * (100 + turn)
+    yaw = traj.at(np.array([t_swing, t_swing + 200.0, t_swing + 600.0, t_swing + 800.0]))[:, tr.YAW]
+    base = 0.1 - 3 * np.pi / 2
+    np.testing.assert_allclose(yaw, base + np.radians([0, 30, -30, 0]), atol=1e-12)
+
+
+def test_rhumb_line_east_keeps_latitude():
+    s, t = 10 * u.KNOT, 3600.0
+    truth = tr.Trajectory(tr.MotionProfile(lat=LAT, heading=np.pi / 2, speed=s)).at([t])[0]
+    assert truth[tr.LAT] == pytest.approx(LAT, abs=1e-15)
+    R_E = earth.radii(LAT)[1]
+    assert truth[tr.LON] == pytest.approx(s * t / (R_E * np.cos(LAT)), rel=1e-12)
+
+
+def test_meridian_arc_north():
+    """Sailing north for 24 h covers a meridian arc of length s t (quadrature of R_N)."""
+    s, t = 10 * u.KNOT, 86400.0
+    lat = tr.Trajectory(tr.MotionProfile(lat=LAT, speed=s)).at([t], max_step=10.0)[0, tr.LAT]
+    arc = lambda L: integrate.quad(lambda x: earth.radii(x)[0], LAT, L, epsabs=1e-9)[0] - s * t
+    assert lat == pytest.approx(optimize.brentq(arc, LAT, LAT + 0.1, xtol=1e-15), abs=2e-12)
+
+
+# --- increments against finite differences of the truth, integrated by quad ---
+
+PROFILE = tr.MotionProfile(
+    lat=LAT, heading=0.3, speed=10 * u.KNOT,
+    heading_segments=(tr.Hold(5.003), tr.TurnBy(90 * u.DEG, 13 * u.DEG)),
+    speed_segments=(tr.Hold(7.0), tr.Accelerate(2 * u.KNOT, 20.0)),
+    sea=tr.SeaState(roll=(tr.Sinusoid(5 * u.DEG, 10.0),), pitch=(tr.Sinusoid(2 * u.DEG, 7.0, 0.4),),
+                    heave=(tr.Sinusoid(1.0, 8.0, 1.0),)))
+
+
+BREAKS = (5.003, 5.003 + 90 / 13, 7.0)  # where PROFILE's rates jump
+
+
+def _rates_by_differences(traj, t, eps=1e-5):
+    """omega_ib_b and f_b at t from finite differences of the true attitude and velocity.
+
+    Second-order differences, central away from the breakpoints and one-sided
+    (never straddling a rate jump) within 2 eps of one.
+    """
+    side = 0
+    for b in BREAKS:
+        if abs(t - b) < 2 * eps:
+            side = 1 if t > b else -1
+    off = np.array([-eps, 0.0, eps]) if side == 0 else side * np.array([0.0, eps, 2 * eps])
+    w = np.array([-0.5, 0.0, 0.5]) if side == 0 else side * np.array([-1.5, 2.0, -0.5])
+    order = np.argsort(off)
+    rec = np.empty((3, len(tr.TRUTH_COLUMNS)))
+    rec[order] = traj.at(t + off[order], max_step=0.05)
+    C = att.euler_to_dcm(rec[:, tr.YAW], rec[:, tr.PITCH], rec[:, tr.ROLL])
+    i0 = 1 if side == 0 else 0  # the stencil point at t
+    W = C[i0].T @ np.tensordot(w, C, axes=1) / eps  # [omega_nb_b x]
+    w_nb = np.array([W[2, 1], W[0, 2], W[1, 0]])
+    lat, h, v = rec[i0, tr.LAT], rec[i0, tr.H], rec[i0, tr.VN:tr.VD + 1]
+    w_ie, w_en = earth.omega_ie_n(lat), earth.omega_en_n(lat, h, v)
+    vdot = w @ rec[:, tr.VN:tr.VD + 1] / eps
+    f_n = vdot + np.cross(2 * w_ie + w_en, v) - np.array([0, 0, earth.gravity(lat, h)])
+    return np.concatenate([w_nb + C[i0].T @ (w_ie + w_en), C[i0].T @ f_n])
+
+
+@pytest.mark.parametrize("k", [1, 500, 700, 1191, 1192, 2000])
+def test_increments_match_quadrature_of_differenced_truth(k):
+    """Sample intervals of 10 ms, including those holding the turn's start (5.003 s) and end."""
+    dt = 0.01
+    traj = tr.Trajectory(PROFILE)
+    dtheta, dv, _ = TruthStream(traj, dt).next(k + 1)
+    a, b = k * dt, (k + 1) * dt
+    pts = [p for p in BREAKS if a < p < b]
+    ref = [integrate.quad(lambda t: _rates_by_differences(traj, t)[i], a, b, points=pts or None,
+                          epsabs=1e-15, epsrel=1e-11, limit=200)[0] for i in range(6)]
+    # reference error over dt = 10 ms: rounding 1e-16/eps ~ 1e-11 per unit rate and
+    # truncation eps^2 * (third derivative) / 3 < 1e-10, so < 1e-12 rad and 1e-11 m/s
+    np.testing.assert_allclose(dtheta[k], ref[:3], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(dv[k], ref[3:], rtol=0, atol=1e-11)
+
+
+def test_truth_records_do_not_depend_on_chunking():
+    traj = tr.Trajectory(PROFILE)
+    one = TruthStream(traj, 0.01, out_every=7)
+    d1, v1, t1 = one.next(3000)
+    many = TruthStream(traj, 0.01, out_every=7)
+    parts = [many.next(n) for n in (1, 999, 13, 1987)]
+    np.testing.assert_array_equal(d1, np.concatenate([p[0] for p in parts]))
+    np.testing.assert_array_equal(v1, np.concatenate([p[1] for p in parts]))
+    np.testing.assert_array_equal(t1, np.concatenate([p[2] for p in parts]))
+    assert t1[0, tr.T] == pytest.approx(0.07)
