@@ -13,6 +13,16 @@ def cold_numba_cache():
     os.environ["NUMBA_CACHE_DIR"] = tempfile.mkdtemp(prefix="insbench-bench-numba-")
 
 
+def batch_args(runs=64, hours=24.0, dt=0.01):
+    """Parse --runs and --hours; return (args, number of IMU samples at dt)."""
+    import argparse
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--runs", type=int, default=runs)
+    ap.add_argument("--hours", type=float, default=hours)
+    args = ap.parse_args()
+    return args, int(round(args.hours * 3600 / dt))
+
+
 def timed(f, *a, **k):
     t0 = time.perf_counter()
     r = f(*a, **k)

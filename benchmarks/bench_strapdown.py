@@ -4,11 +4,10 @@ against pyins (python-ins) and a naive numpy per-step loop on the same increment
     python benchmarks/bench_strapdown.py [--runs 64] [--hours 24]
 """
 
-import argparse
 import sys
 from concurrent.futures import ThreadPoolExecutor
 
-from _common import cold_numba_cache, emit, timed
+from _common import batch_args, cold_numba_cache, emit, timed
 
 cold_numba_cache()
 
@@ -59,11 +58,7 @@ def pyins_run(dtheta, dv, x0):
 
 
 def main():
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--runs", type=int, default=64)
-    ap.add_argument("--hours", type=float, default=24.0)
-    args = ap.parse_args()
-    n = int(round(args.hours * 3600 / DT))
+    args, n = batch_args(dt=DT)
     traj = tr.Trajectory(tr.MotionProfile(lat=LAT))
     (dtheta, dv, _), t_gen = timed(TruthStream(traj, DT).next, n)
     x0 = strapdown.initial_state(LAT, 0.0, 0.0, [0, 0, 0], [1.0, 0, 0, 0])
