@@ -256,18 +256,21 @@ _GL = 1.0 / math.sqrt(3.0)  # two-point Gauss-Legendre nodes at +-1/sqrt(3), wei
 
 
 @njit(cache=True, inline="always")
-def _poly(p, i, t):
-    """Value and rate at t of the analytic piece p[i] = [t0, t1, c0, c1, c2, amp, omega, phase].
+def _piece(p, i):
+    """Coefficients of piece p[i] as a tuple of floats (a value: no refcounting in hot loops)."""
+    return (p[i, 0], p[i, 2], p[i, 3], p[i, 4], p[i, 5], p[i, 6], p[i, 7])
 
-    (Scalar indexing on purpose: a row view p[i] costs refcounting in the hot loop.)
-    """
-    tau = t - p[i, 0]
-    x = p[i, 2] + tau * (p[i, 3] + tau * p[i, 4])
-    xd = p[i, 3] + 2.0 * p[i, 4] * tau
-    if p[i, 5] != 0.0:
-        arg = p[i, 6] * tau + p[i, 7]
-        x += p[i, 5] * np.sin(arg)
-        xd += p[i, 5] * p[i, 6] * np.cos(arg)
+
+@njit(cache=True, inline="always")
+def _poly(c, t):
+    """Value and rate at t of a piece c = _piece(...) = (t0, c0, c1, c2, amp, omega, phase)."""
+    tau = t - c[0]
+    x = c[1] + tau * (c[2] + tau * c[3])
+    xd = c[2] + 2.0 * c[3] * tau
+    if c[4] != 0.0:
+        arg = c[5] * tau + c[6]
+        x += c[4] * np.sin(arg)
+        xd += c[4] * c[5] * np.cos(arg)
     return x, xd
 
 
@@ -287,14 +290,14 @@ def _sum_sines(s, t):
 
 
 @njit(cache=True, inline="always")
-def kinematics(t, hp, ih, sp, isp, roll, pitch, heave, h0):
-    """Exact truth kinematics at t, on the heading piece hp[ih] and speed piece sp[isp] holding t.
+def kinematics(t, hc, sc, roll, pitch, heave, h0):
+    """Exact truth kinematics at t, on the heading and speed pieces hc, sc (``_piece``) holding t.
 
     Returns yaw, cos(yaw), sin(yaw), yaw_dot, pitch, pitch_dot, roll, roll_dot,
     v_N, v_E, v_D, a_N, a_E, a_D, h (SI; a = d/dt of the NED velocity components).
     """
-    yaw, yaw_dot = _poly(hp, ih, t)
-    s, s_dot = _poly(sp, isp, t)
+    yaw, yaw_dot = _poly(hc, t)
+    s, s_dot = _poly(sc, t)
     r, r_dot, _ = _sum_sines(roll, t)
     p, p_dot, _ = _sum_sines(pitch, t)
     z, z_dot, z_ddot = _sum_sines(heave, t)
@@ -333,6 +336,8 @@ def _integrate_interval(a, b, lat, lon, ih, isp, j, hp, sp, roll, pitch, heave, 
         hw = 0.5 * (w - u)
         ih = _advance(hp, ih, m)
         isp = _advance(sp, isp, m)
+        hc = _piece(hp, ih)
+        sc = _piece(sp, isp)
         s0 = np.sin(lat)
         c0 = np.cos(lat)
         R_N, _, _ = earth.radii_gravity(s0, h0)
@@ -341,7 +346,7 @@ def _integrate_interval(a, b, lat, lon, ih, isp, j, hp, sp, roll, pitch, heave, 
         for node in range(2):
             tn = m + (_GL if node else -_GL) * hw
             (_, cy, sy, yaw_dot, p, p_dot, r, r_dot, v_N, v_E, v_D,
-             a_N, a_E, a_D, h) = kinematics(tn, hp, ih, sp, isp, roll, pitch, heave, h0)
+             a_N, a_E, a_D, h) = kinematics(tn, hc, sc, roll, pitch, heave, h0)
             cp = sp_ = cr = sr = 0.0
             if level:
                 cp, sp_, cr, sr = 1.0, 0.0, 1.0, 0.0
@@ -373,7 +378,7 @@ def _integrate_interval(a, b, lat, lon, ih, isp, j, hp, sp, roll, pitch, heave, 
 def _record(out, i, t, lat, lon, hp, ih, sp, isp, roll, pitch, heave, h0):
     """Write the truth record at time t (hp[ih], sp[isp]: the pieces holding t)."""
     (yaw, _, _, _, p, _, r, _, v_N, v_E, v_D, _, _, _, h) = kinematics(
-        t, hp, ih, sp, isp, roll, pitch, heave, h0)
+        t, _piece(hp, ih), _piece(sp, isp), roll, pitch, heave, h0)
     out[i, 0] = t
     out[i, 1] = lat
     out[i, 2] = lon
