@@ -50,7 +50,7 @@ def pyins_run(dtheta, dv, x0):
     pva = pd.Series({"lat": np.degrees(x0[strapdown.LAT]), "lon": 0.0, "alt": 0.0, "VN": 0.0,
                      "VE": 0.0, "VD": 0.0, "roll": 0.0, "pitch": 0.0, "heading": 0.0})
     integ = ps.Integrator(pva, with_altitude=False)
-    (traj), wall = timed(lambda: integ.integrate(ps.compute_increments_from_imu(imu, "increment")))
+    _, wall = timed(lambda: integ.integrate(ps.compute_increments_from_imu(imu, "increment")))
     end = integ.trajectory.iloc[-1]
     R_N, R_E = earth.radii(LAT)
     err = np.hypot(np.radians(end.lat) - LAT, np.radians(end.lon) * np.cos(LAT)) * R_N

@@ -28,7 +28,7 @@ class Chunk:
 
 
 def default_workers():
-    return max(1, min(os.cpu_count() or 1, 2 if os.cpu_count() is None else os.cpu_count()))
+    return os.cpu_count() or 1
 
 
 class Batch:

@@ -28,6 +28,7 @@ import numpy as np
 from numba import njit
 
 from . import earth
+from .attitude import apply_attitude_correction
 from .earth import OMEGA_IE
 
 # state layout
@@ -76,7 +77,6 @@ def correct(x, dphi=None, dv=None, dpos=None):
     memory is kept; the velocity memory is shifted by the same correction so
     the midpoint extrapolation stays consistent.
     """
-    from .attitude import apply_attitude_correction
     if dphi is not None:
         x[..., Q] = apply_attitude_correction(x[..., Q], dphi)
     if dv is not None:

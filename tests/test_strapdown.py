@@ -156,7 +156,7 @@ def test_vertical_channel_modes():
     prof = tr.MotionProfile(lat=LAT)
     errs = imu_model.ImuErrors.fixed(1, b_a=[0, 0, 10 * u.UG])
     # free: unstable with time constant sqrt(R / 2g); damped and held stay bounded
-    _, nav_f, e_f = run(prof, errs, dt=0.1, duration=7200.0, out_every=100,
+    _, _, e_f = run(prof, errs, dt=0.1, duration=7200.0, out_every=100,
                         vert_mode=strapdown.VERT_FREE)
     _, _, e_d = run(prof, errs, dt=0.1, duration=7200.0, out_every=100,
                     vert_mode=strapdown.VERT_DAMPED, tau_v=100.0)
@@ -164,8 +164,10 @@ def test_vertical_channel_modes():
     tau = np.sqrt(earth.radii(LAT)[0] / (2 * earth.gravity(LAT, 0.0)))
     growth = np.log(np.abs(e_f["down"][0][-1] / e_f["down"][0][-int(3600 / 10)]))
     assert growth == pytest.approx(3600.0 / tau, rel=0.02)
-    # damped loop: steady state of a 2nd-order loop to a constant accel error b: dh = b tau^2 ... bounded
-    assert np.max(np.abs(e_d["down"])) < 10 * u.UG * 100.0**2 * 1.5
+    # damped loop: a constant vertical accel error b settles (20 time constants) at
+    # dh = b / (k2 - 2g/R), k2 = 1/tau^2, the free channel's instability 2g/R subtracted
+    k_eff = 1 / 100.0**2 - 2 * earth.gravity(LAT, 0.0) / earth.radii(LAT)[0]
+    assert abs(e_d["down"][0][-1]) == pytest.approx(10 * u.UG / k_eff, rel=0.02)
     assert np.max(np.abs(e_h["down"])) == 0.0
 
 
