@@ -57,6 +57,121 @@ def drift(args):
     return 0
 
 
+def _nonnegative(text):
+    try:
+        x = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}")
+    if not np.isfinite(x) or x < 0:
+        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}")
+    return x
+
+
+def _print_table(title, rows):
+    print(title)
+    width = max(len(r[0]) for r in rows)
+    for r in rows:
+        print(f"  {r[0]:<{width}}  " + "  ".join(r[1:]))
+
+
+def index(args):
+    """The paper's closed-form TRMS indices (corrected, and as printed where they differ)."""
+    from . import index as ix, units as u
+    res = ix.indices(args.gyro_bias_dph * u.DPH, args.accel_bias_ug * u.UG, args.arw_dpsh * u.DPSH,
+                     args.lat_deg * u.DEG, args.hours * u.HOUR)
+    if args.json:
+        print(json.dumps(res))
+        return 0
+    rows = []
+    for key in ("eq48", "eq51", "eq58", "eq48_rss_eq58", "eq51_rss_eq58"):
+        nmi = res[f"{key}_nmi"]
+        printed = res.get(f"{key}_nmi_as_printed")
+        note = "" if printed is None else f"(as printed: {printed:.4f} nmi)"
+        rows.append((key, f"{nmi * u.NMI:9.1f} m", f"{nmi:7.4f} nmi", note))
+    _print_table(f"TRMS indices at T = {args.hours:g} h, L = {args.lat_deg:g} deg, gyro bias "
+                 f"{args.gyro_bias_dph:g} deg/h, ARW {args.arw_dpsh:g} deg/sqrt(h), accel bias "
+                 f"{args.accel_bias_ug:g} ug", rows)
+    return 0
+
+
+def spec(args):
+    """Section 4: gyro bias = random walk that meets a TRMS target."""
+    from . import index as ix, units as u
+    try:
+        g, _ = ix.solve_spec(args.target_nmi * u.NMI, args.accel_bias_ug * u.UG,
+                             args.lat_deg * u.DEG, args.hours * u.HOUR, args.method)
+    except ValueError as e:
+        sys.stderr.write(f"insbench spec: error: {e}\n")
+        return 2
+    x = g / u.DPH
+    res = {"gyro_bias_dph": x, "arw_dpsh": x, "method": args.method,
+           "gyro_bias_dph_paper_rounding": round(round(x / 5e-5) * 5e-5, 5)}
+    if args.json:
+        print(json.dumps(res))
+    else:
+        print(f"for {args.target_nmi:g} nmi TRMS in {args.hours:g} h at {args.lat_deg:g} deg with "
+              f"{args.accel_bias_ug:g} ug accelerometer bias (method {args.method}):")
+        print(f"  gyro bias {x:.6f} deg/h and random walk {x:.6f} deg/sqrt(h)"
+              f"  (paper's rounding, to 0.00005: {res['gyro_bias_dph_paper_rounding']:.5f})")
+    return 0
+
+
+def covariance(args):
+    """Covariance TRMS of a motion with the given sensor specs."""
+    from . import covariance as cov, errormodel as em, index as ix, metrics, units as u
+    from .imu_model import ImuSpec
+    from .motions import table4_motions
+    from .trajectory import Trajectory
+    lat = args.lat_deg * u.DEG
+    spec_ = ImuSpec.from_field_units(gyro_bias_dph=args.gyro_bias_dph, arw_dpsh=args.arw_dpsh,
+                                     accel_bias_ug=args.accel_bias_ug, vrw_ug_rthz=args.vrw_ug_rthz)
+    traj = Trajectory(table4_motions(lat)[args.motion])
+    layout = em.StateLayout.from_spec(spec_)
+    nav = (cov.independent_alignment_sigma(spec_, lat, traj.C_bn0)
+           if args.alignment == "independent" else None)
+    T = args.hours * u.HOUR
+    if abs(T / args.step_s - round(T / args.step_s)) > 1e-9:
+        sys.stderr.write(f"insbench covariance: error: --step-s {args.step_s:g} does not divide "
+                         f"--hours {args.hours:g} into whole steps\n")
+        return 2
+    res = cov.analyse(traj, spec_, T, args.step_s,
+                      P0=cov.initial_covariance(layout, spec_, nav_sigma=nav), layout=layout)
+    trms = float(metrics.covariance_trms_curve(res.P_ne[:, 0, 0], res.P_ne[:, 1, 1])[-1])
+    out = {"motion": args.motion, "alignment": args.alignment, "hours": args.hours,
+           "trms_m": trms, "trms_nmi": trms / u.NMI,
+           "sigma_north_end_m": float(res.sigma["north"][-1]),
+           "sigma_east_end_m": float(res.sigma["east"][-1]),
+           "cep50_end_m": float(metrics.cep50(res.P_ne[-1])), "states": layout.n}
+    if args.motion == "stationary":
+        dw, df, q = args.gyro_bias_dph * u.DPH, args.accel_bias_ug * u.UG, args.arw_dpsh * u.DPSH
+        bias = ix.eq48(dw, df, lat, T) if args.alignment == "independent" else ix.eq51(dw, df, lat, T)
+        out["index_nmi"] = float(ix.rss(bias, ix.eq58(q, lat, T)) / u.NMI)
+        out["index"] = "eq48+eq58" if args.alignment == "independent" else "eq51+eq58"
+    if args.json:
+        print(json.dumps(out))
+        return 0
+    rows = [("TRMS", f"{trms:9.1f} m", f"{trms / u.NMI:7.4f} nmi")]
+    if "index_nmi" in out:
+        rows.append((f"index {out['index']}", f"{out['index_nmi'] * u.NMI:9.1f} m",
+                     f"{out['index_nmi']:7.4f} nmi"))
+    rows += [("sigma north at end", f"{out['sigma_north_end_m']:9.1f} m"),
+             ("sigma east at end", f"{out['sigma_east_end_m']:9.1f} m"),
+             ("CEP50 at end", f"{out['cep50_end_m']:9.1f} m")]
+    _print_table(f"covariance analysis, {args.motion}, {args.hours:g} h, {layout.n} states, "
+                 f"alignment errors: {args.alignment}", rows)
+    return 0
+
+
+def _add_sensor_args(p, accel_default=30.0, gyro=True):
+    p.add_argument("--lat-deg", type=_latitude, default=36.0)
+    p.add_argument("--hours", type=_positive(float), default=24.0)
+    p.add_argument("--accel-bias-ug", type=_nonnegative, default=accel_default)
+    if gyro:
+        p.add_argument("--gyro-bias-dph", type=_nonnegative, default=0.0011)
+        p.add_argument("--arw-dpsh", type=_nonnegative, default=0.0011)
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+
+
 def main(argv=None):
     from .motions import table4_motions
     p = _Parser(prog="insbench", description="test bench for ship's strapdown INS")
@@ -69,6 +184,24 @@ def main(argv=None):
     d.add_argument("--rate-hz", type=_positive(float), default=100.0)
     d.add_argument("--json", action="store_true", help="print one JSON object")
     d.set_defaults(func=drift)
+    i = sub.add_parser("index", help="the paper's closed-form TRMS indices (eqs 48, 51, 58)")
+    _add_sensor_args(i)
+    i.set_defaults(func=index)
+    s = sub.add_parser("spec", help="solve the section-4 sensor spec for a TRMS target")
+    s.add_argument("--target-nmi", type=_positive(float), default=1.0)
+    _add_sensor_args(s, gyro=False)
+    from .index import METHODS
+    s.add_argument("--method", choices=sorted(METHODS), default="48+58",
+                   help="indices combined: 48+58 (reproduces the paper), 51+58, 51p+58 (eq 51 as printed)")
+    s.set_defaults(func=spec)
+    c = sub.add_parser("covariance", help="covariance analysis TRMS of a motion")
+    _add_sensor_args(c)
+    c.add_argument("--vrw-ug-rthz", type=_nonnegative, default=0.0)
+    c.add_argument("--motion", default="stationary", choices=sorted(table4_motions()))
+    c.add_argument("--step-s", type=_positive(float), default=10.0)
+    c.add_argument("--alignment", choices=("none", "independent"), default="none",
+                   help="initial attitude errors: none, or the self-alignment's, independent of the biases")
+    c.set_defaults(func=covariance)
     args = p.parse_args(argv)
     return args.func(args)
 

@@ -210,6 +210,13 @@ class Trajectory:
                 * np.minimum(self.speed_pieces[:, 1] - self.speed_pieces[:, 0], 1e300) < -1e-9):
             raise ValueError("speed over ground must not be negative")
 
+    @property
+    def C_bn0(self):
+        """True attitude C_bn at t = 0."""
+        from .attitude import euler_to_dcm
+        t0 = self.at([0.0])[0]
+        return euler_to_dcm(t0[YAW], t0[PITCH], t0[ROLL])
+
     def _args(self):
         return (self.heading_pieces, self.speed_pieces, self.roll, self.pitch, self.heave,
                 self.breakpoints, self.h0)

@@ -1,0 +1,276 @@
+"""Linear covariance analysis of the navigation errors along a true trajectory.
+
+The error state of ``insbench.errormodel`` obeys x' = F(t) x + w, E[w w^T] = Q(t) delta.
+Over each step of length dt, F and Q are replaced by their means over the step
+(``errormodel.KinematicsStream``) and discretised exactly (Van Loan 1978):
+
+    expm([[-F, Q], [0, F^T]] dt) = [[., B12], [0, B22]],   Phi = B22^T,   Q_d = Phi B12,
+
+then P_k+1 = Phi P_k Phi^T + Q_d.  Consecutive steps with identical (F, Q) (a stationary
+leg) share one exponential.  P is symmetrised every step and checked
+for positive semi-definiteness (on its correlation matrix) every hour and at the
+end; a failure raises :class:`NumericalHealthError` with the time and the state.
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg
+from numba import njit
+
+from . import earth, errormodel as em, strapdown
+from .earth import OMEGA_IE
+from .imu_model import ImuSpec
+
+
+class NumericalHealthError(RuntimeError):
+    """The covariance (or a state) became non-finite or lost positive semi-definiteness."""
+
+
+def van_loan(F, Q, dt):
+    """Exact discretisation of x' = F x + w, E[w w^T] = Q delta, over dt.
+
+    F, Q: (..., n, n).  Returns (Phi, Q_d), each (..., n, n).
+    """
+    F = np.asarray(F, dtype=float)
+    n = F.shape[-1]
+    M = np.zeros(F.shape[:-2] + (2 * n, 2 * n))
+    M[..., :n, :n] = -F
+    M[..., :n, n:] = Q
+    M[..., n:, n:] = np.swapaxes(F, -1, -2)
+    E = scipy.linalg.expm(M * dt)
+    Phi = np.swapaxes(E[..., n:, n:], -1, -2)
+    Qd = Phi @ E[..., :n, n:]
+    return Phi, 0.5 * (Qd + np.swapaxes(Qd, -1, -2))
+
+
+def van_loan_blocks(F, Q, dt, driven):
+    """``van_loan`` for a system whose states outside ``driven`` are noise-free constants.
+
+    Phi = expm(F dt) in full; Q_d is non-zero only on the ``driven`` block, where it
+    depends only on that block of F and Q (the constants act as inputs), so the
+    2n x 2n Van Loan exponential shrinks to 2m x 2m.  Exactly ``van_loan``'s result.
+    """
+    Phi = scipy.linalg.expm(F * dt)
+    ix = np.ix_(driven, driven)
+    _, Qd_driven = van_loan(F[(slice(None),) + ix], Q[(slice(None),) + ix], dt)
+    Qd = np.zeros_like(F)
+    Qd[(slice(None),) + ix] = Qd_driven
+    return Phi, Qd
+
+
+def discretise(layout, kin, spec, vert_mode=strapdown.VERT_HOLD, tau_v=100.0):
+    """Phi and Q_d of every step of ``kin`` (``errormodel.Kinematics``).
+
+    Consecutive steps with identical kinematics share one exponential.  Returns
+    (Phi, Qd, index): step k uses Phi[index[k]], Qd[index[k]].
+    """
+    first, index = kin.distinct()
+    u = kin.take(first)
+    F = em.system_matrices(layout, u, spec, vert_mode, tau_v)
+    Q = em.process_noise(layout, u, spec, vert_mode)
+    Phi, Qd = van_loan_blocks(F, Q, kin.step, layout.driven)
+    return np.ascontiguousarray(Phi), Qd, index
+
+
+@njit(cache=True)
+def _propagate(P, Phi, Qd, index, rec, full_steps, full_out, k_full):
+    """P <- Phi P Phi^T + Qd for each step; rec[k] = (P[0:3,0:3], diag P[3:9]) after step k."""
+    n = P.shape[0]
+    AP = np.empty((n, n))
+    APA = np.empty((n, n))
+    for k in range(index.shape[0]):
+        A = Phi[index[k]]
+        np.dot(A, P, AP)
+        np.dot(AP, A.T, APA)
+        Q = Qd[index[k]]
+        for i in range(n):
+            for j in range(i, n):
+                x = 0.5 * (APA[i, j] + APA[j, i]) + Q[i, j]
+                P[i, j] = x
+                P[j, i] = x
+        for i in range(3):
+            for j in range(3):
+                rec[k, 3 * i + j] = P[i, j]
+        for i in range(6):
+            rec[k, 9 + i] = P[3 + i, 3 + i]
+        while k_full < full_steps.shape[0] and full_steps[k_full] == k + 1:
+            full_out[k_full] = P
+            k_full += 1
+    return k_full
+
+
+def _record(P):
+    return np.concatenate([P[:3, :3].ravel(), np.diag(P)[3:9]])
+
+
+def check_psd(P, t, names, tol=1e-9):
+    """Raise NumericalHealthError unless P is finite, symmetric and PSD (to ``tol`` in correlation)."""
+    if not np.all(np.isfinite(P)):
+        bad = np.argwhere(~np.isfinite(P))[0]
+        raise NumericalHealthError(f"covariance not finite at t = {t:.1f} s (state {names[bad[0]]})")
+    d = np.sqrt(np.clip(np.diag(P), 1e-300, None))
+    R = P / np.outer(d, d)
+    lam, vec = np.linalg.eigh(R)
+    if lam[0] < -tol:
+        worst = names[int(np.argmax(np.abs(vec[:, 0])))]
+        raise NumericalHealthError(
+            f"covariance lost positive semi-definiteness at t = {t:.1f} s: smallest eigenvalue "
+            f"of the correlation matrix {lam[0]:.3g} (mostly state {worst})")
+
+
+@dataclass
+class CovarianceResult:
+    """Covariance history at the step epochs t (N+1,) [s], t[0] = start.
+
+    P_ne: (N+1, 3, 3) position covariance in metres (north, east, down);
+    var_v: (N+1, 3) [m^2/s^2]; var_phi: (N+1, 3) [rad^2]; P_full: {t: full P} at the
+    requested times (and the end); layout: the state layout.
+    """
+    t: np.ndarray
+    P_ne: np.ndarray
+    var_v: np.ndarray
+    var_phi: np.ndarray
+    layout: em.StateLayout
+    P_full: dict = field(default_factory=dict)
+
+    @property
+    def sigma(self):
+        """Dict of 1-sigma histories: north, east, down [m], v_N.. [m/s], phi_N.. [rad]."""
+        s = {k: np.sqrt(self.P_ne[:, i, i]) for i, k in enumerate(("north", "east", "down"))}
+        s.update({k: np.sqrt(self.var_v[:, i]) for i, k in enumerate(("v_N", "v_E", "v_D"))})
+        s.update({k: np.sqrt(self.var_phi[:, i]) for i, k in enumerate(("phi_N", "phi_E", "phi_D"))})
+        return s
+
+    @property
+    def horizontal_ms(self):
+        """E[dN^2 + dE^2] [m^2] at each epoch (the quantity TRMS averages)."""
+        return self.P_ne[:, 0, 0] + self.P_ne[:, 1, 1]
+
+    @property
+    def P_end(self):
+        return self.P_full[max(self.P_full)]
+
+
+def initial_covariance(layout: em.StateLayout, spec: ImuSpec, nav_sigma=None, P_nav=None):
+    """Diagonal P0: sensor states from the spec, navigation states from ``nav_sigma`` (9,).
+
+    ``P_nav`` may instead give a full (n, n) covariance whose non-zero entries
+    (cross-covariances included) replace those of the diagonal.
+    """
+    P0 = np.diag(layout.sensor_sigma(spec) ** 2)
+    if nav_sigma is not None:
+        P0[:em.N_NAV, :em.N_NAV] += np.diag(np.asarray(nav_sigma, dtype=float) ** 2)
+    if P_nav is not None:
+        P_nav = np.asarray(P_nav, dtype=float)
+        m = P_nav.shape[0]
+        P0[:m, :m] = np.where(P_nav != 0.0, P_nav, P0[:m, :m])
+    return P0
+
+
+def independent_alignment_sigma(spec: ImuSpec, lat, C_bn0=np.eye(3), h=0.0):
+    """Navigation sigmas (9,) of a self-alignment's attitude errors, taken independent of the biases.
+
+    The stationary alignment levels until the accelerometer bias is cancelled (tilt
+    sigma = sigma_b_a,horizontal / g) and gyrocompasses until the east gyro bias is
+    (heading sigma = sigma_b_g,E / (Omega cos L)) -- the assumption behind the
+    paper's eq (48).  Biases are resolved in n at the initial attitude C_bn0.
+    """
+    def resolved(sigma):
+        return np.sqrt(np.diag(C_bn0 @ np.diag(em._axes(sigma) ** 2) @ C_bn0.T))
+    s_a = resolved(spec.accel.bias)
+    s_g = resolved(spec.gyro.bias)
+    g = earth.gravity(lat, h)
+    sigma = np.zeros(em.N_NAV)
+    sigma[em.PHIN] = s_a[1] / g
+    sigma[em.PHIE] = s_a[0] / g
+    sigma[em.PHID] = s_g[1] / (OMEGA_IE * np.cos(lat))
+    return sigma
+
+
+def _n_steps(duration, step):
+    n = int(round(duration / step))
+    if n < 1 or abs(n * step - duration) > 1e-9 * max(1.0, duration):
+        raise ValueError(f"duration {duration} s is not a positive whole number of steps of {step} s")
+    return n
+
+
+def steps(trajectory, layout, spec, n_steps, step, t_start=0.0, vert_mode=strapdown.VERT_HOLD,
+          tau_v=100.0, sub_dt=0.1, chunk_samples=72_000):
+    """Yield (k, kinematics, Phi, Qd, index) for chunks of steps k .. k + len(kinematics) - 1."""
+    kin_stream = em.KinematicsStream(trajectory, step, t_start, sub_dt)
+    k = 0
+    while k < n_steps:
+        kin = kin_stream.next(min(max(1, chunk_samples // kin_stream.m), n_steps - k))
+        yield (k, kin) + discretise(layout, kin, spec, vert_mode, tau_v)
+        k += len(kin)
+
+
+def propagate_errors(trajectory, layout, spec, x0, duration, step=1.0, inputs=None,
+                     vert_mode=strapdown.VERT_HOLD, tau_v=100.0, sub_dt=0.1):
+    """Deterministic linear prediction of the error state: x_k+1 = Phi_k (x_k + u_k/2) + u_k/2.
+
+    x0: (n,) or (n, r) for r cases at once; ``inputs`` (N, n[, r]) optional state
+    increments injected during each step (a driving-noise realisation, e.g.
+    -C_bn times the gyro noise increments for phi).  Returns (t (N+1,), x (N+1, n[, r])).
+    """
+    n_steps = _n_steps(duration, step)
+    x = np.array(x0, dtype=float)
+    out = np.empty((n_steps + 1,) + x.shape)
+    out[0] = x
+    for k, kin, Phi, _, index in steps(trajectory, layout, spec, n_steps, step, 0.0,
+                                       vert_mode, tau_v, sub_dt):
+        for j in range(len(kin)):
+            if inputs is None:
+                x = Phi[index[j]] @ x
+            else:
+                u = 0.5 * inputs[k + j]
+                x = Phi[index[j]] @ (x + u) + u
+            out[k + j + 1] = x
+    return step * np.arange(n_steps + 1), out
+
+
+def analyse(trajectory, spec: ImuSpec, duration, step=10.0, P0=None, layout=None,
+            vert_mode=strapdown.VERT_HOLD, tau_v=100.0, t_start=0.0, full_at=(),
+            chunk_samples=72_000, sub_dt=0.1, check_every=3600.0):
+    """Propagate the error covariance over ``duration`` [s] from ``t_start`` in steps of ``step``.
+
+    P0 defaults to the sensor sigmas of ``spec`` with zero navigation errors.  ``full_at``
+    lists times [s] at which the full P is kept (it is also kept at every health
+    check, every ``check_every`` seconds, and at the end).
+    """
+    n_steps = _n_steps(duration, step)
+    layout = layout or em.StateLayout.from_spec(spec)
+    P = np.array(initial_covariance(layout, spec) if P0 is None else P0, dtype=float)
+    if P.shape != (layout.n, layout.n):
+        raise ValueError(f"P0 is {P.shape}, the layout has {layout.n} states")
+    names = layout.names
+    check_psd(P, t_start, names)
+    full_k = sorted({int(round((t - t_start) / step)) for t in full_at} | {n_steps})
+    every = max(1, int(round(check_every / step)))
+    checks = set(range(every, n_steps + 1, every)) | {n_steps}
+    full_k = np.array(sorted(set(full_k) | checks), dtype=np.int64)
+    full_out = np.empty((len(full_k), layout.n, layout.n))
+    rec = np.empty((n_steps + 1, 15))
+    rec[0] = _record(P)
+    lat = np.empty(n_steps + 1)
+    h = np.empty(n_steps + 1)
+    lat[0], h[0] = trajectory.lat0, trajectory.h0
+    k_full = 0
+    for k, kin, Phi, Qd, index in steps(trajectory, layout, spec, n_steps, step, t_start,
+                                        vert_mode, tau_v, sub_dt, chunk_samples):
+        m = len(kin)
+        k_full = _propagate(P, Phi, Qd, index, rec[k + 1:k + 1 + m],
+                            full_k - k, full_out, k_full)
+        lat[k + 1:k + 1 + m], h[k + 1:k + 1 + m] = kin.lat, kin.h
+    t = t_start + step * np.arange(n_steps + 1)
+    P_full = {}
+    for kk, Pk in zip(full_k, full_out):
+        if kk in checks:
+            check_psd(Pk, t[kk], names)
+        P_full[float(t[kk])] = Pk
+    T = em.position_to_metres(lat, h)
+    P_pos = rec[:, :9].reshape(-1, 3, 3)
+    return CovarianceResult(
+        t=t, P_ne=T @ P_pos @ np.swapaxes(T, -1, -2), var_v=rec[:, 9:12], var_phi=rec[:, 12:15],
+        layout=layout, P_full=P_full)

@@ -1,0 +1,351 @@
+"""Linearised error dynamics of the NED strapdown mechanization along a true trajectory.
+
+Formulation (Titterton & Weston 2004, sec. 12.3; Groves 2013, sec. 14.2.4, with
+Titterton's sign for the attitude error).  Every error is *computed minus true*:
+
+* position ``dlat``, ``dlon`` [rad], ``dh`` [m] (height up);
+* velocity ``dv_N``, ``dv_E``, ``dv_D`` [m/s];
+* attitude: the phi-angle of ``insbench.attitude``, C_bn_computed = (I - [phi x]) C_bn_true,
+  ``phi_N``, ``phi_E``, ``phi_D`` [rad], resolved in n.
+
+With the sensor errors d_omega_ib (gyro) and d_f_b (accelerometer), both measured minus true
+in the body frame,
+
+    phi'   = -omega_in x phi + d_omega_in - C_bn d_omega_ib
+    dv'    =  f_n x phi + C_bn d_f_b - (2 omega_ie + omega_en) x dv
+              - (2 d_omega_ie + d_omega_en) x v + d_g
+    dlat'  =  dv_N / (R_N + h) - v_N dh / (R_N + h)^2
+    dlon'  =  dv_E / ((R_E + h) cos L) + v_E tan L dlat / ((R_E + h) cos L)
+              - v_E dh / ((R_E + h)^2 cos L)
+    dh'    = -dv_D
+
+with d_omega_ie = Omega (-sin L, 0, -cos L) dlat, d_omega_en the perturbation of the
+transport rate in dlat, dh and dv, and d_g = (0, 0, -2 g dh / R) (the small
+latitude dependence of gravity and of the radii is neglected, as in Groves).  The
+vertical channel follows the integrator's mode: held (dh = dv_D = 0, rows zeroed),
+damped (the loop gains of ``insbench.strapdown``) or free.
+
+Sensor errors are augmented states, one block per term of the IMU spec that is
+non-zero (``imu_model``'s model: d_x = (S + M) x + b + m + noise):
+
+========  ====  ==================================================  ===========
+block     size  meaning                                             dynamics
+========  ====  ==================================================  ===========
+``b_g``   3     gyro random-constant bias [rad/s]                   constant
+``gm_g``  3     gyro Gauss-Markov bias [rad/s]                      -1/tau
+``sf_g``  3     gyro scale-factor errors [-]                        constant
+``ma_g``  6     gyro misalignments, K_ij for (i, j) in ``OFFDIAG``  constant
+``b_a`` ... ``ma_a``  the same for the accelerometers [m/s^2]
+========  ====  ==================================================  ===========
+
+Process noise: angle random walk N_g (two-sided PSD N_g^2 [rad^2/s]) enters phi
+through -C_bn, velocity random walk N_a through C_bn, and each Gauss-Markov state is
+driven with PSD 2 sigma^2 / tau.  Quantisation noise (bounded angle error, carried
+residual) is not modelled.
+
+Along a trajectory the system matrix is time-varying.  ``KinematicsStream`` samples the
+trajectory at a sub-step and returns, per covariance step, the time averages of the
+quantities F depends on (including C_bn omega_ib^T and C_bn f_b^T, so a scale-factor
+error during a fast turn is weighted by the angle actually turned), so F of a step is
+the exact mean of F(t) over it.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from . import earth, strapdown
+from .attitude import euler_to_dcm, skew
+from .earth import OMEGA_IE
+from .imu import TruthStream
+from .imu_model import _OFFDIAG as OFFDIAG, ImuSpec, _axes
+
+NAV_STATES = ("dlat", "dlon", "dh", "dv_N", "dv_E", "dv_D", "phi_N", "phi_E", "phi_D")
+DLAT, DLON, DH, DVN, DVE, DVD, PHIN, PHIE, PHID = range(9)
+N_NAV = 9
+POS, VEL, ATT = slice(0, 3), slice(3, 6), slice(6, 9)
+
+#: sensor blocks in state order: name -> (size, attribute of SensorSpec, triad)
+SENSOR_BLOCKS = (
+    ("b_g", 3, "bias", "gyro"), ("gm_g", 3, "gm_sigma", "gyro"),
+    ("sf_g", 3, "scale_factor", "gyro"), ("ma_g", 6, "misalignment", "gyro"),
+    ("b_a", 3, "bias", "accel"), ("gm_a", 3, "gm_sigma", "accel"),
+    ("sf_a", 3, "scale_factor", "accel"), ("ma_a", 6, "misalignment", "accel"),
+)
+_AXES = "xyz"
+
+
+def _sigmas(spec: ImuSpec, attr, triad, size):
+    value = getattr(getattr(spec, triad), attr)
+    return np.broadcast_to(np.asarray(value, dtype=float), (6,)).copy() if size == 6 else _axes(value)
+
+
+@dataclass(frozen=True)
+class StateLayout:
+    """Which error states exist and where: the 9 navigation states, then sensor blocks.
+
+    ``layout["b_g"]`` is the slice of a block; ``layout.names`` the state names.
+    """
+    blocks: tuple  # ((name, start, size), ...) for the sensor blocks present
+    n: int
+
+    @classmethod
+    def from_spec(cls, spec: ImuSpec, blocks=None):
+        """Include each sensor block whose sigma is non-zero in ``spec`` (or the named ``blocks``)."""
+        out, start = [], N_NAV
+        for name, size, attr, triad in SENSOR_BLOCKS:
+            wanted = np.any(_sigmas(spec, attr, triad, size)) if blocks is None else name in blocks
+            if wanted:
+                out.append((name, start, size))
+                start += size
+        return cls(tuple(out), start)
+
+    def __contains__(self, name):
+        return any(b[0] == name for b in self.blocks)
+
+    def __getitem__(self, name):
+        for b, start, size in self.blocks:
+            if b == name:
+                return slice(start, start + size)
+        raise KeyError(f"no error state block {name!r} in this layout")
+
+    @property
+    def names(self):
+        names = list(NAV_STATES)
+        for b, _, size in self.blocks:
+            if size == 3:
+                names += [f"{b}_{a}" for a in _AXES]
+            else:
+                names += [f"{b}_{_AXES[i]}{_AXES[j]}" for i, j in OFFDIAG]
+        return names
+
+    @property
+    def driven(self):
+        """Indices of the states white noise can reach: navigation and Gauss-Markov states.
+
+        The other sensor states are constants: nothing drives them and nothing but
+        themselves acts on them, so the discrete process noise lives in this block.
+        """
+        idx = list(range(N_NAV))
+        for name in ("gm_g", "gm_a"):
+            if name in self:
+                idx += list(range(self[name].start, self[name].stop))
+        return np.array(idx)
+
+    def sensor_sigma(self, spec: ImuSpec):
+        """Standard deviation of every state from the spec (zero for the navigation states)."""
+        sigma = np.zeros(self.n)
+        for name, size, attr, triad in SENSOR_BLOCKS:
+            if name in self:
+                sigma[self[name]] = _sigmas(spec, attr, triad, size)
+        return sigma
+
+
+@dataclass
+class Kinematics:
+    """Step-averaged quantities F depends on, per covariance step k (arrays over k).
+
+    lat, h [rad, m]; v_n (N, 3) [m/s]; C_bn (N, 3, 3); f_n (N, 3) [m/s^2];
+    W_g[k, :, i, j] = mean of C_bn[:, i] omega_ib_b[j]; W_a the same with f_b;
+    g (N,) normal gravity.
+    """
+    t0: np.ndarray
+    step: float
+    lat: np.ndarray
+    h: np.ndarray
+    v_n: np.ndarray
+    C_bn: np.ndarray
+    f_n: np.ndarray
+    W_g: np.ndarray
+    W_a: np.ndarray
+
+    def __len__(self):
+        return self.lat.shape[0]
+
+    _FIELDS = ("lat", "h", "v_n", "C_bn", "f_n", "W_g", "W_a")
+
+    def distinct(self, rtol=1e-12):
+        """(first, index): steps that start a run of unchanged kinematics, and each step's run.
+
+        A step joins the current run if every field differs from the run's first step
+        by at most ``rtol`` times the field's largest magnitude in the chunk (a
+        stationary leg differs only by rounding, about 1e-16), so such steps share F,
+        Q and one discretisation.
+        """
+        N = len(self)
+        x = np.concatenate([getattr(self, f).reshape(N, -1) for f in self._FIELDS], axis=1)
+        tol = np.concatenate([np.full(getattr(self, f).reshape(N, -1).shape[1],
+                                      rtol * np.abs(getattr(self, f)).max())
+                              for f in self._FIELDS])
+        index = _runs(x, tol)
+        return np.flatnonzero(np.diff(index, prepend=-1)), index
+
+    def take(self, steps):
+        """The kinematics of the given steps only."""
+        return Kinematics(t0=self.t0[steps], step=self.step,
+                          **{name: getattr(self, name)[steps] for name in self._FIELDS})
+
+
+class KinematicsStream:
+    """Step-averaged truth (:class:`Kinematics`) for consecutive covariance steps of ``step`` [s].
+
+    The trajectory is sampled with exact increments every ``sub_dt`` (rounded so a
+    whole number fits in a step), starting at ``t_start``; the attitude of a
+    sub-sample is taken at its midpoint, C_bn(end) (I - [dtheta/2 x]).
+    """
+
+    def __init__(self, trajectory, step, t_start=0.0, sub_dt=0.1):
+        self.step = float(step)
+        self.m = max(1, int(np.ceil(step / sub_dt - 1e-9)))
+        self.sub = self.step / self.m
+        k0 = int(round(t_start / self.sub))
+        if abs(k0 * self.sub - t_start) > 1e-9 * max(1.0, t_start):
+            raise ValueError(f"t_start {t_start} s is not a multiple of the sub-step {self.sub} s")
+        self.t = float(t_start)
+        self._stream = TruthStream(trajectory, self.sub)
+        while k0:  # skip to the start, in bounded pieces
+            k0 -= len(self._stream.next(min(k0, 1_000_000))[0])
+
+    def next(self, n_steps):
+        m, sub = self.m, self.sub
+        dtheta, dv, truth = self._stream.next(n_steps * m)
+        C_end = euler_to_dcm(truth[:, 7], truth[:, 8], truth[:, 9])
+        C = C_end - 0.5 * C_end @ skew(dtheta)
+        w = dtheta / sub
+        f = dv / sub
+
+        def mean(x):
+            return x.reshape((n_steps, m) + x.shape[1:]).mean(axis=1)
+
+        kin = Kinematics(
+            t0=self.t + self.step * np.arange(n_steps), step=self.step,
+            lat=mean(truth[:, 1]), h=mean(truth[:, 3]), v_n=mean(truth[:, 4:7]),
+            C_bn=mean(C), f_n=mean(np.einsum("kij,kj->ki", C, f)),
+            W_g=mean(C[:, :, :, None] * w[:, None, None, :]),
+            W_a=mean(C[:, :, :, None] * f[:, None, None, :]),
+        )
+        self.t += n_steps * self.step
+        return kin
+
+
+@njit(cache=True)
+def _runs(x, tol):
+    index = np.empty(x.shape[0], dtype=np.int64)
+    ref, run = 0, 0
+    for k in range(x.shape[0]):
+        for j in range(x.shape[1]):
+            if abs(x[k, j] - x[ref, j]) > tol[j]:
+                ref, run = k, run + 1
+                break
+        index[k] = run
+    return index
+
+
+def _rate_jacobians(lat, h, v_n):
+    """d omega_ie / d x and d omega_en / d x over the 9 navigation states, (N, 3, 9) each."""
+    N = lat.shape[0]
+    R_N, R_E = earth.radii(lat)
+    RN, RE = R_N + h, R_E + h
+    sl, cl, tl = np.sin(lat), np.cos(lat), np.tan(lat)
+    vN, vE = v_n[:, 0], v_n[:, 1]
+    J_ie = np.zeros((N, 3, N_NAV))
+    J_ie[:, 0, DLAT] = -OMEGA_IE * sl
+    J_ie[:, 2, DLAT] = -OMEGA_IE * cl
+    J_en = np.zeros((N, 3, N_NAV))
+    J_en[:, 0, DVE] = 1.0 / RE
+    J_en[:, 0, DH] = -vE / RE**2
+    J_en[:, 1, DVN] = -1.0 / RN
+    J_en[:, 1, DH] = vN / RN**2
+    J_en[:, 2, DVE] = -tl / RE
+    J_en[:, 2, DLAT] = -vE / (RE * cl**2)
+    J_en[:, 2, DH] = vE * tl / RE**2
+    return J_ie, J_en
+
+
+def system_matrices(layout: StateLayout, kin: Kinematics, spec: ImuSpec,
+                    vert_mode=strapdown.VERT_HOLD, tau_v=100.0):
+    """F (N, n, n) of each step: the error dynamics above, averaged over the step."""
+    N, n = len(kin), layout.n
+    lat, h, v = kin.lat, kin.h, kin.v_n
+    R_N, R_E = earth.radii(lat)
+    RN, RE = R_N + h, R_E + h
+    cl, tl = np.cos(lat), np.tan(lat)
+    w_ie = earth.omega_ie_n(lat)
+    w_en = earth.omega_en_n(lat, h, v)
+    J_ie, J_en = _rate_jacobians(lat, h, v)
+    F = np.zeros((N, n, n))
+    # position
+    F[:, DLAT, DVN] = 1.0 / RN
+    F[:, DLAT, DH] = -v[:, 0] / RN**2
+    F[:, DLON, DVE] = 1.0 / (RE * cl)
+    F[:, DLON, DLAT] = v[:, 1] * tl / (RE * cl)
+    F[:, DLON, DH] = -v[:, 1] / (RE**2 * cl)
+    F[:, DH, DVD] = -1.0
+    # velocity
+    F[:, VEL, ATT] = skew(kin.f_n)
+    F[:, VEL, VEL] = -skew(2.0 * w_ie + w_en)
+    F[:, VEL, :N_NAV] += skew(v) @ (2.0 * J_ie + J_en)
+    g = earth.gravity(lat, h)
+    F[:, DVD, DH] += -2.0 * g / np.sqrt(RN * RE)
+    # attitude
+    F[:, ATT, ATT] += -skew(w_ie + w_en)
+    F[:, ATT, :N_NAV] += J_ie + J_en
+    # vertical channel
+    if vert_mode == strapdown.VERT_DAMPED:
+        F[:, DVD, DH] += 1.0 / tau_v**2
+        F[:, DH, DH] += -2.0 / tau_v
+    elif vert_mode not in (strapdown.VERT_HOLD, strapdown.VERT_FREE):
+        raise ValueError(f"unknown vertical channel mode {vert_mode}")
+    # sensor errors
+    for name, (rows, sign, W, tau) in {
+            "g": (ATT, -1.0, kin.W_g, spec.gyro.gm_tau),
+            "a": (VEL, 1.0, kin.W_a, spec.accel.gm_tau)}.items():
+        for block in (f"b_{name}", f"gm_{name}"):
+            if block in layout:
+                F[:, rows, layout[block]] = sign * kin.C_bn
+        if f"gm_{name}" in layout:
+            s = layout[f"gm_{name}"]
+            F[:, s, s] = -np.eye(3) / tau
+        if f"sf_{name}" in layout:
+            s = layout[f"sf_{name}"].start
+            for i in range(3):
+                F[:, rows, s + i] = sign * W[:, :, i, i]
+        if f"ma_{name}" in layout:
+            s = layout[f"ma_{name}"].start
+            for c, (i, j) in enumerate(OFFDIAG):
+                F[:, rows, s + c] = sign * W[:, :, i, j]
+    if vert_mode == strapdown.VERT_HOLD:  # h and v_D are reset every step: no error dynamics
+        F[:, DH, :] = 0.0
+        F[:, DVD, :] = 0.0
+    return F
+
+
+def process_noise(layout: StateLayout, kin: Kinematics, spec: ImuSpec,
+                  vert_mode=strapdown.VERT_HOLD):
+    """Continuous process-noise covariance in state space, G Q G^T (N, n, n) [per s]."""
+    N, n = len(kin), layout.n
+    Q = np.zeros((N, n, n))
+    C = kin.C_bn
+    for rows, noise in ((ATT, spec.gyro.noise), (VEL, spec.accel.noise)):
+        q = _axes(noise) ** 2
+        if np.any(q):
+            Q[:, rows, rows] = np.einsum("kij,j,klj->kil", C, q, C)
+    for block, triad in (("gm_g", spec.gyro), ("gm_a", spec.accel)):
+        if block in layout:
+            s = layout[block]
+            Q[:, s, s] = np.diag(2.0 * _axes(triad.gm_sigma) ** 2 / triad.gm_tau)
+    if vert_mode == strapdown.VERT_HOLD:
+        Q[:, DVD, :] = 0.0
+        Q[:, :, DVD] = 0.0
+    return Q
+
+
+def position_to_metres(lat, h):
+    """Rows mapping (dlat, dlon, dh) to (north, east, down) error [m], shape (N, 3, 3)."""
+    R_N, R_E = earth.radii(lat)
+    T = np.zeros(np.shape(lat) + (3, 3))
+    T[..., 0, 0] = R_N + h
+    T[..., 1, 1] = (R_E + h) * np.cos(lat)
+    T[..., 2, 2] = -1.0
+    return T
