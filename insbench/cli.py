@@ -118,35 +118,35 @@ def spec(args):
 
 def covariance(args):
     """Covariance TRMS of a motion with the given sensor specs."""
-    from . import covariance as cov, errormodel as em, index as ix, metrics, units as u
+    from . import alignment as al, index as ix, metrics, run, units as u
     from .imu_model import ImuSpec
-    from .motions import table4_motions
+    from .motions import after_alignment, table4_motions
     from .trajectory import Trajectory
     lat = args.lat_deg * u.DEG
     spec_ = ImuSpec.from_field_units(gyro_bias_dph=args.gyro_bias_dph, arw_dpsh=args.arw_dpsh,
                                      accel_bias_ug=args.accel_bias_ug, vrw_ug_rthz=args.vrw_ug_rthz)
-    traj = Trajectory(table4_motions(lat)[args.motion])
-    layout = em.StateLayout.from_spec(spec_)
-    nav = (cov.independent_alignment_sigma(spec_, lat, traj.C_bn0)
-           if args.alignment == "independent" else None)
     T = args.hours * u.HOUR
-    if abs(T / args.step_s - round(T / args.step_s)) > 1e-9:
-        sys.stderr.write(f"insbench covariance: error: --step-s {args.step_s:g} does not divide "
-                         f"--hours {args.hours:g} into whole steps\n")
-        return 2
-    res = cov.analyse(traj, spec_, T, args.step_s,
-                      P0=cov.initial_covariance(layout, spec_, nav_sigma=nav), layout=layout)
+    align_s = args.align_hours * u.HOUR
+    for name, x in (("--hours", T), ("--align-hours", align_s)):
+        if abs(x / args.step_s - round(x / args.step_s)) > 1e-9:
+            sys.stderr.write(f"insbench covariance: error: --step-s {args.step_s:g} does not divide "
+                             f"{name} into whole steps\n")
+            return 2
+    config = al.AlignmentConfig(duration=align_s, coarse=min(300.0, align_s / 2))
+    traj = Trajectory(after_alignment(table4_motions(lat)[args.motion], align_s))
+    res, _ = run.covariance_run(traj, spec_, config, T, args.step_s, args.alignment)
+    layout = res.layout
     trms = float(metrics.covariance_trms_curve(res.P_ne[:, 0, 0], res.P_ne[:, 1, 1])[-1])
     out = {"motion": args.motion, "alignment": args.alignment, "hours": args.hours,
            "trms_m": trms, "trms_nmi": trms / u.NMI,
            "sigma_north_end_m": float(res.sigma["north"][-1]),
            "sigma_east_end_m": float(res.sigma["east"][-1]),
            "cep50_end_m": float(metrics.cep50(res.P_ne[-1])), "states": layout.n}
-    if args.motion == "stationary":
+    if args.motion == "stationary" and args.alignment != "filter":
         dw, df, q = args.gyro_bias_dph * u.DPH, args.accel_bias_ug * u.UG, args.arw_dpsh * u.DPSH
-        bias = ix.eq48(dw, df, lat, T) if args.alignment == "independent" else ix.eq51(dw, df, lat, T)
+        bias = ix.eq51(dw, df, lat, T) if args.alignment == "none" else ix.eq48(dw, df, lat, T)
         out["index_nmi"] = float(ix.rss(bias, ix.eq58(q, lat, T)) / u.NMI)
-        out["index"] = "eq48+eq58" if args.alignment == "independent" else "eq51+eq58"
+        out["index"] = "eq51+eq58" if args.alignment == "none" else "eq48+eq58"
     if args.json:
         print(json.dumps(out))
         return 0
@@ -199,8 +199,12 @@ def main(argv=None):
     c.add_argument("--vrw-ug-rthz", type=_nonnegative, default=0.0)
     c.add_argument("--motion", default="stationary", choices=sorted(table4_motions()))
     c.add_argument("--step-s", type=_positive(float), default=10.0)
-    c.add_argument("--alignment", choices=("none", "independent"), default="none",
-                   help="initial attitude errors: none, or the self-alignment's, independent of the biases")
+    c.add_argument("--alignment", choices=("filter", "independent", "none"), default="none",
+                   help="errors when navigation starts: the fine-alignment filter's (correlated with "
+                        "the biases), the self-alignment's taken independent of the biases (eq 48), "
+                        "or none (eq 51)")
+    c.add_argument("--align-hours", type=_positive(float), default=1.0,
+                   help="alignment before navigation (stationary or on the motion's initial course)")
     c.set_defaults(func=covariance)
     args = p.parse_args(argv)
     return args.func(args)

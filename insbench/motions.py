@@ -4,10 +4,12 @@ Readings of the paper's wording (until the scenario files of a later issue say
 more): row 3 turns 90 deg at 13 deg/s every 2 h (clockwise, after 2 h of
 holding); rows 5 and 6 swing +-30 deg about the base course with a triangle
 wave of 30 deg per 2 h (period 8 h); row 6 adds a steady 360 deg/48 h turn;
-row 7 turns 180 deg at a constant rate during the first hour.  The sea-state
+row 7 turns 180 deg at a constant rate during the first hour; row 2 ("navigate at
+180 deg") turns 180 deg at 13 deg/s, like row 3, as soon as navigation starts.  The sea-state
 case (roll 5 deg/10 s, pitch 2 deg/7 s, heave 1 m/8 s) is not in the paper.
 """
 
+import dataclasses
 import math
 
 from . import trajectory as tr
@@ -21,7 +23,8 @@ def table4_motions(lat=36.0 * u.DEG, lon=0.0):
     swing = tr.Swing(30 * u.DEG, 8 * 3600.0, day)
     return {
         "stationary": tr.MotionProfile(lat=lat, lon=lon),
-        "heading180": tr.MotionProfile(lat=lat, lon=lon, heading=math.pi),
+        "heading180": tr.MotionProfile(lat=lat, lon=lon, heading_segments=(
+            tr.TurnBy(math.pi, 13 * u.DEG),)),
         "turn90_every_2h": tr.MotionProfile(lat=lat, lon=lon, heading_segments=(
             tr.Repeat((tr.Hold(7200.0), tr.TurnBy(90 * u.DEG, 13 * u.DEG)), 12),)),
         "10kn_360deg_per_24h": tr.MotionProfile(lat=lat, lon=lon, speed=kn10, heading_segments=(
@@ -38,3 +41,15 @@ def table4_motions(lat=36.0 * u.DEG, lon=0.0):
                             pitch=(tr.Sinusoid(2 * u.DEG, 7.0, 0.3),),
                             heave=(tr.Sinusoid(1.0, 8.0),))),
     }
+
+
+def after_alignment(profile: tr.MotionProfile, align_s):
+    """The profile with an alignment phase of ``align_s`` [s] in front: the heading (and
+    the speed) of the profile's start are held while aligning, then its segments run."""
+    if align_s <= 0:
+        return profile
+    return dataclasses.replace(
+        profile,
+        heading_segments=(tr.Hold(align_s),) + tuple(profile.heading_segments),
+        speed_segments=((tr.Hold(align_s),) + tuple(profile.speed_segments)
+                        if profile.speed_segments else ()))

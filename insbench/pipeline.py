@@ -54,6 +54,9 @@ class Batch:
         self._kargs = [imu_model.kernel_args(errors, r, self.dt) for r in range(errors.runs)]
         self._perfect = errors.is_perfect
         self._local = threading.local()
+        #: sensor-bias compensation per run, [gyro, accel] (runs, 2, 3) [rad/s, m/s^2],
+        #: subtracted from the measured increments (an aligned INS's bias feedback)
+        self.compensation = np.zeros((errors.runs, 2, 3))
 
     @property
     def runs(self):
@@ -66,25 +69,39 @@ class Batch:
             self._local.buf = b
         return b[0][:n], b[1][:n]
 
+    def measure(self, r, dtheta, dv):
+        """Measured (corrupted, compensated) increments of run r for true increments (views of
+        per-thread buffers, valid until the thread's next call)."""
+        if self._perfect and not np.any(self.compensation[r]):
+            return dtheta, dv
+        mt, mv = self._buffers(dtheta.shape[0])
+        imu_model.corrupt_chunk(dtheta, dv, self.dt, *self._kargs[r], self.err_state[r],
+                                self.rngs[r], mt, mv)
+        if np.any(self.compensation[r]):
+            mt -= self.compensation[r, 0] * self.dt
+            mv -= self.compensation[r, 1] * self.dt
+        return mt, mv
+
     def step_run(self, r, dtheta, dv, out):
         """Corrupt and integrate one chunk of true increments for run r."""
-        if self._perfect:
-            mt, mv = dtheta, dv
-        else:
-            mt, mv = self._buffers(dtheta.shape[0])
-            imu_model.corrupt_chunk(dtheta, dv, self.dt, *self._kargs[r], self.err_state[r],
-                                    self.rngs[r], mt, mv)
+        mt, mv = self.measure(r, dtheta, dv)
         strapdown.integrate(self.x[r], mt, mv, self.dt, self.out_every, out, *self.vert)
 
 
-def stream(batch: Batch, duration, chunk_s=600.0, workers=None):
-    """Yield a :class:`Chunk` per chunk of IMU samples until ``duration`` [s] is integrated."""
+def stream(batch: Batch, duration, chunk_s=600.0, workers=None, truth_stream=None):
+    """Yield a :class:`Chunk` per chunk of IMU samples until ``duration`` [s] is integrated.
+
+    ``truth_stream`` continues a :class:`TruthStream` already advanced (for example
+    past an alignment); by default a new one starts at t = 0.
+    """
     dt = batch.dt
     n_total = int(round(duration / dt))
     if abs(n_total * dt - duration) > 1e-9 * max(1.0, duration):
         raise ValueError(f"duration {duration} s is not a whole number of IMU samples of {dt} s")
     n_chunk = max(1, int(round(chunk_s / dt)))
-    truth_stream = TruthStream(batch.trajectory, dt, batch.out_every)
+    if truth_stream is None:
+        truth_stream = TruthStream(batch.trajectory, dt, batch.out_every)
+    k_start = truth_stream.k
     workers = workers or default_workers()
     with ThreadPoolExecutor(max_workers=max(1, workers)) as pool:
         k = 0
@@ -94,7 +111,7 @@ def stream(batch: Batch, duration, chunk_s=600.0, workers=None):
             dtheta, dv, truth = pending.result()
             if k + n < n_total:
                 pending = pool.submit(truth_stream.next, min(n_chunk, n_total - k - n))
-            m = strapdown.n_records(k, n, batch.out_every)
+            m = strapdown.n_records(k_start + k, n, batch.out_every)
             nav = np.empty((batch.runs, m, strapdown.N_OUT))
             list(pool.map(lambda r: batch.step_run(r, dtheta, dv, nav[r]), range(batch.runs)))
             k += n

@@ -91,6 +91,24 @@ def correct(x, dphi=None, dv=None, dpos=None):
         x[..., COS_LAT] = np.cos(x[..., LAT])
 
 
+@njit(cache=True, nogil=True)
+def correct_state(x, dphi, dv, dpos):
+    """Compiled twin of :func:`correct` for one state: dphi, dv, dpos (3,) are subtracted."""
+    b0, b1, b2, b3 = _rotvec_quat(dphi[0], dphi[1], dphi[2])
+    q0, q1, q2, q3 = x[0], x[1], x[2], x[3]
+    r0 = b0 * q0 - b1 * q1 - b2 * q2 - b3 * q3
+    r1 = b0 * q1 + b1 * q0 + b2 * q3 - b3 * q2
+    r2 = b0 * q2 - b1 * q3 + b2 * q0 + b3 * q1
+    r3 = b0 * q3 + b1 * q2 - b2 * q1 + b3 * q0
+    nq = np.sqrt(r0 * r0 + r1 * r1 + r2 * r2 + r3 * r3)
+    x[0], x[1], x[2], x[3] = r0 / nq, r1 / nq, r2 / nq, r3 / nq
+    for i in range(3):
+        x[4 + i] -= dv[i]
+        x[16 + i] -= dv[i]
+        x[7 + i] -= dpos[i]
+    x[21], x[22] = np.sin(x[7]), np.cos(x[7])
+
+
 @njit(cache=True, inline="always")
 def _rotvec_quat(x, y, z):
     """Quaternion of a rotation vector: short series below 1e-2 rad (error < 1e-17)."""

@@ -184,3 +184,13 @@ def test_correction_interface_removes_errors():
     np.testing.assert_allclose(x[strapdown.V], ref[strapdown.V], atol=1e-15)
     assert x[strapdown.LAT] == pytest.approx(ref[strapdown.LAT], abs=1e-16)
     assert x[strapdown.SIN_LAT] == np.sin(x[strapdown.LAT])
+
+
+def test_compiled_correction_equals_numpy_correction():
+    rng = np.random.default_rng(8)
+    x = strapdown.initial_state(0.6, 0.1, 5.0, [1.0, -2.0, 0.1], rng.standard_normal(4))
+    dphi, dv, dpos = rng.standard_normal((3, 3)) * [[1e-3], [0.1], [1e-5]]
+    a, b = x.copy(), x.copy()
+    strapdown.correct(a, dphi, dv, dpos)
+    strapdown.correct_state(b, dphi, dv, dpos)
+    np.testing.assert_allclose(b, a, rtol=1e-14, atol=1e-15)
