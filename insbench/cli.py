@@ -67,6 +67,16 @@ def _nonnegative(text):
     return x
 
 
+def _nonnegative_int(text):
+    try:
+        x = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {text!r}")
+    if x < 0 or x > 100_000:
+        raise argparse.ArgumentTypeError(f"expected a whole number in 0..100000, got {text!r}")
+    return x
+
+
 def _print_table(title, rows):
     print(title)
     width = max(len(r[0]) for r in rows)
@@ -162,6 +172,101 @@ def covariance(args):
     return 0
 
 
+def _load(path):
+    from .scenario import ScenarioError, load
+    try:
+        return load(path)
+    except ScenarioError as e:
+        sys.stderr.write(f"insbench: error: {e}\n")
+        raise SystemExit(2)
+
+
+def validate(args):
+    """Check scenario files; one line per file."""
+    from .scenario import ScenarioError, load
+    bad = 0
+    for f in args.files:
+        try:
+            sc = load(f)
+            print(f"{f}: ok ({sc.name}, sha256 {sc.sha256()[:12]})")
+        except ScenarioError as e:
+            sys.stderr.write(f"insbench: error: {e}\n")
+            bad += 1
+    return 2 if bad else 0
+
+
+def schema(args):
+    from .scenario import json_schema
+    print(json.dumps(json_schema(), indent=1))
+    return 0
+
+
+def _cluster(args):
+    return args.scheduler or ("local" if args.cluster == "local" else "processes")
+
+
+def _study_errors(call):
+    from .montecarlo import OutputError
+    try:
+        return call()
+    except OutputError as e:
+        sys.stderr.write(f"insbench: error: {e}\n")
+        raise SystemExit(2)
+
+
+def run_cmd(args):
+    """Covariance, Monte-Carlo and index of one scenario."""
+    from . import study
+    sc = _load(args.scenario)
+    if args.runs is not None:
+        sc = sc.with_analysis(runs=args.runs)
+    out = args.out or sc.outputs.dir or f"results/{sc.name}"
+    s = _study_errors(lambda: study.run_scenario(
+        sc, out, mc=not args.no_mc, workers=args.workers, cluster=_cluster(args),
+        progress=not args.quiet, force=args.force))
+    t = s["trms_nmi"]
+
+    def f(x):
+        return "-" if x is None else f"{x:.4f} nmi"
+    if not args.json:
+        rows = [("covariance", f(t["covariance"])),
+                ("Monte-Carlo", f(t["monte_carlo"]) + (
+                    "" if t["monte_carlo"] is None else
+                    f" +- {t['monte_carlo_stderr']:.4f} (s.e., {s['runs']} runs)")),
+                ("index eq48+eq58", f(t["index"]))]
+        _print_table(f"{sc.name}: {sc.navigation.duration_h:g} h TRMS after "
+                     f"{sc.alignment.duration_h:g} h alignment", rows)
+        if s["outputs"]:
+            print(f"  results in {out}/")
+    print(json.dumps(s)) if args.json else None
+    return 0
+
+
+def table4_cmd(args):
+    """Table 4 of the paper: every row, both error sets."""
+    from . import study
+    rows = _study_errors(lambda: study.table4(
+        runs=args.runs, out=args.out, reports=args.reports, workers=args.workers,
+        cluster=_cluster(args), progress=not args.quiet, force=args.force))
+    if args.json:
+        print(json.dumps({"rows": rows}))
+    else:
+        print(study.write_table4(rows, args.reports), end="")
+        print(f"written {args.reports}/table4.md and {args.reports}/table4.csv")
+    return 0
+
+
+def _add_mc_args(p):
+    p.add_argument("--workers", type=int, default=None, help="worker processes (default: all cores)")
+    p.add_argument("--cluster", choices=("processes", "local"), default="processes",
+                   help="local worker processes, or a dask LocalCluster on 127.0.0.1")
+    p.add_argument("--scheduler", default=None, help="address of a dask scheduler, tcp://host:port")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--force", action="store_true",
+                   help="reuse an output directory that holds another scenario's results")
+    p.add_argument("--json", action="store_true", help="last line: one JSON object")
+
+
 def _add_sensor_args(p, accel_default=30.0, gyro=True):
     p.add_argument("--lat-deg", type=_latitude, default=36.0)
     p.add_argument("--hours", type=_positive(float), default=24.0)
@@ -206,6 +311,25 @@ def main(argv=None):
     c.add_argument("--align-hours", type=_positive(float), default=1.0,
                    help="alignment before navigation (stationary or on the motion's initial course)")
     c.set_defaults(func=covariance)
+    v = sub.add_parser("validate", help="check scenario files")
+    v.add_argument("files", nargs="+")
+    v.set_defaults(func=validate)
+    sc = sub.add_parser("schema", help="print the scenario JSON Schema")
+    sc.set_defaults(func=schema)
+    r = sub.add_parser("run", help="covariance, Monte-Carlo and index of a scenario")
+    r.add_argument("scenario")
+    r.add_argument("--runs", type=_nonnegative_int, default=None)
+    r.add_argument("--no-mc", action="store_true", help="covariance (and index) only")
+    r.add_argument("--out", default=None, help="results directory (default results/<name>)")
+    _add_mc_args(r)
+    r.set_defaults(func=run_cmd)
+    t = sub.add_parser("table4", help="reproduce the paper's Table 4 (both error sets)")
+    t.add_argument("--runs", type=_nonnegative_int, default=16,
+                   help="Monte-Carlo runs per row and error set (0: covariance only)")
+    t.add_argument("--out", default="results/table4")
+    t.add_argument("--reports", default="reports")
+    _add_mc_args(t)
+    t.set_defaults(func=table4_cmd)
     args = p.parse_args(argv)
     return args.func(args)
 

@@ -4,7 +4,9 @@ Readings of the paper's wording (until the scenario files of a later issue say
 more): row 3 turns 90 deg at 13 deg/s every 2 h (clockwise, after 2 h of
 holding); rows 5 and 6 swing +-30 deg about the base course with a triangle
 wave of 30 deg per 2 h (period 8 h); row 6 adds a steady 360 deg/48 h turn;
-row 7 turns 180 deg at a constant rate during the first hour; row 2 ("navigate at
+rows 4 and 6 turn counter-clockwise (to port; the paper gives no sense, and
+the sense matters, see scenarios/table4/row4_*.yaml); row 7 turns 180 deg at a
+constant rate during the first hour; row 2 ("navigate at
 180 deg") turns 180 deg at 13 deg/s, like row 3, as soon as navigation starts.  The sea-state
 case (roll 5 deg/10 s, pitch 2 deg/7 s, heave 1 m/8 s) is not in the paper.
 """
@@ -28,11 +30,11 @@ def table4_motions(lat=36.0 * u.DEG, lon=0.0):
         "turn90_every_2h": tr.MotionProfile(lat=lat, lon=lon, heading_segments=(
             tr.Repeat((tr.Hold(7200.0), tr.TurnBy(90 * u.DEG, 13 * u.DEG)), 12),)),
         "10kn_360deg_per_24h": tr.MotionProfile(lat=lat, lon=lon, speed=kn10, heading_segments=(
-            tr.Turn(2 * math.pi / day, day),)),
+            tr.Turn(-2 * math.pi / day, day),)),
         "10kn_swing_30deg": tr.MotionProfile(lat=lat, lon=lon, speed=kn10, heading_segments=(swing,)),
         "10kn_360deg_per_48h_with_swing": tr.MotionProfile(
             lat=lat, lon=lon, speed=kn10,
-            heading_segments=(tr.Swing(30 * u.DEG, 8 * 3600.0, day, drift_rate=math.pi / day),)),
+            heading_segments=(tr.Swing(30 * u.DEG, 8 * 3600.0, day, drift_rate=-math.pi / day),)),
         "10kn_180deg_in_1h": tr.MotionProfile(lat=lat, lon=lon, speed=kn10, heading_segments=(
             tr.TurnBy(math.pi, math.pi / 3600.0),)),
         "10kn_sea_state": tr.MotionProfile(

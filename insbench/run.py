@@ -172,12 +172,13 @@ def align_and_navigate(trajectory, spec: ImuSpec, errors: ImuErrors, imu_rngs, a
 
 
 def covariance_run(trajectory, spec: ImuSpec, config: al.AlignmentConfig, navigate, step=10.0,
-                   alignment="filter", layout=None):
+                   alignment="filter", layout=None, full_at=()):
     """Covariance analysis of the same phases; TRMS counted from the end of the alignment.
 
     ``alignment``: "filter" (the fine-alignment filter's covariance, cross-covariances
     with the sensor states kept), "independent" (the self-alignment attitude errors
     taken independent of the biases, as the paper's eq 48 does) or "none".
+    ``full_at``: times [s, from t = 0] at which the full covariance is kept.
     Returns (CovarianceResult of the navigation phase, FilterSequence or None).
     """
     layout = layout or em.StateLayout.from_spec(spec)
@@ -195,5 +196,5 @@ def covariance_run(trajectory, spec: ImuSpec, config: al.AlignmentConfig, naviga
     else:
         raise ValueError(f"unknown alignment option {alignment!r}")
     res = cov.analyse(trajectory, spec, navigate, step, P0=P0, layout=layout,
-                      t_start=config.duration)
+                      t_start=config.duration, full_at=full_at)
     return res, seq

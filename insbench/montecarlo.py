@@ -1,0 +1,270 @@
+"""Monte-Carlo runner: batches of align-then-navigate runs, local processes or dask, resumable.
+
+Reproducibility: run i draws everything from ``SeedSequence(seed, spawn_key=(i, 0))``
+(IMU errors) and ``(i, 1)`` (aiding noise) -- the children ``SeedSequence(seed).spawn``
+would give -- so a run's numbers depend on its index only, not on the batch it is in,
+the number of workers, or the order batches finish.
+
+Storage (``out/``): each finished batch is written at once to ``runs/batch_<first>_<last>.npz``
+(temporary name, then renamed) with the scenario hash and a checksum of its arrays; a
+rerun verifies and keeps those and computes only what is missing or damaged.  The
+per-run histories are kept decimated (``outputs.decimation_s``), never at the IMU or
+output rate.  At the end: ``envelopes.parquet`` (per epoch and series: mean, std and
+the scenario's percentiles), ``runs.parquet`` (per run: TRMS, final and maximum radial
+error), ``scenario.yaml`` and ``scenario.sha256``, ``summary.json``.
+"""
+
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+import hashlib
+import json
+import multiprocessing
+import os
+from pathlib import Path
+import sys
+
+import numpy as np
+import pandas as pd
+
+from . import imu_model, metrics, run as run_mod, units as u
+from .scenario import Scenario
+
+SERIES = ("north", "east", "radial", "v_N", "v_E", "phi_N", "phi_E", "phi_D")
+FORMAT = 1  # batch file format version
+
+
+class OutputError(RuntimeError):
+    """The output directory cannot be used (one-line message)."""
+
+
+def run_streams(seed, i):
+    """(imu, aiding) Generators of run i."""
+    return (np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(i, 0))),
+            np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(i, 1))))
+
+
+def run_batch(scenario_json, run_ids, threads=1):
+    """Simulate the runs ``run_ids`` of a scenario (given as JSON); returns a dict of arrays."""
+    sc = Scenario.model_validate_json(scenario_json)
+    traj, spec, config = sc.trajectory(), sc.imu_spec(), sc.alignment_config()
+    streams = [run_streams(sc.analysis.seed, i) for i in run_ids]
+    imu = [s[0] for s in streams]
+    aid = [s[1] for s in streams]
+    errors = imu_model.draw(spec, imu)
+    res = run_mod.align_and_navigate(traj, spec, errors, imu, aid, config,
+                                     sc.navigate_s, sc.dt, sc.out_every, workers=threads)
+    e = res.errors()
+    every = int(round(sc.outputs.decimation_s / sc.imu.output_interval_s))
+    phi = e["phi"]
+    hist = dict(north=e["north"], east=e["east"], radial=e["radial"], v_N=e["v_N"], v_E=e["v_E"],
+                phi_N=phi[..., 0], phi_E=phi[..., 1], phi_D=phi[..., 2])
+    out = {k: np.ascontiguousarray(v[:, ::every]) for k, v in hist.items()}
+    out["t"] = res.truth[::every, 0] - config.duration
+    out["run"] = np.asarray(run_ids, dtype=np.int64)
+    out["trms"] = metrics.trms(e["north"], e["east"])
+    out["final_radial"] = e["radial"][:, -1]
+    out["max_radial"] = e["radial"].max(axis=1)
+    # the run's drawn sensor constants, for analyses conditioned on them
+    out["b_g"], out["b_a"] = errors.b_g, errors.b_a
+    out["K_g"], out["K_a"] = errors.K_g, errors.K_a
+    return out
+
+
+def _checksum(arrays):
+    h = hashlib.sha256()
+    for k in sorted(arrays):
+        h.update(k.encode())
+        h.update(np.ascontiguousarray(arrays[k]).tobytes())
+    return h.hexdigest()
+
+
+def _write_atomic(path: Path, write):
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    write(tmp)
+    os.replace(tmp, path)
+
+
+def save_batch(path: Path, result, sha):
+    meta = np.array(json.dumps({"format": FORMAT, "scenario_sha256": sha,
+                                "checksum": _checksum(result)}))
+    def write(p):
+        with open(p, "wb") as f:
+            np.savez(f, meta=meta, **result)
+    _write_atomic(path, write)
+
+
+def load_batch(path: Path, sha, run_ids):
+    """The batch's arrays, or None if missing, damaged, of another scenario or other runs."""
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            meta = json.loads(str(z["meta"]))
+            arrays = {k: z[k] for k in z.files if k != "meta"}
+    except Exception:
+        return None
+    if (meta.get("format") != FORMAT or meta.get("scenario_sha256") != sha
+            or meta.get("checksum") != _checksum(arrays)
+            or list(arrays.get("run", [])) != list(run_ids)):
+        return None
+    return arrays
+
+
+def batches(runs, size):
+    return [list(range(i, min(i + size, runs))) for i in range(0, runs, size)]
+
+
+def _batch_path(out: Path, ids):
+    return out / "runs" / f"batch_{ids[0]:06d}_{ids[-1]:06d}.npz"
+
+
+def prepare_output(out: Path, sc: Scenario, force=False):
+    """Create ``out`` for this scenario; refuse one holding another scenario's results."""
+    sha = sc.sha256()
+    marker = out / "scenario.sha256"
+    if marker.exists():
+        old = marker.read_text().strip()
+        if old != sha and not force:
+            raise OutputError(f"{out}: holds results of another scenario (sha256 {old[:12]}, this "
+                              f"one {sha[:12]}); choose another --out or pass --force")
+        if old != sha:
+            for f in (out / "runs").glob("batch_*.npz"):
+                f.unlink()
+    (out / "runs").mkdir(parents=True, exist_ok=True)
+    _write_atomic(out / "scenario.yaml", lambda p: p.write_text(_yaml(sc)))
+    _write_atomic(marker, lambda p: p.write_text(sha + "\n"))
+    return sha
+
+
+def _yaml(sc):
+    import yaml
+    return yaml.safe_dump(sc.model_dump(mode="json"), sort_keys=False)
+
+
+@dataclass
+class MonteCarloResult:
+    runs: pd.DataFrame  # per run
+    envelopes: pd.DataFrame  # per epoch and series
+    trms_m: float  # ensemble TRMS
+    trms_stderr_m: float
+
+    @property
+    def n(self):
+        return len(self.runs)
+
+
+def _executor(kind, workers):
+    if kind == "processes":
+        if workers == 1:
+            return None
+        return ProcessPoolExecutor(max_workers=workers,
+                                   mp_context=multiprocessing.get_context("spawn"))
+    from dask.distributed import Client, LocalCluster
+    if kind == "local":
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, host="127.0.0.1",
+                               dashboard_address=None, processes=True)
+        return Client(cluster)
+    return Client(kind, timeout="10s")
+
+
+def simulate(sc: Scenario, out: Path, workers=None, cluster="processes", batch_size=None,
+             progress=True, force=False):
+    """Run (or resume) the scenario's Monte-Carlo; returns a :class:`MonteCarloResult`.
+
+    cluster: "processes" (local worker processes), "local" (a dask LocalCluster on
+    127.0.0.1, no dashboard) or a dask scheduler address "tcp://host:port".
+    """
+    out = Path(out)
+    runs = sc.analysis.runs
+    workers = workers or sc.analysis.workers or os.cpu_count() or 1
+    sha = prepare_output(out, sc, force)
+    size = batch_size or max(1, min(32, -(-runs // workers)))  # one truth per batch
+    todo, done = [], {}
+    for ids in batches(runs, size):
+        got = load_batch(_batch_path(out, ids), sha, ids)
+        if got is None:
+            todo.append(ids)
+        else:
+            done[ids[0]] = got
+    text = sc.canonical_json()
+    bar = _progress(len(todo), runs, progress)
+    ex = _executor(cluster, workers) if todo else None
+    try:
+        if ex is None:
+            for ids in todo:
+                res = run_batch(text, ids, threads=workers)
+                save_batch(_batch_path(out, ids), res, sha)
+                done[ids[0]] = res
+                bar.update(len(ids))
+        elif cluster == "processes":
+            futures = {ex.submit(run_batch, text, ids): ids for ids in todo}
+            for f in as_completed(futures):
+                ids = futures[f]
+                res = f.result()
+                save_batch(_batch_path(out, ids), res, sha)
+                done[ids[0]] = res
+                bar.update(len(ids))
+        else:
+            from dask.distributed import as_completed as dask_completed
+            futures = ex.map(run_batch, [text] * len(todo), todo, pure=False)
+            index = {f.key: ids for f, ids in zip(futures, todo)}
+            for f in dask_completed(futures):
+                ids = index[f.key]
+                res = f.result()
+                save_batch(_batch_path(out, ids), res, sha)
+                done[ids[0]] = res
+                bar.update(len(ids))
+    finally:
+        bar.close()
+        if ex is not None:
+            if cluster == "processes":
+                ex.shutdown(cancel_futures=True)
+            else:
+                cl = getattr(ex, "cluster", None)
+                ex.close()
+                if cluster == "local" and cl is not None:
+                    cl.close()
+    return summarise(sc, [done[k] for k in sorted(done)], out)
+
+
+class _NoBar:
+    def update(self, n):
+        pass
+
+    def close(self):
+        pass
+
+
+def _progress(n_batches, runs, enabled):
+    if not enabled or not n_batches or not sys.stderr.isatty():
+        return _NoBar()
+    from tqdm import tqdm
+    return tqdm(total=runs, unit="run", desc="Monte-Carlo", file=sys.stderr)
+
+
+def summarise(sc: Scenario, results, out: Path = None):
+    """Per-epoch envelopes and per-run summaries from batch results (in run order)."""
+    t = results[0]["t"]
+    runs_df = pd.DataFrame({
+        "run": np.concatenate([r["run"] for r in results]),
+        "trms_m": np.concatenate([r["trms"] for r in results]),
+        "final_radial_m": np.concatenate([r["final_radial"] for r in results]),
+        "max_radial_m": np.concatenate([r["max_radial"] for r in results]),
+    })
+    runs_df["trms_nmi"] = runs_df["trms_m"] / u.NMI
+    rows = []
+    pct = sc.analysis.percentiles
+    for name in SERIES:
+        x = np.concatenate([r[name] for r in results])  # (runs, epochs), decimated
+        env = {"t_h": t / 3600.0, "series": name, "mean": x.mean(axis=0),
+               "std": x.std(axis=0, ddof=1) if len(x) > 1 else np.zeros(len(t))}
+        for p, v in zip(pct, np.percentile(x, pct, axis=0)):
+            env[f"p{p:g}"] = v
+        rows.append(pd.DataFrame(env))
+    env_df = pd.concat(rows, ignore_index=True)
+    ms = runs_df["trms_m"].to_numpy() ** 2
+    trms = float(np.sqrt(ms.mean()))
+    se = float(0.5 * trms * ms.std(ddof=1) / ms.mean() / np.sqrt(len(ms))) if len(ms) > 1 else np.nan
+    res = MonteCarloResult(runs=runs_df, envelopes=env_df, trms_m=trms, trms_stderr_m=se)
+    if out is not None:
+        _write_atomic(out / "runs.parquet", lambda p: runs_df.to_parquet(p, index=False))
+        _write_atomic(out / "envelopes.parquet", lambda p: env_df.to_parquet(p, index=False))
+    return res
