@@ -165,6 +165,80 @@ def _executor(kind, workers):
     return Client(kind, timeout="10s")
 
 
+@dataclass
+class Job:
+    """One scenario's Monte-Carlo: its batches still to run and those already on disk."""
+    sc: Scenario
+    out: Path
+    sha: str
+    todo: list
+    done: dict
+
+    @property
+    def text(self):
+        return self.sc.canonical_json()
+
+
+def prepare_job(sc: Scenario, out, workers, batch_size=None, force=False):
+    """Check/create the output directory and find which batches exist and are sound."""
+    out = Path(out)
+    runs = sc.analysis.runs
+    sha = prepare_output(out, sc, force)
+    # large batches: every run of a batch shares one truth trajectory
+    size = batch_size or max(1, min(64, -(-runs // workers)))
+    job = Job(sc, out, sha, [], {})
+    for ids in batches(runs, size):
+        got = load_batch(_batch_path(out, ids), sha, ids)
+        if got is None:
+            job.todo.append(ids)
+        else:
+            job.done[ids[0]] = got
+    return job
+
+
+def execute(jobs, workers, cluster="processes", progress=True):
+    """Run every job's missing batches on one executor, saving each batch as it finishes."""
+    tasks = [(job, ids) for job in jobs for ids in job.todo]
+    bar = _progress(len(tasks), sum(len(ids) for _, ids in tasks), progress)
+
+    def finish(job, ids, res):
+        save_batch(_batch_path(job.out, ids), res, job.sha)
+        job.done[ids[0]] = res
+        job.todo.remove(ids)
+        bar.update(len(ids))
+    ex = _executor(cluster, workers) if tasks else None
+    try:
+        if ex is None:
+            for job, ids in tasks:
+                finish(job, ids, run_batch(job.text, ids, threads=workers))
+        elif cluster == "processes":
+            futures = {ex.submit(run_batch, job.text, ids): (job, ids) for job, ids in tasks}
+            for f in as_completed(futures):
+                finish(*futures[f], f.result())
+        else:
+            from dask.distributed import as_completed as dask_completed
+            futures = ex.map(run_batch, [job.text for job, _ in tasks], [ids for _, ids in tasks],
+                             pure=False)
+            index = {f.key: t for f, t in zip(futures, tasks)}
+            for f in dask_completed(futures):
+                finish(*index[f.key], f.result())
+    finally:
+        bar.close()
+        _close(ex, cluster)
+
+
+def _close(ex, cluster):
+    if ex is None:
+        return
+    if cluster == "processes":
+        ex.shutdown(cancel_futures=True)
+        return
+    cl = getattr(ex, "cluster", None)
+    ex.close()
+    if cluster == "local" and cl is not None:
+        cl.close()
+
+
 def simulate(sc: Scenario, out: Path, workers=None, cluster="processes", batch_size=None,
              progress=True, force=False):
     """Run (or resume) the scenario's Monte-Carlo; returns a :class:`MonteCarloResult`.
@@ -172,57 +246,14 @@ def simulate(sc: Scenario, out: Path, workers=None, cluster="processes", batch_s
     cluster: "processes" (local worker processes), "local" (a dask LocalCluster on
     127.0.0.1, no dashboard) or a dask scheduler address "tcp://host:port".
     """
-    out = Path(out)
-    runs = sc.analysis.runs
     workers = workers or sc.analysis.workers or os.cpu_count() or 1
-    sha = prepare_output(out, sc, force)
-    size = batch_size or max(1, min(32, -(-runs // workers)))  # one truth per batch
-    todo, done = [], {}
-    for ids in batches(runs, size):
-        got = load_batch(_batch_path(out, ids), sha, ids)
-        if got is None:
-            todo.append(ids)
-        else:
-            done[ids[0]] = got
-    text = sc.canonical_json()
-    bar = _progress(len(todo), runs, progress)
-    ex = _executor(cluster, workers) if todo else None
-    try:
-        if ex is None:
-            for ids in todo:
-                res = run_batch(text, ids, threads=workers)
-                save_batch(_batch_path(out, ids), res, sha)
-                done[ids[0]] = res
-                bar.update(len(ids))
-        elif cluster == "processes":
-            futures = {ex.submit(run_batch, text, ids): ids for ids in todo}
-            for f in as_completed(futures):
-                ids = futures[f]
-                res = f.result()
-                save_batch(_batch_path(out, ids), res, sha)
-                done[ids[0]] = res
-                bar.update(len(ids))
-        else:
-            from dask.distributed import as_completed as dask_completed
-            futures = ex.map(run_batch, [text] * len(todo), todo, pure=False)
-            index = {f.key: ids for f, ids in zip(futures, todo)}
-            for f in dask_completed(futures):
-                ids = index[f.key]
-                res = f.result()
-                save_batch(_batch_path(out, ids), res, sha)
-                done[ids[0]] = res
-                bar.update(len(ids))
-    finally:
-        bar.close()
-        if ex is not None:
-            if cluster == "processes":
-                ex.shutdown(cancel_futures=True)
-            else:
-                cl = getattr(ex, "cluster", None)
-                ex.close()
-                if cluster == "local" and cl is not None:
-                    cl.close()
-    return summarise(sc, [done[k] for k in sorted(done)], out)
+    job = prepare_job(sc, out, workers, batch_size, force)
+    execute([job], workers, cluster, progress)
+    return finish_job(job)
+
+
+def finish_job(job: Job):
+    return summarise(job.sc, [job.done[k] for k in sorted(job.done)], job.out)
 
 
 class _NoBar:

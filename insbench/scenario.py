@@ -16,6 +16,7 @@ what was expected and what was found.  ``insbench validate`` and every command t
 reads a scenario print that line and exit with status 2.
 """
 
+import difflib
 import hashlib
 import json
 import math
@@ -59,7 +60,7 @@ class Imu(_Model):
     def _whole_samples(self):
         n = self.output_interval_s * self.rate_hz
         if abs(n - round(n)) > 1e-9 * n or round(n) < 1:
-            raise ValueError(f"output_interval_s {self.output_interval_s:g} must be a whole number "
+            raise ValueError(f"output_interval_s = {self.output_interval_s:g} s must be a whole number "
                              f"of IMU samples (1/{self.rate_hz:g} s)")
         return self
 
@@ -150,7 +151,7 @@ PRESETS = {
 
 class Errors(_Model):
     """``set``: "section4" uses the ``section4`` terms (or the preset); "all" adds the terms
-    given in ``additional`` (scale factors, misalignments, ...), overriding where both give one."""
+    given in ``additional`` (scale factors, misalignments, ...)."""
     set: Literal["section4", "all"] = "section4"
     preset: Optional[Literal["paper_section4"]] = None
     section4: Optional[ErrorTerms] = None
@@ -163,11 +164,15 @@ class Errors(_Model):
         return self
 
     def terms(self):
+        """The error terms in effect.  An ``additional`` value replaces the section-4 one when
+        it differs from the schema default (so the result survives a JSON round trip)."""
         base = PRESETS[self.preset] if self.preset else self.section4
         if self.set == "section4":
             return base
         merged = base.model_dump()
-        merged.update({k: getattr(self.additional, k) for k in self.additional.model_fields_set})
+        for k, v in self.additional.model_dump().items():
+            if v != ErrorTerms.model_fields[k].default:
+                merged[k] = v
         return ErrorTerms(**merged)
 
 
@@ -186,7 +191,7 @@ class Alignment(_Model):
     @model_validator(mode="after")
     def _coarse_inside(self):
         if self.coarse_s >= self.duration_h * 3600.0:
-            raise ValueError(f"coarse_s {self.coarse_s:g} must be shorter than duration_h "
+            raise ValueError(f"coarse_s = {self.coarse_s:g} s must be shorter than duration_h = "
                              f"{self.duration_h:g} h")
         return self
 
@@ -330,17 +335,29 @@ def _describe(value):
     return text if len(text) <= 60 else text[:57] + "..."
 
 
+_TAGS = ("hold", "turn", "turn_by", "swing", "repeat")
+
+
+def _loc(e):
+    return [x for x in e["loc"] if not (isinstance(x, str) and x in _TAGS)]
+
+
 def _one_line(path, err: ValidationError):
-    e = err.errors()[0]
-    loc = ".".join(str(x) for x in e["loc"] if not (isinstance(x, str) and x in (
-        "hold", "turn", "turn_by", "swing", "repeat")))
+    """The first problem as one line; an unknown key first, with the near miss if any."""
+    errors = sorted(err.errors(), key=lambda e: e["type"] != "extra_forbidden")
+    e = errors[0]
+    loc = _loc(e)
+    field = ".".join(str(x) for x in loc)
+    extra = f" (and {len(errors) - 1} more)" if len(errors) > 1 else ""
+    if e["type"] == "extra_forbidden":
+        missing = [str(_loc(m)[-1]) for m in errors
+                   if m["type"] == "missing" and _loc(m)[:-1] == loc[:-1]]
+        near = difflib.get_close_matches(str(loc[-1]), missing, n=1)
+        hint = f"; did you mean {near[0]!r}?" if near else " (not in the schema; see `insbench schema`)"
+        return f"{path}: {field}: unknown key{hint}{extra}"
     msg = e["msg"].replace("Value error, ", "")
     found = "" if e["type"] in ("missing", "value_error") else f", found {_describe(e.get('input'))}"
-    extra = f" (and {err.error_count() - 1} more)" if err.error_count() > 1 else ""
-    field = loc or "(top level)"
-    if e["type"] == "extra_forbidden":
-        return f"{path}: {field}: unknown key (not in the schema; see `insbench schema`){extra}"
-    return f"{path}: {field}: {msg}{found}{extra}"
+    return f"{path}: {field + ': ' if field else ''}{msg}{found}{extra}"
 
 
 def load(path):

@@ -7,6 +7,7 @@ they apply: stationary, no manoeuvre, the section-4 error terms).
 
 import glob
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -40,19 +41,13 @@ def index_trms(sc: Scenario):
                         ix.eq58(t.arw_dpsh * u.DPSH, lat, T)))
 
 
-def run_scenario(sc: Scenario, out, mc=True, workers=None, cluster="processes", progress=True,
-                 force=False):
-    """Covariance, Monte-Carlo (unless ``mc`` is false or runs = 0) and index; a summary dict."""
-    out = Path(out)
-    cov_m, _ = covariance_trms(sc)
-    idx_m = index_trms(sc)
+def _summary(sc, cov_m, idx_m, res=None, out=None):
     summary = {"scenario": sc.name, "sha256": sc.sha256(), "runs": 0,
                "trms_nmi": {"covariance": cov_m / u.NMI, "monte_carlo": None,
                             "monte_carlo_stderr": None,
                             "index": None if idx_m is None else idx_m / u.NMI},
                "outputs": {}}
-    if mc and sc.analysis.runs > 0:
-        res = montecarlo.simulate(sc, out, workers, cluster, progress=progress, force=force)
+    if res is not None:
         summary["runs"] = res.n
         summary["trms_nmi"]["monte_carlo"] = res.trms_m / u.NMI
         summary["trms_nmi"]["monte_carlo_stderr"] = res.trms_stderr_m / u.NMI
@@ -64,6 +59,30 @@ def run_scenario(sc: Scenario, out, mc=True, workers=None, cluster="processes", 
     return summary
 
 
+def run_scenarios(scenarios, outs, mc=True, workers=None, cluster="processes", progress=True,
+                  force=False):
+    """Covariance, Monte-Carlo (all scenarios' batches on one executor) and index; summaries."""
+    outs = [Path(o) for o in outs]
+    workers = workers or os.cpu_count() or 1
+    jobs = [montecarlo.prepare_job(sc, o, sc.analysis.workers or workers, force=force)
+            if mc and sc.analysis.runs > 0 else None for sc, o in zip(scenarios, outs)]
+    live = [j for j in jobs if j is not None]
+    if live:
+        montecarlo.execute(live, workers, cluster, progress)
+    summaries = []
+    for sc, out, job in zip(scenarios, outs, jobs):
+        cov_m, _ = covariance_trms(sc)
+        res = montecarlo.finish_job(job) if job is not None else None
+        summaries.append(_summary(sc, cov_m, index_trms(sc), res, out))
+    return summaries
+
+
+def run_scenario(sc: Scenario, out, mc=True, workers=None, cluster="processes", progress=True,
+                 force=False):
+    """Covariance, Monte-Carlo (unless ``mc`` is false or runs = 0) and index; a summary dict."""
+    return run_scenarios([sc], [out], mc, workers, cluster, progress, force)[0]
+
+
 def table4_scenarios():
     """[(row, Scenario)] of scenarios/table4, in row order."""
     files = sorted(glob.glob(str(SCENARIO_DIR / "table4" / "row*.yaml")))
@@ -73,19 +92,20 @@ def table4_scenarios():
 def table4(runs=16, out="results/table4", reports="reports", workers=None, cluster="processes",
            progress=True, force=False):
     """Every row and both error sets; writes reports/table4.md and .csv; returns the rows."""
+    cases = [(row, which, base.with_errors_set(which).with_analysis(runs=runs))
+             for row, base in table4_scenarios() for which in ("section4", "all")]
+    summaries = run_scenarios([c[2] for c in cases],
+                              [Path(out) / f"row{row}_{which}" for row, which, _ in cases],
+                              mc=runs > 0, workers=workers, cluster=cluster, progress=progress,
+                              force=force)
     rows = []
-    for row, base in table4_scenarios():
-        for which in ("section4", "all"):
-            sc = base.with_errors_set(which).with_analysis(runs=runs)
-            s = run_scenario(sc, Path(out) / f"row{row}_{which}", mc=runs > 0, workers=workers,
-                             cluster=cluster, progress=progress, force=force)
-            t = s["trms_nmi"]
-            paper = PAPER_TABLE4[row][which == "all"]
-            rows.append({"row": row, "errors": which, "paper_nmi": paper,
-                         "covariance_nmi": t["covariance"], "monte_carlo_nmi": t["monte_carlo"],
-                         "monte_carlo_stderr_nmi": t["monte_carlo_stderr"], "runs": s["runs"],
-                         "covariance_vs_paper": t["covariance"] / paper - 1.0,
-                         "scenario": sc.name})
+    for (row, which, sc), s in zip(cases, summaries):
+        t = s["trms_nmi"]
+        paper = PAPER_TABLE4[row][which == "all"]
+        rows.append({"row": row, "errors": which, "paper_nmi": paper,
+                     "covariance_nmi": t["covariance"], "monte_carlo_nmi": t["monte_carlo"],
+                     "monte_carlo_stderr_nmi": t["monte_carlo_stderr"], "runs": s["runs"],
+                     "covariance_vs_paper": t["covariance"] / paper - 1.0, "scenario": sc.name})
     write_table4(rows, reports)
     return rows
 

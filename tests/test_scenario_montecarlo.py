@@ -49,6 +49,14 @@ def test_table4_files_cover_every_row_and_build_the_motions():
     assert sc.imu_spec().gyro.scale_factor == 0.0
 
 
+@pytest.mark.parametrize("which", ["section4", "all"])
+def test_scenario_survives_the_json_round_trip_to_the_workers(which):
+    sc = scenario.load(ROOT / "scenarios/table4/row3_turn90_every_2h.yaml").with_errors_set(which)
+    back = scenario.Scenario.model_validate_json(sc.canonical_json())
+    assert back == sc and back.imu_spec() == sc.imu_spec()
+    assert back.imu_spec().gyro.bias == pytest.approx(0.0011 * u.DPH)
+
+
 def test_sha256_ignores_formatting():
     text = (ROOT / "scenarios/table4/row1_stationary.yaml").read_text()
     a = scenario.loads(text)
@@ -134,12 +142,13 @@ def test_cli_run_json(tiny, tmp_path, capsys):
 
 # ------------------------------------------------------------------ CI Monte-Carlo checks
 
-def _ci_runs(row, tmp_path, runs=64):
-    sc = small(dict(study.table4_scenarios())[row], runs=runs, nav_h=6.0, align_h=1.0)
+def _ci_runs(row, which, tmp_path, runs=64):
+    sc = small(dict(study.table4_scenarios())[row].with_errors_set(which), runs=runs, nav_h=6.0,
+               align_h=1.0)
     res = montecarlo.simulate(sc, tmp_path, workers=2, progress=False)
     files = sorted((tmp_path / "runs").glob("*.npz"))
     data = {k: np.concatenate([np.load(f)[k] for f in files])
-            for k in ("north", "east", "b_g", "b_a")}
+            for k in ("north", "east", "b_g", "b_a", "K_g", "K_a")}
     t = np.load(files[0])["t"]
     align = sc.alignment_config().duration
     hours = (2, 4, 6)
@@ -148,9 +157,29 @@ def _ci_runs(row, tmp_path, runs=64):
     return sc, res, data, t, c, hours, align
 
 
-@pytest.fixture(scope="module", params=[2, 3])
+@pytest.fixture(scope="module", params=[(2, "section4"), (3, "section4"), (3, "all")],
+                ids=["row2", "row3", "row3-all-errors"])
 def ci_runs(request, tmp_path_factory):
-    return (request.param,) + _ci_runs(request.param, tmp_path_factory.mktemp(f"ci{request.param}"))
+    row, which = request.param
+    return (row,) + _ci_runs(row, which, tmp_path_factory.mktemp(f"ci{row}{which}"))
+
+
+def _sensor_values(layout, d):
+    """Each run's drawn sensor constants in the layout's state order (n_runs, n_sensor)."""
+    from insbench.errormodel import OFFDIAG
+    cols = []
+    for name, _, size in layout.blocks:
+        triad = "g" if name.endswith("_g") else "a"
+        K = d[f"K_{triad}"]
+        if name.startswith("b_"):
+            cols.append(d[f"b_{triad}"])
+        elif name.startswith("sf_"):
+            cols.append(np.einsum("rii->ri", K) - 1.0)
+        elif name.startswith("ma_"):
+            cols.append(np.stack([K[:, i, j] for i, j in OFFDIAG], axis=1))
+        else:
+            raise AssertionError(f"no drawn values stored for {name}")
+    return np.hstack(cols)
 
 
 def test_monte_carlo_second_moments_ci(ci_runs):
@@ -181,8 +210,8 @@ def test_monte_carlo_conditioned_on_the_drawn_biases_ci(ci_runs):
     row, sc, res, d, t, c, hours, align = ci_runs
     n = len(d["north"])
     layout = c.layout
-    s_idx = np.r_[layout["b_g"], layout["b_a"]]
-    s = np.hstack([d["b_g"], d["b_a"]])  # (n, 6)
+    s_idx = np.arange(em.N_NAV, layout.n)
+    s = _sensor_values(layout, d)
     alpha = 1e-3 / 3
     lo, hi = stats.chi2.ppf([alpha / 2, 1 - alpha / 2], 2 * n)
     for hour in hours:

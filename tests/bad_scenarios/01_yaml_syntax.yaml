@@ -1,0 +1,2 @@
+name: [unclosed
+site: {lat_deg: 36}

@@ -1,0 +1,3 @@
+name: bad
+site: {lat_dg: 36.0}
+errors: {preset: paper_section4}

@@ -1,0 +1,2 @@
+name: bad
+errors: {preset: paper_section4}

@@ -1,0 +1,2 @@
+name: bad
+site: {lat_deg: 36.0}

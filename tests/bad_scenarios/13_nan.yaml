@@ -1,0 +1,3 @@
+name: bad
+site: {lat_deg: .nan}
+errors: {preset: paper_section4}

@@ -1,0 +1,3 @@
+name: bad
+site: {lat_deg: 89.5}
+errors: {preset: paper_section4}

@@ -1,0 +1,2 @@
+name: !!python/object/apply:os.system ['echo pwned']
+site: {lat_deg: 36}

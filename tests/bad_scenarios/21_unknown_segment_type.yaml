@@ -1,0 +1,6 @@
+name: bad
+site: {lat_deg: 36.0}
+errors: {preset: paper_section4}
+motion:
+  heading_segments:
+    - {type: spin, duration_h: 1}
