@@ -195,6 +195,24 @@ def validate(args):
     return 2 if bad else 0
 
 
+def view(args):
+    """Open FILE.rrd in the viewer where a display exists; otherwise say how."""
+    import os
+    import shutil
+    import subprocess
+    from pathlib import Path
+    if not Path(args.file).is_file():
+        sys.stderr.write(f"insbench: error: {args.file}: no such recording\n")
+        return 2
+    viewer = shutil.which("rerun") or str(Path(sys.executable).with_name("rerun"))
+    if os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"):
+        return subprocess.call([viewer, args.file])
+    print(f"no display here. Open it with `rerun {args.file}` on a machine with a display, or "
+          f"serve it with `rerun {args.file} --web-viewer --bind 127.0.0.1` and open the printed "
+          f"address in a browser (map tiles need a network).")
+    return 0
+
+
 def schema(args):
     from .scenario import json_schema
     print(json.dumps(json_schema(), indent=1))
@@ -206,12 +224,30 @@ def _cluster(args):
 
 
 def _study_errors(call):
-    from .montecarlo import OutputError
+    """Run a study; user-level failures become one line and an exit status."""
+    import signal
+    from .covariance import NumericalHealthError
+    from .montecarlo import OutputError, RunInterrupted
+
+    def on_term(signum, frame):
+        raise KeyboardInterrupt
+    old = signal.signal(signal.SIGTERM, on_term)
     try:
         return call()
     except OutputError as e:
         sys.stderr.write(f"insbench: error: {e}\n")
         raise SystemExit(2)
+    except RunInterrupted as e:
+        sys.stderr.write(f"insbench: stopped: {e}\n")
+        raise SystemExit(130)
+    except NumericalHealthError as e:
+        sys.stderr.write(f"insbench: numerical failure: {e}\n")
+        raise SystemExit(3)
+    except KeyboardInterrupt:
+        sys.stderr.write("insbench: interrupted\n")
+        raise SystemExit(130)
+    finally:
+        signal.signal(signal.SIGTERM, old)
 
 
 def run_cmd(args):
@@ -223,7 +259,7 @@ def run_cmd(args):
     out = args.out or sc.outputs.dir or f"results/{sc.name}"
     s = _study_errors(lambda: study.run_scenario(
         sc, out, mc=not args.no_mc, workers=args.workers, cluster=_cluster(args),
-        progress=not args.quiet, force=args.force))
+        progress=not args.quiet, force=args.force, recording=not args.no_recording))
     t = s["trms_nmi"]
 
     def f(x):
@@ -244,6 +280,7 @@ def run_cmd(args):
 
 def table4_cmd(args):
     """Table 4 of the paper: every row, both error sets."""
+    from pathlib import Path
     from . import study
     rows = _study_errors(lambda: study.table4(
         runs=args.runs, out=args.out, reports=args.reports, workers=args.workers,
@@ -251,8 +288,19 @@ def table4_cmd(args):
     if args.json:
         print(json.dumps({"rows": rows}))
     else:
-        print(study.write_table4(rows, args.reports), end="")
-        print(f"written {args.reports}/table4.md and {args.reports}/table4.csv")
+        text = Path(args.reports, "table4.md").read_text()
+        print(text.split("\n## Figures")[0].rstrip())
+        print(f"written {args.reports}/table4.md, table4.csv and the figures")
+    return 0
+
+
+def report_cmd(args):
+    from .report import table4_report
+    rows = table4_report(args.results, args.reports)
+    if args.json:
+        print(json.dumps({"rows": rows}))
+    else:
+        print(f"written {args.reports}/table4.md, table4.csv and the figures")
     return 0
 
 
@@ -311,6 +359,9 @@ def main(argv=None):
     c.add_argument("--align-hours", type=_positive(float), default=1.0,
                    help="alignment before navigation (stationary or on the motion's initial course)")
     c.set_defaults(func=covariance)
+    w = sub.add_parser("view", help="open a recording in the Rerun viewer")
+    w.add_argument("file")
+    w.set_defaults(func=view)
     v = sub.add_parser("validate", help="check scenario files")
     v.add_argument("files", nargs="+")
     v.set_defaults(func=validate)
@@ -321,6 +372,7 @@ def main(argv=None):
     r.add_argument("--runs", type=_nonnegative_int, default=None)
     r.add_argument("--no-mc", action="store_true", help="covariance (and index) only")
     r.add_argument("--out", default=None, help="results directory (default results/<name>)")
+    r.add_argument("--no-recording", action="store_true", help="do not write recording.rrd")
     _add_mc_args(r)
     r.set_defaults(func=run_cmd)
     t = sub.add_parser("table4", help="reproduce the paper's Table 4 (both error sets)")
@@ -330,6 +382,11 @@ def main(argv=None):
     t.add_argument("--reports", default="reports")
     _add_mc_args(t)
     t.set_defaults(func=table4_cmd)
+    rp = sub.add_parser("report", help="rebuild reports/ (Table 4, figures) from existing results")
+    rp.add_argument("--results", default="results/table4")
+    rp.add_argument("--reports", default="reports")
+    rp.add_argument("--json", action="store_true")
+    rp.set_defaults(func=report_cmd)
     args = p.parse_args(argv)
     return args.func(args)
 

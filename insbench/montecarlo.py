@@ -15,6 +15,7 @@ error), ``scenario.yaml`` and ``scenario.sha256``, ``summary.json``.
 """
 
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 import hashlib
 import json
@@ -30,11 +31,22 @@ from . import imu_model, metrics, run as run_mod, units as u
 from .scenario import Scenario
 
 SERIES = ("north", "east", "radial", "v_N", "v_E", "phi_N", "phi_E", "phi_D")
-FORMAT = 1  # batch file format version
+FORMAT = 2  # batch file format version
+ALIGN_EVERY = 10  # alignment updates between stored attitude errors
 
 
 class OutputError(RuntimeError):
     """The output directory cannot be used (one-line message)."""
+
+
+class RunInterrupted(RuntimeError):
+    """The batch stopped before the end (signal, dead worker, lost scheduler); what finished is
+    on disk and a rerun resumes.  ``kept`` and ``total`` count runs."""
+
+    def __init__(self, why, kept, total, out):
+        super().__init__(f"{why}; {kept} of {total} runs are kept in {out}; run the same command "
+                         f"again to resume")
+        self.kept, self.total = kept, total
 
 
 def run_streams(seed, i):
@@ -43,8 +55,10 @@ def run_streams(seed, i):
             np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(i, 1))))
 
 
-def run_batch(scenario_json, run_ids, threads=1):
-    """Simulate the runs ``run_ids`` of a scenario (given as JSON); returns a dict of arrays."""
+def run_batch(scenario_json, run_ids, threads=1, chunk_s=600.0):
+    """Simulate the runs ``run_ids`` of a scenario (given as JSON); returns a dict of arrays.
+
+    The numbers do not depend on ``threads`` or ``chunk_s`` (the integration chunk)."""
     sc = Scenario.model_validate_json(scenario_json)
     traj, spec, config = sc.trajectory(), sc.imu_spec(), sc.alignment_config()
     streams = [run_streams(sc.analysis.seed, i) for i in run_ids]
@@ -52,14 +66,20 @@ def run_batch(scenario_json, run_ids, threads=1):
     aid = [s[1] for s in streams]
     errors = imu_model.draw(spec, imu)
     res = run_mod.align_and_navigate(traj, spec, errors, imu, aid, config,
-                                     sc.navigate_s, sc.dt, sc.out_every, workers=threads)
+                                     sc.navigate_s, sc.dt, sc.out_every, workers=threads,
+                                     chunk_s=chunk_s, run_ids=run_ids)
     e = res.errors()
     every = int(round(sc.outputs.decimation_s / sc.imu.output_interval_s))
     phi = e["phi"]
     hist = dict(north=e["north"], east=e["east"], radial=e["radial"], v_N=e["v_N"], v_E=e["v_E"],
                 phi_N=phi[..., 0], phi_E=phi[..., 1], phi_D=phi[..., 2])
+    hist["lat"], hist["lon"] = res.nav[..., 1], res.nav[..., 2]
     out = {k: np.ascontiguousarray(v[:, ::every]) for k, v in hist.items()}
     out["t"] = res.truth[::every, 0] - config.duration
+    out["truth_lat"], out["truth_lon"] = res.truth[::every, 1], res.truth[::every, 2]
+    # the fine alignment's attitude errors, every ALIGN_EVERY updates
+    out["align_t"] = res.seq.t[ALIGN_EVERY - 1::ALIGN_EVERY]
+    out["align_phi"] = np.ascontiguousarray(res.align.phi[:, ALIGN_EVERY - 1::ALIGN_EVERY])
     out["run"] = np.asarray(run_ids, dtype=np.int64)
     out["trms"] = metrics.trms(e["north"], e["east"])
     out["final_radial"] = e["radial"][:, -1]
@@ -157,7 +177,13 @@ def _executor(kind, workers):
             return None
         return ProcessPoolExecutor(max_workers=workers,
                                    mp_context=multiprocessing.get_context("spawn"))
+    import logging
     from dask.distributed import Client, LocalCluster
+    # dask reports a lost scheduler itself, with tracebacks, on stderr; insbench says it in
+    # one line (RunInterrupted), so keep dask's own client logging to critical errors
+    for name in ["distributed"] + [n for n in logging.root.manager.loggerDict
+                                   if n.startswith("distributed.")]:
+        logging.getLogger(name).setLevel(logging.CRITICAL)
     if kind == "local":
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, host="127.0.0.1",
                                dashboard_address=None, processes=True)
@@ -185,7 +211,7 @@ def prepare_job(sc: Scenario, out, workers, batch_size=None, force=False):
     runs = sc.analysis.runs
     sha = prepare_output(out, sc, force)
     # large batches: every run of a batch shares one truth trajectory
-    size = batch_size or max(1, min(64, -(-runs // workers)))
+    size = batch_size or sc.analysis.batch_runs or max(1, min(64, -(-runs // workers)))
     job = Job(sc, out, sha, [], {})
     for ids in batches(runs, size):
         got = load_batch(_batch_path(out, ids), sha, ids)
@@ -207,6 +233,7 @@ def execute(jobs, workers, cluster="processes", progress=True):
         job.todo.remove(ids)
         bar.update(len(ids))
     ex = _executor(cluster, workers) if tasks else None
+    ok = False
     try:
         if ex is None:
             for job, ids in tasks:
@@ -216,27 +243,63 @@ def execute(jobs, workers, cluster="processes", progress=True):
             for f in as_completed(futures):
                 finish(*futures[f], f.result())
         else:
-            from dask.distributed import as_completed as dask_completed
-            futures = ex.map(run_batch, [job.text for job, _ in tasks], [ids for _, ids in tasks],
-                             pure=False)
-            index = {f.key: t for f, t in zip(futures, tasks)}
-            for f in dask_completed(futures):
-                finish(*index[f.key], f.result())
+            _dask_execute(ex, tasks, finish)
+        ok = True
+    except KeyboardInterrupt:
+        raise _interrupted("interrupted", jobs) from None
+    except BrokenProcessPool:
+        raise _interrupted("a worker process died", jobs) from None
+    except _ClusterLost as e:
+        raise _interrupted(f"lost the dask cluster ({e})", jobs) from None
     finally:
         bar.close()
-        _close(ex, cluster)
+        _close(ex, cluster, ok)
 
 
-def _close(ex, cluster):
+class _ClusterLost(Exception):
+    pass
+
+
+def _dask_execute(client, tasks, finish):
+    import asyncio
+    import concurrent.futures
+    from dask.distributed import as_completed as dask_completed
+    from distributed.client import FutureCancelledError
+    lost = (OSError, TimeoutError, asyncio.CancelledError, concurrent.futures.CancelledError,
+            FutureCancelledError)
+    try:
+        futures = client.map(run_batch, [job.text for job, _ in tasks], [ids for _, ids in tasks],
+                             pure=False)
+        index = {f.key: t for f, t in zip(futures, tasks)}
+        for f in dask_completed(futures):
+            finish(*index[f.key], f.result())
+    except lost as e:  # the scheduler or its workers went away
+        raise _ClusterLost(type(e).__name__) from None
+
+
+def _interrupted(why, jobs):
+    kept = sum(len(r["run"]) for j in jobs for r in j.done.values())
+    total = sum(j.sc.analysis.runs for j in jobs)
+    return RunInterrupted(why, kept, total, ", ".join(str(j.out) for j in jobs[:3])
+                          + (" ..." if len(jobs) > 3 else ""))
+
+
+def _close(ex, cluster, ok=True):
     if ex is None:
         return
     if cluster == "processes":
-        ex.shutdown(cancel_futures=True)
+        if not ok:  # do not wait for batches in flight: stop the workers
+            for p in list(getattr(ex, "_processes", {}).values()):
+                p.terminate()
+        ex.shutdown(wait=ok, cancel_futures=True)
         return
     cl = getattr(ex, "cluster", None)
-    ex.close()
-    if cluster == "local" and cl is not None:
-        cl.close()
+    try:
+        ex.close(timeout=5 if ok else 1)
+        if cluster == "local" and cl is not None:
+            cl.close(timeout=5 if ok else 1)
+    except Exception:  # a cluster already gone cannot be closed more
+        pass
 
 
 def simulate(sc: Scenario, out: Path, workers=None, cluster="processes", batch_size=None,

@@ -101,6 +101,15 @@ def _fine_alignment(x, dtheta, dv, dt, block, K_err, b_err, coef, err_state, rng
         q_out[j] = x[0:4]
 
 
+def _check_finite(values, t, labels, phase):
+    """values (runs, epochs, k): raise NumericalHealthError at the first non-finite entry."""
+    bad = ~np.isfinite(values).all(axis=2)
+    if bad.any():
+        r, k = np.argwhere(bad)[0]
+        raise cov.NumericalHealthError(
+            f"run {labels[r]}: non-finite {phase} state at t = {t[min(k, len(t) - 1)]:.1f} s")
+
+
 def _record(x, t):
     """A navigation record (runs, N_OUT) of the current states."""
     return np.column_stack([np.full(x.shape[0], t), x[:, strapdown.LAT], x[:, strapdown.LON],
@@ -109,13 +118,14 @@ def _record(x, t):
 
 def align_and_navigate(trajectory, spec: ImuSpec, errors: ImuErrors, imu_rngs, aid_rngs,
                        config: al.AlignmentConfig, navigate, dt=0.01, out_every=100,
-                       workers=None, layout=None, chunk_s=600.0):
+                       workers=None, layout=None, chunk_s=600.0, run_ids=None):
     """Run the whole align-then-navigate sequence for a batch of runs (one filter state per run).
 
     imu_rngs, aid_rngs: one Generator per run for the IMU errors and for the aiding
     (reference) noise.  The fine alignment's covariance and gains are shared
     (``alignment.filter_sequence``); each run has its own state estimate.
-    Returns a :class:`RunResult`.
+    A non-finite state stops everything with :class:`covariance.NumericalHealthError`
+    naming the run (``run_ids`` label the runs) and the time.  Returns a :class:`RunResult`.
     """
     workers = workers or pipeline.default_workers()
     layout = layout or em.StateLayout.from_spec(spec)
@@ -162,10 +172,16 @@ def align_and_navigate(trajectory, spec: ImuSpec, errors: ImuErrors, imu_rngs, a
     q_true = attitude.euler_to_quat(truth[:, 7], truth[:, 8], truth[:, 9])
     rec.phi[:] = attitude.attitude_error(q_ins, q_true[None])
     truth_end = truth[-1:]
+    labels = list(range(runs)) if run_ids is None else list(run_ids)
+    _check_finite(np.concatenate([rec.x_minus.reshape(runs, -1), batch.x], axis=1)[:, None],
+                  truth_end[:, 0], labels, "alignment")
     nav_end = _record(batch.x, truth_end[0, 0])[:, None]
     # free inertial navigation
     ts.out_every = out_every
-    chunks = list(pipeline.stream(batch, navigate, chunk_s, workers, truth_stream=ts))
+    chunks = []
+    for c in pipeline.stream(batch, navigate, chunk_s, workers, truth_stream=ts):
+        _check_finite(c.nav, c.truth[:, 0], labels, "navigation")
+        chunks.append(c)
     return RunResult(truth=np.concatenate([truth_end] + [c.truth for c in chunks]),
                      nav=np.concatenate([nav_end] + [c.nav for c in chunks], axis=1),
                      seq=seq, align=rec)

@@ -206,6 +206,7 @@ class Analysis(_Model):
     seed: Annotated[int, Field(ge=0)] = 0
     workers: Optional[Annotated[int, Field(ge=1, le=1024)]] = None
     scheduler: Optional[str] = None  # tcp://host:port of a dask scheduler
+    batch_runs: Optional[Annotated[int, Field(ge=1, le=1024)]] = None  # default: runs/workers, <= 64
     percentiles: list[Annotated[float, Field(ge=0, le=100, allow_inf_nan=False)]] = [5.0, 50.0, 95.0]
 
 

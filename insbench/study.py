@@ -23,9 +23,10 @@ SCENARIO_DIR = Path(__file__).resolve().parent.parent / "scenarios"
 
 
 def covariance_trms(sc: Scenario, alignment="filter"):
-    res, _ = run.covariance_run(sc.trajectory(), sc.imu_spec(), sc.alignment_config(),
-                                sc.navigate_s, sc.analysis.covariance_step_s, alignment)
-    return float(metrics.covariance_trms_curve(res.P_ne[:, 0, 0], res.P_ne[:, 1, 1])[-1]), res
+    """(TRMS [m], CovarianceResult of the navigation phase, the alignment's FilterSequence)."""
+    res, seq = run.covariance_run(sc.trajectory(), sc.imu_spec(), sc.alignment_config(),
+                                  sc.navigate_s, sc.analysis.covariance_step_s, alignment)
+    return float(metrics.covariance_trms_curve(res.P_ne[:, 0, 0], res.P_ne[:, 1, 1])[-1]), res, seq
 
 
 def index_trms(sc: Scenario):
@@ -60,7 +61,7 @@ def _summary(sc, cov_m, idx_m, res=None, out=None):
 
 
 def run_scenarios(scenarios, outs, mc=True, workers=None, cluster="processes", progress=True,
-                  force=False):
+                  force=False, recording=True):
     """Covariance, Monte-Carlo (all scenarios' batches on one executor) and index; summaries."""
     outs = [Path(o) for o in outs]
     workers = workers or os.cpu_count() or 1
@@ -71,16 +72,25 @@ def run_scenarios(scenarios, outs, mc=True, workers=None, cluster="processes", p
         montecarlo.execute(live, workers, cluster, progress)
     summaries = []
     for sc, out, job in zip(scenarios, outs, jobs):
-        cov_m, _ = covariance_trms(sc)
+        cov_m, cres, seq = covariance_trms(sc)
         res = montecarlo.finish_job(job) if job is not None else None
-        summaries.append(_summary(sc, cov_m, index_trms(sc), res, out))
+        s = _summary(sc, cov_m, index_trms(sc), res, out)
+        if recording and sc.outputs.recording and job is not None:
+            from . import recording as rec_mod
+            path = rec_mod.write(out / "recording.rrd", sc, s,
+                                 [job.done[k] for k in sorted(job.done)], cres, seq)
+            s["outputs"]["recording"] = str(path)
+            montecarlo._write_atomic(out / "summary.json",
+                                     lambda p: p.write_text(json.dumps(s, indent=1) + "\n"))
+        summaries.append(s)
     return summaries
 
 
 def run_scenario(sc: Scenario, out, mc=True, workers=None, cluster="processes", progress=True,
-                 force=False):
-    """Covariance, Monte-Carlo (unless ``mc`` is false or runs = 0) and index; a summary dict."""
-    return run_scenarios([sc], [out], mc, workers, cluster, progress, force)[0]
+                 force=False, recording=True):
+    """Covariance, Monte-Carlo (unless ``mc`` is false or runs = 0), index and the recording;
+    a summary dict."""
+    return run_scenarios([sc], [out], mc, workers, cluster, progress, force, recording)[0]
 
 
 def table4_scenarios():
@@ -90,37 +100,38 @@ def table4_scenarios():
 
 
 def table4(runs=16, out="results/table4", reports="reports", workers=None, cluster="processes",
-           progress=True, force=False):
-    """Every row and both error sets; writes reports/table4.md and .csv; returns the rows."""
-    cases = [(row, which, base.with_errors_set(which).with_analysis(runs=runs))
-             for row, base in table4_scenarios() for which in ("section4", "all")]
-    summaries = run_scenarios([c[2] for c in cases],
-                              [Path(out) / f"row{row}_{which}" for row, which, _ in cases],
-                              mc=runs > 0, workers=workers, cluster=cluster, progress=progress,
-                              force=force)
-    rows = []
-    for (row, which, sc), s in zip(cases, summaries):
-        t = s["trms_nmi"]
-        paper = PAPER_TABLE4[row][which == "all"]
-        rows.append({"row": row, "errors": which, "paper_nmi": paper,
-                     "covariance_nmi": t["covariance"], "monte_carlo_nmi": t["monte_carlo"],
-                     "monte_carlo_stderr_nmi": t["monte_carlo_stderr"], "runs": s["runs"],
-                     "covariance_vs_paper": t["covariance"] / paper - 1.0, "scenario": sc.name})
-    write_table4(rows, reports)
-    return rows
+           progress=True, force=False, figures=True):
+    """Every row and both error sets: the Monte-Carlo (all batches on one executor), then the
+    report (``report.table4_report``: covariance, table, figures).  Returns the rows."""
+    from .report import table4_report
+    workers = workers or os.cpu_count() or 1
+    if runs > 0:
+        jobs = [montecarlo.prepare_job(base.with_errors_set(which).with_analysis(runs=runs),
+                                       Path(out) / f"row{row}_{which}", workers, force=force)
+                for row, base in table4_scenarios() for which in ("section4", "all")]
+        montecarlo.execute(jobs, workers, cluster, progress)
+        for job in jobs:
+            montecarlo.finish_job(job)
+    else:  # covariance only: no Monte-Carlo results may be mixed in from an earlier run
+        out = Path(out) / "_covariance_only_"
+    return table4_report(out, reports, figures)
 
 
 def _rms(x):
     return float(np.sqrt(np.mean(np.square(x))))
 
 
-def write_table4(rows, reports="reports"):
-    """reports/table4.csv and reports/table4.md, side by side with the paper."""
+def write_table4(rows, reports="reports", figures=None):
+    """reports/table4.csv and reports/table4.md, side by side with the paper.
+
+    ``figures``: the 24 h values of Figs 2-4 (``report.index_figures``), to report where the
+    paper's printed equations change a number."""
     rep = Path(reports)
     rep.mkdir(parents=True, exist_ok=True)
     df = pd.DataFrame(rows)
     montecarlo._write_atomic(rep / "table4.csv", lambda p: df.to_csv(p, index=False))
     lines = ["# Table 4 reproduced: 24 h TRMS (nmi), 36 deg N, 1 h alignment at heading 0", "",
+             "Regenerate: `insbench table4 --runs N` (or `insbench report` from existing results).", "",
              "| row | errors | paper | covariance | cov / paper - 1 | Monte-Carlo | MC s.e. | runs |",
              "|---|---|---|---|---|---|---|---|"]
     for r in rows:
@@ -137,8 +148,26 @@ def write_table4(rows, reports="reports"):
             mc = f"{_rms(mcs):.3f}" if len(mcs) == len(sel) else "-"
             lines.append(f"| RMS | {which} | {p:.2f} | {c:.3f} | {100 * (c / p - 1):+.1f} % | "
                          f"{mc} | | |")
-    lines += ["", "Readings of the paper's wording are in each scenario file "
-              "(scenarios/table4/); the all-errors values are cited there."]
+    lines += ["", "Readings of the paper's wording (turn rates, the sense of rotation of rows 4 and 6, "
+              "the swing wave, the alignment aiding) are stated in each scenario file "
+              "(`scenarios/table4/`); the all-errors scale factors and misalignments are cited there."]
+    if figures:
+        f2, f3, f4 = (figures[k] for k in ("fig2_eq51.png", "fig3_eq48.png", "fig4_eq58.png"))
+        lines += ["", "## Figures", "",
+                  "![Fig 2](fig2_eq51.png) ![Fig 3](fig3_eq48.png) ![Fig 4](fig4_eq58.png)", "",
+                  "![Fig 5](fig5_spec_24h.png)", "",
+                  " ".join(f"![row {r}](table4_row{r}.png)" for r in range(1, 8)), "",
+                  "## Where the paper's misprints change a number", "",
+                  f"- Fig 2 (biases only, 0.001 deg/h, 50 ug, 24 h): eq (51) as printed gives "
+                  f"{f2['printed']:.3f} nmi, corrected {f2['index']:.3f} nmi, covariance "
+                  f"{f2['covariance']:.3f} nmi (the printed accelerometer term is half of eqs 49-50).",
+                  f"- Fig 3 (eq 48): {f3['index']:.3f} nmi, covariance {f3['covariance']:.3f} nmi "
+                  "(eq 48 as printed is right although eq 46 is misprinted).",
+                  f"- Fig 4 (eq 58): {f4['index']:.3f} nmi, covariance {f4['covariance']:.3f} nmi "
+                  "(eqs 52-57 print each axis sqrt(2) too large; eq 58 is right).",
+                  "- Section 4: the 0.0011 deg/h spec follows from eq (48) + eq (58); the eqs (51) + (58) "
+                  "the text names give 0.00115 deg/h (`insbench spec --method 51+58`).",
+                  "- Details and the Table 2 misprints: `docs/error-model.md`."]
     text = "\n".join(lines) + "\n"
     montecarlo._write_atomic(rep / "table4.md", lambda p: p.write_text(text))
     return text

@@ -1,0 +1,210 @@
+"""Rerun recordings (.rrd) of a study, for offline review in the Rerun viewer.
+
+One timeline, ``sim_time`` (a duration from the start of the alignment); log time is
+not used (everything that varies is sent with ``send_columns``, everything else is
+static).  Entities (series that share a time axis share an entity):
+
+* ``scenario`` (the YAML), ``summary`` (TRMS values, seeds, versions): text documents;
+* ``phase``: a text log marking coarse alignment, fine alignment, free navigation;
+* ``map/truth`` (GeoLineStrings) and ``map/ship`` (GeoPoints over time); ``map/runs/<i>``
+  the navigated tracks of the first runs; ``local/...`` the same as 3-D lines in a local
+  east-north-up frame [m] at the start point;
+* ``errors/<q>`` for q in north, east, radial [m], v_N, v_E [m/s], phi_N, phi_E, phi_D
+  [rad]: the shown runs (one series each); ``errors/<q>/covariance`` (+-1 and +-3 sigma) and
+  ``errors/<q>/monte_carlo`` (mean, mean +- 3 std, the scenario's percentiles) beside them;
+* ``trms``: covariance, Monte-Carlo and (where it applies) closed-form index, against T;
+* ``alignment/phi_<axis>``: the shown runs' attitude errors during fine alignment with the
+  filter's +-1 sigma.
+
+A default blueprint lays out the map, the position errors with their bounds, TRMS, and
+the alignment.  Written to a temporary name and renamed.
+"""
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+from . import __version__, earth, index as ix, metrics, units as u
+
+TIMELINE = "sim_time"
+QUANTITIES = (("north", "m"), ("east", "m"), ("radial", "m"), ("v_N", "m/s"), ("v_E", "m/s"),
+              ("phi_N", "rad"), ("phi_E", "rad"), ("phi_D", "rad"))
+
+
+def _series(rec, rr, entity, t, columns, names):
+    """One entity, several series: names are static, values columnar."""
+    rec.log(entity, rr.SeriesLines(names=list(names)), static=True)
+    rr.send_columns(entity, indexes=[rr.TimeColumn(TIMELINE, duration=np.asarray(t, float))],
+                    columns=rr.Scalars.columns(scalars=np.column_stack(columns)), recording=rec)
+
+
+def _cov_sigma(cres, q):
+    """1-sigma history of quantity q from the covariance result (at its epochs)."""
+    if q == "radial":
+        return np.sqrt(cres.P_ne[:, 0, 0] + cres.P_ne[:, 1, 1])
+    return cres.sigma[q]
+
+
+def blueprint(t_end, t_align):
+    """Default layout; plots span the whole run (the alignment plots its phase), not a window
+    around the time cursor."""
+    import rerun.blueprint as rrb
+    from rerun.blueprint.archetypes import TimeAxis
+    from rerun.blueprint.components import TimeRange
+    whole = rrb.VisibleTimeRange(TIMELINE, start=rrb.TimeRangeBoundary.infinite(),
+                                 end=rrb.TimeRangeBoundary.infinite())
+
+    def axis(a, b):
+        return TimeAxis(view_range=TimeRange(start=rrb.TimeRangeBoundary.absolute(seconds=a),
+                                             end=rrb.TimeRangeBoundary.absolute(seconds=b)))
+
+    def plot(origin, name, a=t_align, b=t_end):
+        return rrb.TimeSeriesView(origin=origin, name=name, time_ranges=whole, axis_x=axis(a, b))
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Vertical(rrb.MapView(origin="map", name="track"),
+                         plot("trms", "TRMS")),
+            rrb.Vertical(*[plot(f"errors/{q}", f"{q} error") for q in ("north", "east", "radial")]),
+            rrb.Tabs(rrb.Vertical(*[plot(f"alignment/phi_{a}", f"alignment phi_{a}", 0.0, t_align)
+                                    for a in "NED"],
+                                  name="alignment"),
+                     rrb.Vertical(*[plot(f"errors/{q}", q) for q in ("v_N", "v_E", "phi_N", "phi_E", "phi_D")],
+                                  name="velocity and attitude"),
+                     rrb.Spatial3DView(origin="local", name="local track"),
+                     rrb.TextDocumentView(origin="scenario", name="scenario"),
+                     rrb.TextDocumentView(origin="summary", name="summary"),
+                     rrb.TextLogView(origin="phase", name="phases")),
+            column_shares=[2, 3, 2]),
+        rrb.TimePanel(timeline=TIMELINE, play_state="paused", expanded=False),
+        rrb.BlueprintPanel(state="collapsed"), rrb.SelectionPanel(state="collapsed"))
+
+
+def write(path, sc, summary, results, cres, seq=None, shown=5, strict=False):
+    """Write the recording of a study to ``path``.
+
+    results: the Monte-Carlo batch results (dicts of decimated arrays, run order) or [];
+    cres: the covariance result of the navigation phase; seq: the alignment's filter sequence.
+    Returns the path.
+    """
+    import rerun as rr
+    import yaml
+    if strict:
+        rr.set_strict_mode(True)
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    rec = rr.RecordingStream("insbench", recording_id=f"{sc.name}-{sc.sha256()[:16]}",
+                             send_properties=False)
+    rec.save(str(tmp))
+    align = sc.alignment_config()
+    t0 = align.duration
+    rec.log("scenario", rr.TextDocument(yaml.safe_dump(sc.model_dump(mode="json"), sort_keys=False),
+                                        media_type=rr.MediaType.TEXT), static=True)
+    rec.log("summary", rr.TextDocument(_summary_md(sc, summary), media_type=rr.MediaType.MARKDOWN),
+            static=True)
+    rr.send_columns("phase", indexes=[rr.TimeColumn(TIMELINE, duration=[0.0, align.coarse, t0])],
+                    columns=rr.TextLog.columns(text=["coarse alignment", "fine alignment (Kalman filter)",
+                                                     "free inertial navigation"]), recording=rec)
+    _covariance(rec, rr, cres, t0)
+    if results:
+        _monte_carlo(rec, rr, sc, results, t0, shown)
+    _trms(rec, rr, sc, cres, results, t0)
+    if seq is not None:
+        _alignment(rec, rr, seq, results, shown)
+    rec.send_blueprint(blueprint(t0 + sc.navigate_s, t0))
+    rec.flush()
+    rec.disconnect()
+    del rec
+    os.replace(tmp, path)
+    return path
+
+
+def _summary_md(sc, s):
+    t = s["trms_nmi"]
+
+    def f(x):
+        return "-" if x is None else f"{x:.4f} nmi"
+    return "\n".join([
+        f"# {sc.name}", "", sc.description, "",
+        "| TRMS | value |", "|---|---|",
+        f"| covariance | {f(t['covariance'])} |",
+        f"| Monte-Carlo ({s['runs']} runs) | {f(t['monte_carlo'])} "
+        + ("" if t["monte_carlo_stderr"] is None else f"+- {t['monte_carlo_stderr']:.4f} (s.e.)") + " |",
+        f"| index eq48 + eq58 | {f(t['index'])} |", "",
+        f"seed {sc.analysis.seed}, scenario sha256 {sc.sha256()[:16]}, insbench {__version__}",
+    ])
+
+
+def _covariance(rec, rr, cres, t0):
+    t = cres.t
+    for q, _ in QUANTITIES:
+        s = _cov_sigma(cres, q)
+        lo = 0.0 * s if q == "radial" else -s
+        lo3 = 0.0 * s if q == "radial" else -3 * s
+        _series(rec, rr, f"errors/{q}/covariance", t, [s, lo, 3 * s, lo3],
+                ["+1 sigma (covariance)", "-1 sigma", "+3 sigma", "-3 sigma"])
+
+
+def _monte_carlo(rec, rr, sc, results, t0, shown):
+    t = results[0]["t"] + t0
+    pct = sc.analysis.percentiles
+    for q, _ in QUANTITIES:
+        x = np.concatenate([r[q] for r in results])
+        k = min(shown, len(x))
+        _series(rec, rr, f"errors/{q}", t, list(x[:k]), [f"run {i}" for i in range(k)])
+        mean, std = x.mean(axis=0), x.std(axis=0)
+        cols = [mean, mean + 3 * std, mean - 3 * std] + list(np.percentile(x, pct, axis=0))
+        _series(rec, rr, f"errors/{q}/monte_carlo", t, cols,
+                ["mean (Monte-Carlo)", "mean + 3 std", "mean - 3 std"] + [f"p{p:g}" for p in pct])
+    lat0, lon0 = results[0]["truth_lat"][0], results[0]["truth_lon"][0]
+    truth = np.degrees(np.column_stack([results[0]["truth_lat"], results[0]["truth_lon"]]))
+    rec.log("map/truth", rr.GeoLineStrings(lat_lon=[truth], colors=[[255, 255, 255]]), static=True)
+    rr.send_columns("map/ship", indexes=[rr.TimeColumn(TIMELINE, duration=t)],
+                    columns=rr.GeoPoints.columns(positions=truth), recording=rec)
+    n, e = earth.local_ne(results[0]["truth_lat"], results[0]["truth_lon"], lat0, lon0)
+    rec.log("local/truth", rr.LineStrips3D([np.column_stack([e, n, 0 * n])]), static=True)
+    lat = np.concatenate([r["lat"] for r in results])[:shown]
+    lon = np.concatenate([r["lon"] for r in results])[:shown]
+    for i in range(len(lat)):
+        rec.log(f"map/runs/{i}", rr.GeoLineStrings(lat_lon=[np.degrees(np.column_stack([lat[i], lon[i]]))]),
+                static=True)
+        n, e = earth.local_ne(lat[i], lon[i], lat0, lon0)
+        rec.log(f"local/runs/{i}", rr.LineStrips3D([np.column_stack([e, n, 0 * n])]), static=True)
+
+
+def _trms(rec, rr, sc, cres, results, t0):
+    cols, names = [], []
+    c = metrics.covariance_trms_curve(cres.P_ne[:, 0, 0], cres.P_ne[:, 1, 1])
+    t = cres.t
+    cols.append(c / u.NMI)
+    names.append("covariance [nmi]")
+    if results:  # the Monte-Carlo ensemble TRMS on the covariance epochs it shares
+        tm = results[0]["t"] + t0
+        n = np.concatenate([r["north"] for r in results])
+        e = np.concatenate([r["east"] for r in results])
+        mc = np.sqrt(np.mean(metrics.trms_curve(n, e) ** 2, axis=0))
+        cols.append(np.interp(t, tm, mc) / u.NMI)
+        names.append("Monte-Carlo [nmi]")
+    from .study import index_trms  # applies only to stationary cases of >= 24 h
+    if index_trms(sc) is not None:
+        terms = sc.errors.terms()
+        lat = sc.site.lat_deg * u.DEG
+        T = np.maximum(t - t0, 1.0)
+        idx = ix.rss(ix.eq48(terms.gyro_bias_dph * u.DPH, terms.accel_bias_ug * u.UG, lat, T),
+                     ix.eq58(terms.arw_dpsh * u.DPSH, lat, T))
+        cols.append(idx / u.NMI)
+        names.append("index eq48+eq58 [nmi]")
+    _series(rec, rr, "trms", t, cols, names)
+
+
+def _alignment(rec, rr, seq, results, shown):
+    from .errormodel import ATT
+    sig = np.sqrt(np.einsum("jii->ji", seq.P_f[:, ATT, ATT]))
+    phi = np.concatenate([r["align_phi"] for r in results])[:shown] if results else None
+    ta = results[0]["align_t"] if results else None
+    for i, a in enumerate("NED"):
+        _series(rec, rr, f"alignment/phi_{a}/filter", seq.t, [sig[:, i], -sig[:, i]],
+                ["+1 sigma (filter)", "-1 sigma"])
+        if phi is not None:
+            _series(rec, rr, f"alignment/phi_{a}", ta, list(phi[:, :, i]),
+                    [f"run {k}" for k in range(len(phi))])

@@ -1,0 +1,227 @@
+"""Hardening: bad input through the real command line, interrupted runs, determinism, health."""
+
+from concurrent.futures import ThreadPoolExecutor
+import os
+from pathlib import Path
+import signal
+import socket
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pandas as pd
+import pytest
+import yaml
+
+from insbench import alignment as al, covariance as cov, imu_model, montecarlo, run, scenario
+from insbench.motions import after_alignment
+from insbench.trajectory import Trajectory
+
+from conftest import LAT, table4_motions
+
+ROOT = Path(__file__).resolve().parent.parent
+BAD = ROOT / "tests" / "bad_scenarios"
+CLI = [sys.executable, "-m", "insbench.cli"]
+
+
+def _corpus():
+    out = []
+    for line in (BAD / "EXPECTED.tsv").read_text().splitlines():
+        if line and not line.startswith("#"):
+            name, fragment = line.split("\t")
+            out.append((name, fragment))
+    return out
+
+
+def _cli(*args, cwd=None, timeout=120):
+    return subprocess.run(CLI + list(args), capture_output=True, text=True, timeout=timeout,
+                          cwd=cwd, env={**os.environ, "PYTHONPATH": str(ROOT)})
+
+
+def test_corpus_has_at_least_25_cases():
+    assert len(_corpus()) >= 25
+
+
+def test_bad_scenarios_through_the_command_line(tmp_path):
+    """Each file: one line naming the file and the problem, exit status 2, no traceback, and
+    ``insbench run`` creates no output directory."""
+    cases = _corpus()
+
+    def check(case):
+        name, fragment = case
+        path = BAD / name
+        out = tmp_path / f"out_{name}"
+        results = [_cli("validate", str(path)), _cli("run", str(path), "--out", str(out), "--quiet")]
+        problems = []
+        for r in results:
+            lines = r.stderr.strip().splitlines()
+            if r.returncode != 2 or len(lines) != 1 or "Traceback" in r.stderr \
+                    or fragment not in lines[0] or str(path) not in lines[0]:
+                problems.append(f"{name}: rc {r.returncode}, stderr {r.stderr!r}")
+        if out.exists():
+            problems.append(f"{name}: created {out}")
+        return problems
+    with ThreadPoolExecutor(2) as pool:
+        problems = [p for ps in pool.map(check, cases) for p in ps]
+    assert not problems, "\n".join(problems)
+
+
+# ------------------------------------------------------------------ interrupted runs
+
+def _tiny(tmp_path, runs=6, nav_h=12.0, rate=100.0, batch=1):
+    sc = scenario.load(ROOT / "scenarios/table4/row3_turn90_every_2h.yaml")
+    sc = sc.model_copy(update={
+        "imu": sc.imu.model_copy(update={"rate_hz": rate}),
+        "navigation": sc.navigation.model_copy(update={"duration_h": nav_h}),
+        "alignment": sc.alignment.model_copy(update={"duration_h": 0.25}),
+        "analysis": sc.analysis.model_copy(update={"runs": runs, "batch_runs": batch}),
+    })
+    path = tmp_path / "tiny.yaml"
+    path.write_text(yaml.safe_dump(sc.model_dump(mode="json")))
+    return sc, path
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    d = tmp_path_factory.mktemp("ref")
+    sc, path = _tiny(d)
+    montecarlo.simulate(sc, d / "out", workers=1, progress=False)
+    return sc, pd.read_parquet(d / "out" / "runs.parquet"), pd.read_parquet(d / "out" / "envelopes.parquet")
+
+
+def _wait_for_batches(out, n, proc, timeout=120):
+    t0 = time.time()
+    while time.time() - t0 < timeout:
+        if len(list((out / "runs").glob("batch_*.npz"))) >= n:
+            return
+        if proc.poll() is not None:
+            raise AssertionError(f"finished before the interrupt: {proc.stderr.read()}")
+        time.sleep(0.05)
+    raise AssertionError("no batch appeared")
+
+
+def _start_after_first_batch(path, out, *extra, timeout=120):
+    """Start ``insbench run`` in the background; return once its first batch is on disk."""
+    proc = subprocess.Popen(CLI + ["run", str(path), "--out", str(out), "--quiet", *extra],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env={**os.environ, "PYTHONPATH": str(ROOT)})
+    _wait_for_batches(out, 1, proc, timeout)
+    return proc
+
+
+def _same_as_reference(out, reference):
+    _, runs, env = reference
+    pd.testing.assert_frame_equal(pd.read_parquet(out / "runs.parquet"), runs, check_exact=True)
+    pd.testing.assert_frame_equal(pd.read_parquet(out / "envelopes.parquet"), env, check_exact=True)
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_interrupted_run_resumes_bit_for_bit(sig, tmp_path, reference):
+    sc, path = _tiny(tmp_path)
+    out = tmp_path / "out"
+    proc = _start_after_first_batch(path, out, "--workers", "1")
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1
+    assert "runs are kept" in err and "resume" in err
+    kept = len(list((out / "runs").glob("batch_*.npz")))
+    assert 1 <= kept < sc.analysis.runs
+    assert not list(out.glob("*.parquet"))  # no half-written results that look whole
+    r = _cli("run", str(path), "--out", str(out), "--workers", "1", "--quiet")
+    assert r.returncode == 0, r.stderr
+    _same_as_reference(out, reference)
+
+
+def test_killed_worker_process_loses_no_finished_run(tmp_path, reference):
+    import psutil
+    sc, path = _tiny(tmp_path)
+    out = tmp_path / "out"
+    proc = _start_after_first_batch(path, out, "--workers", "2")
+    workers = [c for c in psutil.Process(proc.pid).children(recursive=True)
+               if "multiprocessing" in " ".join(c.cmdline()) and "resource_tracker" not in
+               " ".join(c.cmdline())]
+    assert workers
+    workers[0].send_signal(signal.SIGKILL)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and "worker process died" in err, err
+    r = _cli("run", str(path), "--out", str(out), "--workers", "2", "--quiet")
+    assert r.returncode == 0, r.stderr
+    _same_as_reference(out, reference)
+
+
+def _free_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_dask_scheduler_that_goes_away(tmp_path, reference):
+    """An external scheduler stopped mid-batch: a clear message, finished runs kept, resume."""
+    sc, path = _tiny(tmp_path)
+    out = tmp_path / "out"
+    port = _free_port()
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    sched = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler", "--host",
+                              "127.0.0.1", "--port", str(port), "--no-dashboard"],
+                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
+    worker = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker",
+                               f"tcp://127.0.0.1:{port}", "--nworkers", "1", "--nthreads", "1",
+                               "--no-dashboard"],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
+    try:
+        proc = _start_after_first_batch(path, out, "--scheduler", f"tcp://127.0.0.1:{port}",
+                                        timeout=180)
+        sched.kill()
+        _, err = proc.communicate(timeout=120)
+    finally:
+        for p in (sched, worker):
+            p.kill()
+            p.wait()
+    assert proc.returncode == 130 and "dask" in err and "Traceback" not in err, err
+    assert list((out / "runs").glob("batch_*.npz"))
+    r = _cli("run", str(path), "--out", str(out), "--workers", "2", "--quiet")
+    assert r.returncode == 0, r.stderr
+    _same_as_reference(out, reference)
+
+
+def test_output_directory_of_another_scenario_is_refused_by_the_cli(tmp_path):
+    sc, path = _tiny(tmp_path, runs=1, nav_h=0.5, rate=10.0)
+    out = tmp_path / "out"
+    assert _cli("run", str(path), "--out", str(out), "--quiet", "--workers", "1").returncode == 0
+    other = tmp_path / "other.yaml"
+    other.write_text(path.read_text().replace("seed: 2026", "seed: 5"))
+    r = _cli("run", str(other), "--out", str(out), "--quiet", "--workers", "1")
+    assert r.returncode == 2 and "another scenario" in r.stderr and len(r.stderr.splitlines()) == 1
+    assert _cli("run", str(other), "--out", str(out), "--quiet", "--workers", "1",
+                "--force").returncode == 0
+
+
+# ------------------------------------------------------------------ determinism, health
+
+def test_numbers_do_not_depend_on_the_chunk_size(tmp_path):
+    sc, _ = _tiny(tmp_path, runs=2, nav_h=2.0, rate=20.0)
+    text = sc.canonical_json()
+    a = montecarlo.run_batch(text, [0, 1], chunk_s=600.0)
+    b = montecarlo.run_batch(text, [0, 1], chunk_s=77.0)
+    for k in a:
+        assert np.array_equal(a[k], b[k]), k
+
+
+def test_non_finite_state_stops_the_run_with_time_and_run():
+    config = al.AlignmentConfig(duration=600.0)
+    traj = Trajectory(after_alignment(table4_motions(LAT)["stationary"], config.duration))
+    spec = imu_model.ImuSpec.from_field_units(gyro_bias_dph=0.001)
+    errors = imu_model.ImuErrors.fixed(2, b_g=[[0.0, 0.0, 0.0], [0.0, np.nan, 0.0]])
+    rngs = [np.random.default_rng(i) for i in range(4)]
+    with pytest.raises(cov.NumericalHealthError, match=r"run 8: non-finite alignment state at t = 600"):
+        run.align_and_navigate(traj, spec, errors, rngs[:2], rngs[2:], config, 600.0, dt=0.1,
+                               out_every=10, run_ids=[7, 8])
+
+
+def test_poles_are_refused_at_validation():
+    text = (ROOT / "scenarios/table4/row1_stationary.yaml").read_text().replace(
+        "lat_deg: 36.0", "lat_deg: 89.9")
+    with pytest.raises(scenario.ScenarioError, match="site.lat_deg.*89"):
+        scenario.loads(text, "x.yaml")

@@ -1,0 +1,101 @@
+"""Recordings read back with rerun's own reader: entities, row counts and values."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from insbench import metrics, montecarlo, recording, scenario, study, units as u
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+@pytest.fixture(scope="module")
+def written(tmp_path_factory):
+    d = tmp_path_factory.mktemp("rec")
+    sc = scenario.load(ROOT / "scenarios/table4/row3_turn90_every_2h.yaml")
+    sc = sc.model_copy(update={
+        "imu": sc.imu.model_copy(update={"rate_hz": 10.0}),
+        "navigation": sc.navigation.model_copy(update={"duration_h": 2.0}),
+        "alignment": sc.alignment.model_copy(update={"duration_h": 0.25}),
+        "analysis": sc.analysis.model_copy(update={"runs": 6}),
+    })
+    montecarlo.simulate(sc, d / "out", workers=1, progress=False)
+    files = sorted((d / "out" / "runs").glob("batch_*.npz"))
+    results = [montecarlo.load_batch(f, sc.sha256(), list(np.load(f)["run"])) for f in files]
+    trms, cres, seq = study.covariance_trms(sc)
+    summary = study._summary(sc, trms, study.index_trms(sc))
+    path = recording.write(d / "r.rrd", sc, summary, results, cres, seq, shown=3, strict=True)
+    return path, sc, results, cres, seq
+
+
+def _chunks(path):
+    import rerun as rr
+    out = {}
+    for ch in rr.chunk.RrdReader(str(path)).stream():
+        out.setdefault(ch.entity_path, []).append(ch)
+    return out
+
+
+def _scalars(chunks):
+    """(times [s], values (rows, k)) of the temporal Scalars chunks of one entity."""
+    t, v = [], []
+    for ch in chunks:
+        if ch.is_static:
+            continue
+        rb = ch.to_record_batch()
+        t.append(np.asarray(rb.column("sim_time").to_numpy(zero_copy_only=False), dtype="timedelta64[ns]")
+                 .astype(np.int64) / 1e9)
+        v.append(np.array(rb.column("Scalars:scalars").to_pylist()))
+    order = np.argsort(np.concatenate(t), kind="stable")
+    return np.concatenate(t)[order], np.concatenate(v)[order]
+
+
+def test_entities_present(written):
+    path, *_ = written
+    paths = set(_chunks(path))
+    for p in ["/scenario", "/summary", "/phase", "/map/truth", "/map/ship", "/map/runs/0",
+              "/local/truth", "/trms", "/errors/north", "/errors/north/covariance",
+              "/errors/north/monte_carlo", "/errors/phi_D", "/alignment/phi_D",
+              "/alignment/phi_D/filter"]:
+        assert p in paths, p
+
+
+def test_values_equal_the_computed_results(written):
+    path, sc, results, cres, seq = written
+    ch = _chunks(path)
+    # covariance bounds: +1 sigma north at every covariance epoch
+    t, v = _scalars(ch["/errors/north/covariance"])
+    assert len(t) == len(cres.t)
+    np.testing.assert_allclose(t, cres.t, atol=1e-6)
+    np.testing.assert_allclose(v[:, 0], cres.sigma["north"], rtol=1e-12)
+    np.testing.assert_allclose(v[:, 3], -3 * cres.sigma["north"], rtol=1e-12)
+    # shown runs: exactly the Monte-Carlo records
+    t, v = _scalars(ch["/errors/east"])
+    assert v.shape == (len(results[0]["t"]), 3)
+    np.testing.assert_array_equal(v[:, 0], results[0]["east"][0])
+    # Monte-Carlo envelope: the mean over all runs
+    _, v = _scalars(ch["/errors/radial/monte_carlo"])
+    allr = np.concatenate([r["radial"] for r in results])
+    np.testing.assert_allclose(v[:, 0], allr.mean(axis=0), rtol=1e-12)
+    # TRMS curve of the covariance, in nmi
+    t, v = _scalars(ch["/trms"])
+    want = metrics.covariance_trms_curve(cres.P_ne[:, 0, 0], cres.P_ne[:, 1, 1]) / u.NMI
+    np.testing.assert_allclose(v[:, 0], want, rtol=1e-12)
+    # alignment: the filter's sigma at every update
+    t, v = _scalars(ch["/alignment/phi_N/filter"])
+    np.testing.assert_allclose(v[:, 0], np.sqrt(seq.P_f[:, 6, 6]), rtol=1e-12)
+    # one timeline only, no log time
+    for chunks in ch.values():
+        for c in chunks:
+            assert set(c.timeline_names) <= {"sim_time"}
+
+
+def test_rerun_verifies_the_file(written):
+    path, *_ = written
+    exe = Path(sys.executable).with_name("rerun")
+    r = subprocess.run([str(exe), "rrd", "verify", str(path)], capture_output=True, text=True,
+                       timeout=120)
+    assert r.returncode == 0, r.stderr
