@@ -180,7 +180,7 @@ def coarse_inertial(dtheta, dv, dt, lat, h, v_n, block):
     velocity at the window start and at the end of every ``block`` of samples
     (arrays of n // block + 1).
     """
-    from .attitude import quat_to_dcm, rotvec_to_quat, quat_mult, quat_conj
+    from .attitude import quat_to_dcm, rotvec_to_quat, quat_mult
     alpha, q_b0_b = _alpha(np.ascontiguousarray(dtheta), np.ascontiguousarray(dv), block)
     T = block * dt
     m = alpha.shape[0]

@@ -18,7 +18,6 @@ Figures (``reports/``):
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 
 from . import covariance as cov, errormodel as em, index as ix, metrics, montecarlo, units as u
 from .imu_model import ImuSpec

@@ -4,13 +4,13 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from insbench import alignment as al, attitude, covariance as cov, errormodel as em, imu_model
+from insbench import alignment as al, attitude, errormodel as em, imu_model
 from insbench import metrics, pipeline, run, units as u
 from insbench.earth import OMEGA_IE, gravity
 from insbench.imu import TruthStream
 from insbench.imu_model import ImuSpec
 from insbench.motions import after_alignment
-from insbench.trajectory import MotionProfile, SeaState, Sinusoid, Trajectory
+from insbench.trajectory import MotionProfile, Trajectory
 
 from conftest import LAT, table4_motions
 

@@ -11,7 +11,6 @@ coupling term or a mis-scaled sensor column shows up as a mismatch of order 100 
 """
 
 import numpy as np
-import pytest
 
 from insbench import covariance as cov, errormodel as em, imu_model, pipeline, strapdown, units as u
 from insbench.imu import TruthStream
