@@ -36,6 +36,10 @@ NONNEG = Annotated[float, Field(ge=0, allow_inf_nan=False)]
 FINITE = Annotated[float, Field(allow_inf_nan=False)]
 
 
+#: settings that change no number (where and how fast to compute): left out of the identity
+NOT_IDENTITY = {"analysis": ("workers", "scheduler", "batch_runs"), "outputs": ("dir", "recording")}
+
+
 class ScenarioError(ValueError):
     """A scenario file that cannot be used; the message is one line."""
 
@@ -205,7 +209,7 @@ class Analysis(_Model):
     runs: Annotated[int, Field(ge=0, le=100_000)] = 100
     seed: Annotated[int, Field(ge=0)] = 0
     workers: Optional[Annotated[int, Field(ge=1, le=1024)]] = None
-    scheduler: Optional[str] = None  # tcp://host:port of a dask scheduler
+    scheduler: Optional[Annotated[str, Field(pattern=r"^(tcp|tls|inproc)://\S+$")]] = None
     batch_runs: Optional[Annotated[int, Field(ge=1, le=1024)]] = None  # default: runs/workers, <= 64
     percentiles: list[Annotated[float, Field(ge=0, le=100, allow_inf_nan=False)]] = [5.0, 50.0, 95.0]
 
@@ -305,8 +309,14 @@ class Scenario(_Model):
         return json.dumps(self.model_dump(mode="json"), sort_keys=True, separators=(",", ":"))
 
     def sha256(self):
-        """Identity of the scenario's content (formatting and comments do not count)."""
-        return hashlib.sha256(self.canonical_json().encode()).hexdigest()
+        """Identity of the scenario's results: its content without formatting, comments, or the
+        settings that only say where and how fast to compute (workers, scheduler, ...)."""
+        d = self.model_dump(mode="json")
+        for section, keys in NOT_IDENTITY.items():
+            for k in keys:
+                d[section].pop(k, None)
+        text = json.dumps(d, sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(text.encode()).hexdigest()
 
     def with_analysis(self, **changes):
         return self.model_copy(update={"analysis": self.analysis.model_copy(update=changes)})

@@ -64,6 +64,10 @@ def run_scenarios(scenarios, outs, mc=True, workers=None, cluster="processes", p
                   force=False, recording=True):
     """Covariance, Monte-Carlo (all scenarios' batches on one executor) and index; summaries."""
     outs = [Path(o) for o in outs]
+    if len(scenarios) == 1:  # the scenario's own analysis settings, unless overridden
+        workers = workers or scenarios[0].analysis.workers
+        if cluster == "processes" and scenarios[0].analysis.scheduler:
+            cluster = scenarios[0].analysis.scheduler
     workers = workers or os.cpu_count() or 1
     jobs = [montecarlo.prepare_job(sc, o, sc.analysis.workers or workers, force=force)
             if mc and sc.analysis.runs > 0 else None for sc, o in zip(scenarios, outs)]

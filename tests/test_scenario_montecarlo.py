@@ -63,6 +63,9 @@ def test_sha256_ignores_formatting():
     b = scenario.loads("# another comment\n" + text.replace("lat_deg: 36.0", "lat_deg: 36"))
     assert a.sha256() == b.sha256()
     assert a.with_analysis(seed=1).sha256() != a.sha256()
+    # where and how fast to compute is not part of the identity
+    assert a.with_analysis(workers=7, batch_runs=3, scheduler="tcp://127.0.0.1:8786").sha256() \
+        == a.sha256()
 
 
 def test_schema_lists_the_sections(capsys):
