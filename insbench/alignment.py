@@ -57,6 +57,7 @@ from filterpy.kalman import KalmanFilter
 from numba import njit
 
 from . import covariance as cov, earth, errormodel as em, strapdown
+from .attitude import quat_mult, quat_to_dcm, rotvec_to_quat
 from .earth import OMEGA_IE
 from .imu_model import ImuSpec, _axes
 
@@ -180,7 +181,6 @@ def coarse_inertial(dtheta, dv, dt, lat, h, v_n, block):
     velocity at the window start and at the end of every ``block`` of samples
     (arrays of n // block + 1).
     """
-    from .attitude import quat_to_dcm, rotvec_to_quat, quat_mult
     alpha, q_b0_b = _alpha(np.ascontiguousarray(dtheta), np.ascontiguousarray(dv), block)
     T = block * dt
     m = alpha.shape[0]

@@ -17,16 +17,25 @@ class _Parser(argparse.ArgumentParser):
         sys.exit(2)
 
 
-def _positive(kind):
+def _number(kind, ok, expected):
+    """argparse type: a finite number of ``kind`` for which ``ok(x)`` holds."""
     def conv(text):
         try:
             x = kind(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
-        if not np.isfinite(x) or x <= 0:
-            raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
+            x = None
+        if x is None or not np.isfinite(x) or not ok(x):
+            raise argparse.ArgumentTypeError(f"expected {expected}, got {text!r}")
         return x
     return conv
+
+
+def _positive(kind):
+    return _number(kind, lambda x: x > 0, "a positive number")
+
+
+_nonnegative = _number(float, lambda x: x >= 0, "a number >= 0")
+_nonnegative_int = _number(int, lambda x: 0 <= x <= 100_000, "a whole number in 0..100000")
 
 
 def _latitude(text):
@@ -55,26 +64,6 @@ def drift(args):
         print(f"  max velocity error             {res['max_velocity_error_mps']:.3e} m/s")
         print(f"  wall time {res['wall_s']:.2f} s")
     return 0
-
-
-def _nonnegative(text):
-    try:
-        x = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}")
-    if not np.isfinite(x) or x < 0:
-        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}")
-    return x
-
-
-def _nonnegative_int(text):
-    try:
-        x = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {text!r}")
-    if x < 0 or x > 100_000:
-        raise argparse.ArgumentTypeError(f"expected a whole number in 0..100000, got {text!r}")
-    return x
 
 
 def _print_table(title, rows):

@@ -127,21 +127,22 @@ def row_figure(reports, row, sc, cres, batches, shown=5):
 
 
 def table4_report(results="results/table4", reports="reports", figures=True):
-    """Rows of Table 4 from the results on disk plus the covariance; writes md, csv, PNGs."""
+    """Rows of Table 4 from the results on disk plus the covariance; writes md, csv, PNGs.
+
+    ``results=None``: covariance only."""
     from . import study
     rep = Path(reports)
     rep.mkdir(parents=True, exist_ok=True)
     rows = []
     for row, base in study.table4_scenarios():
         for which in ("section4", "all"):
-            out = Path(results) / f"row{row}_{which}"
-            saved = out / "scenario.yaml"
             sc = base.with_errors_set(which)
-            if saved.exists():
+            out = None if results is None else Path(results) / f"row{row}_{which}"
+            if out is not None and (out / "scenario.yaml").exists():
                 from .scenario import load
-                sc = load(saved)
+                sc = load(out / "scenario.yaml")
             cov_m, cres, _ = study.covariance_trms(sc)
-            batches = _batches(out, sc)
+            batches = [] if out is None else _batches(out, sc)
             mc = montecarlo.summarise(sc, batches) if batches else None
             paper = study.PAPER_TABLE4[row][which == "all"]
             rows.append({"row": row, "errors": which, "paper_nmi": paper,

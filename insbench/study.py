@@ -116,9 +116,8 @@ def table4(runs=16, out="results/table4", reports="reports", workers=None, clust
         montecarlo.execute(jobs, workers, cluster, progress)
         for job in jobs:
             montecarlo.finish_job(job)
-    else:  # covariance only: no Monte-Carlo results may be mixed in from an earlier run
-        out = Path(out) / "_covariance_only_"
-    return table4_report(out, reports, figures)
+    # covariance only: results of an earlier Monte-Carlo must not be mixed in
+    return table4_report(out if runs > 0 else None, reports, figures)
 
 
 def _rms(x):
