@@ -90,6 +90,15 @@ def local_ne(lat, lon, lat0, lon0, h=0.0):
 from numba import njit  # noqa: E402
 
 
+_2_A, _3_A2 = 2.0 / A, 3.0 / (A * A)  # constants, so that the kernels multiply
+
+
+@njit(cache=True, inline="always")
+def _height_factor(s2, h):
+    """g(L, h) / g(L, 0) to second order in h (Groves 2013, eq. 2.139); s2 = sin^2 L."""
+    return 1.0 - _2_A * (1.0 + F + M_RATIO - 2.0 * F * s2) * h + _3_A2 * h * h
+
+
 @njit(cache=True, inline="always")
 def radii_gravity(sin_lat, h):
     """(R_N, R_E, g) for sin(latitude) and height: the compiled twin of radii()/gravity()."""
@@ -99,5 +108,20 @@ def radii_gravity(sin_lat, h):
     R_E = A * rw
     R_N = R_E * (1.0 - E2) / w
     g0 = GAMMA_E * (1.0 + K_SOMIGLIANA * s2) * rw
-    g = g0 * (1.0 - 2.0 / A * (1.0 + F + M_RATIO - 2.0 * F * s2) * h + 3.0 * h * h / (A * A))
-    return R_N, R_E, g
+    return R_N, R_E, g0 * _height_factor(s2, h)
+
+
+@njit(cache=True, inline="always")
+def radii_gravity_slopes(sin_lat, cos_lat):
+    """(R_N, R_E, g_0) on the ellipsoid and their latitude derivatives (dR_N, dR_E, dg_0) [per rad].
+
+    With w = 1 - e^2 sin^2 L:  R_E ~ w^(-1/2), R_N ~ w^(-3/2), so
+    dR_E/dL = R_E q, dR_N/dL = 3 R_N q with q = e^2 sin L cos L / w, and
+    dg_0/dL = g_0 (2 k sin L cos L / (1 + k sin^2 L) + q) for the Somigliana form.
+    """
+    s2 = sin_lat * sin_lat
+    R_N, R_E, g0 = radii_gravity(sin_lat, 0.0)
+    sc = sin_lat * cos_lat
+    q = E2 * sc / (1.0 - E2 * s2)
+    dg0 = g0 * (2.0 * K_SOMIGLIANA * sc / (1.0 + K_SOMIGLIANA * s2) + q)
+    return R_N, R_E, g0, 3.0 * R_N * q, R_E * q, dg0

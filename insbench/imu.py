@@ -20,61 +20,81 @@ at 10 s) the per-sample quadrature error is below 1e-15 rad and 1e-14 m/s, far
 below double-precision rounding of the increments themselves.  The latitude at
 a node is predicted to first order from the start of its piece (error about
 (v dt)^2 / R^2, i.e. 1e-17 rad), and enters only through gravity, the radii
-and the Earth rate.  Tests in ``tests/test_imu.py`` check the increments
-against scipy's adaptive quadrature and the round trip through the strapdown.
+and the Earth rate; those, and the sines and cosines of heading and latitude,
+are expanded about anchors that move with the ship (see the kernels of
+``insbench.trajectory``), at the rounding level of double precision.  Tests in
+``tests/test_trajectory_imu.py`` check the increments against scipy's adaptive
+quadrature of the differenced truth and, after 20 h, against a plain numpy
+evaluation; ``tests/test_strapdown.py`` checks the round trip through the strapdown.
 """
 
 import numpy as np
 from numba import njit
 
-from . import earth
 from .earth import OMEGA_IE
 
 
 @njit(cache=True, inline="always")
-def ideal_imu(cy_, sy_, yaw_dot, cp, sp, pitch_dot, cr, sr, roll_dot,
-              v_N, v_E, v_D, a_N, a_E, a_D, sin_lat, cos_lat, h):
+def ideal_imu(cy, sy, yaw_dot, cp, sp, pitch_dot, cr, sr, roll_dot, level,
+              v_N, v_E, v_D, a_N, a_E, a_D, sin_lat, cos_lat, h, R_N, R_E, g):
     """Ideal (omega_ib_b, f_b) and geodetic rates (lat_dot, lon_dot) at one instant.
 
-    Attitude enters as cosine and sine of yaw, pitch and roll (ZYX Euler).
+    Attitude enters as cosine and sine of yaw, pitch and roll (ZYX Euler);
+    ``level`` (pitch and roll identically zero) skips the pitch and roll stages.
+    The Earth model enters as the radii R_N, R_E [m] and normal gravity g [m/s^2]
+    at the instant's latitude and height h [m].
+    Vectors go from n to b one Euler rotation at a time, C_bn^T = Rx^T Ry^T Rz^T,
+    and each Euler rate joins at the stage whose axis it turns about:
+
+        omega_ib_b = Rx^T (Ry^T (Rz^T omega_in_n + [0, 0, yaw_dot]) + [0, pitch_dot, 0])
+                     + [roll_dot, 0, 0]
+
     Returns a 8-tuple: wx, wy, wz [rad/s], fx, fy, fz [m/s^2], lat_dot, lon_dot [rad/s].
     """
-    R_N, R_E, g = earth.radii_gravity(sin_lat, h)
-    tan_lat = sin_lat / cos_lat
+    k_N = 1.0 / (R_N + h)
+    k_E = 1.0 / (R_E + h)
+    sec_lat = 1.0 / cos_lat
     # omega_ie_n and omega_en_n (NED)
     wie_N = OMEGA_IE * cos_lat
     wie_D = -OMEGA_IE * sin_lat
-    wen_N = v_E / (R_E + h)
-    wen_E = -v_N / (R_N + h)
-    wen_D = -v_E * tan_lat / (R_E + h)
+    wen_N = v_E * k_E
+    wen_E = -v_N * k_N
+    wen_D = -wen_N * sin_lat * sec_lat
     # specific force in n: a + (2 wie + wen) x v - g
     cx = 2.0 * wie_N + wen_N
-    cy = wen_E
     cz = 2.0 * wie_D + wen_D
-    fN = a_N + (cy * v_D - cz * v_E)
+    fN = a_N + (wen_E * v_D - cz * v_E)
     fE = a_E + (cz * v_N - cx * v_D)
-    fD = a_D + (cx * v_E - cy * v_N) - g
-    # C_bn = Rz(yaw) Ry(pitch) Rx(roll)
-    c00 = cy_ * cp
-    c01 = cy_ * sp * sr - sy_ * cr
-    c02 = cy_ * sp * cr + sy_ * sr
-    c10 = sy_ * cp
-    c11 = sy_ * sp * sr + cy_ * cr
-    c12 = sy_ * sp * cr - cy_ * sr
-    c20 = -sp
-    c21 = cp * sr
-    c22 = cp * cr
-    # omega_in_n resolved in b, plus omega_nb_b from the Euler rates
-    win_N = wie_N + wen_N
-    win_E = wen_E
-    win_D = wie_D + wen_D
-    wx = c00 * win_N + c10 * win_E + c20 * win_D + roll_dot - yaw_dot * sp
-    wy = c01 * win_N + c11 * win_E + c21 * win_D + pitch_dot * cr + yaw_dot * sr * cp
-    wz = c02 * win_N + c12 * win_E + c22 * win_D - pitch_dot * sr + yaw_dot * cr * cp
-    fx = c00 * fN + c10 * fE + c20 * fD
-    fy = c01 * fN + c11 * fE + c21 * fD
-    fz = c02 * fN + c12 * fE + c22 * fD
-    return wx, wy, wz, fx, fy, fz, v_N / (R_N + h), v_E / ((R_E + h) * cos_lat)
+    fD = a_D + (cx * v_E - wen_E * v_N) - g
+    # heading stage, then pitch and roll stages
+    wx, wy, wz = _rz_t(cy, sy, wie_N + wen_N, wen_E, wie_D + wen_D)
+    fx, fy, fz = _rz_t(cy, sy, fN, fE, fD)
+    wz += yaw_dot
+    if not level:
+        wx, wy, wz = _ry_t(cp, sp, wx, wy, wz)
+        fx, fy, fz = _ry_t(cp, sp, fx, fy, fz)
+        wx, wy, wz = _rx_t(cr, sr, wx, wy + pitch_dot, wz)
+        fx, fy, fz = _rx_t(cr, sr, fx, fy, fz)
+        wx += roll_dot
+    return wx, wy, wz, fx, fy, fz, v_N * k_N, v_E * k_E * sec_lat
+
+
+@njit(cache=True, inline="always")
+def _rz_t(c, s, x, y, z):
+    """Rz(yaw)^T [x, y, z]."""
+    return c * x + s * y, c * y - s * x, z
+
+
+@njit(cache=True, inline="always")
+def _ry_t(c, s, x, y, z):
+    """Ry(pitch)^T [x, y, z]."""
+    return c * x - s * z, y, s * x + c * z
+
+
+@njit(cache=True, inline="always")
+def _rx_t(c, s, x, y, z):
+    """Rx(roll)^T [x, y, z]."""
+    return x, c * y + s * z, c * z - s * y
 
 
 class TruthStream:
@@ -92,7 +112,7 @@ class TruthStream:
         self.dt = float(dt)
         self.out_every = int(out_every)
         self.k = 0  # samples delivered so far
-        self._pos = np.array([trajectory.lat0, trajectory.lon0])
+        self._state = trajectory.initial_state()
 
     @property
     def time(self):
@@ -102,6 +122,6 @@ class TruthStream:
         dtheta = np.empty((n, 3))
         dv = np.empty((n, 3))
         truth = self.trajectory.propagate_samples(
-            self._pos, self.k, n, self.dt, self.out_every, dtheta, dv)
+            self._state, self.k, n, self.dt, self.out_every, dtheta, dv)
         self.k += n
         return dtheta, dv, truth

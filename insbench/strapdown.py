@@ -123,13 +123,14 @@ def _rotvec_quat(x, y, z):
     return w, k * x, k * y, k * z
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, fastmath={"contract"})
 def integrate(x, dtheta, dv, dt, out_every, out, vert_mode=VERT_HOLD, h_ref=0.0, tau_v=100.0):
     """Integrate n samples of increments (n, 3) into state x (updated in place).
 
     Writes a record (``OUT_COLUMNS``) into ``out`` at the end of every sample
     whose run-global index + 1 is a multiple of ``out_every``; returns the
-    number of records written.
+    number of records written.  Compiled with ``fastmath={"contract"}``:
+    multiply-adds fuse (one rounding instead of two); nothing is reassociated.
     """
     q0, q1, q2, q3 = x[0], x[1], x[2], x[3]
     vN, vE, vD = x[4], x[5], x[6]

@@ -221,19 +221,23 @@ class Trajectory:
         return (self.heading_pieces, self.speed_pieces, self.roll, self.pitch, self.heave,
                 self.breakpoints, self.h0)
 
-    def propagate_samples(self, pos, k0, n, dt, out_every, dtheta, dv):
-        """Advance the true position ``pos`` = [lat, lon] over samples k0..k0+n-1.
+    def initial_state(self):
+        """Propagation state at t = 0: [lat, lon, latitude anchor, heading anchor] [rad]."""
+        return np.array([self.lat0, self.lon0, self.lat0, self.heading_pieces[0, 2]])
+
+    def propagate_samples(self, state, k0, n, dt, out_every, dtheta, dv):
+        """Advance the propagation ``state`` (``initial_state``) over samples k0..k0+n-1.
 
         Sample k integrates over [k dt, (k+1) dt].  Fills ``dtheta``/``dv``
         (n, 3) with the exact increments and returns the truth records (see
         ``TRUTH_COLUMNS``) at the end of every sample whose global index + 1 is
-        a multiple of ``out_every``.  ``pos`` is updated in place.
+        a multiple of ``out_every``.  ``state`` is updated in place.
         """
         first = (-(k0 + 1)) % out_every  # first local sample that ends an epoch
         n_out = 0 if first >= n else (n - 1 - first) // out_every + 1
         truth = np.empty((n_out, len(TRUTH_COLUMNS)))
         times = (k0 + np.arange(n + 1)) * dt
-        _propagate(pos, times, first, out_every, *self._args(), True, dtheta, dv, truth)
+        _propagate(state, times, first, out_every, *self._args(), True, dtheta, dv, truth)
         return truth
 
     def at(self, times, max_step=1.0):
@@ -249,17 +253,73 @@ class Trajectory:
         n = len(grid) - 1
         truth = np.empty((n, len(TRUTH_COLUMNS)))
         dummy = np.empty((max(n, 1), 3))
-        pos = np.array([self.lat0, self.lon0])
-        _propagate(pos, grid, 0, 1, *self._args(), False, dummy, dummy, truth)
+        _propagate(self.initial_state(), grid, 0, 1, *self._args(), False, dummy, dummy, truth)
         start = np.empty((1, len(TRUTH_COLUMNS)))
         _record(start, 0, 0.0, self.lat0, self.lon0, self.heading_pieces, 0, self.speed_pieces, 0,
-                self.roll, self.pitch, self.heave, self.h0)
+                self.roll, self.pitch, self.heave, self.h0, _anchor(0.0))
         return np.concatenate([start, truth])[np.searchsorted(grid, times)]
 
 
 # ---------------------------------------------------------------- kernels
 
 _GL = 1.0 / math.sqrt(3.0)  # two-point Gauss-Legendre nodes at +-1/sqrt(3), weights 1
+
+
+# Trigonometry near an anchor.  Heading and latitude change little from one
+# sample to the next, so instead of a libm call per Gauss node, sin and cos come
+# from an anchor (x_a, sin x_a, cos x_a) and d = x - x_a:
+#     sin x = sin x_a + (cos x_a sin d - sin x_a (1 - cos d)),   cos x alike,
+# with sin d and 1 - cos d from their Taylor series to d^7 and d^8 (truncation
+# below |d|^9/9! < 8e-20 for |d| <= NEAR, under one ulp); farther than NEAR the
+# libm functions are used.  An anchor moves (``_anchor``) when the value at a
+# piece's midpoint is more than NEAR/2 (heading) or LAT_NEAR (latitude) from it.
+# Anchors are part of the propagation state, so where a stream is cut into
+# chunks changes no bit.
+NEAR = 1.0 / 32.0  # [rad]
+_I6, _I12, _I20, _I30, _I42, _I56 = (1.0 / k for k in (6, 12, 20, 30, 42, 56))  # no divisions
+
+# The Earth model near an anchor latitude: R_N, R_E and g_0 to first order in
+# d = L - L_a, error |R''/R| d^2/2 with |R''/R| < 0.02.  In an IMU stream |d|
+# stays below LAT_NEAR plus one sample (latitude moves about 1e-8 rad per 10 ms
+# at 10 kn), so the error is below 1e-15 relative, at the rounding of R; the
+# 1 s grid of ``Trajectory.at`` at 10 kn stays below 1e-14.  This keeps the
+# square roots and divisions of the Earth model out of the sample loop.
+LAT_NEAR = 2.0 ** -22  # [rad], 1.5 m
+
+
+@njit(cache=True, inline="always")
+def _anchor(x):
+    """Trigonometric anchor (x, sin x, cos x)."""
+    return (x, np.sin(x), np.cos(x))
+
+
+@njit(cache=True, inline="always")
+def _sincos_near(a, x):
+    """(sin x, cos x) from the anchor a = (x_a, sin x_a, cos x_a)."""
+    d = x - a[0]
+    if abs(d) > NEAR:
+        return np.sin(x), np.cos(x)
+    d2 = d * d
+    sin_d = d * (1.0 - d2 * _I6 * (1.0 - d2 * _I20 * (1.0 - d2 * _I42)))
+    omc_d = 0.5 * d2 * (1.0 - d2 * _I12 * (1.0 - d2 * _I30 * (1.0 - d2 * _I56)))
+    return a[1] + (a[2] * sin_d - a[1] * omc_d), a[2] - (a[1] * sin_d + a[2] * omc_d)
+
+
+@njit(cache=True, inline="always")
+def _lat_anchor(lat_a, h0):
+    """Anchor (L_a, sin, cos, R_N, R_E, g_0, dR_N, dR_E, dg_0, 1/(R_N + h0)) at latitude L_a."""
+    a = _anchor(lat_a)
+    R_N, R_E, g0, dR_N, dR_E, dg0 = earth.radii_gravity_slopes(a[1], a[2])
+    return (a[0], a[1], a[2], R_N, R_E, g0, dR_N, dR_E, dg0, 1.0 / (R_N + h0))
+
+
+@njit(cache=True, inline="always")
+def _earth_near(an, lat, h):
+    """(sin L, cos L, R_N, R_E, g) at latitude ``lat`` and height h from the anchor ``an``."""
+    d = lat - an[0]
+    s, c = _sincos_near((an[0], an[1], an[2]), lat)
+    g = (an[5] + an[8] * d) * earth._height_factor(s * s, h)
+    return s, c, an[3] + an[6] * d, an[4] + an[7] * d, g
 
 
 @njit(cache=True, inline="always")
@@ -297,8 +357,10 @@ def _sum_sines(s, t):
 
 
 @njit(cache=True, inline="always")
-def kinematics(t, hc, sc, roll, pitch, heave, h0):
+def kinematics(t, hc, sc, roll, pitch, heave, h0, ya):
     """Exact truth kinematics at t, on the heading and speed pieces hc, sc (``_piece``) holding t.
+
+    ``ya`` is the heading anchor (``_anchor``) for the trigonometry of yaw.
 
     Returns yaw, cos(yaw), sin(yaw), yaw_dot, pitch, pitch_dot, roll, roll_dot,
     v_N, v_E, v_D, a_N, a_E, a_D, h (SI; a = d/dt of the NED velocity components).
@@ -308,7 +370,7 @@ def kinematics(t, hc, sc, roll, pitch, heave, h0):
     r, r_dot, _ = _sum_sines(roll, t)
     p, p_dot, _ = _sum_sines(pitch, t)
     z, z_dot, z_ddot = _sum_sines(heave, t)
-    cy, sy = np.cos(yaw), np.sin(yaw)
+    sy, cy = _sincos_near(ya, yaw)
     v_N = s * cy
     v_E = s * sy
     a_N = s_dot * cy - s * yaw_dot * sy
@@ -325,67 +387,45 @@ def _advance(pieces, i, t):
 
 
 @njit(cache=True, inline="always")
-def _integrate_interval(a, b, lat, lon, ih, isp, j, hp, sp, roll, pitch, heave, bps, h0,
-                        want_imu):
-    """Integrate position and the IMU increments over [a, b], split at breakpoints.
+def _gauss_piece(u, w, lat, an, ya, hc, sc, roll, pitch, heave, h0, level):
+    """Two-point Gauss-Legendre integrals over a smooth piece [u, w] of one sample.
 
-    (ih, isp, j) are the current heading piece, speed piece and next breakpoint;
-    they only move forward.  Returns the new lat, lon, pointers and increments.
+    hc, sc: the heading and speed pieces (``_piece``) holding [u, w]; ``an``, ``ya``:
+    the latitude and heading anchors; ``lat``: the latitude at u; ``level``: no pitch
+    and roll.  Returns the increments of lat and lon [rad], dtheta (3) [rad] and dv (3)
+    [m/s] over the piece.
     """
-    dth0 = dth1 = dth2 = dv0 = dv1 = dv2 = 0.0
-    level = roll.shape[0] == 0 and pitch.shape[0] == 0
-    u = a
-    while bps[j] <= u:
-        j += 1
-    while u < b:
-        w = min(b, bps[j])
-        m = 0.5 * (u + w)
-        hw = 0.5 * (w - u)
-        ih = _advance(hp, ih, m)
-        isp = _advance(sp, isp, m)
-        hc = _piece(hp, ih)
-        sc = _piece(sp, isp)
-        s0 = np.sin(lat)
-        c0 = np.cos(lat)
-        R_N, _, _ = earth.radii_gravity(s0, h0)
-        dlat = 0.0
-        dlon = 0.0
-        for node in range(2):
-            tn = m + (_GL if node else -_GL) * hw
-            (_, cy, sy, yaw_dot, p, p_dot, r, r_dot, v_N, v_E, v_D,
-             a_N, a_E, a_D, h) = kinematics(tn, hc, sc, roll, pitch, heave, h0)
-            cp = sp_ = cr = sr = 0.0
-            if level:
-                cp, sp_, cr, sr = 1.0, 0.0, 1.0, 0.0
-            else:
-                cp, sp_, cr, sr = np.cos(p), np.sin(p), np.cos(r), np.sin(r)
-            # latitude at the node to first order (see the insbench.imu docstring)
-            d = (tn - u) * v_N / (R_N + h)
-            wx, wy, wz, fx, fy, fz, lat_dot, lon_dot = ideal_imu(
-                cy, sy, yaw_dot, cp, sp_, p_dot, cr, sr, r_dot, v_N, v_E, v_D, a_N, a_E, a_D,
-                s0 + c0 * d, c0 - s0 * d, h)
-            dlat += hw * lat_dot
-            dlon += hw * lon_dot
-            if want_imu:
-                dth0 += hw * wx
-                dth1 += hw * wy
-                dth2 += hw * wz
-                dv0 += hw * fx
-                dv1 += hw * fy
-                dv2 += hw * fz
-        lat += dlat
-        lon += dlon
-        u = w
-        if w == bps[j]:
-            j += 1
-    return lat, lon, ih, isp, j, dth0, dth1, dth2, dv0, dv1, dv2
+    m = 0.5 * (u + w)
+    hw = 0.5 * (w - u)
+    dlat = dlon = dth0 = dth1 = dth2 = dv0 = dv1 = dv2 = 0.0
+    for node in range(2):
+        tn = m + (_GL if node else -_GL) * hw
+        (_, cy, sy, yaw_dot, p, p_dot, r, r_dot, v_N, v_E, v_D,
+         a_N, a_E, a_D, h) = kinematics(tn, hc, sc, roll, pitch, heave, h0, ya)
+        cp, sp_, cr, sr = 1.0, 0.0, 1.0, 0.0
+        if not level:
+            cp, sp_, cr, sr = np.cos(p), np.sin(p), np.cos(r), np.sin(r)
+        # latitude at the node to first order (see the insbench.imu docstring)
+        s_n, c_n, R_N, R_E, g = _earth_near(an, lat + (tn - u) * v_N * an[9], h)
+        wx, wy, wz, fx, fy, fz, lat_dot, lon_dot = ideal_imu(
+            cy, sy, yaw_dot, cp, sp_, p_dot, cr, sr, r_dot, level, v_N, v_E, v_D, a_N, a_E, a_D,
+            s_n, c_n, h, R_N, R_E, g)
+        dlat += hw * lat_dot
+        dlon += hw * lon_dot
+        dth0 += hw * wx
+        dth1 += hw * wy
+        dth2 += hw * wz
+        dv0 += hw * fx
+        dv1 += hw * fy
+        dv2 += hw * fz
+    return dlat, dlon, dth0, dth1, dth2, dv0, dv1, dv2
 
 
 @njit(cache=True, inline="always")
-def _record(out, i, t, lat, lon, hp, ih, sp, isp, roll, pitch, heave, h0):
+def _record(out, i, t, lat, lon, hp, ih, sp, isp, roll, pitch, heave, h0, ya):
     """Write the truth record at time t (hp[ih], sp[isp]: the pieces holding t)."""
     (yaw, _, _, _, p, _, r, _, v_N, v_E, v_D, _, _, _, h) = kinematics(
-        t, _piece(hp, ih), _piece(sp, isp), roll, pitch, heave, h0)
+        t, _piece(hp, ih), _piece(sp, isp), roll, pitch, heave, h0, ya)
     out[i, 0] = t
     out[i, 1] = lat
     out[i, 2] = lon
@@ -398,19 +438,57 @@ def _record(out, i, t, lat, lon, hp, ih, sp, isp, roll, pitch, heave, h0):
     out[i, 9] = r
 
 
-@njit(cache=True, nogil=True)
-def _propagate(pos, times, first, out_every, hp, sp, roll, pitch, heave, bps, h0,
+@njit(cache=True, nogil=True, _nrt=False, fastmath={"contract"})
+def _propagate(state, times, first, out_every, hp, sp, roll, pitch, heave, bps, h0,
                want_imu, dtheta, dv, truth):
-    """Propagate over the intervals of ``times``; truth at every out_every-th end from first."""
-    lat, lon = pos[0], pos[1]
+    """Propagate over the intervals of ``times``; truth at every out_every-th end from first.
+
+    Each interval is split at the breakpoints of the profile and every smooth
+    piece integrated by ``_gauss_piece``.  ``state`` = [lat, lon, latitude anchor,
+    heading anchor] (``Trajectory.initial_state``) is updated in place.  Compiled
+    without reference counting (``_nrt=False``; nothing here allocates): numba
+    would otherwise count references to the profile arrays at every sample, and
+    those atomic operations cost more than the physics.  ``fastmath={"contract"}``
+    only lets multiply-adds fuse (single rounding); nothing is reassociated.
+    """
+    lat, lon = state[0], state[1]
+    an = _lat_anchor(state[2], h0)
+    ya = _anchor(state[3])
+    level = roll.shape[0] == 0 and pitch.shape[0] == 0
     ih = _advance(hp, 0, times[0])
     isp = _advance(sp, 0, times[0])
     j = 0
     io = 0
     for i in range(len(times) - 1):
+        u = times[i]
         b = times[i + 1]
-        lat, lon, ih, isp, j, t0, t1, t2, v0, v1, v2 = _integrate_interval(
-            times[i], b, lat, lon, ih, isp, j, hp, sp, roll, pitch, heave, bps, h0, want_imu)
+        while bps[j] <= u:
+            j += 1
+        t0 = t1 = t2 = v0 = v1 = v2 = 0.0
+        while u < b:
+            w = min(b, bps[j])
+            m = 0.5 * (u + w)
+            ih = _advance(hp, ih, m)
+            isp = _advance(sp, isp, m)
+            hc = _piece(hp, ih)
+            if abs(lat - an[0]) > LAT_NEAR:
+                an = _lat_anchor(lat, h0)
+            yaw_m = _poly(hc, m)[0]
+            if abs(yaw_m - ya[0]) > 0.5 * NEAR:
+                ya = _anchor(yaw_m)
+            dlat, dlon, d0, d1, d2, e0, e1, e2 = _gauss_piece(
+                u, w, lat, an, ya, hc, _piece(sp, isp), roll, pitch, heave, h0, level)
+            lat += dlat
+            lon += dlon
+            t0 += d0
+            t1 += d1
+            t2 += d2
+            v0 += e0
+            v1 += e1
+            v2 += e2
+            u = w
+            if w == bps[j]:
+                j += 1
         if want_imu:
             dtheta[i, 0] = t0
             dtheta[i, 1] = t1
@@ -419,9 +497,10 @@ def _propagate(pos, times, first, out_every, hp, sp, roll, pitch, heave, bps, h0
             dv[i, 1] = v1
             dv[i, 2] = v2
         if i >= first and (i - first) % out_every == 0:
-            jh = _advance(hp, ih, b)
-            js = _advance(sp, isp, b)
-            _record(truth, io, b, lat, lon, hp, jh, sp, js, roll, pitch, heave, h0)
+            _record(truth, io, b, lat, lon, hp, _advance(hp, ih, b), sp, _advance(sp, isp, b),
+                    roll, pitch, heave, h0, ya)
             io += 1
-    pos[0] = lat
-    pos[1] = lon
+    state[0] = lat
+    state[1] = lon
+    state[2] = an[0]
+    state[3] = ya[0]

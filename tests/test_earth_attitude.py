@@ -33,6 +33,27 @@ def test_compiled_twin_matches():
         assert g == pytest.approx(earth.gravity(lat, h), rel=1e-15)
 
 
+@pytest.mark.parametrize("lat", [0.0, 0.3, 0.63, 1.2, -0.9])
+def test_latitude_slopes_match_central_differences(lat):
+    """dR_N/dL, dR_E/dL and dg_0/dL of the compiled kernel against the numpy formulas.
+
+    Central differences with step e = 1e-4 rad: truncation e^2 |R^(3)|/6 < 1e-4 m/rad
+    (|R^(3)| < 3e4 m), rounding 1e-16 R / e < 1e-5 m/rad, against slopes up to
+    3 a e^2 = 1.3e5 m/rad, so 1e-8 of that; gravity alike (|g^(3)| < 0.2 m/s^2 gives
+    3e-10 m/s^2/rad against slopes up to 0.05).
+    """
+    e = 1e-4
+    R_N, R_E, g0, dR_N, dR_E, dg0 = earth.radii_gravity_slopes(np.sin(lat), np.cos(lat))
+    assert (R_N, R_E) == pytest.approx(earth.radii(lat), rel=1e-15)
+    assert g0 == pytest.approx(earth.gravity(lat, 0.0), rel=1e-15)
+    (N1, E1), (N0, E0) = earth.radii(lat + e), earth.radii(lat - e)
+    tol = 1e-8 * 3 * earth.A * earth.E2
+    assert dR_N == pytest.approx((N1 - N0) / (2 * e), abs=tol)
+    assert dR_E == pytest.approx((E1 - E0) / (2 * e), abs=tol)
+    dg_ref = (earth.gravity(lat + e, 0.0) - earth.gravity(lat - e, 0.0)) / (2 * e)
+    assert dg0 == pytest.approx(dg_ref, abs=1e-8 * 0.05)
+
+
 def test_schuler_period_at_36deg():
     T = 2 * np.pi / earth.schuler_omega(np.radians(36.0)) / 60.0
     assert T == pytest.approx(84.4, abs=0.1)

@@ -108,3 +108,75 @@ def test_truth_records_do_not_depend_on_chunking():
     np.testing.assert_array_equal(v1, np.concatenate([p[1] for p in parts]))
     np.testing.assert_array_equal(t1, np.concatenate([p[2] for p in parts]))
     assert t1[0, tr.T] == pytest.approx(0.07)
+
+
+# --- the compiled fast paths against plain numpy evaluations ---
+
+def test_trigonometry_near_an_anchor_is_within_rounding():
+    """sin/cos from an anchor agree with libm to 1 ulp of 1 over |d| <= NEAR and beyond."""
+    from numba import njit
+
+    @njit
+    def near(x_a, d):
+        out = np.empty((d.size, 2))
+        a = tr._anchor(x_a)
+        for i in range(d.size):
+            out[i, 0], out[i, 1] = tr._sincos_near(a, x_a + d[i])
+        return out
+
+    rng = np.random.default_rng(7)
+    for x_a in rng.uniform(-7.0, 7.0, 50):
+        d = np.concatenate([rng.uniform(-tr.NEAR, tr.NEAR, 500), [3 * tr.NEAR, -0.5]])
+        got = near(x_a, d)
+        # four products and three sums, each rounded once: about 1 ulp of 1
+        np.testing.assert_allclose(got[:, 0], np.sin(x_a + d), rtol=0, atol=np.spacing(1.0))
+        np.testing.assert_allclose(got[:, 1], np.cos(x_a + d), rtol=0, atol=np.spacing(1.0))
+
+
+def _reference_increments(lat_a, t_a, t_b, psi, psi_dot, speed, h):
+    """Two-point Gauss-Legendre increments over [t_a, t_b] of a level ship, in plain numpy.
+
+    psi(t) [rad], psi_dot [rad/s] constant, speed [m/s] constant: the ship's own closed
+    forms; latitude at the nodes to first order from lat_a; Earth model from
+    insbench.earth's numpy functions (no anchors, no compiled code).
+    """
+    m, hw = (t_a + t_b) / 2, (t_b - t_a) / 2
+    dtheta, dv = np.zeros(3), np.zeros(3)
+    for tn in (m - hw / np.sqrt(3), m + hw / np.sqrt(3)):
+        yaw = psi(tn)
+        v = speed * np.array([np.cos(yaw), np.sin(yaw), 0.0])
+        a = speed * psi_dot * np.array([-np.sin(yaw), np.cos(yaw), 0.0])
+        lat = lat_a + (tn - t_a) * v[0] / (earth.radii(lat_a)[0] + h)
+        w_ie, w_en = earth.omega_ie_n(lat), earth.omega_en_n(lat, h, v)
+        C = att.euler_to_dcm(yaw, 0.0, 0.0)
+        f_n = a + np.cross(2 * w_ie + w_en, v) - np.array([0.0, 0.0, earth.gravity(lat, h)])
+        dtheta += hw * (C.T @ (w_ie + w_en) + np.array([0.0, 0.0, psi_dot]))
+        dv += hw * (C.T @ f_n)
+    return dtheta, dv
+
+
+@pytest.mark.parametrize("label, t_first", [("hold", 71990.0), ("turn", 72003.0)])
+def test_late_increments_match_plain_numpy(label, t_first):
+    """After 20 h at 10 kn, in a hold and inside a 13 deg/s turn (anchors moving every few
+    samples), the stream's increments equal a plain evaluation of the same quadrature.
+
+    Differences are rounding only: yaw enters through angles of ~1 rad (ulp 2e-16) and
+    multiplies |f| dt ~ 0.1 m/s, so 1e-16 m/s per term; the tolerance 1e-15 m/s and
+    1e-17 rad (dtheta <= 2.3e-3 rad, ulp 4e-19) leaves room for a few roundings.
+    """
+    dt, s, psi0, rate, t_turn = 0.01, 10 * u.KNOT, 0.3, 13 * u.DEG, 72000.0
+    traj = tr.Trajectory(tr.MotionProfile(lat=LAT, heading=psi0, speed=s, heading_segments=(
+        tr.Hold(t_turn), tr.TurnBy(90 * u.DEG, 13 * u.DEG))))
+    k0 = int(round(t_first / dt))
+    ts = TruthStream(traj, dt, out_every=k0)
+    ts.next(k0)  # truth at the end of sample k0 - 1 = the start of sample k0
+    ts.out_every = 1
+    dtheta, dv, truth = ts.next(40)
+    lat_start = np.concatenate([[np.nan], truth[:-1, tr.LAT]])
+    in_turn = label == "turn"
+    psi = (lambda t: psi0 + rate * (t - t_turn)) if in_turn else (lambda t: psi0)
+    for k in range(1, 40):
+        t_a, t_b = (k0 + k) * dt, (k0 + k + 1) * dt  # the stream's sample times
+        ref = _reference_increments(lat_start[k], t_a, t_b, psi, rate * in_turn, s, 0.0)
+        np.testing.assert_allclose(dtheta[k], ref[0], rtol=0, atol=1e-17)
+        np.testing.assert_allclose(dv[k], ref[1], rtol=0, atol=1e-15)
