@@ -222,8 +222,11 @@ class Trajectory:
                 self.breakpoints, self.h0)
 
     def initial_state(self):
-        """Propagation state at t = 0: [lat, lon, latitude anchor, heading anchor] [rad]."""
-        return np.array([self.lat0, self.lon0, self.lat0, self.heading_pieces[0, 2]])
+        """Propagation state at t = 0: ([lat, lon, latitude anchor] [rad], trigonometric
+        anchors (rows ``ANCHOR_ROWS`` then one per sea-state sinusoid, columns x, sin, cos))."""
+        rows = N_ANCHOR_FIXED + len(self.roll) + len(self.pitch) + len(self.heave)
+        return (np.array([self.lat0, self.lon0, self.lat0]),
+                np.tile([0.0, 0.0, 1.0], (rows, 1)))
 
     def propagate_samples(self, state, k0, n, dt, out_every, dtheta, dv):
         """Advance the propagation ``state`` (``initial_state``) over samples k0..k0+n-1.
@@ -237,7 +240,7 @@ class Trajectory:
         n_out = 0 if first >= n else (n - 1 - first) // out_every + 1
         truth = np.empty((n_out, len(TRUTH_COLUMNS)))
         times = (k0 + np.arange(n + 1)) * dt
-        _propagate(state, times, first, out_every, *self._args(), True, dtheta, dv, truth)
+        _propagate(*state, times, first, out_every, *self._args(), True, dtheta, dv, truth)
         return truth
 
     def at(self, times, max_step=1.0):
@@ -253,10 +256,11 @@ class Trajectory:
         n = len(grid) - 1
         truth = np.empty((n, len(TRUTH_COLUMNS)))
         dummy = np.empty((max(n, 1), 3))
-        _propagate(self.initial_state(), grid, 0, 1, *self._args(), False, dummy, dummy, truth)
+        state = self.initial_state()
         start = np.empty((1, len(TRUTH_COLUMNS)))
         _record(start, 0, 0.0, self.lat0, self.lon0, self.heading_pieces, 0, self.speed_pieces, 0,
-                self.roll, self.pitch, self.heave, self.h0, _anchor(0.0))
+                self.roll, self.pitch, self.heave, self.h0, state[1])
+        _propagate(*state, grid, 0, 1, *self._args(), False, dummy, dummy, truth)
         return np.concatenate([start, truth])[np.searchsorted(grid, times)]
 
 
@@ -265,17 +269,21 @@ class Trajectory:
 _GL = 1.0 / math.sqrt(3.0)  # two-point Gauss-Legendre nodes at +-1/sqrt(3), weights 1
 
 
-# Trigonometry near an anchor.  Heading and latitude change little from one
-# sample to the next, so instead of a libm call per Gauss node, sin and cos come
-# from an anchor (x_a, sin x_a, cos x_a) and d = x - x_a:
+# Trigonometry near an anchor.  Every angle the kernels take sin and cos of
+# (heading, pitch, roll, the phase of each sea-state sinusoid, latitude) changes
+# little from one sample to the next, so instead of a libm call per Gauss node,
+# sin and cos come from an anchor (x_a, sin x_a, cos x_a) and d = x - x_a:
 #     sin x = sin x_a + (cos x_a sin d - sin x_a (1 - cos d)),   cos x alike,
 # with sin d and 1 - cos d from their Taylor series to d^7 and d^8 (truncation
-# below |d|^9/9! < 8e-20 for |d| <= NEAR, under one ulp); farther than NEAR the
-# libm functions are used.  An anchor moves (``_anchor``) when the value at a
-# piece's midpoint is more than NEAR/2 (heading) or LAT_NEAR (latitude) from it.
-# Anchors are part of the propagation state, so where a stream is cut into
-# chunks changes no bit.
+# below |d|^9/9! < 8e-20 for |d| <= NEAR, under one ulp).  An anchor moves to x
+# (one libm call) when x is more than NEAR from it, the latitude anchor when the
+# latitude is more than LAT_NEAR from it.  Anchors are part of the propagation
+# state, so where a stream is cut into chunks changes no bit.
 NEAR = 1.0 / 32.0  # [rad]
+#: rows of the anchor table, followed by one row per sea-state sinusoid (roll, pitch, heave)
+ANCHOR_ROWS = ("yaw", "pitch", "roll")
+YAW_ROW, PITCH_ROW, ROLL_ROW = range(3)
+N_ANCHOR_FIXED = len(ANCHOR_ROWS)
 _I6, _I12, _I20, _I30, _I42, _I56 = (1.0 / k for k in (6, 12, 20, 30, 42, 56))  # no divisions
 
 # The Earth model near an anchor latitude: R_N, R_E and g_0 to first order in
@@ -288,36 +296,39 @@ LAT_NEAR = 2.0 ** -22  # [rad], 1.5 m
 
 
 @njit(cache=True, inline="always")
-def _anchor(x):
-    """Trigonometric anchor (x, sin x, cos x)."""
-    return (x, np.sin(x), np.cos(x))
-
-
-@njit(cache=True, inline="always")
-def _sincos_near(a, x):
-    """(sin x, cos x) from the anchor a = (x_a, sin x_a, cos x_a)."""
-    d = x - a[0]
-    if abs(d) > NEAR:
-        return np.sin(x), np.cos(x)
+def _sincos_near(x_a, sin_a, cos_a, x):
+    """(sin x, cos x) from sin and cos of x_a, for |x - x_a| <= NEAR."""
+    d = x - x_a
     d2 = d * d
     sin_d = d * (1.0 - d2 * _I6 * (1.0 - d2 * _I20 * (1.0 - d2 * _I42)))
     omc_d = 0.5 * d2 * (1.0 - d2 * _I12 * (1.0 - d2 * _I30 * (1.0 - d2 * _I56)))
-    return a[1] + (a[2] * sin_d - a[1] * omc_d), a[2] - (a[1] * sin_d + a[2] * omc_d)
+    return sin_a + (cos_a * sin_d - sin_a * omc_d), cos_a - (sin_a * sin_d + cos_a * omc_d)
+
+
+@njit(cache=True, inline="always")
+def _sincos_at(tab, i, x):
+    """(sin x, cos x) from anchor row i of tab = [[x_a, sin x_a, cos x_a], ...]; the row
+    moves to x first when x is more than NEAR from it."""
+    if abs(x - tab[i, 0]) > NEAR:
+        tab[i, 0] = x
+        tab[i, 1] = np.sin(x)
+        tab[i, 2] = np.cos(x)
+    return _sincos_near(tab[i, 0], tab[i, 1], tab[i, 2], x)
 
 
 @njit(cache=True, inline="always")
 def _lat_anchor(lat_a, h0):
     """Anchor (L_a, sin, cos, R_N, R_E, g_0, dR_N, dR_E, dg_0, 1/(R_N + h0)) at latitude L_a."""
-    a = _anchor(lat_a)
-    R_N, R_E, g0, dR_N, dR_E, dg0 = earth.radii_gravity_slopes(a[1], a[2])
-    return (a[0], a[1], a[2], R_N, R_E, g0, dR_N, dR_E, dg0, 1.0 / (R_N + h0))
+    s_a, c_a = np.sin(lat_a), np.cos(lat_a)
+    R_N, R_E, g0, dR_N, dR_E, dg0 = earth.radii_gravity_slopes(s_a, c_a)
+    return (lat_a, s_a, c_a, R_N, R_E, g0, dR_N, dR_E, dg0, 1.0 / (R_N + h0))
 
 
 @njit(cache=True, inline="always")
 def _earth_near(an, lat, h):
     """(sin L, cos L, R_N, R_E, g) at latitude ``lat`` and height h from the anchor ``an``."""
     d = lat - an[0]
-    s, c = _sincos_near((an[0], an[1], an[2]), lat)
+    s, c = _sincos_near(an[0], an[1], an[2], lat)
     g = (an[5] + an[8] * d) * earth._height_factor(s * s, h)
     return s, c, an[3] + an[6] * d, an[4] + an[7] * d, g
 
@@ -342,35 +353,39 @@ def _poly(c, t):
 
 
 @njit(cache=True, inline="always")
-def _sum_sines(s, t):
-    """Value, rate and second derivative of a sum of sinusoids s = [[amp, omega, phase], ...]."""
+def _sum_sines(s, t, tab, i0):
+    """Value, rate and second derivative of a sum of sinusoids s = [[amp, omega, phase], ...].
+
+    The phase of sinusoid k uses anchor row i0 + k of ``tab`` (``_sincos_at``).
+    """
     x = 0.0
     xd = 0.0
     xdd = 0.0
     for i in range(s.shape[0]):
         a, w, ph = s[i, 0], s[i, 1], s[i, 2]
-        sn = np.sin(w * t + ph)
+        sn, cs = _sincos_at(tab, i0 + i, w * t + ph)
         x += a * sn
-        xd += a * w * np.cos(w * t + ph)
+        xd += a * w * cs
         xdd -= a * w * w * sn
     return x, xd, xdd
 
 
 @njit(cache=True, inline="always")
-def kinematics(t, hc, sc, roll, pitch, heave, h0, ya):
+def kinematics(t, hc, sc, roll, pitch, heave, h0, tab):
     """Exact truth kinematics at t, on the heading and speed pieces hc, sc (``_piece``) holding t.
 
-    ``ya`` is the heading anchor (``_anchor``) for the trigonometry of yaw.
+    ``tab`` holds the trigonometric anchors (``ANCHOR_ROWS``; see ``_sincos_at``).
 
     Returns yaw, cos(yaw), sin(yaw), yaw_dot, pitch, pitch_dot, roll, roll_dot,
     v_N, v_E, v_D, a_N, a_E, a_D, h (SI; a = d/dt of the NED velocity components).
     """
     yaw, yaw_dot = _poly(hc, t)
     s, s_dot = _poly(sc, t)
-    r, r_dot, _ = _sum_sines(roll, t)
-    p, p_dot, _ = _sum_sines(pitch, t)
-    z, z_dot, z_ddot = _sum_sines(heave, t)
-    sy, cy = _sincos_near(ya, yaw)
+    k = N_ANCHOR_FIXED
+    r, r_dot, _ = _sum_sines(roll, t, tab, k)
+    p, p_dot, _ = _sum_sines(pitch, t, tab, k + roll.shape[0])
+    z, z_dot, z_ddot = _sum_sines(heave, t, tab, k + roll.shape[0] + pitch.shape[0])
+    sy, cy = _sincos_at(tab, YAW_ROW, yaw)
     v_N = s * cy
     v_E = s * sy
     a_N = s_dot * cy - s * yaw_dot * sy
@@ -387,13 +402,13 @@ def _advance(pieces, i, t):
 
 
 @njit(cache=True, inline="always")
-def _gauss_piece(u, w, lat, an, ya, hc, sc, roll, pitch, heave, h0, level):
+def _gauss_piece(u, w, lat, an, tab, hc, sc, roll, pitch, heave, h0, level):
     """Two-point Gauss-Legendre integrals over a smooth piece [u, w] of one sample.
 
-    hc, sc: the heading and speed pieces (``_piece``) holding [u, w]; ``an``, ``ya``:
-    the latitude and heading anchors; ``lat``: the latitude at u; ``level``: no pitch
-    and roll.  Returns the increments of lat and lon [rad], dtheta (3) [rad] and dv (3)
-    [m/s] over the piece.
+    hc, sc: the heading and speed pieces (``_piece``) holding [u, w]; ``an``: the
+    latitude anchor; ``tab``: the trigonometric anchors; ``lat``: the latitude at u;
+    ``level``: no pitch and roll.  Returns the increments of lat and lon [rad],
+    dtheta (3) [rad] and dv (3) [m/s] over the piece.
     """
     m = 0.5 * (u + w)
     hw = 0.5 * (w - u)
@@ -401,10 +416,11 @@ def _gauss_piece(u, w, lat, an, ya, hc, sc, roll, pitch, heave, h0, level):
     for node in range(2):
         tn = m + (_GL if node else -_GL) * hw
         (_, cy, sy, yaw_dot, p, p_dot, r, r_dot, v_N, v_E, v_D,
-         a_N, a_E, a_D, h) = kinematics(tn, hc, sc, roll, pitch, heave, h0, ya)
+         a_N, a_E, a_D, h) = kinematics(tn, hc, sc, roll, pitch, heave, h0, tab)
         cp, sp_, cr, sr = 1.0, 0.0, 1.0, 0.0
         if not level:
-            cp, sp_, cr, sr = np.cos(p), np.sin(p), np.cos(r), np.sin(r)
+            sp_, cp = _sincos_at(tab, PITCH_ROW, p)
+            sr, cr = _sincos_at(tab, ROLL_ROW, r)
         # latitude at the node to first order (see the insbench.imu docstring)
         s_n, c_n, R_N, R_E, g = _earth_near(an, lat + (tn - u) * v_N * an[9], h)
         wx, wy, wz, fx, fy, fz, lat_dot, lon_dot = ideal_imu(
@@ -422,10 +438,10 @@ def _gauss_piece(u, w, lat, an, ya, hc, sc, roll, pitch, heave, h0, level):
 
 
 @njit(cache=True, inline="always")
-def _record(out, i, t, lat, lon, hp, ih, sp, isp, roll, pitch, heave, h0, ya):
+def _record(out, i, t, lat, lon, hp, ih, sp, isp, roll, pitch, heave, h0, tab):
     """Write the truth record at time t (hp[ih], sp[isp]: the pieces holding t)."""
     (yaw, _, _, _, p, _, r, _, v_N, v_E, v_D, _, _, _, h) = kinematics(
-        t, _piece(hp, ih), _piece(sp, isp), roll, pitch, heave, h0, ya)
+        t, _piece(hp, ih), _piece(sp, isp), roll, pitch, heave, h0, tab)
     out[i, 0] = t
     out[i, 1] = lat
     out[i, 2] = lon
@@ -439,13 +455,14 @@ def _record(out, i, t, lat, lon, hp, ih, sp, isp, roll, pitch, heave, h0, ya):
 
 
 @njit(cache=True, nogil=True, _nrt=False, fastmath={"contract"})
-def _propagate(state, times, first, out_every, hp, sp, roll, pitch, heave, bps, h0,
+def _propagate(state, tab, times, first, out_every, hp, sp, roll, pitch, heave, bps, h0,
                want_imu, dtheta, dv, truth):
     """Propagate over the intervals of ``times``; truth at every out_every-th end from first.
 
     Each interval is split at the breakpoints of the profile and every smooth
-    piece integrated by ``_gauss_piece``.  ``state`` = [lat, lon, latitude anchor,
-    heading anchor] (``Trajectory.initial_state``) is updated in place.  Compiled
+    piece integrated by ``_gauss_piece``.  ``state`` = [lat, lon, latitude anchor]
+    and ``tab``, the trigonometric anchors (``Trajectory.initial_state``), are
+    updated in place.  Compiled
     without reference counting (``_nrt=False``; nothing here allocates): numba
     would otherwise count references to the profile arrays at every sample, and
     those atomic operations cost more than the physics.  ``fastmath={"contract"}``
@@ -453,7 +470,6 @@ def _propagate(state, times, first, out_every, hp, sp, roll, pitch, heave, bps, 
     """
     lat, lon = state[0], state[1]
     an = _lat_anchor(state[2], h0)
-    ya = _anchor(state[3])
     level = roll.shape[0] == 0 and pitch.shape[0] == 0
     ih = _advance(hp, 0, times[0])
     isp = _advance(sp, 0, times[0])
@@ -473,11 +489,8 @@ def _propagate(state, times, first, out_every, hp, sp, roll, pitch, heave, bps, 
             hc = _piece(hp, ih)
             if abs(lat - an[0]) > LAT_NEAR:
                 an = _lat_anchor(lat, h0)
-            yaw_m = _poly(hc, m)[0]
-            if abs(yaw_m - ya[0]) > 0.5 * NEAR:
-                ya = _anchor(yaw_m)
             dlat, dlon, d0, d1, d2, e0, e1, e2 = _gauss_piece(
-                u, w, lat, an, ya, hc, _piece(sp, isp), roll, pitch, heave, h0, level)
+                u, w, lat, an, tab, hc, _piece(sp, isp), roll, pitch, heave, h0, level)
             lat += dlat
             lon += dlon
             t0 += d0
@@ -498,9 +511,8 @@ def _propagate(state, times, first, out_every, hp, sp, roll, pitch, heave, bps, 
             dv[i, 2] = v2
         if i >= first and (i - first) % out_every == 0:
             _record(truth, io, b, lat, lon, hp, _advance(hp, ih, b), sp, _advance(sp, isp, b),
-                    roll, pitch, heave, h0, ya)
+                    roll, pitch, heave, h0, tab)
             io += 1
     state[0] = lat
     state[1] = lon
     state[2] = an[0]
-    state[3] = ya[0]

@@ -113,15 +113,17 @@ def test_truth_records_do_not_depend_on_chunking():
 # --- the compiled fast paths against plain numpy evaluations ---
 
 def test_trigonometry_near_an_anchor_is_within_rounding():
-    """sin/cos from an anchor agree with libm to 1 ulp of 1 over |d| <= NEAR and beyond."""
+    """sin/cos from an anchor agree with libm to 1 ulp of 1, and the anchor moves when the
+    angle is more than NEAR from it."""
     from numba import njit
 
     @njit
     def near(x_a, d):
         out = np.empty((d.size, 2))
-        a = tr._anchor(x_a)
+        tab = np.array([[x_a, np.sin(x_a), np.cos(x_a)]])
         for i in range(d.size):
-            out[i, 0], out[i, 1] = tr._sincos_near(a, x_a + d[i])
+            out[i, 0], out[i, 1] = tr._sincos_at(tab, 0, x_a + d[i])
+            tab[0] = [x_a, np.sin(x_a), np.cos(x_a)]  # back to the anchor under test
         return out
 
     rng = np.random.default_rng(7)
