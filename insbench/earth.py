@@ -94,7 +94,7 @@ _2_A, _3_A2 = 2.0 / A, 3.0 / (A * A)  # constants, so that the kernels multiply
 
 
 @njit(cache=True, inline="always")
-def _height_factor(s2, h):
+def height_factor(s2, h):
     """g(L, h) / g(L, 0) to second order in h (Groves 2013, eq. 2.139); s2 = sin^2 L."""
     return 1.0 - _2_A * (1.0 + F + M_RATIO - 2.0 * F * s2) * h + _3_A2 * h * h
 
@@ -108,7 +108,7 @@ def radii_gravity(sin_lat, h):
     R_E = A * rw
     R_N = R_E * (1.0 - E2) / w
     g0 = GAMMA_E * (1.0 + K_SOMIGLIANA * s2) * rw
-    return R_N, R_E, g0 * _height_factor(s2, h)
+    return R_N, R_E, g0 * height_factor(s2, h)
 
 
 @njit(cache=True, inline="always")

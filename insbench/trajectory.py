@@ -329,7 +329,7 @@ def _earth_near(an, lat, h):
     """(sin L, cos L, R_N, R_E, g) at latitude ``lat`` and height h from the anchor ``an``."""
     d = lat - an[0]
     s, c = _sincos_near(an[0], an[1], an[2], lat)
-    g = (an[5] + an[8] * d) * earth._height_factor(s * s, h)
+    g = (an[5] + an[8] * d) * earth.height_factor(s * s, h)
     return s, c, an[3] + an[6] * d, an[4] + an[7] * d, g
 
 
@@ -462,10 +462,10 @@ def _propagate(state, tab, times, first, out_every, hp, sp, roll, pitch, heave, 
     Each interval is split at the breakpoints of the profile and every smooth
     piece integrated by ``_gauss_piece``.  ``state`` = [lat, lon, latitude anchor]
     and ``tab``, the trigonometric anchors (``Trajectory.initial_state``), are
-    updated in place.  Compiled
-    without reference counting (``_nrt=False``; nothing here allocates): numba
-    would otherwise count references to the profile arrays at every sample, and
-    those atomic operations cost more than the physics.  ``fastmath={"contract"}``
+    updated in place.  Compiled without reference counting (``_nrt=False``;
+    nothing here allocates): numba would otherwise count references to the
+    profile arrays at every sample, and those atomic operations cost more than
+    the physics.  ``fastmath={"contract"}``
     only lets multiply-adds fuse (single rounding); nothing is reassociated.
     """
     lat, lon = state[0], state[1]
@@ -486,11 +486,10 @@ def _propagate(state, tab, times, first, out_every, hp, sp, roll, pitch, heave, 
             m = 0.5 * (u + w)
             ih = _advance(hp, ih, m)
             isp = _advance(sp, isp, m)
-            hc = _piece(hp, ih)
             if abs(lat - an[0]) > LAT_NEAR:
                 an = _lat_anchor(lat, h0)
             dlat, dlon, d0, d1, d2, e0, e1, e2 = _gauss_piece(
-                u, w, lat, an, tab, hc, _piece(sp, isp), roll, pitch, heave, h0, level)
+                u, w, lat, an, tab, _piece(hp, ih), _piece(sp, isp), roll, pitch, heave, h0, level)
             lat += dlat
             lon += dlon
             t0 += d0
