@@ -217,6 +217,7 @@ def _study_errors(call):
     import signal
     from .covariance import NumericalHealthError
     from .montecarlo import OutputError, RunInterrupted
+    from .study import FinishingError
 
     def on_term(signum, frame):
         raise KeyboardInterrupt
@@ -226,6 +227,9 @@ def _study_errors(call):
     except OutputError as e:
         sys.stderr.write(f"insbench: error: {e}\n")
         raise SystemExit(2)
+    except FinishingError as e:
+        sys.stderr.write(f"insbench: error: {e}\n")
+        raise SystemExit(4)
     except RunInterrupted as e:
         sys.stderr.write(f"insbench: stopped: {e}\n")
         raise SystemExit(130)
@@ -284,12 +288,27 @@ def table4_cmd(args):
 
 
 def report_cmd(args):
+    """Rebuild reports/ (Table 4, figures) from the results on disk."""
     from .report import table4_report
-    rows = table4_report(args.results, args.reports)
+    from .study import _finishing
+    rows = _study_errors(lambda: _finishing(
+        "report", args.reports, f"insbench report --results {args.results} --reports {args.reports}",
+        lambda: table4_report(args.results, args.reports), kept="the results are unchanged"))
     if args.json:
         print(json.dumps({"rows": rows}))
     else:
         print(f"written {args.reports}/table4.md, table4.csv and the figures")
+    return 0
+
+
+def record_cmd(args):
+    """Rebuild a results directory's recording.rrd from its finished results."""
+    from . import study
+    s = _study_errors(lambda: study.record(args.results))
+    if args.json:
+        print(json.dumps(s))
+    else:
+        print(f"written {s['outputs']['recording']}")
     return 0
 
 
@@ -371,6 +390,10 @@ def main(argv=None):
     t.add_argument("--reports", default="reports")
     _add_mc_args(t)
     t.set_defaults(func=table4_cmd)
+    rc = sub.add_parser("record", help="rebuild recording.rrd of a results directory (no simulation)")
+    rc.add_argument("results", help="a results directory written by insbench run")
+    rc.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    rc.set_defaults(func=record_cmd)
     rp = sub.add_parser("report", help="rebuild reports/ (Table 4, figures) from existing results")
     rp.add_argument("--results", default="results/table4")
     rp.add_argument("--reports", default="reports")

@@ -128,6 +128,41 @@ def load_batch(path: Path, sha, run_ids):
     return arrays
 
 
+def load_results(out: Path):
+    """(Scenario, batch results in run order) of a finished Monte-Carlo in ``out``, read only.
+
+    Raises OutputError (one line) unless ``out`` holds a scenario and sound batch files
+    covering each of its runs exactly once."""
+    from .scenario import ScenarioError, load
+    out = Path(out)
+    try:
+        sc = load(out / "scenario.yaml")
+    except ScenarioError as e:
+        raise OutputError(f"{out}: no results here ({e})") from None
+    sha = sc.sha256()
+    marker = out / "scenario.sha256"
+    if not marker.is_file() or marker.read_text().strip() != sha:
+        raise OutputError(f"{out}: scenario.yaml does not match scenario.sha256; rerun "
+                          f"`insbench run` to rebuild the results")
+    results = []
+    for f in sorted((out / "runs").glob("batch_*.npz")):
+        try:
+            with np.load(f, allow_pickle=False) as z:
+                ids = list(z["run"])
+        except Exception:
+            continue
+        got = load_batch(f, sha, ids)
+        if got is not None:
+            results.append(got)
+    results.sort(key=lambda r: int(r["run"][0]))
+    have = [int(i) for r in results for i in r["run"]]
+    if have != list(range(sc.analysis.runs)):
+        raise OutputError(f"{out}: the batch files hold {len(set(have))} of "
+                          f"{sc.analysis.runs} runs (or some twice); run `insbench run` on "
+                          f"{out / 'scenario.yaml'} to complete them")
+    return sc, results
+
+
 def batches(runs, size):
     return [list(range(i, min(i + size, runs))) for i in range(0, runs, size)]
 

@@ -20,6 +20,7 @@ A default blueprint lays out the map, the position errors with their bounds, TRM
 the alignment.  Written to a temporary name and renamed.
 """
 
+import contextlib
 import os
 from pathlib import Path
 
@@ -76,46 +77,54 @@ def blueprint(t_end, t_align):
                      rrb.TextDocumentView(origin="summary", name="summary"),
                      rrb.TextLogView(origin="phase", name="phases")),
             column_shares=[2, 3, 2]),
-        rrb.TimePanel(timeline=TIMELINE, play_state="paused", expanded=False),
+        rrb.TimePanel(timeline=TIMELINE, state="collapsed"),
         rrb.BlueprintPanel(state="collapsed"), rrb.SelectionPanel(state="collapsed"))
 
 
-def write(path, sc, summary, results, cres, seq=None, shown=5, strict=False):
+def write(path, sc, summary, results, cres, seq=None, shown=5):
     """Write the recording of a study to ``path``.
 
     results: the Monte-Carlo batch results (dicts of decimated arrays, run order) or [];
     cres: the covariance result of the navigation phase; seq: the alignment's filter sequence.
-    Returns the path.
+    Rerun runs in strict mode, so a call the installed rerun-sdk does not accept raises
+    instead of leaving a recording with parts missing; on any failure the temporary file is
+    removed and nothing is written at ``path``.  Returns the path.
     """
     import rerun as rr
     import yaml
-    if strict:
-        rr.set_strict_mode(True)
+    rr.set_strict_mode(True)
     path = Path(path)
     tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
     rec = rr.RecordingStream("insbench", recording_id=f"{sc.name}-{sc.sha256()[:16]}",
                              send_properties=False)
-    rec.save(str(tmp))
-    align = sc.alignment_config()
-    t0 = align.duration
-    rec.log("scenario", rr.TextDocument(yaml.safe_dump(sc.model_dump(mode="json"), sort_keys=False),
-                                        media_type=rr.MediaType.TEXT), static=True)
-    rec.log("summary", rr.TextDocument(_summary_md(sc, summary), media_type=rr.MediaType.MARKDOWN),
-            static=True)
-    rr.send_columns("phase", indexes=[rr.TimeColumn(TIMELINE, duration=[0.0, align.coarse, t0])],
-                    columns=rr.TextLog.columns(text=["coarse alignment", "fine alignment (Kalman filter)",
-                                                     "free inertial navigation"]), recording=rec)
-    _covariance(rec, rr, cres, t0)
-    if results:
-        _monte_carlo(rec, rr, sc, results, t0, shown)
-    _trms(rec, rr, sc, cres, results, t0)
-    if seq is not None:
-        _alignment(rec, rr, seq, results, shown)
-    rec.send_blueprint(blueprint(t0 + sc.navigate_s, t0))
-    rec.flush()
-    rec.disconnect()
-    del rec
-    os.replace(tmp, path)
+    try:
+        rec.save(str(tmp))
+        align = sc.alignment_config()
+        t0 = align.duration
+        rec.log("scenario", rr.TextDocument(yaml.safe_dump(sc.model_dump(mode="json"), sort_keys=False),
+                                            media_type=rr.MediaType.TEXT), static=True)
+        rec.log("summary", rr.TextDocument(_summary_md(sc, summary), media_type=rr.MediaType.MARKDOWN),
+                static=True)
+        rr.send_columns("phase", indexes=[rr.TimeColumn(TIMELINE, duration=[0.0, align.coarse, t0])],
+                        columns=rr.TextLog.columns(text=["coarse alignment", "fine alignment (Kalman filter)",
+                                                         "free inertial navigation"]), recording=rec)
+        _covariance(rec, rr, cres, t0)
+        if results:
+            _monte_carlo(rec, rr, sc, results, t0, shown)
+        _trms(rec, rr, sc, cres, results, t0)
+        if seq is not None:
+            _alignment(rec, rr, seq, results, shown)
+        rec.send_blueprint(blueprint(t0 + sc.navigate_s, t0))
+        rec.flush()
+        rec.disconnect()
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(Exception):
+            rec.disconnect()
+        tmp.unlink(missing_ok=True)
+        raise
+    finally:
+        del rec
     return path
 
 

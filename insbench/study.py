@@ -60,9 +60,52 @@ def _summary(sc, cov_m, idx_m, res=None, out=None):
     return summary
 
 
+class FinishingError(RuntimeError):
+    """A step after the Monte-Carlo (the recording, the report) failed.  The results it draws
+    from are complete on disk; the one-line message says what failed, where the traceback
+    was written, and the command that rebuilds that output alone."""
+
+
+def _finishing(what, out, rebuild, call, kept="the results are complete"):
+    """Run ``call()``, a step that only draws finished results.  Any failure becomes a
+    :class:`FinishingError`; its traceback goes to ``out/<what>-error.txt``."""
+    import traceback
+    try:
+        return call()
+    except (KeyboardInterrupt, FinishingError):
+        raise
+    except Exception as e:
+        log = Path(out) / f"{what}-error.txt"
+        try:
+            log.parent.mkdir(parents=True, exist_ok=True)
+            log.write_text(traceback.format_exc())
+            where = f"traceback in {log}"
+        except OSError:
+            where = "no traceback written"
+        msg = (str(e).strip().splitlines() or [""])[0]
+        raise FinishingError(f"writing the {what} failed ({type(e).__name__}: {msg}; {where}); "
+                             f"{kept}; rebuild the {what} alone with "
+                             f"`{rebuild}`") from None
+
+
+def _record(sc, out, summary, results, cres, seq):
+    """Write ``out/recording.rrd`` and name it in ``summary.json``."""
+    from . import recording as rec_mod
+
+    def write():
+        path = rec_mod.write(out / "recording.rrd", sc, summary, results, cres, seq)
+        summary["outputs"]["recording"] = str(path)
+        montecarlo._write_atomic(out / "summary.json",
+                                 lambda p: p.write_text(json.dumps(summary, indent=1) + "\n"))
+    _finishing("recording", out, f"insbench record {out}", write)
+
+
 def run_scenarios(scenarios, outs, mc=True, workers=None, cluster="processes", progress=True,
                   force=False, recording=True):
-    """Covariance, Monte-Carlo (all scenarios' batches on one executor) and index; summaries."""
+    """Covariance, Monte-Carlo (all scenarios' batches on one executor) and index; summaries.
+
+    A recording that cannot be written does not stop the other scenarios; their failures are
+    raised together at the end as one :class:`FinishingError`."""
     outs = [Path(o) for o in outs]
     if len(scenarios) == 1:  # the scenario's own analysis settings, unless overridden
         workers = workers or scenarios[0].analysis.workers
@@ -74,19 +117,20 @@ def run_scenarios(scenarios, outs, mc=True, workers=None, cluster="processes", p
     live = [j for j in jobs if j is not None]
     if live:
         montecarlo.execute(live, workers, cluster, progress)
-    summaries = []
+    summaries, failed = [], []
     for sc, out, job in zip(scenarios, outs, jobs):
         cov_m, cres, seq = covariance_trms(sc)
         res = montecarlo.finish_job(job) if job is not None else None
         s = _summary(sc, cov_m, index_trms(sc), res, out)
         if recording and sc.outputs.recording and job is not None:
-            from . import recording as rec_mod
-            path = rec_mod.write(out / "recording.rrd", sc, s,
-                                 [job.done[k] for k in sorted(job.done)], cres, seq)
-            s["outputs"]["recording"] = str(path)
-            montecarlo._write_atomic(out / "summary.json",
-                                     lambda p: p.write_text(json.dumps(s, indent=1) + "\n"))
+            try:
+                _record(sc, out, s, [job.done[k] for k in sorted(job.done)], cres, seq)
+            except FinishingError as e:
+                failed.append(str(e))
         summaries.append(s)
+    if failed:
+        raise FinishingError(failed[0] if len(failed) == 1 else
+                             f"{len(failed)} recordings failed; first: {failed[0]}")
     return summaries
 
 
@@ -95,6 +139,18 @@ def run_scenario(sc: Scenario, out, mc=True, workers=None, cluster="processes", 
     """Covariance, Monte-Carlo (unless ``mc`` is false or runs = 0), index and the recording;
     a summary dict."""
     return run_scenarios([sc], [out], mc, workers, cluster, progress, force, recording)[0]
+
+
+def record(out):
+    """Rebuild ``out/recording.rrd`` from the finished results in ``out`` (no simulation):
+    the scenario stored there, its batch files, and the covariance (recomputed: it is
+    deterministic).  Returns the summary dict."""
+    out = Path(out)
+    sc, results = montecarlo.load_results(out)
+    cov_m, cres, seq = covariance_trms(sc)
+    s = _summary(sc, cov_m, index_trms(sc), montecarlo.summarise(sc, results), out)
+    _record(sc, out, s, results, cres, seq)
+    return s
 
 
 def table4_scenarios():
@@ -117,7 +173,10 @@ def table4(runs=16, out="results/table4", reports="reports", workers=None, clust
         for job in jobs:
             montecarlo.finish_job(job)
     # covariance only: results of an earlier Monte-Carlo must not be mixed in
-    return table4_report(out if runs > 0 else None, reports, figures)
+    if runs == 0:
+        return table4_report(None, reports, figures)
+    return _finishing("report", out, f"insbench report --results {out} --reports {reports}",
+                      lambda: table4_report(out, reports, figures))
 
 
 def _rms(x):

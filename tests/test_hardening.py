@@ -12,13 +12,12 @@ import time
 import numpy as np
 import pandas as pd
 import pytest
-import yaml
 
 from insbench import alignment as al, covariance as cov, imu_model, montecarlo, run, scenario
 from insbench.motions import after_alignment
 from insbench.trajectory import Trajectory
 
-from conftest import LAT, table4_motions
+from conftest import LAT, table4_motions, tiny_scenario
 
 ROOT = Path(__file__).resolve().parent.parent
 BAD = ROOT / "tests" / "bad_scenarios"
@@ -70,16 +69,7 @@ def test_bad_scenarios_through_the_command_line(tmp_path):
 # ------------------------------------------------------------------ interrupted runs
 
 def _tiny(tmp_path, runs=6, nav_h=12.0, rate=100.0, batch=1):
-    sc = scenario.load(ROOT / "scenarios/table4/row3_turn90_every_2h.yaml")
-    sc = sc.model_copy(update={
-        "imu": sc.imu.model_copy(update={"rate_hz": rate}),
-        "navigation": sc.navigation.model_copy(update={"duration_h": nav_h}),
-        "alignment": sc.alignment.model_copy(update={"duration_h": 0.25}),
-        "analysis": sc.analysis.model_copy(update={"runs": runs, "batch_runs": batch}),
-    })
-    path = tmp_path / "tiny.yaml"
-    path.write_text(yaml.safe_dump(sc.model_dump(mode="json")))
-    return sc, path
+    return tiny_scenario(tmp_path, runs, nav_h, rate, batch)
 
 
 @pytest.fixture(scope="module")

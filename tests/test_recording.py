@@ -27,7 +27,7 @@ def written(tmp_path_factory):
     results = [montecarlo.load_batch(f, sc.sha256(), list(np.load(f)["run"])) for f in files]
     trms, cres, seq = study.covariance_trms(sc)
     summary = study._summary(sc, trms, study.index_trms(sc))
-    path = recording.write(d / "r.rrd", sc, summary, results, cres, seq, shown=3, strict=True)
+    path = recording.write(d / "r.rrd", sc, summary, results, cres, seq, shown=3)
     return path, sc, results, cres, seq
 
 

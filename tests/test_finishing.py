@@ -1,0 +1,145 @@
+"""What happens after the Monte-Carlo: the recording of ``insbench run`` (written, verified
+by rerun's own tools, rebuilt alone by ``insbench record``), and failures of that step,
+which must keep the finished results and say in one line how to rebuild the output.
+
+Part of the CI smoke check on the newest dependency versions the bounds allow (with
+``test_recording.py``): every rerun-sdk call insbench makes runs here in strict mode.
+"""
+
+import os
+from pathlib import Path
+import subprocess
+import sys
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from conftest import tiny_scenario
+
+ROOT = Path(__file__).resolve().parent.parent
+CLI = [sys.executable, "-m", "insbench.cli"]
+RUNS = 3
+
+
+def _cli(*args, timeout=300):
+    return subprocess.run(CLI + list(args), capture_output=True, text=True, timeout=timeout,
+                          env={**os.environ, "PYTHONPATH": str(ROOT)})
+
+
+def _tiny(tmp_path):
+    return tiny_scenario(tmp_path, runs=RUNS, nav_h=2.0, rate=10.0, batch=2)
+
+
+def _results_complete(out, runs=RUNS):
+    """The Monte-Carlo results of a run are all there and whole."""
+    assert pd.read_parquet(out / "runs.parquet")["run"].tolist() == list(range(runs))
+    env = pd.read_parquet(out / "envelopes.parquet")
+    assert env["mean"].notna().all() and len(env) > 0
+    assert (out / "summary.json").is_file() and (out / "scenario.yaml").is_file()
+
+
+def _series(path, entity):
+    """Scalars of one entity of a recording, read back with rerun's reader, in time order."""
+    import rerun as rr
+    t, v = [], []
+    for ch in rr.chunk.RrdReader(str(path)).stream():
+        if ch.entity_path != entity or ch.is_static:
+            continue
+        rb = ch.to_record_batch()
+        t.append(np.asarray(rb.column("sim_time").to_numpy(zero_copy_only=False),
+                            dtype="timedelta64[ns]").astype(np.int64))
+        v.append(np.array(rb.column("Scalars:scalars").to_pylist()))
+    order = np.argsort(np.concatenate(t), kind="stable")
+    return np.concatenate(t)[order], np.concatenate(v)[order]
+
+
+def test_run_writes_a_verified_recording_that_record_rebuilds(tmp_path):
+    sc, path = _tiny(tmp_path)
+    out = tmp_path / "out"
+    r = _cli("run", str(path), "--out", str(out), "--quiet", "--workers", "1")
+    assert r.returncode == 0, r.stderr
+    _results_complete(out)
+    rrd = out / "recording.rrd"
+    rerun_exe = Path(sys.executable).with_name("rerun")
+    v = subprocess.run([str(rerun_exe), "rrd", "verify", str(rrd)], capture_output=True, text=True,
+                       timeout=120)
+    assert v.returncode == 0, v.stderr
+    first = _series(rrd, "/errors/north")
+    assert first[1].shape[1] == RUNS  # every run shown (fewer than the 5 shown by default)
+    before = {f: (out / f).read_bytes() for f in ("runs.parquet", "envelopes.parquet")}
+    rrd.unlink()
+    r = _cli("record", str(out))
+    assert r.returncode == 0 and str(rrd) in r.stdout, r.stderr
+    again = _series(rrd, "/errors/north")
+    np.testing.assert_array_equal(again[0], first[0])
+    np.testing.assert_array_equal(again[1], first[1])
+    # the rebuild reads the results; it does not touch them
+    assert before == {f: (out / f).read_bytes() for f in before}
+
+
+def test_failed_recording_keeps_the_results_and_says_how_to_rebuild(tmp_path):
+    """A real failure (the recording's path is taken by a directory), through the CLI."""
+    sc, path = _tiny(tmp_path)
+    out = tmp_path / "out"
+    (out / "recording.rrd").mkdir(parents=True)
+    r = _cli("run", str(path), "--out", str(out), "--quiet", "--workers", "1")
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 4, r.stderr
+    assert len(lines) == 1 and "Traceback" not in r.stderr, r.stderr
+    assert "writing the recording failed" in lines[0] and f"insbench record {out}" in lines[0]
+    _results_complete(out)
+    assert not list(out.glob(".recording.rrd.tmp*"))  # no temporary file left behind
+    assert "Traceback" in (out / "recording-error.txt").read_text()
+    # the same command resumes: nothing is simulated again, the same failure is reported
+    batches = {f.name: f.stat().st_mtime_ns for f in (out / "runs").glob("batch_*.npz")}
+    assert _cli("run", str(path), "--out", str(out), "--quiet", "--workers", "1").returncode == 4
+    assert batches == {f.name: f.stat().st_mtime_ns for f in (out / "runs").glob("batch_*.npz")}
+    # with the cause removed, the recording alone is rebuilt from the kept results
+    (out / "recording.rrd").rmdir()
+    r = _cli("record", str(out))
+    assert r.returncode == 0, r.stderr
+    assert (out / "recording.rrd").is_file()
+
+
+def test_rerun_api_error_in_the_recording_step_is_one_line(tmp_path, monkeypatch, capsys):
+    """The failure of this issue (an argument the installed rerun-sdk rejects), injected into
+    the recording step of ``insbench run`` in-process: exit 4, one line, results kept."""
+    from insbench import cli, recording
+
+    def broken(*a, **k):
+        raise TypeError("TimePanel.__init__() got an unexpected keyword argument 'play_state'")
+    monkeypatch.setattr(recording, "blueprint", broken)
+    sc, path = _tiny(tmp_path)
+    out = tmp_path / "out"
+    with pytest.raises(SystemExit) as e:
+        cli.main(["run", str(path), "--out", str(out), "--quiet", "--workers", "1"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert e.value.code == 4
+    assert len(err) == 1 and "TypeError" in err[0] and "play_state" in err[0], err
+    assert f"insbench record {out}" in err[0]
+    _results_complete(out)
+    assert not (out / "recording.rrd").exists() and not list(out.glob(".recording.rrd.tmp*"))
+
+
+def test_record_refuses_incomplete_results(tmp_path):
+    sc, path = _tiny(tmp_path)
+    out = tmp_path / "out"
+    assert _cli("run", str(path), "--out", str(out), "--quiet", "--workers", "1",
+                "--no-recording").returncode == 0
+    assert not (out / "recording.rrd").exists()
+    sorted((out / "runs").glob("batch_*.npz"))[-1].unlink()
+    r = _cli("record", str(out))
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert f"2 of {RUNS} runs" in r.stderr and "insbench run" in r.stderr
+    r = _cli("record", str(tmp_path / "nothing"))
+    assert r.returncode == 2 and "no results here" in r.stderr, r.stderr
+
+
+def test_failed_report_says_how_to_rebuild(tmp_path):
+    blocked = tmp_path / "reports"
+    blocked.write_text("a file where the reports directory should be")
+    r = _cli("report", "--results", str(tmp_path / "results"), "--reports", str(blocked))
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 4 and len(lines) == 1 and "Traceback" not in r.stderr, r.stderr
+    assert "writing the report failed" in lines[0] and "insbench report" in lines[0]
