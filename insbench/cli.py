@@ -11,9 +11,16 @@ from . import __version__
 MAX_LAT_DEG = 89.0  # the NED mechanization divides by cos(lat); refused closer to the poles
 
 
+def _say(message):
+    """Write one line to stderr, whatever the message holds: control characters (a newline
+    in a file name, say) are escaped."""
+    text = "".join(c if c.isprintable() else repr(c)[1:-1] for c in str(message))
+    sys.stderr.write(text + "\n")
+
+
 class _Parser(argparse.ArgumentParser):
     def error(self, message):  # one line, exit status 2, no usage dump
-        sys.stderr.write(f"insbench: error: {message}\n")
+        _say(f"insbench: error: {message}")
         sys.exit(2)
 
 
@@ -47,6 +54,32 @@ def _latitude(text):
         raise argparse.ArgumentTypeError(
             f"expected a latitude within +-{MAX_LAT_DEG} deg (NED mechanization), got {text!r}")
     return x
+
+
+def _one_of(names, what):
+    """argparse type: one of ``names()`` (called only when the option is given, so that
+    commands that do not use it do not import the modules behind it)."""
+    def conv(text):
+        choices = sorted(names())
+        if text not in choices:
+            raise argparse.ArgumentTypeError(f"expected {what}: {', '.join(choices)}; got {text!r}")
+        return text
+    return conv
+
+
+def _motion_names():
+    from .motions import table4_motions
+    return table4_motions()
+
+
+def _method_names():
+    from .index import METHODS
+    return METHODS
+
+
+_motion = _one_of(_motion_names, "a Table 4 manoeuvre")
+_method = _one_of(_method_names, "a method")
+_MOTION_HELP = "a Table 4 manoeuvre (default stationary; a wrong name lists them)"
 
 
 def drift(args):
@@ -100,7 +133,7 @@ def spec(args):
         g, _ = ix.solve_spec(args.target_nmi * u.NMI, args.accel_bias_ug * u.UG,
                              args.lat_deg * u.DEG, args.hours * u.HOUR, args.method)
     except ValueError as e:
-        sys.stderr.write(f"insbench spec: error: {e}\n")
+        _say(f"insbench spec: error: {e}")
         return 2
     x = g / u.DPH
     res = {"gyro_bias_dph": x, "arw_dpsh": x, "method": args.method,
@@ -128,8 +161,8 @@ def covariance(args):
     align_s = args.align_hours * u.HOUR
     for name, x in (("--hours", T), ("--align-hours", align_s)):
         if abs(x / args.step_s - round(x / args.step_s)) > 1e-9:
-            sys.stderr.write(f"insbench covariance: error: --step-s {args.step_s:g} does not divide "
-                             f"{name} into whole steps\n")
+            _say(f"insbench covariance: error: --step-s {args.step_s:g} does not divide "
+                 f"{name} into whole steps")
             return 2
     config = al.AlignmentConfig(duration=align_s, coarse=min(300.0, align_s / 2))
     traj = Trajectory(after_alignment(table4_motions(lat)[args.motion], align_s))
@@ -161,25 +194,30 @@ def covariance(args):
     return 0
 
 
-def _load(path):
-    from .scenario import ScenarioError, load
+def _load(path, allow_large=False, runs=None, workers=None):
+    """The scenario in ``path`` (``runs`` overriding its analysis.runs), checked against the
+    cost limits unless ``allow_large``; a bad one is one line and exit status 2."""
+    from .scenario import ScenarioError, check_cost, load
     try:
-        return load(path)
+        sc = load(path)
+        if runs is not None:
+            sc = sc.with_analysis(runs=runs)
+        if not allow_large:
+            check_cost(sc, path, workers)
+        return sc
     except ScenarioError as e:
-        sys.stderr.write(f"insbench: error: {e}\n")
+        _say(f"insbench: error: {e}")
         raise SystemExit(2)
 
 
 def validate(args):
     """Check scenario files; one line per file."""
-    from .scenario import ScenarioError, load
     bad = 0
     for f in args.files:
         try:
-            sc = load(f)
+            sc = _load(f, args.allow_large)
             print(f"{f}: ok ({sc.name}, sha256 {sc.sha256()[:12]})")
-        except ScenarioError as e:
-            sys.stderr.write(f"insbench: error: {e}\n")
+        except SystemExit:
             bad += 1
     return 2 if bad else 0
 
@@ -191,7 +229,7 @@ def view(args):
     import subprocess
     from pathlib import Path
     if not Path(args.file).is_file():
-        sys.stderr.write(f"insbench: error: {args.file}: no such recording\n")
+        _say(f"insbench: error: {args.file}: no such recording")
         return 2
     viewer = shutil.which("rerun") or str(Path(sys.executable).with_name("rerun"))
     if os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"):
@@ -225,19 +263,19 @@ def _study_errors(call):
     try:
         return call()
     except OutputError as e:
-        sys.stderr.write(f"insbench: error: {e}\n")
+        _say(f"insbench: error: {e}")
         raise SystemExit(2)
     except FinishingError as e:
-        sys.stderr.write(f"insbench: error: {e}\n")
+        _say(f"insbench: error: {e}")
         raise SystemExit(4)
     except RunInterrupted as e:
-        sys.stderr.write(f"insbench: stopped: {e}\n")
+        _say(f"insbench: stopped: {e}")
         raise SystemExit(130)
     except NumericalHealthError as e:
-        sys.stderr.write(f"insbench: numerical failure: {e}\n")
+        _say(f"insbench: numerical failure: {e}")
         raise SystemExit(3)
     except KeyboardInterrupt:
-        sys.stderr.write("insbench: interrupted\n")
+        _say("insbench: interrupted")
         raise SystemExit(130)
     finally:
         signal.signal(signal.SIGTERM, old)
@@ -245,13 +283,29 @@ def _study_errors(call):
 
 def run_cmd(args):
     """Covariance, Monte-Carlo and index of one scenario."""
+    runs = 0 if args.no_mc else args.runs
+    sc = _load(args.scenario, args.allow_large, runs, args.workers)
     from . import study
-    sc = _load(args.scenario)
-    if args.runs is not None:
-        sc = sc.with_analysis(runs=args.runs)
-    out = args.out or sc.outputs.dir or f"results/{sc.name}"
+    from .montecarlo import OutputError, check_output_dir, check_scheduler
+    # before any work: where the results go and the scheduler, each named by where it came from
+    out, out_from = ((args.out, "--out") if args.out else
+                     (sc.outputs.dir, f"{args.scenario}: outputs.dir") if sc.outputs.dir else
+                     (f"results/{sc.name}", f"{args.scenario}: name"))
+    cluster = study.cluster_for(sc, _cluster(args))
+    try:
+        check_output_dir(out)
+    except OutputError as e:
+        _say(f"insbench: error: {out_from}: {e}")
+        return 2
+    if not args.no_mc and cluster not in ("processes", "local"):
+        try:
+            check_scheduler(cluster)
+        except OutputError as e:
+            where = "--scheduler" if args.scheduler else f"{args.scenario}: analysis.scheduler"
+            _say(f"insbench: error: {where}: {e}")
+            return 2
     s = _study_errors(lambda: study.run_scenario(
-        sc, out, mc=not args.no_mc, workers=args.workers, cluster=_cluster(args),
+        sc, out, mc=not args.no_mc, workers=args.workers, cluster=cluster,
         progress=not args.quiet, force=args.force, recording=not args.no_recording))
     t = s["trms_nmi"]
 
@@ -275,6 +329,13 @@ def table4_cmd(args):
     """Table 4 of the paper: every row, both error sets."""
     from pathlib import Path
     from . import study
+    from .montecarlo import OutputError, check_output_dir
+    for path, flag in ((args.out, "--out"), (args.reports, "--reports")):
+        try:
+            check_output_dir(path)
+        except OutputError as e:
+            _say(f"insbench: error: {flag}: {e}")
+            return 2
     rows = _study_errors(lambda: study.table4(
         runs=args.runs, out=args.out, reports=args.reports, workers=args.workers,
         cluster=_cluster(args), progress=not args.quiet, force=args.force))
@@ -334,12 +395,11 @@ def _add_sensor_args(p, accel_default=30.0, gyro=True):
 
 
 def main(argv=None):
-    from .motions import table4_motions
     p = _Parser(prog="insbench", description="test bench for ship's strapdown INS")
     p.add_argument("--version", action="version", version=f"insbench {__version__}")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
     d = sub.add_parser("drift", help="perfect-sensor run: the integrator's own drift")
-    d.add_argument("--motion", default="stationary", choices=sorted(table4_motions()))
+    d.add_argument("--motion", default="stationary", type=_motion, help=_MOTION_HELP)
     d.add_argument("--lat-deg", type=_latitude, default=36.0)
     d.add_argument("--hours", type=_positive(float), default=24.0)
     d.add_argument("--rate-hz", type=_positive(float), default=100.0)
@@ -351,14 +411,13 @@ def main(argv=None):
     s = sub.add_parser("spec", help="solve the section-4 sensor spec for a TRMS target")
     s.add_argument("--target-nmi", type=_positive(float), default=1.0)
     _add_sensor_args(s, gyro=False)
-    from .index import METHODS
-    s.add_argument("--method", choices=sorted(METHODS), default="48+58",
+    s.add_argument("--method", type=_method, default="48+58",
                    help="indices combined: 48+58 (reproduces the paper), 51+58, 51p+58 (eq 51 as printed)")
     s.set_defaults(func=spec)
     c = sub.add_parser("covariance", help="covariance analysis TRMS of a motion")
     _add_sensor_args(c)
     c.add_argument("--vrw-ug-rthz", type=_nonnegative, default=0.0)
-    c.add_argument("--motion", default="stationary", choices=sorted(table4_motions()))
+    c.add_argument("--motion", default="stationary", type=_motion, help=_MOTION_HELP)
     c.add_argument("--step-s", type=_positive(float), default=10.0)
     c.add_argument("--alignment", choices=("filter", "independent", "none"), default="none",
                    help="errors when navigation starts: the fine-alignment filter's (correlated with "
@@ -372,6 +431,8 @@ def main(argv=None):
     w.set_defaults(func=view)
     v = sub.add_parser("validate", help="check scenario files")
     v.add_argument("files", nargs="+")
+    v.add_argument("--allow-large", action="store_true",
+                   help="accept a scenario beyond the cost limits (samples, memory, steps)")
     v.set_defaults(func=validate)
     sc = sub.add_parser("schema", help="print the scenario JSON Schema")
     sc.set_defaults(func=schema)
@@ -381,6 +442,8 @@ def main(argv=None):
     r.add_argument("--no-mc", action="store_true", help="covariance (and index) only")
     r.add_argument("--out", default=None, help="results directory (default results/<name>)")
     r.add_argument("--no-recording", action="store_true", help="do not write recording.rrd")
+    r.add_argument("--allow-large", action="store_true",
+                   help="run a scenario beyond the cost limits (samples, memory, steps)")
     _add_mc_args(r)
     r.set_defaults(func=run_cmd)
     t = sub.add_parser("table4", help="reproduce the paper's Table 4 (both error sets)")

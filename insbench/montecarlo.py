@@ -171,6 +171,45 @@ def _batch_path(out: Path, ids):
     return out / "runs" / f"batch_{ids[0]:06d}_{ids[-1]:06d}.npz"
 
 
+def check_output_dir(out):
+    """Refuse, before any work, an output directory that cannot be created or written:
+    ``out`` must be a directory or not exist, and its nearest existing ancestor a writable
+    directory.  Raises OutputError (one line); writes nothing."""
+    out = Path(out)
+    try:
+        path = out.resolve()
+    except (OSError, RuntimeError) as e:
+        raise OutputError(f"{out}: cannot resolve the output directory ({e})") from None
+    if path.exists() and not path.is_dir():
+        raise OutputError(f"{out}: exists and is not a directory")
+    parent = path
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        raise OutputError(f"{out}: cannot create the output directory: {parent} is not a directory")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise OutputError(f"{out}: cannot create the output directory: {parent} is not writable")
+
+
+def check_scheduler(address, timeout=3.0):
+    """Refuse a dask scheduler address where nothing answers, in at most ``timeout`` seconds
+    and before anything is written (OutputError, one line)."""
+    import socket
+    from urllib.parse import urlsplit
+    try:
+        u_ = urlsplit(address)
+        host, port = u_.hostname, u_.port
+    except ValueError:
+        host = port = None
+    if not host or not port:
+        raise OutputError(f"dask scheduler address {address!r}: expected tcp://HOST:PORT")
+    try:
+        with socket.create_connection((host, port), timeout=timeout):
+            pass
+    except OSError:
+        raise OutputError(f"no dask scheduler answers at {address}") from None
+
+
 def prepare_output(out: Path, sc: Scenario, force=False):
     """Create ``out`` for this scenario; refuse one holding another scenario's results."""
     sha = sc.sha256()
@@ -183,9 +222,12 @@ def prepare_output(out: Path, sc: Scenario, force=False):
         if old != sha:
             for f in (out / "runs").glob("batch_*.npz"):
                 f.unlink()
-    (out / "runs").mkdir(parents=True, exist_ok=True)
-    _write_atomic(out / "scenario.yaml", lambda p: p.write_text(_yaml(sc)))
-    _write_atomic(marker, lambda p: p.write_text(sha + "\n"))
+    try:
+        (out / "runs").mkdir(parents=True, exist_ok=True)
+        _write_atomic(out / "scenario.yaml", lambda p: p.write_text(_yaml(sc)))
+        _write_atomic(marker, lambda p: p.write_text(sha + "\n"))
+    except OSError as e:
+        raise OutputError(f"{out}: cannot write the results: {e.strerror or e}") from None
     return sha
 
 

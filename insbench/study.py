@@ -100,6 +100,14 @@ def _record(sc, out, summary, results, cres, seq):
     _finishing("recording", out, f"insbench record {out}", write)
 
 
+def cluster_for(sc: Scenario, cluster="processes"):
+    """The executor a study of ``sc`` runs on: ``cluster`` as given, except that the default
+    ("processes") gives way to the scenario's own ``analysis.scheduler``."""
+    if cluster == "processes" and sc.analysis.scheduler:
+        return sc.analysis.scheduler
+    return cluster
+
+
 def run_scenarios(scenarios, outs, mc=True, workers=None, cluster="processes", progress=True,
                   force=False, recording=True):
     """Covariance, Monte-Carlo (all scenarios' batches on one executor) and index; summaries.
@@ -109,9 +117,10 @@ def run_scenarios(scenarios, outs, mc=True, workers=None, cluster="processes", p
     outs = [Path(o) for o in outs]
     if len(scenarios) == 1:  # the scenario's own analysis settings, unless overridden
         workers = workers or scenarios[0].analysis.workers
-        if cluster == "processes" and scenarios[0].analysis.scheduler:
-            cluster = scenarios[0].analysis.scheduler
+        cluster = cluster_for(scenarios[0], cluster)
     workers = workers or os.cpu_count() or 1
+    if mc and cluster not in ("processes", "local"):  # before anything is written
+        montecarlo.check_scheduler(cluster)
     jobs = [montecarlo.prepare_job(sc, o, sc.analysis.workers or workers, force=force)
             if mc and sc.analysis.runs > 0 else None for sc, o in zip(scenarios, outs)]
     live = [j for j in jobs if j is not None]

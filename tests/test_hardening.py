@@ -25,11 +25,12 @@ CLI = [sys.executable, "-m", "insbench.cli"]
 
 
 def _corpus():
+    """[(file, fragment of the expected line, commands that must refuse it)]."""
     out = []
     for line in (BAD / "EXPECTED.tsv").read_text().splitlines():
         if line and not line.startswith("#"):
-            name, fragment = line.split("\t")
-            out.append((name, fragment))
+            name, fragment, *which = line.split("\t")
+            out.append((BAD / name, fragment, which[0].split(",") if which else ["validate", "run"]))
     return out
 
 
@@ -38,32 +39,79 @@ def _cli(*args, cwd=None, timeout=120):
                           cwd=cwd, env={**os.environ, "PYTHONPATH": str(ROOT)})
 
 
-def test_corpus_has_at_least_25_cases():
-    assert len(_corpus()) >= 25
+def _generated_cases(d):
+    """Cases that are files no repository should hold: a name with a newline in it, and a
+    file over the size limit."""
+    from insbench.yaml_reader import MAX_BYTES
+    d.mkdir()
+    odd = d / "bad\nname.yaml"
+    odd.write_text("name: bad\nsite: {lat_deg: 95}\nerrors: {preset: paper_section4}\n")
+    big = d / "big.yaml"
+    big.write_text("# padding\n" * (MAX_BYTES // 10 + 1))
+    return [(odd, "site.lat_deg: Input should be less than or equal to 89", ["validate", "run"]),
+            (big, "larger than 1024 KiB", ["validate", "run"])]
+
+
+def test_corpus_has_at_least_80_cases():
+    assert len(_corpus()) >= 80
+
+
+SECONDS_PER_CASE = 5.0  # per command and case, the alias bomb included
 
 
 def test_bad_scenarios_through_the_command_line(tmp_path):
-    """Each file: one line naming the file and the problem, exit status 2, no traceback, and
-    ``insbench run`` creates no output directory."""
-    cases = _corpus()
+    """Each file: exactly one line naming the file (control characters escaped) and the
+    problem, exit status 2, no traceback, within the time limit, and nothing written: the
+    working directory (a fresh one per case, holding the default results/) is left empty."""
+    cases = _corpus() + _generated_cases(tmp_path / "generated")
 
-    def check(case):
-        name, fragment = case
-        path = BAD / name
-        out = tmp_path / f"out_{name}"
-        results = [_cli("validate", str(path)), _cli("run", str(path), "--out", str(out), "--quiet")]
+    def check(i_case):
+        i, (path, fragment, which) = i_case
+        cwd = tmp_path / f"cwd_{i}"  # the default output directory, results/<name>, is in it
+        cwd.mkdir()
+        commands = {"validate": ["validate", str(path)],
+                    "run": ["run", str(path), "--quiet"]}
+        shown = "".join(c if c.isprintable() else repr(c)[1:-1] for c in str(path))
         problems = []
-        for r in results:
+        for cmd in which:
+            t0 = time.time()
+            r = _cli(*commands[cmd], cwd=cwd)
+            took = time.time() - t0
             lines = r.stderr.strip().splitlines()
-            if r.returncode != 2 or len(lines) != 1 or "Traceback" in r.stderr \
-                    or fragment not in lines[0] or str(path) not in lines[0]:
-                problems.append(f"{name}: rc {r.returncode}, stderr {r.stderr!r}")
-        if out.exists():
-            problems.append(f"{name}: created {out}")
+            if (r.returncode != 2 or len(lines) != 1 or "Traceback" in r.stderr
+                    or fragment not in lines[0] or shown not in lines[0]):
+                problems.append(f"{path.name} {cmd}: rc {r.returncode}, stderr {r.stderr[:500]!r}")
+            if took > SECONDS_PER_CASE:
+                problems.append(f"{path.name} {cmd}: took {took:.1f} s")
+        if any(cwd.iterdir()):
+            problems.append(f"{path.name}: wrote {[p.name for p in cwd.iterdir()]}")
         return problems
     with ThreadPoolExecutor(2) as pool:
-        problems = [p for ps in pool.map(check, cases) for p in ps]
+        problems = [p for ps in pool.map(check, enumerate(cases)) for p in ps]
     assert not problems, "\n".join(problems)
+
+
+def test_output_directories_that_cannot_be_made(tmp_path):
+    """--out through a regular file, and under a root where nothing can be created: one line,
+    exit 2, nothing written, before any work."""
+    sc, path = _tiny(tmp_path, runs=1, nav_h=0.5, rate=10.0)
+    a_file = tmp_path / "a_file"
+    a_file.write_text("")
+    for out, fragment in ((a_file / "out", "is not a directory"), (a_file, "exists and is not a directory"),
+                          ("/proc/insbench/out", "cannot")):
+        r = _cli("run", str(path), "--out", str(out), "--quiet")
+        lines = r.stderr.strip().splitlines()
+        assert r.returncode == 2 and len(lines) == 1 and fragment in lines[0], r.stderr
+        assert "Traceback" not in r.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a_file", "tiny.yaml"]
+
+
+def test_example_scenarios_validate_with_their_committed_identity():
+    """The bounds refuse nothing that the bench ships (and change no identity)."""
+    files = sorted((ROOT / "scenarios").glob("*/*.yaml"))
+    r = _cli("validate", *map(str, files))
+    assert r.returncode == 0, r.stderr
+    assert len(r.stdout.splitlines()) == len(files)
 
 
 # ------------------------------------------------------------------ interrupted runs

@@ -1,0 +1,6 @@
+name: bad
+site: {lat_deg: 36.0}
+errors: {preset: paper_section4}
+motion:
+  sea_state:
+    heave_m: [{amplitude: 15, period_s: 30}, {amplitude: 15, period_s: 40}]

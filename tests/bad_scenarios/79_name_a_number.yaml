@@ -1,0 +1,3 @@
+name: 42
+site: {lat_deg: 36.0}
+errors: {preset: paper_section4}

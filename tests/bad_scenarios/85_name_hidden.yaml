@@ -1,0 +1,3 @@
+name: .hidden
+site: {lat_deg: 36.0}
+errors: {preset: paper_section4}

@@ -1,0 +1,4 @@
+name: bad
+site: {lat_deg: 36.0}
+errors: {preset: paper_section4}
+outputs: {dir: "a\nb"}

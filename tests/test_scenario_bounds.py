@@ -1,0 +1,115 @@
+"""Scenario bounds, strict types, the bounded YAML reader and the cost guard, in-process.
+
+The same classes of bad input go through the real command line in
+``test_hardening.py::test_bad_scenarios_through_the_command_line`` (the corpus in
+``tests/bad_scenarios/``); these tests check the parts that corpus cannot: that every
+field of the schema is bounded, what the reader accepts, and the cost estimate against
+the arrays a run really keeps.
+"""
+
+import re
+
+import pytest
+
+from insbench import montecarlo, scenario, yaml_reader
+from insbench.scenario import ScenarioError
+
+from conftest import tiny_scenario
+
+BASE = "name: ok\nsite: {lat_deg: 36.0}\nerrors: {preset: paper_section4}\n"
+
+
+def _numeric_fields(schema):
+    """(model, field, numeric sub-schema) of every number or integer in the JSON Schema."""
+    models = {"Scenario": schema, **schema.get("$defs", {})}
+    for model, d in models.items():
+        for name, p in d.get("properties", {}).items():
+            for c in [p] + p.get("anyOf", []) + [p.get("items", {})]:
+                if c.get("type") in ("number", "integer"):
+                    yield model, name, c
+
+
+def test_every_number_in_the_schema_is_bounded_and_strings_are_bounded():
+    schema = scenario.json_schema()
+    fields = list(_numeric_fields(schema))
+    found = {(m, n) for m, n, _ in fields}  # the walk reaches nested models, lists and optionals
+    assert {("ErrorTerms", "gyro_bias_dph"), ("Sine", "period_s"), ("Analysis", "percentiles"),
+            ("Analysis", "workers"), ("Repeat", "count"), ("Site", "lat_deg")} <= found
+    for model, name, c in fields:
+        assert "minimum" in c or "exclusiveMinimum" in c, (model, name)
+        assert "maximum" in c or "exclusiveMaximum" in c, (model, name)
+    for model, d in {"Scenario": schema, **schema["$defs"]}.items():
+        for name, p in d.get("properties", {}).items():
+            for c in [p] + p.get("anyOf", []):
+                if c.get("type") == "string" and "enum" not in c and "const" not in c:
+                    assert "maxLength" in c, (model, name)
+
+
+def test_floats_with_unsigned_exponents_are_floats():
+    """YAML 1.1 reads 1e6 as a string; strict types would then refuse a plain number."""
+    d = yaml_reader.load("a: 1e6\nb: 2.5E-3\nc: -1.0e300\nd: .5e1\ne: '1e6'\nf: 12\ng: 0\nh: 0.024\n")
+    assert d == {"a": 1e6, "b": 2.5e-3, "c": -1e300, "d": 5.0, "e": "1e6", "f": 12, "g": 0, "h": 0.024}
+    sc = scenario.loads(BASE.replace("paper_section4}", "paper_section4, set: all, "
+                                     "additional: {accel_sf_ppm: 5e1}}"))
+    assert sc.errors.additional.accel_sf_ppm == 50.0
+
+
+def test_merge_keys_keep_their_meaning():
+    d = yaml_reader.load("base: &b {x: 1, y: 2}\nc:\n  <<: *b\n  y: 3\n")
+    assert d["c"] == {"x": 1, "y": 3}
+
+
+@pytest.mark.parametrize("text, fragment", [
+    ("a: 1\nb: {x: 1, x: 2}\n", "key 'x' given twice (lines 2 and 2)"),
+    ("a: &x [1, *x]\n", "an alias refers to a node that contains it"),
+    ("a: " + "[" * 65 + "]" * 65 + "\n", "nested deeper than 64 levels"),
+    ("a: 007\n", "zero-padded number '007'"),
+    ("a: 2:30:00\n", "base-60 number"),
+    ("a: -" + "9" * 21 + "\n", "more than 20 digits"),
+])
+def test_reader_refuses(text, fragment):
+    with pytest.raises(yaml_reader.YamlLimitError, match=re.escape(fragment)):
+        yaml_reader.load(text)
+
+
+def test_alias_expansion_is_counted_not_built():
+    # 10 levels of 10: 1e10 values once expanded, a few hundred nodes as composed
+    lines = ["l0: &a0 [x, x, x, x, x, x, x, x, x, x]"]
+    lines += [f"l{i}: &a{i} [" + ", ".join([f"*a{i - 1}"] * 10) + "]" for i in range(1, 10)]
+    with pytest.raises(yaml_reader.YamlLimitError, match="alias bomb"):
+        yaml_reader.load("\n".join(lines) + "\n")
+    # a small expansion is fine
+    assert len(yaml_reader.load("a: &a [1, 2]\nb: [*a, *a]\n")["b"]) == 2
+
+
+def test_track_over_the_pole_refused_but_not_a_parallel_at_the_same_latitude():
+    fast = "name: ok\nsite: {lat_deg: 88.0}\nerrors: {preset: paper_section4}\nmotion: {speed_kn: 30, heading_deg: %g}\n"
+    with pytest.raises(ScenarioError, match="track reaches latitude 89"):
+        scenario.loads(fast % 0)
+    # heading 90 deg held is a rhumb line along the parallel: latitude stays at 88 deg
+    assert scenario.loads(fast % 90).site.lat_deg == 88.0
+
+
+def test_cost_guard_is_linear_in_runs_and_allows_the_shipped_scenarios():
+    sc = scenario.load(scenario.Path(__file__).resolve().parent.parent
+                       / "scenarios/table4/row1_stationary.yaml")
+    c1, c2 = scenario.cost(sc, 2), scenario.cost(sc.with_analysis(runs=2 * sc.analysis.runs), 2)
+    assert c2["samples"] == 2 * c1["samples"]
+    assert c1["samples_per_run"] == pytest.approx(25 * 3600 * 100)  # 1 h + 24 h at 100 Hz
+    assert scenario.check_cost(sc, "row1.yaml", 2) == c1
+    big = sc.with_analysis(runs=100_000).model_copy(
+        update={"imu": sc.imu.model_copy(update={"rate_hz": 1000.0})})
+    with pytest.raises(ScenarioError, match=r"row1.yaml: too large: about 9e\+12 IMU samples in all"):
+        scenario.check_cost(big, "row1.yaml", 2)
+
+
+def test_memory_estimate_of_the_kept_histories_matches_the_batch_results(tmp_path):
+    """The part of the estimate that grows with runs (the decimated histories the main
+    process keeps) against the bytes of those arrays in real batch results: not below
+    them, and not more than 20 % above (10 series estimated as 12, three shared)."""
+    sc, _ = tiny_scenario(tmp_path, runs=3, nav_h=2.0, rate=10.0, batch=3)
+    res = montecarlo.run_batch(sc.canonical_json(), [0, 1, 2])
+    n_dec = int(sc.navigate_s / sc.outputs.decimation_s) + 1
+    histories = sum(v.nbytes for v in res.values() if v.shape[-1:] == (n_dec,))
+    est = scenario.cost(sc, 1)["kept_bytes"]
+    assert histories <= est <= 1.2 * histories
