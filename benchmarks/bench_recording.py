@@ -5,7 +5,8 @@
 The covariance analysis and the alignment filter are the real ones of Table 4 row 3;
 the 100 Monte-Carlo histories are the real decimated result layout (60 s, 24 h) filled
 with the covariance-consistent Gaussian draws of each epoch (writing does not depend on
-where the numbers came from).  Baseline in the same run: logging the same position
+where the numbers came from), written as batch files and summarised as a study does; the
+write time is that of the recording alone.  Baseline in the same run: logging the same position
 series sample by sample with ``rr.log`` for one run.  Also runs ``rerun rrd verify``.
 """
 
@@ -20,7 +21,7 @@ from _common import emit
 
 import numpy as np  # noqa: E402
 
-from insbench import recording, scenario, study  # noqa: E402
+from insbench import montecarlo, recording, scenario, storage, study  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -42,8 +43,20 @@ def fake_results(sc, cres, seq, runs, per_batch=50):
         r["truth_lat"], r["truth_lon"] = np.full(len(t), np.radians(36.0)), np.full(len(t), np.radians(127.0))
         r["align_t"] = seq.t[9::10]
         r["align_phi"] = rng.standard_normal((n, len(r["align_t"]), 3)) * 1e-5
+        r["trms"] = np.sqrt(np.mean(r["radial"][:, 1:] ** 2, axis=1))
+        r["final_radial"], r["max_radial"] = r["radial"][:, -1], r["radial"].max(axis=1)
         out.append(r)
     return out
+
+
+def summarised(sc, results, d):
+    """The fake batches written as batch files and summarised, as a study would."""
+    ident = sc.run_identity()
+    (d / "runs").mkdir(parents=True)
+    for r in results:
+        storage.save_batch(d, r, ident)
+    selected, _ = storage.select(storage.scan(d, ident), sc.analysis.runs)
+    return montecarlo.summarise(sc, d, selected, ident)
 
 
 def main():
@@ -55,8 +68,9 @@ def main():
     results = fake_results(sc, cres, seq, args.runs)
     summary = study._summary(sc, trms, study.index_trms(sc))
     d = Path(tempfile.mkdtemp(prefix="insbench-rec-"))
+    mc = summarised(sc, results, d / "out")
     t0 = time.perf_counter()
-    path = recording.write(d / "r.rrd", sc, summary, results, cres, seq)
+    path = recording.write(d / "r.rrd", sc, summary, mc, cres, seq)
     wall = time.perf_counter() - t0
     size = path.stat().st_size / 1e6
     verify = subprocess.run([str(Path(sys.executable).with_name("rerun")), "rrd", "verify", str(path)],

@@ -254,7 +254,8 @@ def _study_errors(call):
     """Run a study; user-level failures become one line and an exit status."""
     import signal
     from .covariance import NumericalHealthError
-    from .montecarlo import OutputError, RunInterrupted
+    from .montecarlo import RunInterrupted
+    from .storage import OutputError
     from .study import FinishingError
 
     def on_term(signum, frame):
@@ -286,7 +287,8 @@ def run_cmd(args):
     runs = 0 if args.no_mc else args.runs
     sc = _load(args.scenario, args.allow_large, runs, args.workers)
     from . import study
-    from .montecarlo import OutputError, check_output_dir, check_scheduler
+    from .montecarlo import check_scheduler
+    from .storage import OutputError, check_output_dir
     # before any work: where the results go and the scheduler, each named by where it came from
     out, out_from = ((args.out, "--out") if args.out else
                      (sc.outputs.dir, f"{args.scenario}: outputs.dir") if sc.outputs.dir else
@@ -329,7 +331,7 @@ def table4_cmd(args):
     """Table 4 of the paper: every row, both error sets."""
     from pathlib import Path
     from . import study
-    from .montecarlo import OutputError, check_output_dir
+    from .storage import OutputError, check_output_dir
     for path, flag in ((args.out, "--out"), (args.reports, "--reports")):
         try:
             check_output_dir(path)

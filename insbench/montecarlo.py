@@ -5,38 +5,43 @@ Reproducibility: run i draws everything from ``SeedSequence(seed, spawn_key=(i, 
 would give -- so a run's numbers depend on its index only, not on the batch it is in,
 the number of workers, or the order batches finish.
 
-Storage (``out/``): each finished batch is written at once to ``runs/batch_<first>_<last>.npz``
-(temporary name, then renamed) with the scenario hash and a checksum of its arrays; a
-rerun verifies and keeps those and computes only what is missing or damaged.  The
-per-run histories are kept decimated (``outputs.decimation_s``), never at the IMU or
-output rate.  At the end: ``envelopes.parquet`` (per epoch and series: mean, std and
-the scenario's percentiles), ``runs.parquet`` (per run: TRMS, final and maximum radial
-error), ``scenario.yaml`` and ``scenario.sha256``, ``summary.json``.
+Storage (``insbench.storage``): the command owns its results folder (a lock), each
+finished batch is written at once to ``runs/batch_<first>_<last>.npz`` (by the local worker
+process that made it; dask workers, which may be on other machines, send it back to be
+written) and dropped from memory; a rerun finds the finished runs whatever the split that made them and computes
+only the others.  The per-run histories are kept decimated (``outputs.decimation_s``),
+never at the IMU or output rate.  At the end, from the batch files in bounded memory
+(``summarise``): ``envelopes.parquet`` (per epoch and series: mean, std, RMS and the
+scenario's percentiles), ``runs.parquet`` (per run: TRMS, final and maximum radial error).
+
+Dead workers: a process-pool worker that dies breaks the pool (``BrokenProcessPool``); a
+dask cluster is watched every second and taken as lost when its scheduler goes or no
+worker is left for ``NO_WORKER_S``.  Either way the run stops with one line, the finished
+runs kept.  Pool workers exit when the main process dies (a watchdog on the parent PID).
 """
 
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
-import hashlib
-import json
 import multiprocessing
 import os
 from pathlib import Path
 import sys
+import time
 
 import numpy as np
 import pandas as pd
 
-from . import imu_model, metrics, run as run_mod, units as u
+from . import imu_model, metrics, run as run_mod, storage, units as u
 from .scenario import Scenario
+from .storage import OutputError
 
 SERIES = ("north", "east", "radial", "v_N", "v_E", "phi_N", "phi_E", "phi_D")
-FORMAT = 2  # batch file format version
 ALIGN_EVERY = 10  # alignment updates between stored attitude errors
-
-
-class OutputError(RuntimeError):
-    """The output directory cannot be used (one-line message)."""
+#: a dask cluster with no worker for this long [s] is taken as lost
+NO_WORKER_S = 10.0
+#: memory [bytes] for one epoch chunk of one series over all runs (envelopes, exact percentiles)
+CHUNK_BYTES = 64 * 2**20
 
 
 class RunInterrupted(RuntimeError):
@@ -90,106 +95,6 @@ def run_batch(scenario_json, run_ids, threads=1, chunk_s=600.0):
     return out
 
 
-def _checksum(arrays):
-    h = hashlib.sha256()
-    for k in sorted(arrays):
-        h.update(k.encode())
-        h.update(np.ascontiguousarray(arrays[k]).tobytes())
-    return h.hexdigest()
-
-
-def _write_atomic(path: Path, write):
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    write(tmp)
-    os.replace(tmp, path)
-
-
-def save_batch(path: Path, result, sha):
-    meta = np.array(json.dumps({"format": FORMAT, "scenario_sha256": sha,
-                                "checksum": _checksum(result)}))
-    def write(p):
-        with open(p, "wb") as f:
-            np.savez(f, meta=meta, **result)
-    _write_atomic(path, write)
-
-
-def load_batch(path: Path, sha, run_ids):
-    """The batch's arrays, or None if missing, damaged, of another scenario or other runs."""
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            meta = json.loads(str(z["meta"]))
-            arrays = {k: z[k] for k in z.files if k != "meta"}
-    except Exception:
-        return None
-    if (meta.get("format") != FORMAT or meta.get("scenario_sha256") != sha
-            or meta.get("checksum") != _checksum(arrays)
-            or list(arrays.get("run", [])) != list(run_ids)):
-        return None
-    return arrays
-
-
-def load_results(out: Path):
-    """(Scenario, batch results in run order) of a finished Monte-Carlo in ``out``, read only.
-
-    Raises OutputError (one line) unless ``out`` holds a scenario and sound batch files
-    covering each of its runs exactly once."""
-    from .scenario import ScenarioError, load
-    out = Path(out)
-    try:
-        sc = load(out / "scenario.yaml")
-    except ScenarioError as e:
-        raise OutputError(f"{out}: no results here ({e})") from None
-    sha = sc.sha256()
-    marker = out / "scenario.sha256"
-    if not marker.is_file() or marker.read_text().strip() != sha:
-        raise OutputError(f"{out}: scenario.yaml does not match scenario.sha256; rerun "
-                          f"`insbench run` to rebuild the results")
-    results = []
-    for f in sorted((out / "runs").glob("batch_*.npz")):
-        try:
-            with np.load(f, allow_pickle=False) as z:
-                ids = list(z["run"])
-        except Exception:
-            continue
-        got = load_batch(f, sha, ids)
-        if got is not None:
-            results.append(got)
-    results.sort(key=lambda r: int(r["run"][0]))
-    have = [int(i) for r in results for i in r["run"]]
-    if have != list(range(sc.analysis.runs)):
-        raise OutputError(f"{out}: the batch files hold {len(set(have))} of "
-                          f"{sc.analysis.runs} runs (or some twice); run `insbench run` on "
-                          f"{out / 'scenario.yaml'} to complete them")
-    return sc, results
-
-
-def batches(runs, size):
-    return [list(range(i, min(i + size, runs))) for i in range(0, runs, size)]
-
-
-def _batch_path(out: Path, ids):
-    return out / "runs" / f"batch_{ids[0]:06d}_{ids[-1]:06d}.npz"
-
-
-def check_output_dir(out):
-    """Refuse, before any work, an output directory that cannot be created or written:
-    ``out`` must be a directory or not exist, and its nearest existing ancestor a writable
-    directory.  Raises OutputError (one line); writes nothing."""
-    out = Path(out)
-    try:
-        path = out.resolve()
-    except (OSError, RuntimeError) as e:
-        raise OutputError(f"{out}: cannot resolve the output directory ({e})") from None
-    if path.exists() and not path.is_dir():
-        raise OutputError(f"{out}: exists and is not a directory")
-    parent = path
-    while not parent.exists():
-        parent = parent.parent
-    if not parent.is_dir():
-        raise OutputError(f"{out}: cannot create the output directory: {parent} is not a directory")
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise OutputError(f"{out}: cannot create the output directory: {parent} is not writable")
-
 
 def check_scheduler(address, timeout=3.0):
     """Refuse a dask scheduler address where nothing answers, in at most ``timeout`` seconds
@@ -197,8 +102,8 @@ def check_scheduler(address, timeout=3.0):
     import socket
     from urllib.parse import urlsplit
     try:
-        u_ = urlsplit(address)
-        host, port = u_.hostname, u_.port
+        parts = urlsplit(address)
+        host, port = parts.hostname, parts.port
     except ValueError:
         host = port = None
     if not host or not port:
@@ -210,50 +115,69 @@ def check_scheduler(address, timeout=3.0):
         raise OutputError(f"no dask scheduler answers at {address}") from None
 
 
-def prepare_output(out: Path, sc: Scenario, force=False):
-    """Create ``out`` for this scenario; refuse one holding another scenario's results."""
-    sha = sc.sha256()
-    marker = out / "scenario.sha256"
-    if marker.exists():
-        old = marker.read_text().strip()
-        if old != sha and not force:
-            raise OutputError(f"{out}: holds results of another scenario (sha256 {old[:12]}, this "
-                              f"one {sha[:12]}); choose another --out or pass --force")
-        if old != sha:
-            for f in (out / "runs").glob("batch_*.npz"):
-                f.unlink()
-    try:
-        (out / "runs").mkdir(parents=True, exist_ok=True)
-        _write_atomic(out / "scenario.yaml", lambda p: p.write_text(_yaml(sc)))
-        _write_atomic(marker, lambda p: p.write_text(sha + "\n"))
-    except OSError as e:
-        raise OutputError(f"{out}: cannot write the results: {e.strerror or e}") from None
-    return sha
-
-
-def _yaml(sc):
-    import yaml
-    return yaml.safe_dump(sc.model_dump(mode="json"), sort_keys=False)
+def batches(ids, size):
+    """Contiguous runs of ``ids`` (sorted) cut into batches of at most ``size``."""
+    out, cur = [], []
+    for i in ids:
+        if cur and (i != cur[-1] + 1 or len(cur) == size):
+            out.append(cur)
+            cur = []
+        cur.append(i)
+    return out + ([cur] if cur else [])
 
 
 @dataclass
 class MonteCarloResult:
+    """A Monte-Carlo summarised.  Histories are decimated, at ``t`` [s from the end of the
+    alignment]; ``shown`` holds the first runs' histories (series, lat, lon, align_phi)."""
     runs: pd.DataFrame  # per run
     envelopes: pd.DataFrame  # per epoch and series
     trms_m: float  # ensemble TRMS
     trms_stderr_m: float
+    t: np.ndarray
+    truth_lat: np.ndarray
+    truth_lon: np.ndarray
+    align_t: np.ndarray
+    shown: dict
+    trms_curve_ms: np.ndarray  # ensemble mean of each run's squared TRMS curve, per epoch
 
     @property
     def n(self):
         return len(self.runs)
 
+    @property
+    def run_ids(self):
+        return [int(i) for i in self.runs["run"]]
+
+    def envelope(self, series, column):
+        """One envelope column of one series, per epoch."""
+        e = self.envelopes
+        return e.loc[e["series"] == series, column].to_numpy()
+
+
+class _Pool(ProcessPoolExecutor):
+    """Local worker processes that exit when the main process dies (a watchdog thread on the
+    parent's PID), so that a SIGKILL leaves no orphans."""
+
+    def __init__(self, workers):
+        super().__init__(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
+                         initializer=_watch_parent, initargs=(os.getpid(),))
+
+
+def _watch_parent(ppid, every=0.5):
+    import threading
+
+    def watch():
+        while True:
+            time.sleep(every)
+            if os.getppid() != ppid:
+                os._exit(1)
+    threading.Thread(target=watch, daemon=True, name="insbench-parent-watch").start()
+
 
 def _executor(kind, workers):
     if kind == "processes":
-        if workers == 1:
-            return None
-        return ProcessPoolExecutor(max_workers=workers,
-                                   mp_context=multiprocessing.get_context("spawn"))
+        return None if workers == 1 else _Pool(workers)
     import logging
     from dask.distributed import Client, LocalCluster
     # dask reports a lost scheduler itself, with tracebacks, on stderr; insbench says it in
@@ -270,43 +194,53 @@ def _executor(kind, workers):
 
 @dataclass
 class Job:
-    """One scenario's Monte-Carlo: its batches still to run and those already on disk."""
+    """One scenario's Monte-Carlo: the folder it owns, the finished batch files it uses and
+    the batches still to run."""
     sc: Scenario
     out: Path
-    sha: str
-    todo: list
-    done: dict
+    ident: str
+    lock: storage.FolderLock
+    done: list  # [(path, run ids)] in run order
+    todo: list  # [run ids]
 
     @property
     def text(self):
         return self.sc.canonical_json()
 
+    def kept(self):
+        return sum(len(ids) for _, ids in self.done)
+
+    def release(self):
+        self.lock.release()
+
 
 def prepare_job(sc: Scenario, out, workers, batch_size=None, force=False):
-    """Check/create the output directory and find which batches exist and are sound."""
+    """Own the output directory, record the scenario, and find which of its runs exist (in
+    any batch split) and which are to run.  Release the job (``Job.release``) when done."""
     out = Path(out)
-    runs = sc.analysis.runs
-    sha = prepare_output(out, sc, force)
+    lock = storage.FolderLock(out)
+    try:
+        ident = storage.prepare(out, sc, force)
+        done, missing = storage.select(storage.scan(out, ident), sc.analysis.runs)
+    except BaseException:
+        lock.release()
+        raise
     # large batches: every run of a batch shares one truth trajectory
-    size = batch_size or sc.analysis.batch_runs or max(1, min(64, -(-runs // workers)))
-    job = Job(sc, out, sha, [], {})
-    for ids in batches(runs, size):
-        got = load_batch(_batch_path(out, ids), sha, ids)
-        if got is None:
-            job.todo.append(ids)
-        else:
-            job.done[ids[0]] = got
-    return job
+    size = batch_size or sc.analysis.batch_runs or max(1, min(64, -(-len(missing) // workers)))
+    return Job(sc, out, ident, lock, done, batches(missing, size))
 
 
 def execute(jobs, workers, cluster="processes", progress=True):
-    """Run every job's missing batches on one executor, saving each batch as it finishes."""
+    """Run every job's missing batches on one executor, saving each batch as it finishes
+    (the main process keeps none of them)."""
     tasks = [(job, ids) for job in jobs for ids in job.todo]
     bar = _progress(len(tasks), sum(len(ids) for _, ids in tasks), progress)
 
-    def finish(job, ids, res):
-        save_batch(_batch_path(job.out, ids), res, job.sha)
-        job.done[ids[0]] = res
+    def finish(job, ids, res=None):  # res None: the worker saved the batch itself
+        if res is not None:
+            storage.save_batch(job.out, res, job.ident)
+        job.done.append((storage.batch_path(job.out, ids), ids))
+        job.done.sort(key=lambda d: d[1][0])
         job.todo.remove(ids)
         bar.update(len(ids))
     ex = _executor(cluster, workers) if tasks else None
@@ -315,10 +249,9 @@ def execute(jobs, workers, cluster="processes", progress=True):
         if ex is None:
             for job, ids in tasks:
                 finish(job, ids, run_batch(job.text, ids, threads=workers))
+                # (the batch is saved and let go before the next one is computed)
         elif cluster == "processes":
-            futures = {ex.submit(run_batch, job.text, ids): (job, ids) for job, ids in tasks}
-            for f in as_completed(futures):
-                finish(*futures[f], f.result())
+            _pool_execute(ex, tasks, finish)
         else:
             _dask_execute(ex, tasks, finish)
         ok = True
@@ -333,29 +266,62 @@ def execute(jobs, workers, cluster="processes", progress=True):
         _close(ex, cluster, ok)
 
 
+def run_and_save(scenario_json, run_ids, out, ident):
+    """A local worker's task: simulate the runs and save their batch file itself, so that
+    only the run ids travel back to the main process (whose memory then holds no batch)."""
+    storage.save_batch(Path(out), run_batch(scenario_json, run_ids), ident)
+    return run_ids
+
+
+def _pool_execute(ex, tasks, finish):
+    futures = {ex.submit(run_and_save, job.text, ids, str(job.out), job.ident): (job, ids)
+               for job, ids in tasks}
+    pending = set(futures)
+    while pending:
+        done, pending = wait(pending, return_when=FIRST_COMPLETED)
+        for f in done:
+            f.result()  # raises what the worker raised
+            finish(*futures.pop(f))
+
+
 class _ClusterLost(Exception):
     pass
 
 
 def _dask_execute(client, tasks, finish):
+    """Map the batches, save each as it finishes, and watch the cluster: a scheduler that
+    goes away, or no worker for ``NO_WORKER_S`` seconds (a worker killed with its nanny),
+    stops the run (``_ClusterLost``)."""
     import asyncio
     import concurrent.futures
-    from dask.distributed import as_completed as dask_completed
+    from dask.distributed import wait as dask_wait
     from distributed.client import FutureCancelledError
-    lost = (OSError, TimeoutError, asyncio.CancelledError, concurrent.futures.CancelledError,
+    lost = (OSError, asyncio.CancelledError, concurrent.futures.CancelledError,
             FutureCancelledError)
     try:
         futures = client.map(run_batch, [job.text for job, _ in tasks], [ids for _, ids in tasks],
                              pure=False)
-        index = {f.key: t for f, t in zip(futures, tasks)}
-        for f in dask_completed(futures):
-            finish(*index[f.key], f.result())
+        index = dict(zip(futures, tasks))
+        pending, since = set(futures), None
+        while pending:
+            try:
+                done, pending = dask_wait(pending, timeout=1.0, return_when="FIRST_COMPLETED")
+            except TimeoutError:  # nothing finished in the last second: is anyone working?
+                if client.scheduler_info().get("workers"):
+                    since = None
+                elif since is None:
+                    since = time.monotonic()
+                elif time.monotonic() - since > NO_WORKER_S:
+                    raise _ClusterLost(f"no dask worker for {NO_WORKER_S:g} s") from None
+                continue
+            for f in done:
+                finish(*index.pop(f), f.result())
     except lost as e:  # the scheduler or its workers went away
         raise _ClusterLost(type(e).__name__) from None
 
 
 def _interrupted(why, jobs):
-    kept = sum(len(r["run"]) for j in jobs for r in j.done.values())
+    kept = sum(j.kept() for j in jobs)
     total = sum(j.sc.analysis.runs for j in jobs)
     return RunInterrupted(why, kept, total, ", ".join(str(j.out) for j in jobs[:3])
                           + (" ..." if len(jobs) > 3 else ""))
@@ -388,12 +354,31 @@ def simulate(sc: Scenario, out: Path, workers=None, cluster="processes", batch_s
     """
     workers = workers or sc.analysis.workers or os.cpu_count() or 1
     job = prepare_job(sc, out, workers, batch_size, force)
-    execute([job], workers, cluster, progress)
-    return finish_job(job)
+    try:
+        execute([job], workers, cluster, progress)
+        return finish_job(job)
+    finally:
+        job.release()
 
 
-def finish_job(job: Job):
-    return summarise(job.sc, [job.done[k] for k in sorted(job.done)], job.out)
+def load_result(out, complete=True):
+    """(Scenario, MonteCarloResult or None) of the finished runs in ``out``, read only.
+
+    ``complete``: raise OutputError (one line) unless every run of the scenario is there."""
+    out = Path(out)
+    sc = storage.load_scenario(out)
+    ident = sc.run_identity()
+    selected, missing = storage.select(storage.scan(out, ident), sc.analysis.runs)
+    if complete and missing:
+        raise OutputError(f"{out}: the batch files hold {sc.analysis.runs - len(missing)} of "
+                          f"{sc.analysis.runs} runs; run `insbench run` on "
+                          f"{out / 'scenario.yaml'} to complete them")
+    return sc, (summarise(sc, out, selected, ident) if selected else None)
+
+
+def finish_job(job: Job, shown=5):
+    """Summarise a finished job from its batch files and write the parquet files."""
+    return summarise(job.sc, job.out, job.done, job.ident, write=True, shown=shown)
 
 
 class _NoBar:
@@ -411,31 +396,78 @@ def _progress(n_batches, runs, enabled):
     return tqdm(total=runs, unit="run", desc="Monte-Carlo", file=sys.stderr)
 
 
-def summarise(sc: Scenario, results, out: Path = None):
-    """Per-epoch envelopes and per-run summaries from batch results (in run order)."""
-    t = results[0]["t"]
-    runs_df = pd.DataFrame({
-        "run": np.concatenate([r["run"] for r in results]),
-        "trms_m": np.concatenate([r["trms"] for r in results]),
-        "final_radial_m": np.concatenate([r["final_radial"] for r in results]),
-        "max_radial_m": np.concatenate([r["max_radial"] for r in results]),
-    })
+def summarise(sc: Scenario, out: Path, selected, ident, write=False, shown=5):
+    """Per-run summaries, per-epoch envelopes and what a recording or report draws, from the
+    selected batch files (``storage.select``), in memory that does not grow with the runs.
+
+    Pass 1 reads the batch files memory-mapped, a run at a time: per-run scalars, the
+    first ``shown`` runs' histories, the ensemble TRMS curve (summed in run order).  Pass 2 reads each series in epoch chunks
+    of every file, memory-mapped (``CHUNK_BYTES`` for all runs at once), for the mean, the
+    standard deviation and the exact percentiles over runs: the same numbers as over all
+    runs at once, whatever the batch split.  ``write``: also ``runs.parquet`` and
+    ``envelopes.parquet`` in ``out``.
+    """
+    per_run = {k: [] for k in ("run", "trms", "final_radial", "max_radial")}
+    keep = {k: [] for k in SERIES + ("lat", "lon", "align_phi")}
+    curve = None
+    first = None
+    for path, ids in selected:  # memory-mapped, a run at a time where it is large
+        n_b = len(ids)
+        first = first or {k: np.array(storage.mapped(path, k)) for k in storage.SHARED}
+        for k in per_run:
+            per_run[k].append(np.array(storage.mapped(path, k)[:n_b]))
+        room = min(n_b, shown - sum(len(x) for x in keep["north"]))
+        if room > 0:
+            for k in keep:
+                keep[k].append(np.array(storage.mapped(path, k)[:room]))
+        north, east = storage.mapped(path, "north"), storage.mapped(path, "east")
+        for i in range(n_b):  # in run order: the same sum whatever the split
+            c = metrics.trms_curve(north[i], east[i]) ** 2
+            curve = c if curve is None else curve + c
+        del north, east
+    if first is None:
+        raise OutputError(f"{out}: no finished runs to summarise")
+    runs_df = pd.DataFrame({"run": np.concatenate(per_run["run"]),
+                            "trms_m": np.concatenate(per_run["trms"]),
+                            "final_radial_m": np.concatenate(per_run["final_radial"]),
+                            "max_radial_m": np.concatenate(per_run["max_radial"])})
     runs_df["trms_nmi"] = runs_df["trms_m"] / u.NMI
-    rows = []
-    pct = sc.analysis.percentiles
-    for name in SERIES:
-        x = np.concatenate([r[name] for r in results])  # (runs, epochs), decimated
-        env = {"t_h": t / 3600.0, "series": name, "mean": x.mean(axis=0),
-               "std": x.std(axis=0, ddof=1) if len(x) > 1 else np.zeros(len(t))}
-        for p, v in zip(pct, np.percentile(x, pct, axis=0)):
-            env[f"p{p:g}"] = v
-        rows.append(pd.DataFrame(env))
-    env_df = pd.concat(rows, ignore_index=True)
+    n = len(runs_df)
+    env_df = pd.concat([_envelope(name, first["t"], selected, n, sc.analysis.percentiles)
+                        for name in SERIES], ignore_index=True)
     ms = runs_df["trms_m"].to_numpy() ** 2
     trms = float(np.sqrt(ms.mean()))
     se = float(0.5 * trms * ms.std(ddof=1) / ms.mean() / np.sqrt(len(ms))) if len(ms) > 1 else np.nan
-    res = MonteCarloResult(runs=runs_df, envelopes=env_df, trms_m=trms, trms_stderr_m=se)
-    if out is not None:
-        _write_atomic(out / "runs.parquet", lambda p: runs_df.to_parquet(p, index=False))
-        _write_atomic(out / "envelopes.parquet", lambda p: env_df.to_parquet(p, index=False))
+    res = MonteCarloResult(runs=runs_df, envelopes=env_df, trms_m=trms, trms_stderr_m=se,
+                           t=first["t"], truth_lat=first["truth_lat"], truth_lon=first["truth_lon"],
+                           align_t=first["align_t"],
+                           shown={k: np.concatenate(v) for k, v in keep.items()},
+                           trms_curve_ms=curve / n)
+    if write:
+        storage.write_atomic(out / "runs.parquet", lambda p: runs_df.to_parquet(p, index=False))
+        storage.write_atomic(out / "envelopes.parquet", lambda p: env_df.to_parquet(p, index=False))
     return res
+
+
+def _envelope(name, t, selected, n, pct):
+    """Envelope rows of one series: mean, std (ddof 1), RMS and percentiles over the runs."""
+    epochs = len(t)
+    step = max(1, CHUNK_BYTES // (8 * n))
+    cols = {"mean": [], "std": [], "rms": []} | {f"p{p:g}": [] for p in pct}
+    for a in range(0, epochs, step):
+        b = min(epochs, a + step)
+        x = np.empty((n, b - a))
+        r = 0
+        for path, ids in selected:
+            m = storage.mapped(path, name)
+            x[r:r + len(ids)] = m[:len(ids), a:b]
+            r += len(ids)
+            del m  # unmapped: the pages it touched leave this process
+        cols["mean"].append(x.mean(axis=0))
+        cols["std"].append(x.std(axis=0, ddof=1) if n > 1 else np.zeros(b - a))
+        cols["rms"].append(np.sqrt(np.mean(np.square(x), axis=0)))
+        for p, v in zip(pct, np.percentile(x, pct, axis=0)):
+            cols[f"p{p:g}"].append(v)
+    env = {"t_h": t / 3600.0, "series": name}
+    env.update({k: np.concatenate(v) for k, v in cols.items()})
+    return pd.DataFrame(env)

@@ -81,10 +81,10 @@ def blueprint(t_end, t_align):
         rrb.BlueprintPanel(state="collapsed"), rrb.SelectionPanel(state="collapsed"))
 
 
-def write(path, sc, summary, results, cres, seq=None, shown=5):
+def write(path, sc, summary, mc, cres, seq=None, shown=5):
     """Write the recording of a study to ``path``.
 
-    results: the Monte-Carlo batch results (dicts of decimated arrays, run order) or [];
+    mc: the summarised Monte-Carlo (``montecarlo.MonteCarloResult``) or None;
     cres: the covariance result of the navigation phase; seq: the alignment's filter sequence.
     Rerun runs in strict mode, so a call the installed rerun-sdk does not accept raises
     instead of leaving a recording with parts missing; on any failure the temporary file is
@@ -109,11 +109,11 @@ def write(path, sc, summary, results, cres, seq=None, shown=5):
                         columns=rr.TextLog.columns(text=["coarse alignment", "fine alignment (Kalman filter)",
                                                          "free inertial navigation"]), recording=rec)
         _covariance(rec, rr, cres, t0)
-        if results:
-            _monte_carlo(rec, rr, sc, results, t0, shown)
-        _trms(rec, rr, sc, cres, results, t0)
+        if mc is not None:
+            _monte_carlo(rec, rr, sc, mc, t0, shown)
+        _trms(rec, rr, sc, cres, mc, t0)
         if seq is not None:
-            _alignment(rec, rr, seq, results, shown)
+            _alignment(rec, rr, seq, mc, shown)
         rec.send_blueprint(blueprint(t0 + sc.navigate_s, t0))
         rec.flush()
         rec.disconnect()
@@ -154,26 +154,25 @@ def _covariance(rec, rr, cres, t0):
                 ["+1 sigma (covariance)", "-1 sigma", "+3 sigma", "-3 sigma"])
 
 
-def _monte_carlo(rec, rr, sc, results, t0, shown):
-    t = results[0]["t"] + t0
+def _monte_carlo(rec, rr, sc, mc, t0, shown):
+    t = mc.t + t0
     pct = sc.analysis.percentiles
     for q, _ in QUANTITIES:
-        x = np.concatenate([r[q] for r in results])
+        x = mc.shown[q]
         k = min(shown, len(x))
         _series(rec, rr, f"errors/{q}", t, list(x[:k]), [f"run {i}" for i in range(k)])
-        mean, std = x.mean(axis=0), x.std(axis=0)
-        cols = [mean, mean + 3 * std, mean - 3 * std] + list(np.percentile(x, pct, axis=0))
+        mean, std = mc.envelope(q, "mean"), mc.envelope(q, "std")
+        cols = [mean, mean + 3 * std, mean - 3 * std] + [mc.envelope(q, f"p{p:g}") for p in pct]
         _series(rec, rr, f"errors/{q}/monte_carlo", t, cols,
                 ["mean (Monte-Carlo)", "mean + 3 std", "mean - 3 std"] + [f"p{p:g}" for p in pct])
-    lat0, lon0 = results[0]["truth_lat"][0], results[0]["truth_lon"][0]
-    truth = np.degrees(np.column_stack([results[0]["truth_lat"], results[0]["truth_lon"]]))
+    lat0, lon0 = mc.truth_lat[0], mc.truth_lon[0]
+    truth = np.degrees(np.column_stack([mc.truth_lat, mc.truth_lon]))
     rec.log("map/truth", rr.GeoLineStrings(lat_lon=[truth], colors=[[255, 255, 255]]), static=True)
     rr.send_columns("map/ship", indexes=[rr.TimeColumn(TIMELINE, duration=t)],
                     columns=rr.GeoPoints.columns(positions=truth), recording=rec)
-    n, e = earth.local_ne(results[0]["truth_lat"], results[0]["truth_lon"], lat0, lon0)
+    n, e = earth.local_ne(mc.truth_lat, mc.truth_lon, lat0, lon0)
     rec.log("local/truth", rr.LineStrips3D([np.column_stack([e, n, 0 * n])]), static=True)
-    lat = np.concatenate([r["lat"] for r in results])[:shown]
-    lon = np.concatenate([r["lon"] for r in results])[:shown]
+    lat, lon = mc.shown["lat"][:shown], mc.shown["lon"][:shown]
     for i in range(len(lat)):
         rec.log(f"map/runs/{i}", rr.GeoLineStrings(lat_lon=[np.degrees(np.column_stack([lat[i], lon[i]]))]),
                 static=True)
@@ -181,18 +180,14 @@ def _monte_carlo(rec, rr, sc, results, t0, shown):
         rec.log(f"local/runs/{i}", rr.LineStrips3D([np.column_stack([e, n, 0 * n])]), static=True)
 
 
-def _trms(rec, rr, sc, cres, results, t0):
+def _trms(rec, rr, sc, cres, mc, t0):
     cols, names = [], []
     c = metrics.covariance_trms_curve(cres.P_ne[:, 0, 0], cres.P_ne[:, 1, 1])
     t = cres.t
     cols.append(c / u.NMI)
     names.append("covariance [nmi]")
-    if results:  # the Monte-Carlo ensemble TRMS on the covariance epochs it shares
-        tm = results[0]["t"] + t0
-        n = np.concatenate([r["north"] for r in results])
-        e = np.concatenate([r["east"] for r in results])
-        mc = np.sqrt(np.mean(metrics.trms_curve(n, e) ** 2, axis=0))
-        cols.append(np.interp(t, tm, mc) / u.NMI)
+    if mc is not None:  # the Monte-Carlo ensemble TRMS on the covariance epochs it shares
+        cols.append(np.interp(t, mc.t + t0, np.sqrt(mc.trms_curve_ms)) / u.NMI)
         names.append("Monte-Carlo [nmi]")
     from .study import index_trms  # applies only to stationary cases of >= 24 h
     if index_trms(sc) is not None:
@@ -206,11 +201,11 @@ def _trms(rec, rr, sc, cres, results, t0):
     _series(rec, rr, "trms", t, cols, names)
 
 
-def _alignment(rec, rr, seq, results, shown):
+def _alignment(rec, rr, seq, mc, shown):
     from .errormodel import ATT
     sig = np.sqrt(np.einsum("jii->ji", seq.P_f[:, ATT, ATT]))
-    phi = np.concatenate([r["align_phi"] for r in results])[:shown] if results else None
-    ta = results[0]["align_t"] if results else None
+    phi = None if mc is None else mc.shown["align_phi"][:shown]
+    ta = None if mc is None else mc.align_t
     for i, a in enumerate("NED"):
         _series(rec, rr, f"alignment/phi_{a}/filter", seq.t, [sig[:, i], -sig[:, i]],
                 ["+1 sigma (filter)", "-1 sigma"])

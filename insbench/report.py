@@ -42,12 +42,6 @@ def _save(fig, path):
     tmp.replace(path)
 
 
-def _batches(out: Path, sc):
-    files = sorted((out / "runs").glob("batch_*.npz"))
-    res = [montecarlo.load_batch(f, sc.sha256(), list(np.load(f)["run"])) for f in files]
-    return [r for r in res if r is not None]
-
-
 def index_figures(reports, lat_deg=36.0, hours=24.0, step=60.0):
     """Figs 2-4: covariance TRMS against T and the closed-form indices. Returns the 24 h values."""
     plt = _plt()
@@ -105,18 +99,19 @@ def fig5(reports, sc, cres):
     _save(fig, Path(reports) / "fig5_spec_24h.png")
 
 
-def row_figure(reports, row, sc, cres, batches, shown=5):
+def row_figure(reports, row, sc, cres, mc, shown=5):
     plt = _plt()
     fig, ax = plt.subplots(figsize=(7, 4))
     th = (cres.t - cres.t[0]) / 3600.0
     sig = np.sqrt(cres.horizontal_ms)
     ax.fill_between(th, 0, 3 * sig / u.NMI, color="C0", alpha=0.15, label="covariance: 3 x RMS radial")
     ax.plot(th, sig / u.NMI, "C0", label="covariance: RMS radial")
-    if batches:
-        t = batches[0]["t"] / 3600.0
-        r = np.concatenate([b["radial"] for b in batches])
-        ax.plot(t, np.sqrt(np.mean(r**2, axis=0)) / u.NMI, "C1--", label=f"Monte-Carlo RMS ({len(r)} runs)")
-        ax.plot(t, np.percentile(r, 95, axis=0) / u.NMI, "C1:", label="Monte-Carlo 95th percentile")
+    if mc is not None:
+        t = mc.t / 3600.0
+        ax.plot(t, mc.envelope("radial", "rms") / u.NMI, "C1--", label=f"Monte-Carlo RMS ({mc.n} runs)")
+        if 95.0 in sc.analysis.percentiles:
+            ax.plot(t, mc.envelope("radial", "p95") / u.NMI, "C1:", label="Monte-Carlo 95th percentile")
+        r = mc.shown["radial"]
         for k in range(min(shown, len(r))):
             ax.plot(t, r[k] / u.NMI, color="grey", lw=0.6, alpha=0.7, label="runs" if k == 0 else None)
     ax.set(xlabel="time after alignment [h]", ylabel="radial error [nmi]",
@@ -136,14 +131,12 @@ def table4_report(results="results/table4", reports="reports", figures=True):
     rows = []
     for row, base in study.table4_scenarios():
         for which in ("section4", "all"):
-            sc = base.with_errors_set(which)
+            sc, mc = base.with_errors_set(which), None
             out = None if results is None else Path(results) / f"row{row}_{which}"
             if out is not None and (out / "scenario.yaml").exists():
-                from .scenario import load
-                sc = load(out / "scenario.yaml")
+                # each run id counted once, whatever the splits on disk; runs = those found
+                sc, mc = montecarlo.load_result(out, complete=False)
             cov_m, cres, _ = study.covariance_trms(sc)
-            batches = [] if out is None else _batches(out, sc)
-            mc = montecarlo.summarise(sc, batches) if batches else None
             paper = study.PAPER_TABLE4[row][which == "all"]
             rows.append({"row": row, "errors": which, "paper_nmi": paper,
                          "covariance_nmi": cov_m / u.NMI,
@@ -152,7 +145,7 @@ def table4_report(results="results/table4", reports="reports", figures=True):
                          "runs": 0 if mc is None else mc.n,
                          "covariance_vs_paper": cov_m / u.NMI / paper - 1.0, "scenario": sc.name})
             if figures and which == "section4":
-                row_figure(rep, row, sc, cres, batches)
+                row_figure(rep, row, sc, cres, mc)
                 if row == 1:
                     fig5(rep, sc, cres)
     idx = index_figures(rep) if figures else None

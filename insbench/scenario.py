@@ -107,6 +107,10 @@ PERCENT = _range(0.0, 100.0, "percentile [%]")
 
 #: settings that change no number (where and how fast to compute): left out of the identity
 NOT_IDENTITY = {"analysis": ("workers", "scheduler", "batch_runs"), "outputs": ("dir", "recording")}
+#: and settings that change no run's numbers (run i depends on i and these, not on how many
+#: runs there are or how they are summarised): left out of the run identity, so a study grows
+NOT_RUN_IDENTITY = {"": ("description",), "analysis": NOT_IDENTITY["analysis"] + ("runs", "percentiles"),
+                    "outputs": NOT_IDENTITY["outputs"]}
 
 
 class ScenarioError(ValueError):
@@ -494,15 +498,23 @@ class Scenario(_Model):
     def canonical_json(self):
         return json.dumps(self.model_dump(mode="json"), sort_keys=True, separators=(",", ":"))
 
+    def _digest(self, leave_out):
+        d = self.model_dump(mode="json")
+        for section, keys in leave_out.items():
+            for k in keys:
+                (d[section] if section else d).pop(k, None)
+        text = json.dumps(d, sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(text.encode()).hexdigest()
+
     def sha256(self):
         """Identity of the scenario's results: its content without formatting, comments, or the
         settings that only say where and how fast to compute (workers, scheduler, ...)."""
-        d = self.model_dump(mode="json")
-        for section, keys in NOT_IDENTITY.items():
-            for k in keys:
-                d[section].pop(k, None)
-        text = json.dumps(d, sort_keys=True, separators=(",", ":"))
-        return hashlib.sha256(text.encode()).hexdigest()
+        return self._digest(NOT_IDENTITY)
+
+    def run_identity(self):
+        """Identity of each run's numbers: the sha256 without the settings that change no
+        run (the description, the number of runs, the percentiles summarised)."""
+        return self._digest(NOT_RUN_IDENTITY)
 
     def with_analysis(self, **changes):
         return self.model_copy(update={"analysis": self.analysis.model_copy(update=changes)})
@@ -641,8 +653,9 @@ _STATE_SIZE = {"b_g": 3, "gm_g": 3, "sf_g": 3, "ma_g": 6, "b_a": 3, "gm_a": 3, "
 
 def cost(sc: Scenario, workers=None):
     """Estimated cost of the scenario's study (an estimate from the array sizes, not a
-    measurement): IMU samples per run and in all, peak memory [bytes] of the batches in
-    flight, the alignment filter and the histories kept, and covariance steps."""
+    measurement): IMU samples per run and in all, peak memory [bytes] (the batches in
+    flight, the alignment filter, one batch and the epoch chunks of the summary: not
+    growing with the runs), the batch files' size on disk [bytes], and covariance steps."""
     import os
     workers = workers or sc.analysis.workers or os.cpu_count() or 1
     runs = sc.analysis.runs
@@ -654,14 +667,16 @@ def cost(sc: Scenario, workers=None):
     n_dec = nav_s / sc.outputs.decimation_s + 1
     J = (align_s - sc.alignment.coarse_s) / sc.alignment.interval_s
     n_f = 9 + sum(_STATE_SIZE[s] for s in sc.alignment.filter_states)
-    kept = 8.0 * runs * n_dec * 12  # the decimated histories the main process keeps (10 series)
-    memory = kept + 8.0 * (in_flight * n_out * 24  # navigation records, errors, decimation
-                           + workers * n_out * 10  # truth records
-                           + in_flight * J * (3 + n_f + 4)  # alignment records
-                           + (workers + 1) * J * 3 * n_f ** 2)  # the filter sequence (P, Phi, K)
+    disk = 8.0 * runs * n_dec * 12  # the decimated histories in the batch files (10 series)
+    memory = 8.0 * (in_flight * n_out * 24  # navigation records, errors, decimation
+                    + workers * n_out * 10  # truth records
+                    + in_flight * J * (3 + n_f + 4)  # alignment records
+                    + (workers + 1) * J * 3 * n_f ** 2  # the filter sequence (P, Phi, K)
+                    + min(batch, max(runs, 1)) * n_dec * 12)  # one batch read back
+    memory += min(disk, 2.0 * 64 * 2**20)  # the summary's epoch chunks (montecarlo.CHUNK_BYTES)
     steps = nav_s / sc.analysis.covariance_step_s + J
     return {"samples_per_run": per_run, "samples": per_run * runs, "memory_bytes": memory,
-            "kept_bytes": kept, "covariance_steps": steps}
+            "disk_bytes": disk, "covariance_steps": steps}
 
 
 def check_cost(sc: Scenario, path, workers=None):

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from . import index as ix, metrics, montecarlo, run, units as u
+from . import index as ix, metrics, montecarlo, run, storage, units as u
 from .scenario import Scenario, load
 
 #: the paper's Table 4 (nmi, 24 h TRMS): row -> (section-4 errors, all errors)
@@ -50,13 +50,14 @@ def _summary(sc, cov_m, idx_m, res=None, out=None):
                "outputs": {}}
     if res is not None:
         summary["runs"] = res.n
+        summary["run_ids"] = storage.run_ranges(res.run_ids)
         summary["trms_nmi"]["monte_carlo"] = res.trms_m / u.NMI
         summary["trms_nmi"]["monte_carlo_stderr"] = res.trms_stderr_m / u.NMI
         summary["outputs"] = {k: str(out / f) for k, f in (
             ("runs", "runs.parquet"), ("envelopes", "envelopes.parquet"),
             ("scenario", "scenario.yaml"), ("summary", "summary.json"))}
-        montecarlo._write_atomic(out / "summary.json",
-                                 lambda p: p.write_text(json.dumps(summary, indent=1) + "\n"))
+        storage.write_atomic(out / "summary.json",
+                             lambda p: p.write_text(json.dumps(summary, indent=1) + "\n"))
     return summary
 
 
@@ -88,15 +89,16 @@ def _finishing(what, out, rebuild, call, kept="the results are complete"):
                              f"`{rebuild}`") from None
 
 
-def _record(sc, out, summary, results, cres, seq):
-    """Write ``out/recording.rrd`` and name it in ``summary.json``."""
+def _record(sc, out, summary, res, cres, seq):
+    """Write ``out/recording.rrd`` (from the MonteCarloResult ``res``) and name it in
+    ``summary.json``."""
     from . import recording as rec_mod
 
     def write():
-        path = rec_mod.write(out / "recording.rrd", sc, summary, results, cres, seq)
+        path = rec_mod.write(out / "recording.rrd", sc, summary, res, cres, seq)
         summary["outputs"]["recording"] = str(path)
-        montecarlo._write_atomic(out / "summary.json",
-                                 lambda p: p.write_text(json.dumps(summary, indent=1) + "\n"))
+        storage.write_atomic(out / "summary.json",
+                             lambda p: p.write_text(json.dumps(summary, indent=1) + "\n"))
     _finishing("recording", out, f"insbench record {out}", write)
 
 
@@ -121,22 +123,29 @@ def run_scenarios(scenarios, outs, mc=True, workers=None, cluster="processes", p
     workers = workers or os.cpu_count() or 1
     if mc and cluster not in ("processes", "local"):  # before anything is written
         montecarlo.check_scheduler(cluster)
-    jobs = [montecarlo.prepare_job(sc, o, sc.analysis.workers or workers, force=force)
-            if mc and sc.analysis.runs > 0 else None for sc, o in zip(scenarios, outs)]
-    live = [j for j in jobs if j is not None]
-    if live:
-        montecarlo.execute(live, workers, cluster, progress)
-    summaries, failed = [], []
-    for sc, out, job in zip(scenarios, outs, jobs):
-        cov_m, cres, seq = covariance_trms(sc)
-        res = montecarlo.finish_job(job) if job is not None else None
-        s = _summary(sc, cov_m, index_trms(sc), res, out)
-        if recording and sc.outputs.recording and job is not None:
-            try:
-                _record(sc, out, s, [job.done[k] for k in sorted(job.done)], cres, seq)
-            except FinishingError as e:
-                failed.append(str(e))
-        summaries.append(s)
+    jobs = []
+    try:
+        for sc, o in zip(scenarios, outs):
+            jobs.append(montecarlo.prepare_job(sc, o, sc.analysis.workers or workers, force=force)
+                        if mc and sc.analysis.runs > 0 else None)
+        live = [j for j in jobs if j is not None]
+        if live:
+            montecarlo.execute(live, workers, cluster, progress)
+        summaries, failed = [], []
+        for sc, out, job in zip(scenarios, outs, jobs):
+            cov_m, cres, seq = covariance_trms(sc)
+            res = montecarlo.finish_job(job) if job is not None else None
+            s = _summary(sc, cov_m, index_trms(sc), res, out)
+            if recording and sc.outputs.recording and job is not None:
+                try:
+                    _record(sc, out, s, res, cres, seq)
+                except FinishingError as e:
+                    failed.append(str(e))
+            summaries.append(s)
+    finally:
+        for job in jobs:
+            if job is not None:
+                job.release()
     if failed:
         raise FinishingError(failed[0] if len(failed) == 1 else
                              f"{len(failed)} recordings failed; first: {failed[0]}")
@@ -155,10 +164,13 @@ def record(out):
     the scenario stored there, its batch files, and the covariance (recomputed: it is
     deterministic).  Returns the summary dict."""
     out = Path(out)
-    sc, results = montecarlo.load_results(out)
-    cov_m, cres, seq = covariance_trms(sc)
-    s = _summary(sc, cov_m, index_trms(sc), montecarlo.summarise(sc, results), out)
-    _record(sc, out, s, results, cres, seq)
+    if not (out / "scenario.yaml").is_file():  # (the lock would create the folder)
+        raise storage.OutputError(f"{out}: no results here (no scenario.yaml)")
+    with storage.FolderLock(out):
+        sc, res = montecarlo.load_result(out)
+        cov_m, cres, seq = covariance_trms(sc)
+        s = _summary(sc, cov_m, index_trms(sc), res, out)
+        _record(sc, out, s, res, cres, seq)
     return s
 
 
@@ -175,12 +187,19 @@ def table4(runs=16, out="results/table4", reports="reports", workers=None, clust
     from .report import table4_report
     workers = workers or os.cpu_count() or 1
     if runs > 0:
-        jobs = [montecarlo.prepare_job(base.with_errors_set(which).with_analysis(runs=runs),
-                                       Path(out) / f"row{row}_{which}", workers, force=force)
-                for row, base in table4_scenarios() for which in ("section4", "all")]
-        montecarlo.execute(jobs, workers, cluster, progress)
-        for job in jobs:
-            montecarlo.finish_job(job)
+        jobs = []
+        try:
+            for row, base in table4_scenarios():
+                for which in ("section4", "all"):
+                    jobs.append(montecarlo.prepare_job(
+                        base.with_errors_set(which).with_analysis(runs=runs),
+                        Path(out) / f"row{row}_{which}", workers, force=force))
+            montecarlo.execute(jobs, workers, cluster, progress)
+            for job in jobs:
+                montecarlo.finish_job(job)
+        finally:
+            for job in jobs:
+                job.release()
     # covariance only: results of an earlier Monte-Carlo must not be mixed in
     if runs == 0:
         return table4_report(None, reports, figures)
@@ -200,7 +219,7 @@ def write_table4(rows, reports="reports", figures=None):
     rep = Path(reports)
     rep.mkdir(parents=True, exist_ok=True)
     df = pd.DataFrame(rows)
-    montecarlo._write_atomic(rep / "table4.csv", lambda p: df.to_csv(p, index=False))
+    storage.write_atomic(rep / "table4.csv", lambda p: df.to_csv(p, index=False))
     lines = ["# Table 4 reproduced: 24 h TRMS (nmi), 36 deg N, 1 h alignment at heading 0", "",
              "Regenerate: `insbench table4 --runs N` (or `insbench report` from existing results).", "",
              "| row | errors | paper | covariance | cov / paper - 1 | Monte-Carlo | MC s.e. | runs |",
@@ -240,5 +259,5 @@ def write_table4(rows, reports="reports", figures=None):
                   "the text names give 0.00115 deg/h (`insbench spec --method 51+58`).",
                   "- Details and the Table 2 misprints: `docs/error-model.md`."]
     text = "\n".join(lines) + "\n"
-    montecarlo._write_atomic(rep / "table4.md", lambda p: p.write_text(text))
+    storage.write_atomic(rep / "table4.md", lambda p: p.write_text(text))
     return text

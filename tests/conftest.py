@@ -1,4 +1,8 @@
+import os
 from pathlib import Path
+import socket
+import subprocess
+import sys
 
 import pytest
 import yaml
@@ -27,3 +31,19 @@ def tiny_scenario(tmp_path, runs=6, nav_h=12.0, rate=100.0, batch=1, align_h=0.2
     path = Path(tmp_path) / "tiny.yaml"
     path.write_text(yaml.safe_dump(sc.model_dump(mode="json")))
     return sc, path
+
+
+def dask_processes(root):
+    """An external dask scheduler on a free loopback port and one worker under its nanny, as
+    processes: (address, scheduler Popen, nanny Popen).  The caller kills both."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    env = {**os.environ, "PYTHONPATH": str(root)}
+    quiet = dict(stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
+    address = f"tcp://127.0.0.1:{port}"
+    sched = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler", "--host",
+                              "127.0.0.1", "--port", str(port), "--no-dashboard"], **quiet)
+    nanny = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", address,
+                              "--nworkers", "1", "--nthreads", "1", "--no-dashboard"], **quiet)
+    return address, sched, nanny

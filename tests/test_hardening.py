@@ -4,7 +4,6 @@ from concurrent.futures import ThreadPoolExecutor
 import os
 from pathlib import Path
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -17,7 +16,7 @@ from insbench import alignment as al, covariance as cov, imu_model, montecarlo, 
 from insbench.motions import after_alignment
 from insbench.trajectory import Trajectory
 
-from conftest import LAT, table4_motions, tiny_scenario
+from conftest import LAT, dask_processes, table4_motions, tiny_scenario
 
 ROOT = Path(__file__).resolve().parent.parent
 BAD = ROOT / "tests" / "bad_scenarios"
@@ -189,28 +188,13 @@ def test_killed_worker_process_loses_no_finished_run(tmp_path, reference):
     _same_as_reference(out, reference)
 
 
-def _free_port():
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 def test_dask_scheduler_that_goes_away(tmp_path, reference):
     """An external scheduler stopped mid-batch: a clear message, finished runs kept, resume."""
     sc, path = _tiny(tmp_path)
     out = tmp_path / "out"
-    port = _free_port()
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    sched = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler", "--host",
-                              "127.0.0.1", "--port", str(port), "--no-dashboard"],
-                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
-    worker = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker",
-                               f"tcp://127.0.0.1:{port}", "--nworkers", "1", "--nthreads", "1",
-                               "--no-dashboard"],
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
+    address, sched, worker = dask_processes(ROOT)
     try:
-        proc = _start_after_first_batch(path, out, "--scheduler", f"tcp://127.0.0.1:{port}",
-                                        timeout=180)
+        proc = _start_after_first_batch(path, out, "--scheduler", address, timeout=180)
         sched.kill()
         _, err = proc.communicate(timeout=120)
     finally:

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from insbench import metrics, montecarlo, recording, scenario, study, units as u
+from insbench import metrics, montecarlo, recording, scenario, storage, study, units as u
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -22,12 +22,13 @@ def written(tmp_path_factory):
         "alignment": sc.alignment.model_copy(update={"duration_h": 0.25}),
         "analysis": sc.analysis.model_copy(update={"runs": 6}),
     })
-    montecarlo.simulate(sc, d / "out", workers=1, progress=False)
+    mc = montecarlo.simulate(sc, d / "out", workers=1, batch_size=4, progress=False)
+    # the raw batch files, read independently of the summary the recording is drawn from
     files = sorted((d / "out" / "runs").glob("batch_*.npz"))
-    results = [montecarlo.load_batch(f, sc.sha256(), list(np.load(f)["run"])) for f in files]
+    results = [storage.load_batch(f, sc.run_identity()) for f in files]
     trms, cres, seq = study.covariance_trms(sc)
     summary = study._summary(sc, trms, study.index_trms(sc))
-    path = recording.write(d / "r.rrd", sc, summary, results, cres, seq, shown=3)
+    path = recording.write(d / "r.rrd", sc, summary, mc, cres, seq, shown=3)
     return path, sc, results, cres, seq
 
 
@@ -79,7 +80,18 @@ def test_values_equal_the_computed_results(written):
     # Monte-Carlo envelope: the mean over all runs
     _, v = _scalars(ch["/errors/radial/monte_carlo"])
     allr = np.concatenate([r["radial"] for r in results])
+    assert len(allr) == sc.analysis.runs and len(results) == 2  # two batch files
     np.testing.assert_allclose(v[:, 0], allr.mean(axis=0), rtol=1e-12)
+    np.testing.assert_allclose(v[:, 1], allr.mean(axis=0) + 3 * allr.std(axis=0, ddof=1), rtol=1e-12)
+    for i, p in enumerate(sc.analysis.percentiles):
+        np.testing.assert_allclose(v[:, 3 + i], np.percentile(allr, p, axis=0), rtol=1e-12)
+    # the ensemble TRMS curve of the Monte-Carlo, on the covariance epochs
+    t, v = _scalars(ch["/trms"])
+    n = np.concatenate([r["north"] for r in results])
+    e = np.concatenate([r["east"] for r in results])
+    want = np.sqrt(np.mean(metrics.trms_curve(n, e) ** 2, axis=0))
+    np.testing.assert_allclose(v[:, 1], np.interp(cres.t, results[0]["t"] + sc.alignment_config().duration,
+                                                  want) / u.NMI, rtol=1e-12)
     # TRMS curve of the covariance, in nmi
     t, v = _scalars(ch["/trms"])
     want = metrics.covariance_trms_curve(cres.P_ne[:, 0, 0], cres.P_ne[:, 1, 1]) / u.NMI

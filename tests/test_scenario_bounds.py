@@ -103,13 +103,13 @@ def test_cost_guard_is_linear_in_runs_and_allows_the_shipped_scenarios():
         scenario.check_cost(big, "row1.yaml", 2)
 
 
-def test_memory_estimate_of_the_kept_histories_matches_the_batch_results(tmp_path):
-    """The part of the estimate that grows with runs (the decimated histories the main
-    process keeps) against the bytes of those arrays in real batch results: not below
-    them, and not more than 20 % above (10 series estimated as 12, three shared)."""
+def test_disk_estimate_of_the_histories_matches_the_batch_results(tmp_path):
+    """The part of the estimate that grows with runs (the decimated histories the batch
+    files keep) against the bytes of those arrays in real batch results: not below them,
+    and not more than 20 % above (10 series estimated as 12, three shared)."""
     sc, _ = tiny_scenario(tmp_path, runs=3, nav_h=2.0, rate=10.0, batch=3)
     res = montecarlo.run_batch(sc.canonical_json(), [0, 1, 2])
     n_dec = int(sc.navigate_s / sc.outputs.decimation_s) + 1
     histories = sum(v.nbytes for v in res.values() if v.shape[-1:] == (n_dec,))
-    est = scenario.cost(sc, 1)["kept_bytes"]
+    est = scenario.cost(sc, 1)["disk_bytes"]
     assert histories <= est <= 1.2 * histories

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from insbench import cli, errormodel as em, montecarlo, run, scenario, study, units as u
+from insbench import cli, errormodel as em, montecarlo, run, scenario, storage, study, units as u
 from insbench.motions import after_alignment
 
 from conftest import LAT, table4_motions
@@ -91,9 +91,8 @@ def tiny():
 
 
 def _arrays(out):
-    res = [montecarlo.load_batch(f, scenario.load(Path(out) / "scenario.yaml").sha256(),
-                                 list(np.load(f)["run"]))
-           for f in sorted((Path(out) / "runs").glob("batch_*.npz"))]
+    ident = scenario.load(Path(out) / "scenario.yaml").run_identity()
+    res = [storage.load_batch(f, ident) for f in sorted((Path(out) / "runs").glob("batch_*.npz"))]
     return {k: np.concatenate([r[k] for r in res]) for k in ("run", "trms", "north", "east", "phi_D")}
 
 
@@ -124,11 +123,14 @@ def test_resume_recomputes_missing_and_damaged_batches(tiny, tmp_path):
 
 
 def test_output_directory_of_another_scenario_is_refused(tiny, tmp_path):
-    montecarlo.prepare_output(tmp_path, tiny)
+    storage.prepare(tmp_path, tiny)
     other = tiny.with_analysis(seed=99)
-    with pytest.raises(montecarlo.OutputError, match="another scenario"):
-        montecarlo.prepare_output(tmp_path, other)
-    montecarlo.prepare_output(tmp_path, other, force=True)
+    with pytest.raises(storage.OutputError, match="another scenario"):
+        storage.prepare(tmp_path, other)
+    storage.prepare(tmp_path, other, force=True)
+    # a study that grows, or is described anew, is the same study
+    storage.prepare(tmp_path, other.with_analysis(runs=99, percentiles=[50.0]).model_copy(
+        update={"description": "more runs"}))
 
 
 def test_cli_run_json(tiny, tmp_path, capsys):

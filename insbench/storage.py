@@ -1,0 +1,309 @@
+"""A results folder: one owner at a time, atomic writes, batch files keyed by run.
+
+Layout of ``out/``::
+
+    .lock                      held (flock) by the command that owns the folder; holds its
+                               PID, start time and command line
+    scenario.yaml              the scenario of the last command (its full sha256 in
+    scenario.sha256            scenario.sha256), and its run identity in run_identity.sha256
+    run_identity.sha256        (what makes run i's numbers: ``Scenario.run_identity``)
+    runs/batch_<a>_<b>.npz     runs a..b: arrays, meta (format, run identity, checksum)
+    runs.parquet, envelopes.parquet, summary.json, recording.rrd
+
+Ownership: :class:`FolderLock` takes an exclusive ``flock`` on ``.lock`` before anything
+is written; the kernel releases it when the owner dies, however it dies.  A second
+command is refused with the owner's PID and start time.  The owner removes temporary
+files (``.*.tmp<pid>``) left by dead writers when it takes the folder: only the owner
+writes, so every temporary file it finds is stale.
+
+Batches are keyed by run, not by split: :func:`scan` reads every sound batch file (each
+verified by its checksum, one at a time), :func:`select` keeps a set of files that covers
+each run id at most once (the files that cover the most runs first), and the runs no file
+covers are computed.  A rerun with another worker count or ``batch_runs`` reuses every
+finished run; raising ``runs`` computes only the new ones; lowering it uses the first N.
+"""
+
+import fcntl
+import hashlib
+import json
+import os
+from pathlib import Path
+import sys
+import time
+import zipfile
+
+import numpy as np
+
+FORMAT = 3  #: batch file format (3: keyed by the run identity)
+#: arrays of a batch shared by its runs (every other array has one row per run)
+SHARED = ("t", "truth_lat", "truth_lon", "align_t")
+
+
+class OutputError(RuntimeError):
+    """The output directory cannot be used (one-line message)."""
+
+
+# ------------------------------------------------------------------ writing
+
+def write_atomic(path: Path, write):
+    """Write ``path`` through ``write(tmp)`` to a temporary name, then rename it."""
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def remove_temporaries(out: Path):
+    """Remove the temporary files (``.*.tmp<pid>...``) in ``out`` and ``out/runs``: left by a
+    writer that died.  Only the folder's owner may call this.  Returns their names."""
+    gone = []
+    for d in (out, out / "runs"):
+        if d.is_dir():
+            for f in d.glob(".*.tmp*"):
+                if f.is_file():
+                    f.unlink(missing_ok=True)
+                    gone.append(f.name)
+    return gone
+
+
+# ------------------------------------------------------------------ ownership
+
+class FolderLock:
+    """Exclusive ownership of a results folder while this object is held (or the process
+    lives).  Creating it creates the folder and takes the lock, or raises OutputError
+    naming the owner."""
+
+    def __init__(self, out):
+        self.out = Path(out)
+        try:
+            self.out.mkdir(parents=True, exist_ok=True)
+            fd = os.open(self.out / ".lock", os.O_RDWR | os.O_CREAT, 0o644)
+        except OSError as e:
+            raise OutputError(f"{self.out}: cannot write the results: {e.strerror or e}") from None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            owner = os.pread(fd, 4096, 0).decode(errors="replace")
+            os.close(fd)
+            raise OutputError(f"{self.out}: in use by another insbench command ({_owner(owner)}); "
+                              f"wait for it to finish or choose another --out") from None
+        self.fd = fd
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, json.dumps({"pid": os.getpid(), "started": time.strftime(
+            "%Y-%m-%d %H:%M:%S %Z"), "command": " ".join(sys.argv)[:300]}).encode(), 0)
+        remove_temporaries(self.out)
+
+    def release(self):
+        if self.fd is not None:
+            os.close(self.fd)  # closing the descriptor releases the flock
+            self.fd = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.release()
+
+
+def _owner(text):
+    try:
+        d = json.loads(text)
+        return f"PID {d['pid']}, started {d['started']}"
+    except (ValueError, KeyError, TypeError):
+        return "owner unknown"
+
+
+# ------------------------------------------------------------------ the scenario of a folder
+
+def prepare(out: Path, sc, force=False):
+    """Record ``sc`` as the folder's scenario (the caller owns the folder).  A folder holding
+    results of another run identity is refused unless ``force``, which removes its batches.
+    Returns the run identity."""
+    ident = sc.run_identity()
+    marker = out / "run_identity.sha256"
+    if marker.exists():
+        old = marker.read_text().strip()
+        if old != ident and not force:
+            raise OutputError(f"{out}: holds results of another scenario (run identity "
+                              f"{old[:12]}, this one {ident[:12]}); choose another --out or "
+                              f"pass --force")
+        if old != ident:
+            for f in (out / "runs").glob("batch_*.npz"):
+                f.unlink()
+    try:
+        (out / "runs").mkdir(parents=True, exist_ok=True)
+        write_atomic(out / "scenario.yaml", lambda p: p.write_text(scenario_yaml(sc)))
+        write_atomic(out / "scenario.sha256", lambda p: p.write_text(sc.sha256() + "\n"))
+        write_atomic(marker, lambda p: p.write_text(ident + "\n"))
+    except OSError as e:
+        raise OutputError(f"{out}: cannot write the results: {e.strerror or e}") from None
+    return ident
+
+
+def scenario_yaml(sc):
+    import yaml
+    return yaml.safe_dump(sc.model_dump(mode="json"), sort_keys=False)
+
+
+def load_scenario(out: Path):
+    """The scenario stored in ``out``, checked against its run identity (OutputError)."""
+    from .scenario import ScenarioError, load
+    try:
+        sc = load(out / "scenario.yaml")
+    except ScenarioError as e:
+        raise OutputError(f"{out}: no results here ({e})") from None
+    marker = out / "run_identity.sha256"
+    if not marker.is_file() or marker.read_text().strip() != sc.run_identity():
+        raise OutputError(f"{out}: scenario.yaml does not match run_identity.sha256; rerun "
+                          f"`insbench run` to rebuild the results")
+    return sc
+
+
+# ------------------------------------------------------------------ batch files
+
+def checksum(arrays):
+    h = hashlib.sha256()
+    for k in sorted(arrays):
+        h.update(k.encode())
+        h.update(np.ascontiguousarray(arrays[k]).tobytes())
+    return h.hexdigest()
+
+
+def batch_path(out: Path, ids):
+    return out / "runs" / f"batch_{ids[0]:06d}_{ids[-1]:06d}.npz"
+
+
+def save_batch(out: Path, result, ident):
+    """Write one batch (uncompressed, so that its arrays can be memory-mapped)."""
+    meta = np.array(json.dumps({"format": FORMAT, "run_identity": ident,
+                                "checksum": checksum(result)}))
+
+    def write(p):
+        with open(p, "wb") as f:
+            np.savez(f, meta=meta, **result)
+    write_atomic(batch_path(out, list(result["run"])), write)
+
+
+def load_batch(path: Path, ident):
+    """The batch's arrays, or None if unreadable, damaged or of another run identity."""
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            meta = json.loads(str(z["meta"]))
+            arrays = {k: z[k] for k in z.files if k != "meta"}
+    except Exception:
+        return None
+    if (meta.get("format") != FORMAT or meta.get("run_identity") != ident
+            or meta.get("checksum") != checksum(arrays) or "run" not in arrays):
+        return None
+    return arrays
+
+
+def verify(path: Path, ident, block=16 * 2**20):
+    """The run ids of a sound batch file of this run identity, else None.  The checksum is
+    taken over memory-mapped arrays, ``block`` bytes at a time: memory does not grow with
+    the batch."""
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            meta = json.loads(str(z["meta"]))
+            keys = sorted(k for k in z.files if k != "meta")
+            ids = [int(i) for i in z["run"]]
+        if meta.get("format") != FORMAT or meta.get("run_identity") != ident:
+            return None
+        h = hashlib.sha256()
+        for k in keys:
+            h.update(k.encode())
+            m = mapped(path, k)
+            raw = m.reshape(-1).view(np.uint8) if m.size else np.empty(0, np.uint8)
+            for a in range(0, raw.size, block):
+                h.update(raw[a:a + block])
+            del m, raw  # unmapped: its pages leave this process
+    except Exception:
+        return None
+    return ids if h.hexdigest() == meta.get("checksum") else None
+
+
+def scan(out: Path, ident):
+    """{path: run ids} of the sound batch files in ``out/runs`` (each verified)."""
+    found = {}
+    for f in sorted((out / "runs").glob("batch_*.npz")):
+        ids = verify(f, ident)
+        if ids is not None:
+            found[f] = ids
+    return found
+
+
+def select(found, runs):
+    """Batch files covering each run id in ``0..runs-1`` at most once, and the ids none covers.
+
+    Files are taken by the number of wanted runs they hold, most first (ties: the lower
+    first id), skipping any that overlaps one already taken.  Returns ([(path, ids)] in run
+    order, each ids list cut to the wanted runs, sorted missing ids)."""
+    wanted = set(range(runs))
+    taken, covered = [], set()
+    order = sorted(found.items(), key=lambda kv: (-len(wanted.intersection(kv[1])), kv[1][0]))
+    for path, ids in order:
+        use = [i for i in ids if i in wanted]
+        if use and not covered.intersection(ids):
+            taken.append((path, use))
+            covered.update(ids)
+    taken.sort(key=lambda t: t[1][0])
+    return taken, sorted(wanted - covered)
+
+
+def mapped(path: Path, key):
+    """One array of a batch file, memory-mapped read-only (np.savez stores members
+    uncompressed): slicing it reads only the pages it touches."""
+    with zipfile.ZipFile(path) as z:
+        info = z.getinfo(f"{key}.npy")
+        if info.compress_type != zipfile.ZIP_STORED:
+            raise ValueError(f"{path}: {key} is compressed")
+    with open(path, "rb") as f:
+        f.seek(info.header_offset)
+        local = f.read(30)
+        name_len = int.from_bytes(local[26:28], "little")
+        extra_len = int.from_bytes(local[28:30], "little")
+        f.seek(info.header_offset + 30 + name_len + extra_len)
+        fmt = np.lib.format
+        version = fmt.read_magic(f)
+        read = fmt.read_array_header_1_0 if version == (1, 0) else fmt.read_array_header_2_0
+        shape, fortran, dtype = read(f)
+        offset = f.tell()
+    return np.memmap(path, dtype=dtype, mode="r", offset=offset, shape=shape,
+                     order="F" if fortran else "C")
+
+
+def run_ranges(ids):
+    """'0-31, 40-47' for the run ids ``ids``."""
+    ids = sorted(ids)
+    out, start = [], None
+    for a, b in zip(ids, ids[1:] + [None]):
+        start = a if start is None else start
+        if b != a + 1:
+            out.append(f"{start}" if start == a else f"{start}-{a}")
+            start = None
+    return ", ".join(out)
+
+
+# ------------------------------------------------------------------ checks before any work
+
+def check_output_dir(out):
+    """Refuse, before any work, an output directory that cannot be created or written:
+    ``out`` must be a directory or not exist, and its nearest existing ancestor a writable
+    directory.  Raises OutputError (one line); writes nothing."""
+    out = Path(out)
+    try:
+        path = out.resolve()
+    except (OSError, RuntimeError) as e:
+        raise OutputError(f"{out}: cannot resolve the output directory ({e})") from None
+    if path.exists() and not path.is_dir():
+        raise OutputError(f"{out}: exists and is not a directory")
+    parent = path
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        raise OutputError(f"{out}: cannot create the output directory: {parent} is not a directory")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise OutputError(f"{out}: cannot create the output directory: {parent} is not writable")
