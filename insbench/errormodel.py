@@ -55,7 +55,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from . import earth, strapdown
+from . import earth, strapdown, trajectory as tr
 from .attitude import euler_to_dcm, skew
 from .earth import OMEGA_IE
 from .imu import TruthStream
@@ -210,7 +210,7 @@ class KinematicsStream:
     def next(self, n_steps):
         m, sub = self.m, self.sub
         dtheta, dv, truth = self._stream.next(n_steps * m)
-        C_end = euler_to_dcm(truth[:, 7], truth[:, 8], truth[:, 9])
+        C_end = euler_to_dcm(truth[:, tr.YAW], truth[:, tr.PITCH], truth[:, tr.ROLL])
         C = C_end - 0.5 * C_end @ skew(dtheta)
         w = dtheta / sub
         f = dv / sub
@@ -220,7 +220,7 @@ class KinematicsStream:
 
         kin = Kinematics(
             t0=self.t + self.step * np.arange(n_steps), step=self.step,
-            lat=mean(truth[:, 1]), h=mean(truth[:, 3]), v_n=mean(truth[:, 4:7]),
+            lat=mean(truth[:, tr.LAT]), h=mean(truth[:, tr.H]), v_n=mean(truth[:, tr.VEL]),
             C_bn=mean(C), f_n=mean(np.einsum("kij,kj->ki", C, f)),
             W_g=mean(C[:, :, :, None] * w[:, None, None, :]),
             W_a=mean(C[:, :, :, None] * f[:, None, None, :]),

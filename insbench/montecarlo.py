@@ -32,7 +32,7 @@ import time
 import numpy as np
 import pandas as pd
 
-from . import imu_model, metrics, run as run_mod, storage, units as u
+from . import imu_model, metrics, run as run_mod, storage, strapdown as sd, trajectory as tr, units as u
 from .scenario import Scenario
 from .storage import OutputError
 
@@ -78,10 +78,10 @@ def run_batch(scenario_json, run_ids, threads=1, chunk_s=600.0):
     phi = e["phi"]
     hist = dict(north=e["north"], east=e["east"], radial=e["radial"], v_N=e["v_N"], v_E=e["v_E"],
                 phi_N=phi[..., 0], phi_E=phi[..., 1], phi_D=phi[..., 2])
-    hist["lat"], hist["lon"] = res.nav[..., 1], res.nav[..., 2]
+    hist["lat"], hist["lon"] = res.nav[..., sd.O_LAT], res.nav[..., sd.O_LON]
     out = {k: np.ascontiguousarray(v[:, ::every]) for k, v in hist.items()}
-    out["t"] = res.truth[::every, 0] - config.duration
-    out["truth_lat"], out["truth_lon"] = res.truth[::every, 1], res.truth[::every, 2]
+    out["t"] = res.truth[::every, tr.T] - config.duration
+    out["truth_lat"], out["truth_lon"] = res.truth[::every, tr.LAT], res.truth[::every, tr.LON]
     # the fine alignment's attitude errors, every ALIGN_EVERY updates
     out["align_t"] = res.seq.t[ALIGN_EVERY - 1::ALIGN_EVERY]
     out["align_phi"] = np.ascontiguousarray(res.align.phi[:, ALIGN_EVERY - 1::ALIGN_EVERY])

@@ -15,7 +15,7 @@ import threading
 
 import numpy as np
 
-from . import attitude, earth, imu_model, strapdown
+from . import attitude, earth, imu_model, strapdown as sd, trajectory as tr
 from .imu import TruthStream
 from .trajectory import Trajectory
 
@@ -35,7 +35,7 @@ class Batch:
     """A batch of runs on one trajectory: the integrator states and the error states."""
 
     def __init__(self, trajectory: Trajectory, errors: imu_model.ImuErrors, rngs, dt,
-                 out_every=1, vert_mode=strapdown.VERT_HOLD, tau_v=100.0, initial=None):
+                 out_every=1, vert_mode=sd.VERT_HOLD, tau_v=100.0, initial=None):
         self.trajectory = trajectory
         self.errors = errors
         self.rngs = list(rngs)
@@ -47,8 +47,8 @@ class Batch:
         if len({id(g) for g in self.rngs}) != len(self.rngs):
             raise ValueError("each run needs its own Generator (runs are integrated concurrently)")
         t0 = trajectory.at([0.0])[0]
-        q0 = attitude.euler_to_quat(t0[7], t0[8], t0[9])
-        x0 = strapdown.initial_state(t0[1], t0[2], t0[3], t0[4:7], q0)
+        q0 = attitude.euler_to_quat(t0[tr.YAW], t0[tr.PITCH], t0[tr.ROLL])
+        x0 = sd.initial_state(t0[tr.LAT], t0[tr.LON], t0[tr.H], t0[tr.VEL], q0)
         self.x = np.tile(x0, (errors.runs, 1)) if initial is None else np.array(initial, dtype=float)
         self.err_state = np.stack([imu_model.initial_state(errors, r) for r in range(errors.runs)])
         self._kargs = [imu_model.kernel_args(errors, r, self.dt) for r in range(errors.runs)]
@@ -85,7 +85,7 @@ class Batch:
     def step_run(self, r, dtheta, dv, out):
         """Corrupt and integrate one chunk of true increments for run r."""
         mt, mv = self.measure(r, dtheta, dv)
-        strapdown.integrate(self.x[r], mt, mv, self.dt, self.out_every, out, *self.vert)
+        sd.integrate(self.x[r], mt, mv, self.dt, self.out_every, out, *self.vert)
 
 
 def stream(batch: Batch, duration, chunk_s=600.0, workers=None, truth_stream=None):
@@ -111,8 +111,8 @@ def stream(batch: Batch, duration, chunk_s=600.0, workers=None, truth_stream=Non
             dtheta, dv, truth = pending.result()
             if k + n < n_total:
                 pending = pool.submit(truth_stream.next, min(n_chunk, n_total - k - n))
-            m = strapdown.n_records(k_start + k, n, batch.out_every)
-            nav = np.empty((batch.runs, m, strapdown.N_OUT))
+            m = sd.n_records(k_start + k, n, batch.out_every)
+            nav = np.empty((batch.runs, m, sd.N_OUT))
             list(pool.map(lambda r: batch.step_run(r, dtheta, dv, nav[r]), range(batch.runs)))
             k += n
             yield Chunk(truth=truth, nav=nav)
@@ -122,7 +122,7 @@ def simulate(batch: Batch, duration, chunk_s=600.0, workers=None):
     """Run the whole duration and return (truth (m, 10), nav (runs, m, 11))."""
     chunks = list(stream(batch, duration, chunk_s, workers))
     if not chunks:
-        return np.empty((0, 10)), np.empty((batch.runs, 0, strapdown.N_OUT))
+        return np.empty((0, len(tr.TRUTH_COLUMNS))), np.empty((batch.runs, 0, sd.N_OUT))
     return (np.concatenate([c.truth for c in chunks]),
             np.concatenate([c.nav for c in chunks], axis=1))
 
@@ -135,16 +135,17 @@ def nav_errors(truth, nav):
     ``v_N``, ``v_E``, ``v_D`` [m/s] and ``phi`` (..., m, 3) [rad] in the
     phi-angle convention of ``insbench.attitude``.
     """
-    lat_t, lon_t = truth[:, 1], truth[:, 2]
-    dlat = nav[..., 1] - lat_t
-    dlon = nav[..., 2] - lon_t
+    lat_t, lon_t, h_t = truth[:, tr.LAT], truth[:, tr.LON], truth[:, tr.H]
+    dlat = nav[..., sd.O_LAT] - lat_t
+    dlon = nav[..., sd.O_LON] - lon_t
     R_N, R_E = earth.radii(lat_t)
-    north = dlat * (R_N + truth[:, 3])
-    east = dlon * (R_E + truth[:, 3]) * np.cos(lat_t)
-    q_true = attitude.euler_to_quat(truth[:, 7], truth[:, 8], truth[:, 9])
+    north = dlat * (R_N + h_t)
+    east = dlon * (R_E + h_t) * np.cos(lat_t)
+    q_true = attitude.euler_to_quat(truth[:, tr.YAW], truth[:, tr.PITCH], truth[:, tr.ROLL])
     return dict(
-        north=north, east=east, down=-(nav[..., 3] - truth[:, 3]), radial=np.hypot(north, east),
+        north=north, east=east, down=-(nav[..., sd.O_H] - h_t), radial=np.hypot(north, east),
         dlat=dlat, dlon=dlon,
-        v_N=nav[..., 4] - truth[:, 4], v_E=nav[..., 5] - truth[:, 5], v_D=nav[..., 6] - truth[:, 6],
-        phi=attitude.attitude_error(nav[..., 7:11], q_true),
+        v_N=nav[..., sd.O_VN] - truth[:, tr.VN], v_E=nav[..., sd.O_VE] - truth[:, tr.VE],
+        v_D=nav[..., sd.O_VD] - truth[:, tr.VD],
+        phi=attitude.attitude_error(nav[..., sd.O_Q], q_true),
     )

@@ -16,7 +16,7 @@ import numpy as np
 from numba import njit
 
 from . import alignment as al, attitude, covariance as cov, errormodel as em, imu_model, pipeline
-from . import strapdown
+from . import strapdown as sd, trajectory as tr
 from .imu import TruthStream
 from .imu_model import ImuErrors, ImuSpec
 
@@ -50,9 +50,9 @@ def _coarse(batch, dtheta, dv, truth_c, config, aid_rngs):
         if config.method == "analytic":
             C = al.coarse_analytic(mv.sum(axis=0), mt.sum(axis=0))
         else:
-            v_ref = truth_c[:, 4:7] + config.velocity_sigma * aid_rngs[r].standard_normal(
-                truth_c[:, 4:7].shape)
-            C = al.coarse_inertial(mt, mv, batch.dt, truth_c[:, 1], truth_c[:, 3], v_ref, block)
+            v_ref = truth_c[:, tr.VEL] + config.velocity_sigma * aid_rngs[r].standard_normal(
+                truth_c[:, tr.VEL].shape)
+            C = al.coarse_inertial(mt, mv, batch.dt, truth_c[:, tr.LAT], truth_c[:, tr.H], v_ref, block)
         q[r] = attitude.dcm_to_quat(C)
     return q
 
@@ -69,7 +69,7 @@ def _fine_alignment(x, dtheta, dv, dt, block, K_err, b_err, coef, err_state, rng
     m = H.shape[0]
     mt = np.empty((block, 3))
     mv = np.empty((block, 3))
-    out = np.empty((1, strapdown.N_OUT))
+    out = np.empty((1, sd.N_OUT))
     x_hat = np.zeros(n_f)
     z = np.empty(m)
     for j in range(Phi.shape[0]):
@@ -80,25 +80,26 @@ def _fine_alignment(x, dtheta, dv, dt, block, K_err, b_err, coef, err_state, rng
             for k in range(block):
                 mt[k, i] -= comp[0, i] * dt
                 mv[k, i] -= comp[1, i] * dt
-        strapdown.integrate(x, mt, mv, dt, block, out, vert_mode, h_ref, tau_v)
+        sd.integrate(x, mt, mv, dt, block, out, vert_mode, h_ref, tau_v)
         x_hat = Phi[j] @ x_hat
-        z[0] = x[4] - ref[j, 0] - sig[0] * noise[j, 0]
-        z[1] = x[5] - ref[j, 1] - sig[1] * noise[j, 1]
+        z[0] = x[sd.VN] - ref[j, 0] - sig[0] * noise[j, 0]
+        z[1] = x[sd.VE] - ref[j, 1] - sig[1] * noise[j, 1]
         if m > 2:
-            z[2] = (x[7] - ref[j, 2]) * H[2, em.DLAT] - sig[2] * noise[j, 2]
-            z[3] = (x[8] - ref[j, 3]) * H[3, em.DLON] - sig[3] * noise[j, 3]
+            z[2] = (x[sd.LAT] - ref[j, 2]) * H[2, em.DLAT] - sig[2] * noise[j, 2]
+            z[3] = (x[sd.LON] - ref[j, 3]) * H[3, em.DLON] - sig[3] * noise[j, 3]
         nu = z - H @ x_hat
         x_minus_out[j] = x_hat
         nu_out[j] = nu
         x_hat = x_hat + K[j] @ nu
-        strapdown.correct_state(x, x_hat[6:9], x_hat[3:6], x_hat[0:3])
+        sd.correct_state(x, x_hat[em.PHIN:em.PHIN + 3], x_hat[em.DVN:em.DVN + 3],
+                         x_hat[em.DLAT:em.DLAT + 3])
         x_hat[:em.N_NAV] = 0.0
         for s in range(2):
             if fb[s] >= 0:
                 for i in range(3):
                     comp[s, i] += x_hat[fb[s] + i]
                     x_hat[fb[s] + i] = 0.0
-        q_out[j] = x[0:4]
+        q_out[j] = x[sd.Q0:sd.Q0 + 4]
 
 
 def _check_finite(values, t, labels, phase):
@@ -111,9 +112,9 @@ def _check_finite(values, t, labels, phase):
 
 
 def _record(x, t):
-    """A navigation record (runs, N_OUT) of the current states."""
-    return np.column_stack([np.full(x.shape[0], t), x[:, strapdown.LAT], x[:, strapdown.LON],
-                            x[:, strapdown.HGT], x[:, strapdown.V], x[:, strapdown.Q]])
+    """A navigation record (runs, N_OUT) of the current states, in ``OUT_COLUMNS`` order."""
+    return np.column_stack([np.full(x.shape[0], t), x[:, sd.LAT], x[:, sd.LON],
+                            x[:, sd.HGT], x[:, sd.V], x[:, sd.Q]])
 
 
 def align_and_navigate(trajectory, spec: ImuSpec, errors: ImuErrors, imu_rngs, aid_rngs,
@@ -147,13 +148,14 @@ def align_and_navigate(trajectory, spec: ImuSpec, errors: ImuErrors, imu_rngs, a
     truth_c = np.vstack([trajectory.at([0.0]), truth])
     q = _coarse(batch, dtheta, dv, truth_c, config, aid_rngs)
     for r in range(runs):
-        batch.x[r] = strapdown.initial_state(*truth[-1, 1:4], truth[-1, 4:7], q[r])
-        batch.x[r, strapdown.K_SAMPLE] = n_c
+        batch.x[r] = sd.initial_state(truth[-1, tr.LAT], truth[-1, tr.LON], truth[-1, tr.H],
+                                      truth[-1, tr.VEL], q[r])
+        batch.x[r, sd.K_SAMPLE] = n_c
     # fine alignment: truth of the whole phase, then one compiled loop per run
     lay_f = seq.layout_f
     J, m = len(seq.t), seq.H.shape[0]
     dtheta, dv, truth = ts.next(J * block)  # one truth record per update
-    ref = np.ascontiguousarray(truth[:, [4, 5, 1, 2]])
+    ref = np.ascontiguousarray(truth[:, [tr.VN, tr.VE, tr.LAT, tr.LON]])  # what z compares
     sig = np.array([config.velocity_sigma] * 2 + [config.position_sigma] * 2)[:m]
     fb = np.array([lay_f[b].start if config.feedback_biases and b in lay_f else -1
                    for b in ("b_g", "b_a")])
@@ -169,18 +171,18 @@ def align_and_navigate(trajectory, spec: ImuSpec, errors: ImuErrors, imu_rngs, a
                         *batch.vert, q_ins[r], rec.x_minus[r], rec.innovation[r])
     with ThreadPoolExecutor(max_workers=workers) as pool:
         list(pool.map(align_run, range(runs)))
-    q_true = attitude.euler_to_quat(truth[:, 7], truth[:, 8], truth[:, 9])
+    q_true = attitude.euler_to_quat(truth[:, tr.YAW], truth[:, tr.PITCH], truth[:, tr.ROLL])
     rec.phi[:] = attitude.attitude_error(q_ins, q_true[None])
     truth_end = truth[-1:]
     labels = list(range(runs)) if run_ids is None else list(run_ids)
     _check_finite(np.concatenate([rec.x_minus.reshape(runs, -1), batch.x], axis=1)[:, None],
-                  truth_end[:, 0], labels, "alignment")
-    nav_end = _record(batch.x, truth_end[0, 0])[:, None]
+                  truth_end[:, tr.T], labels, "alignment")
+    nav_end = _record(batch.x, truth_end[0, tr.T])[:, None]
     # free inertial navigation
     ts.out_every = out_every
     chunks = []
     for c in pipeline.stream(batch, navigate, chunk_s, workers, truth_stream=ts):
-        _check_finite(c.nav, c.truth[:, 0], labels, "navigation")
+        _check_finite(c.nav, c.truth[:, tr.T], labels, "navigation")
         chunks.append(c)
     return RunResult(truth=np.concatenate([truth_end] + [c.truth for c in chunks]),
                      nav=np.concatenate([nav_end] + [c.nav for c in chunks], axis=1),

@@ -31,26 +31,31 @@ from . import earth
 from .attitude import apply_attitude_correction
 from .earth import OMEGA_IE
 
-# state layout
-Q = slice(0, 4)  #: q_bn, scalar first
-V = slice(4, 7)  #: v_n [m/s]
+# state layout: every slot named once (the compiled kernels read these module-level integers
+# as constants); a 3-vector is named by its first slot, its slice beside it
+Q0 = 0  #: q_bn (scalar first) in Q0..Q0+3
+VN, VE, VD = 4, 5, 6  #: v_n [m/s]
 LAT, LON, HGT = 7, 8, 9  #: geodetic position [rad, rad, m]
-DTH_P = slice(10, 13)  #: previous dtheta (coning/sculling memory)
-DV_P = slice(13, 16)  #: previous dv
-V_P = slice(16, 19)  #: previous velocity (midpoint extrapolation)
+DTH_P0 = 10  #: previous dtheta (coning/sculling memory), 3 slots
+DV_P0 = 13  #: previous dv, 3 slots
+V_P0 = 16  #: previous velocity (midpoint extrapolation), 3 slots
 HAS_PREV = 19  #: 1 once a previous sample exists
 K_SAMPLE = 20  #: samples integrated since the start of the run (float)
 SIN_LAT, COS_LAT = 21, 22  #: sin, cos of LAT, carried incrementally (resynchronised)
 RN_P, RE_P, G_P = 23, 24, 25  #: radii and gravity at the previous step's midpoint
 N_STATE = 26
+Q, V = slice(Q0, Q0 + 4), slice(VN, VD + 1)
+DTH_P, DV_P, V_P = slice(DTH_P0, DTH_P0 + 3), slice(DV_P0, DV_P0 + 3), slice(V_P0, V_P0 + 3)
 
 #: sin/cos(lat) are updated by the angle-sum formula each sample and recomputed
 #: exactly every RESYNC samples (counted from the run start, so chunk-invariant)
 RESYNC = 65536
 
-# output record layout
+# output (navigation record) layout
 OUT_COLUMNS = ("t", "lat", "lon", "h", "v_N", "v_E", "v_D", "q0", "q1", "q2", "q3")
+O_T, O_LAT, O_LON, O_H, O_VN, O_VE, O_VD, O_Q0 = 0, 1, 2, 3, 4, 5, 6, 7  #: q in O_Q0..O_Q0+3
 N_OUT = len(OUT_COLUMNS)
+O_V, O_Q = slice(O_VN, O_VD + 1), slice(O_Q0, O_Q0 + 4)
 
 VERT_HOLD, VERT_DAMPED, VERT_FREE = 0, 1, 2
 
@@ -95,18 +100,18 @@ def correct(x, dphi=None, dv=None, dpos=None):
 def correct_state(x, dphi, dv, dpos):
     """Compiled twin of :func:`correct` for one state: dphi, dv, dpos (3,) are subtracted."""
     b0, b1, b2, b3 = _rotvec_quat(dphi[0], dphi[1], dphi[2])
-    q0, q1, q2, q3 = x[0], x[1], x[2], x[3]
+    q0, q1, q2, q3 = x[Q0], x[Q0 + 1], x[Q0 + 2], x[Q0 + 3]
     r0 = b0 * q0 - b1 * q1 - b2 * q2 - b3 * q3
     r1 = b0 * q1 + b1 * q0 + b2 * q3 - b3 * q2
     r2 = b0 * q2 - b1 * q3 + b2 * q0 + b3 * q1
     r3 = b0 * q3 + b1 * q2 - b2 * q1 + b3 * q0
     nq = np.sqrt(r0 * r0 + r1 * r1 + r2 * r2 + r3 * r3)
-    x[0], x[1], x[2], x[3] = r0 / nq, r1 / nq, r2 / nq, r3 / nq
+    x[Q0], x[Q0 + 1], x[Q0 + 2], x[Q0 + 3] = r0 / nq, r1 / nq, r2 / nq, r3 / nq
     for i in range(3):
-        x[4 + i] -= dv[i]
-        x[16 + i] -= dv[i]
-        x[7 + i] -= dpos[i]
-    x[21], x[22] = np.sin(x[7]), np.cos(x[7])
+        x[VN + i] -= dv[i]
+        x[V_P0 + i] -= dv[i]
+        x[LAT + i] -= dpos[i]  # LAT, LON, HGT are consecutive
+    x[SIN_LAT], x[COS_LAT] = np.sin(x[LAT]), np.cos(x[LAT])
 
 
 @njit(cache=True, inline="always")
@@ -132,16 +137,16 @@ def integrate(x, dtheta, dv, dt, out_every, out, vert_mode=VERT_HOLD, h_ref=0.0,
     number of records written.  Compiled with ``fastmath={"contract"}``:
     multiply-adds fuse (one rounding instead of two); nothing is reassociated.
     """
-    q0, q1, q2, q3 = x[0], x[1], x[2], x[3]
-    vN, vE, vD = x[4], x[5], x[6]
-    lat, lon, h = x[7], x[8], x[9]
-    ap0, ap1, ap2 = x[10], x[11], x[12]
-    up0, up1, up2 = x[13], x[14], x[15]
-    vpN, vpE, vpD = x[16], x[17], x[18]
-    has_prev = x[19] != 0.0
-    ks = int(x[20])
-    slat, clat = x[21], x[22]
-    RN_p, RE_p, g_p = x[23], x[24], x[25]
+    q0, q1, q2, q3 = x[Q0], x[Q0 + 1], x[Q0 + 2], x[Q0 + 3]
+    vN, vE, vD = x[VN], x[VE], x[VD]
+    lat, lon, h = x[LAT], x[LON], x[HGT]
+    ap0, ap1, ap2 = x[DTH_P0], x[DTH_P0 + 1], x[DTH_P0 + 2]
+    up0, up1, up2 = x[DV_P0], x[DV_P0 + 1], x[DV_P0 + 2]
+    vpN, vpE, vpD = x[V_P0], x[V_P0 + 1], x[V_P0 + 2]
+    has_prev = x[HAS_PREV] != 0.0
+    ks = int(x[K_SAMPLE])
+    slat, clat = x[SIN_LAT], x[COS_LAT]
+    RN_p, RE_p, g_p = x[RN_P], x[RE_P], x[G_P]
     k1 = 2.0 / tau_v
     k2 = 1.0 / (tau_v * tau_v)
     c12 = 1.0 / 12.0
@@ -257,28 +262,28 @@ def integrate(x, dtheta, dv, dt, out_every, out, vert_mode=VERT_HOLD, h_ref=0.0,
         has_prev = True
         ks += 1
         if ks % out_every == 0:
-            out[io, 0] = ks * dt
-            out[io, 1] = lat
-            out[io, 2] = lon
-            out[io, 3] = h
-            out[io, 4] = vN
-            out[io, 5] = vE
-            out[io, 6] = vD
-            out[io, 7] = q0
-            out[io, 8] = q1
-            out[io, 9] = q2
-            out[io, 10] = q3
+            out[io, O_T] = ks * dt
+            out[io, O_LAT] = lat
+            out[io, O_LON] = lon
+            out[io, O_H] = h
+            out[io, O_VN] = vN
+            out[io, O_VE] = vE
+            out[io, O_VD] = vD
+            out[io, O_Q0] = q0
+            out[io, O_Q0 + 1] = q1
+            out[io, O_Q0 + 2] = q2
+            out[io, O_Q0 + 3] = q3
             io += 1
-    x[0], x[1], x[2], x[3] = q0, q1, q2, q3
-    x[4], x[5], x[6] = vN, vE, vD
-    x[7], x[8], x[9] = lat, lon, h
-    x[10], x[11], x[12] = ap0, ap1, ap2
-    x[13], x[14], x[15] = up0, up1, up2
-    x[16], x[17], x[18] = vpN, vpE, vpD
-    x[19] = 1.0 if has_prev else 0.0
-    x[20] = ks
-    x[21], x[22] = slat, clat
-    x[23], x[24], x[25] = RN_p, RE_p, g_p
+    x[Q0], x[Q0 + 1], x[Q0 + 2], x[Q0 + 3] = q0, q1, q2, q3
+    x[VN], x[VE], x[VD] = vN, vE, vD
+    x[LAT], x[LON], x[HGT] = lat, lon, h
+    x[DTH_P0], x[DTH_P0 + 1], x[DTH_P0 + 2] = ap0, ap1, ap2
+    x[DV_P0], x[DV_P0 + 1], x[DV_P0 + 2] = up0, up1, up2
+    x[V_P0], x[V_P0 + 1], x[V_P0 + 2] = vpN, vpE, vpD
+    x[HAS_PREV] = 1.0 if has_prev else 0.0
+    x[K_SAMPLE] = ks
+    x[SIN_LAT], x[COS_LAT] = slat, clat
+    x[RN_P], x[RE_P], x[G_P] = RN_p, RE_p, g_p
     return io
 
 

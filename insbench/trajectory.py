@@ -29,6 +29,7 @@ from .imu import ideal_imu
 #: columns of a truth record
 TRUTH_COLUMNS = ("t", "lat", "lon", "h", "v_N", "v_E", "v_D", "yaw", "pitch", "roll")
 T, LAT, LON, H, VN, VE, VD, YAW, PITCH, ROLL = range(10)
+VEL = slice(VN, VD + 1)  #: v_n columns
 
 # ---------------------------------------------------------------- segments
 

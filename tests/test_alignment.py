@@ -5,7 +5,7 @@ import pytest
 from scipy import stats
 
 from insbench import alignment as al, attitude, errormodel as em, imu_model
-from insbench import metrics, pipeline, run, units as u
+from insbench import metrics, pipeline, run, trajectory as tr, units as u
 from insbench.earth import OMEGA_IE, gravity
 from insbench.imu import TruthStream
 from insbench.imu_model import ImuSpec
@@ -34,7 +34,7 @@ def _coarse_phi(traj, spec, config, runs=4, seed=0):
     block = int(config.interval / 0.01)
     dtheta, dv, truth = TruthStream(traj, 0.01, block).next(int(config.coarse / 0.01))
     q = run._coarse(batch, dtheta, dv, np.vstack([traj.at([0.0]), truth]), config, aid)
-    return attitude.attitude_error(q, attitude.euler_to_quat(*truth[-1, 7:10])), errors
+    return attitude.attitude_error(q, attitude.euler_to_quat(*truth[-1, [tr.YAW, tr.PITCH, tr.ROLL]])), errors
 
 
 # ------------------------------------------------------------------ coarse

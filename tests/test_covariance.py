@@ -7,7 +7,7 @@ import pytest
 from scipy import stats
 
 from insbench import cli, covariance as cov, errormodel as em, index as ix, metrics, pipeline
-from insbench import units as u
+from insbench import trajectory as tr, units as u
 from insbench.imu_model import ImuSpec, draw
 from insbench.trajectory import Trajectory
 
@@ -200,7 +200,7 @@ def test_covariance_against_monte_carlo(stationary):
     alpha = 1e-3 / 6
     lo, hi = stats.chi2.ppf([alpha / 2, 1 - alpha / 2], runs)
     for hour in (2, 4, 6):
-        i = np.searchsorted(truth[:, 0], hour * 3600.0)
+        i = np.searchsorted(truth[:, tr.T], hour * 3600.0)
         k = np.searchsorted(res.t, hour * 3600.0)
         for axis, j in (("north", 0), ("east", 1)):
             ratio = np.sum(err[axis][:, i] ** 2) / res.P_ne[k, j, j]

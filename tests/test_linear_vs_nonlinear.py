@@ -13,6 +13,7 @@ coupling term or a mis-scaled sensor column shows up as a mismatch of order 100 
 import numpy as np
 
 from insbench import covariance as cov, errormodel as em, imu_model, pipeline, strapdown, units as u
+from insbench import trajectory as tr
 from insbench.imu import TruthStream
 from insbench.imu_model import ImuErrors, ImuSpec
 from insbench.trajectory import Trajectory
@@ -32,7 +33,7 @@ def _nonlinear(traj, errors, rate_hz, duration, out_s, vert_mode=strapdown.VERT_
 
 def _linear_ne(t, x, truth):
     """North/east [m] and phi from linear states x (N+1, n, r), at the truth epochs t[1:]."""
-    T = em.position_to_metres(truth[:, 1], truth[:, 3])
+    T = em.position_to_metres(truth[:, tr.LAT], truth[:, tr.H])
     pos = np.einsum("kij,kjr->kir", T, x[1:, em.POS])
     return pos[:, 0].T, pos[:, 1].T, np.moveaxis(x[1:, em.ATT], 1, 2).transpose(1, 0, 2), pos[:, 2].T
 
@@ -106,7 +107,7 @@ def test_gyro_scale_factor_during_turns(lat):
     _assert_close("heading", err["phi"][0, :, 2], phi[0, :, 2])
     # each 90 deg turn adds -sf * pi/2 to phi_D (computed heading turns 1 + sf as far; in the
     # 10 s around a turn the Earth-rate coupling changes phi by ~Omega * 10 s, i.e. 7e-4 relative)
-    t_rec = truth[:, 0]
+    t_rec = truth[:, tr.T]
     turn_s = 90.0 / 13.0
     for k in range(1, 12):
         start = k * 7200.0 + (k - 1) * turn_s
@@ -128,8 +129,8 @@ def test_angle_random_walk_realisation(lat):
     n = int(duration * rate)
     dtheta, dv, truth = stream.next(n)
     mt, mv, _ = imu_model.corrupt(dtheta, dv, dt, errors, 0, rng)
-    x = strapdown.initial_state(*truth[0, 1:4] * 0 + [traj.lat0, traj.lon0, traj.h0],
-                                np.zeros(3), np.array([1.0, 0, 0, 0]))
+    x = strapdown.initial_state(traj.lat0, traj.lon0, traj.h0, np.zeros(3),
+                                np.array([1.0, 0, 0, 0]))
     out = np.empty((strapdown.n_records(0, n, int(step * rate)), strapdown.N_OUT))
     strapdown.integrate(x, mt, mv, dt, int(step * rate), out)
     err = pipeline.nav_errors(truth, out[None])

@@ -94,7 +94,7 @@ def test_accelerometer_bias_schuler(axis):
     b[axis] = 100 * u.UG
     truth, _, e = run(tr.MotionProfile(lat=LAT), imu_model.ImuErrors.fixed(1, b_a=b), dt=0.1,
                       out_every=100)
-    t = truth[:, 0]
+    t = truth[:, tr.T]
     z = e["north"][0] + 1j * e["east"][0]
     ws = earth.schuler_omega(LAT)
     wf = earth.OMEGA_IE * np.sin(LAT)
@@ -123,7 +123,7 @@ def test_east_gyro_bias_24h_latitude_oscillation():
     eps = 0.01 * u.DPH
     truth, _, e = run(tr.MotionProfile(lat=LAT), imu_model.ImuErrors.fixed(1, b_g=[0, eps, 0]),
                       dt=0.1, out_every=600)
-    t = truth[:, 0]
+    t = truth[:, tr.T]
     W = earth.OMEGA_IE
     c, res = _fit(t, e["dlat"][0], _basis(t, [np.sin(W * t), 1 - np.cos(W * t)]))
     assert c[0] == pytest.approx(-eps / W, rel=0.03)
@@ -137,7 +137,7 @@ def test_north_and_up_gyro_bias_longitude_drift(axis):
     b[axis] = eps
     truth, _, e = run(tr.MotionProfile(lat=LAT), imu_model.ImuErrors.fixed(1, b_g=b),
                       dt=0.1, out_every=600)
-    t = truth[:, 0]
+    t = truth[:, tr.T]
     W = earth.OMEGA_IE
     c, res = _fit(t, e["dlon"][0], _basis(t, [t, np.sin(W * t), 1 - np.cos(W * t)]))
     e_N, e_U = (eps, 0.0) if axis == 0 else (0.0, -eps)  # z gyro points down
