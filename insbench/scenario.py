@@ -8,6 +8,10 @@ Units are in the key names (``lat_deg``, ``rate_hz``, ``bias_dph``, ``speed_kn``
 builds the library objects (:meth:`Scenario.trajectory`, :meth:`Scenario.imu_spec`,
 :meth:`Scenario.alignment_config`).
 
+A file may start from another: ``extends: base.yaml`` (relative to the file) takes the
+base's content and puts the file's own on top (mappings merge key by key; a list or a
+value replaces).  The identity (``sha256``) is that of the merged content.
+
 Motion timeline: t = 0 starts the alignment, during which the ship holds its initial
 heading and speed; the heading segments start when navigation starts.
 
@@ -569,8 +573,12 @@ def _one_line(path, err: ValidationError):
     return f"{path}: {field + ': ' if field else ''}{msg}{found}{extra}"
 
 
-def load(path):
-    """Read and validate a scenario file; raise ScenarioError (one line) on any problem."""
+#: ``extends:`` chains at most this long (a row extends a base that may extend another)
+MAX_EXTENDS = 4
+
+
+def _read(path):
+    """The text of a scenario (or base) file; ScenarioError (one line) if unreadable."""
     from .yaml_reader import MAX_BYTES
     p = Path(path)
     if not p.exists():
@@ -580,17 +588,20 @@ def load(path):
     try:
         if p.stat().st_size > MAX_BYTES:
             raise ScenarioError(f"{path}: larger than {MAX_BYTES // 1024} KiB; not a scenario file")
-        text = p.read_bytes().decode("utf-8")
+        return p.read_bytes().decode("utf-8")
     except UnicodeDecodeError as e:
         raise ScenarioError(f"{path}: not UTF-8 text (byte {e.start})") from None
     except OSError as e:
         raise ScenarioError(f"{path}: cannot read: {e.strerror}") from None
-    return loads(text, path)
 
 
-def loads(text, path="<string>"):
-    """Parse (``yaml_reader``: bounded, duplicate keys refused), validate, and check the
-    track stays inside the latitude limit; raise ScenarioError (one line) on any problem."""
+def load(path):
+    """Read and validate a scenario file; raise ScenarioError (one line) on any problem."""
+    return loads(_read(path), path)
+
+
+def _parse(text, path):
+    """The mapping of one YAML document (``yaml_reader``: bounded, duplicate keys refused)."""
     from . import yaml_reader
     try:
         data = yaml_reader.load(text)
@@ -608,6 +619,45 @@ def loads(text, path="<string>"):
         raise ScenarioError(f"{path}: (top level): expected a mapping, found a "
                             f"{type(data).__name__}")
     _reject_non_finite(data, path, [])
+    return data
+
+
+def _merge(base, over):
+    """``over`` on top of ``base``: mappings merge key by key, anything else is replaced."""
+    out = dict(base)
+    for k, v in over.items():
+        out[k] = _merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
+
+
+def _extended(data, path, chain=()):
+    """Resolve ``extends: FILE`` (relative to the file that says it): the base's content with
+    this file's on top, recursively, at most ``MAX_EXTENDS`` deep and without cycles."""
+    if "extends" not in data:
+        return data
+    ref = data["extends"]
+    if not isinstance(ref, str) or not ref:
+        raise ScenarioError(f"{path}: extends: expected the path of a base scenario file, found "
+                            f"{_describe(ref)}")
+    here = Path(path).parent if path != "<string>" else Path.cwd()
+    base_path = (here / ref).resolve()
+    chain = chain + (Path(path).resolve() if path != "<string>" else path,)
+    if base_path in chain:
+        raise ScenarioError(f"{path}: extends: {ref} extends this file again (a cycle)")
+    if len(chain) > MAX_EXTENDS:
+        raise ScenarioError(f"{path}: extends: more than {MAX_EXTENDS} files deep")
+    try:
+        base = _extended(_parse(_read(base_path), base_path), base_path, chain)
+    except ScenarioError as e:  # name the file that extends, then the base's own problem
+        raise ScenarioError(f"{path}: extends: {e}") from None
+    return _merge(base, {k: v for k, v in data.items() if k != "extends"})
+
+
+def loads(text, path="<string>"):
+    """Parse (``yaml_reader``: bounded, duplicate keys refused), resolve ``extends:``,
+    validate, and check the track stays inside the latitude limit; raise ScenarioError
+    (one line) on any problem."""
+    data = _extended(_parse(text, path), path)
     try:
         sc = Scenario.model_validate(data)
     except ValidationError as e:

@@ -243,7 +243,7 @@ def test_non_finite_state_stops_the_run_with_time_and_run():
 
 
 def test_poles_are_refused_at_validation():
-    text = (ROOT / "scenarios/table4/row1_stationary.yaml").read_text().replace(
+    text = (ROOT / "scenarios/examples/fog_grade_72h.yaml").read_text().replace(
         "lat_deg: 36.0", "lat_deg: 89.9")
     with pytest.raises(scenario.ScenarioError, match="site.lat_deg.*89"):
         scenario.loads(text, "x.yaml")

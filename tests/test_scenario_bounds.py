@@ -113,3 +113,28 @@ def test_disk_estimate_of_the_histories_matches_the_batch_results(tmp_path):
     histories = sum(v.nbytes for v in res.values() if v.shape[-1:] == (n_dec,))
     est = scenario.cost(sc, 1)["disk_bytes"]
     assert histories <= est <= 1.2 * histories
+
+
+def test_extends_merges_mappings_and_replaces_lists(tmp_path):
+    (tmp_path / "base").mkdir()
+    (tmp_path / "base" / "b.yaml").write_text(
+        "site: {lat_deg: 36.0, lon_deg: 127.0}\nerrors: {preset: paper_section4}\n"
+        "analysis: {runs: 10, seed: 3, percentiles: [5, 50, 95]}\n")
+    (tmp_path / "row.yaml").write_text(
+        "extends: base/b.yaml\nname: row\nsite: {lat_deg: 40.0}\nanalysis: {percentiles: [50]}\n")
+    sc = scenario.load(tmp_path / "row.yaml")
+    assert (sc.site.lat_deg, sc.site.lon_deg) == (40.0, 127.0)  # merged key by key
+    assert sc.analysis.percentiles == [50.0] and sc.analysis.runs == 10  # a list replaces
+    # the identity is the merged content's: the same scenario written out in full
+    full = scenario.loads("name: row\nsite: {lat_deg: 40.0, lon_deg: 127.0}\n"
+                          "errors: {preset: paper_section4}\n"
+                          "analysis: {runs: 10, seed: 3, percentiles: [50]}\n")
+    assert sc.sha256() == full.sha256()
+
+
+def test_table4_rows_share_their_base():
+    root = scenario.Path(__file__).resolve().parent.parent / "scenarios/table4"
+    rows = {f.name[:4]: scenario.load(f) for f in sorted(root.glob("row*.yaml"))}
+    assert {r.alignment.method for k, r in rows.items() if k in ("row1", "row2", "row3")} == {"analytic"}
+    assert {r.alignment.method for k, r in rows.items() if k >= "row4"} == {"inertial"}
+    assert len({r.errors for r in rows.values()}) == 1 and len(rows) == 7

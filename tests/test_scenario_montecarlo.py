@@ -58,7 +58,7 @@ def test_scenario_survives_the_json_round_trip_to_the_workers(which):
 
 
 def test_sha256_ignores_formatting():
-    text = (ROOT / "scenarios/table4/row1_stationary.yaml").read_text()
+    text = (ROOT / "scenarios/examples/fog_grade_72h.yaml").read_text()
     a = scenario.loads(text)
     b = scenario.loads("# another comment\n" + text.replace("lat_deg: 36.0", "lat_deg: 36"))
     assert a.sha256() == b.sha256()

@@ -1,49 +1,14 @@
 # insbench scenario: Table 4 row 7
 # Paper (Kim et al., Table 4, 24 h TRMS): 1.09 nmi with the section-4 errors, 1.14 nmi with all errors.
+extends: base/table4_underway.yaml
 name: table4_row7_10kn_turn_180_in_1h
 description: >-
   Table 4 row 7: 10 knots, turn 180 deg during the first hour, then hold course. Reading: a constant-rate clockwise turn of 180 deg/h starting when navigation starts (counter-clockwise: 1.122 instead of 1.117 nmi).
   Latitude 36 deg N (the only latitude the paper names). Every run aligns for 1 h at
   heading 0 deg, then navigates free-inertial for 24 h; TRMS is counted from the end of
   the alignment.
-site:
-  lat_deg: 36.0
-  lon_deg: 127.0
-  height_m: 0.0
 motion:
   speed_kn: 10
   heading_deg: 0
   heading_segments:
     - {type: turn_by, angle_deg: 180, rate_dps: 0.05}
-errors:
-  set: section4            # the table4 command runs every row with section4 and with all
-  preset: paper_section4   # 30 ug, 0.0011 deg/h, 0.0011 deg/sqrt(h) (section 4 of the paper)
-  additional:              # added for the "all errors" column; the paper gives no values.
-    # Chosen as typical of the hardware class, not fitted to the paper's numbers:
-    # a 32 cm ring-laser gyro has a scale-factor error of a few ppm and, after
-    # calibration, axis misalignments of a few arc seconds (Titterton & Weston 2004,
-    # ch. 6, RLG performance; large-path-length RLG data sheets quote SF stability of
-    # 1-5 ppm); a navigation-grade quartz pendulous accelerometer keeps its scale factor
-    # to some tens of ppm and its residual misalignment to about 10 arcsec (QA-3000-class
-    # data sheets: SF stability < 60 ppm).
-    gyro_sf_ppm: 2.0
-    gyro_misalignment_arcsec: 3.0
-    accel_sf_ppm: 50.0
-    accel_misalignment_arcsec: 10.0
-alignment:
-  method: inertial          # inertial-frame coarse alignment on the moving ship
-  duration_h: 1.0           # coarse 600 s, then the fine filter with reference velocity
-  coarse_s: 600
-  interval_s: 1.0
-  velocity_sigma_mps: 0.05  # external reference velocity (GNSS or log), 1 Hz
-navigation:
-  duration_h: 24
-imu:
-  rate_hz: 100
-  output_interval_s: 60
-analysis:
-  covariance_step_s: 10
-  runs: 100
-  seed: 2026
-outputs:
-  decimation_s: 60

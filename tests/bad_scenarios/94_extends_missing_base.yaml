@@ -1,0 +1,2 @@
+extends: nowhere/base.yaml
+name: bad
