@@ -59,7 +59,7 @@ from numba import njit
 from . import covariance as cov, earth, errormodel as em, strapdown
 from .attitude import quat_mult, quat_to_dcm, rotvec_to_quat
 from .earth import OMEGA_IE
-from .imu_model import ImuSpec, _axes
+from .imu_model import ImuSpec
 
 
 @dataclass(frozen=True)
@@ -130,8 +130,8 @@ def coarse_covariance(layout: em.StateLayout, spec: ImuSpec, lat, C_bn, window):
         if block in layout:
             M[rows, layout[block]] = C_bn
     W = np.zeros((6, 6))
-    W[:3, :3] = C_bn @ np.diag(_axes(spec.accel.noise) ** 2 / window) @ C_bn.T
-    W[3:, 3:] = C_bn @ np.diag(_axes(spec.gyro.noise) ** 2 / window) @ C_bn.T
+    W[:3, :3] = C_bn @ np.diag(spec.accel.noise ** 2 / window) @ C_bn.T
+    W[3:, 3:] = C_bn @ np.diag(spec.gyro.noise ** 2 / window) @ C_bn.T
     AM = A @ M
     P[em.ATT, em.ATT] = AM @ P @ AM.T + A @ W @ A.T
     P[em.ATT, em.N_NAV:] = (AM @ P)[:, em.N_NAV:]

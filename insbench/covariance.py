@@ -177,7 +177,7 @@ def independent_alignment_sigma(spec: ImuSpec, lat, C_bn0=np.eye(3), h=0.0):
     paper's eq (48).  Biases are resolved in n at the initial attitude C_bn0.
     """
     def resolved(sigma):
-        return np.sqrt(np.diag(C_bn0 @ np.diag(em._axes(sigma) ** 2) @ C_bn0.T))
+        return np.sqrt(np.diag(C_bn0 @ np.diag(sigma ** 2) @ C_bn0.T))
     s_a = resolved(spec.accel.bias)
     s_g = resolved(spec.gyro.bias)
     g = earth.gravity(lat, h)

@@ -59,7 +59,7 @@ from . import earth, strapdown, trajectory as tr
 from .attitude import euler_to_dcm, skew
 from .earth import OMEGA_IE
 from .imu import TruthStream
-from .imu_model import _OFFDIAG as OFFDIAG, ImuSpec, _axes
+from .imu_model import _OFFDIAG as OFFDIAG, ImuSpec
 
 NAV_STATES = ("dlat", "dlon", "dh", "dv_N", "dv_E", "dv_D", "phi_N", "phi_E", "phi_D")
 DLAT, DLON, DH, DVN, DVE, DVD, PHIN, PHIE, PHID = range(9)
@@ -76,9 +76,9 @@ SENSOR_BLOCKS = (
 _AXES = "xyz"
 
 
-def _sigmas(spec: ImuSpec, attr, triad, size):
-    value = getattr(getattr(spec, triad), attr)
-    return np.broadcast_to(np.asarray(value, dtype=float), (6,)).copy() if size == 6 else _axes(value)
+def _sigmas(spec: ImuSpec, attr, triad):
+    """The per-axis sigmas (size,) of one sensor block (held per axis by ``SensorSpec``)."""
+    return getattr(getattr(spec, triad), attr)
 
 
 @dataclass(frozen=True)
@@ -95,7 +95,7 @@ class StateLayout:
         """Include each sensor block whose sigma is non-zero in ``spec`` (or the named ``blocks``)."""
         out, start = [], N_NAV
         for name, size, attr, triad in SENSOR_BLOCKS:
-            wanted = np.any(_sigmas(spec, attr, triad, size)) if blocks is None else name in blocks
+            wanted = np.any(_sigmas(spec, attr, triad)) if blocks is None else name in blocks
             if wanted:
                 out.append((name, start, size))
                 start += size
@@ -138,7 +138,7 @@ class StateLayout:
         sigma = np.zeros(self.n)
         for name, size, attr, triad in SENSOR_BLOCKS:
             if name in self:
-                sigma[self[name]] = _sigmas(spec, attr, triad, size)
+                sigma[self[name]] = _sigmas(spec, attr, triad)
         return sigma
 
 
@@ -328,13 +328,13 @@ def process_noise(layout: StateLayout, kin: Kinematics, spec: ImuSpec,
     Q = np.zeros((N, n, n))
     C = kin.C_bn
     for rows, noise in ((ATT, spec.gyro.noise), (VEL, spec.accel.noise)):
-        q = _axes(noise) ** 2
+        q = noise ** 2
         if np.any(q):
             Q[:, rows, rows] = np.einsum("kij,j,klj->kil", C, q, C)
     for block, triad in (("gm_g", spec.gyro), ("gm_a", spec.accel)):
         if block in layout:
             s = layout[block]
-            Q[:, s, s] = np.diag(2.0 * _axes(triad.gm_sigma) ** 2 / triad.gm_tau)
+            Q[:, s, s] = np.diag(2.0 * triad.gm_sigma ** 2 / triad.gm_tau)
     if vert_mode == strapdown.VERT_HOLD:
         Q[:, DVD, :] = 0.0
         Q[:, :, DVD] = 0.0

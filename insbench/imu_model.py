@@ -25,7 +25,7 @@ accel noise, 3 gyro GM, 3 accel GM, only for the terms that are present), so a
 run's numbers do not depend on chunk size, batch size or worker count.
 """
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 from numba import njit
@@ -36,11 +36,14 @@ from . import units
 N_ERR_STATE = 12  # 0-2 gyro GM, 3-5 accel GM, 6-8 gyro quantisation residual, 9-11 accel residual
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class SensorSpec:
     """Error specification of one sensor triad, in SI (see module docstring).
 
-    Each sigma may be a scalar (same on every axis) or three per-axis values.
+    Each sigma may be given as a scalar (the same on every axis) or per axis; it is held
+    per axis from construction on: ``bias``, ``noise``, ``gm_sigma``, ``scale_factor`` as
+    (3,) arrays (x, y, z), ``misalignment`` as (6,) in ``_OFFDIAG`` order (read-only).
+    Two specs are equal when every value is.
     gyro: bias [rad/s], noise [rad/sqrt(s)], gm_sigma [rad/s], quantum [rad];
     accel: bias [m/s^2], noise [m/s/sqrt(s)], gm_sigma [m/s^2], quantum [m/s].
     scale_factor [-], misalignment [rad], gm_tau [s].
@@ -52,6 +55,28 @@ class SensorSpec:
     scale_factor: object = 0.0
     misalignment: object = 0.0
     quantum: float = 0.0
+
+    def __post_init__(self):
+        for name, n in (("bias", 3), ("noise", 3), ("gm_sigma", 3), ("scale_factor", 3),
+                        ("misalignment", 6)):
+            object.__setattr__(self, name, _per_axis(getattr(self, name), n, name))
+
+    def __eq__(self, other):
+        if not isinstance(other, SensorSpec):
+            return NotImplemented
+        return all(np.array_equal(getattr(self, f.name), getattr(other, f.name)) for f in fields(self))
+
+    __hash__ = None
+
+
+def _per_axis(x, n, name):
+    """x as n per-axis values (a scalar repeated), float, read-only."""
+    a = np.asarray(x, dtype=float)
+    if a.shape not in ((), (n,)):
+        raise ValueError(f"{name}: expected a scalar or {n} values, got shape {a.shape}")
+    a = np.broadcast_to(a, (n,)).copy()
+    a.flags.writeable = False
+    return a
 
 
 @dataclass(frozen=True)
@@ -75,10 +100,6 @@ class ImuSpec:
                              a(accel_gm_ug) * units.UG, float(accel_gm_tau_s),
                              a(accel_sf_ppm) * units.PPM, a(accel_misalignment_arcsec) * units.ARCSEC,
                              float(accel_quantum_mps)))
-
-
-def _axes(x):
-    return np.broadcast_to(np.asarray(x, dtype=float), (3,)).copy()
 
 
 @dataclass
@@ -129,8 +150,8 @@ class ImuErrors:
 
 
 def _noise_terms(spec):
-    return dict(noise_g=_axes(spec.gyro.noise), noise_a=_axes(spec.accel.noise),
-                gm_sigma_g=_axes(spec.gyro.gm_sigma), gm_sigma_a=_axes(spec.accel.gm_sigma),
+    return dict(noise_g=spec.gyro.noise.copy(), noise_a=spec.accel.noise.copy(),
+                gm_sigma_g=spec.gyro.gm_sigma.copy(), gm_sigma_a=spec.accel.gm_sigma.copy(),
                 gm_tau_g=float(spec.gyro.gm_tau), gm_tau_a=float(spec.accel.gm_tau),
                 quantum_g=float(spec.gyro.quantum), quantum_a=float(spec.accel.quantum))
 
@@ -139,8 +160,8 @@ _OFFDIAG = ((0, 1), (0, 2), (1, 0), (1, 2), (2, 0), (2, 1))
 
 
 def _draw_K(rng, sf_sigma, mis_sigma):
-    K = np.eye(3) + np.diag(rng.standard_normal(3) * _axes(sf_sigma))
-    m = rng.standard_normal(6) * np.broadcast_to(np.asarray(mis_sigma, dtype=float), (6,))
+    K = np.eye(3) + np.diag(rng.standard_normal(3) * sf_sigma)
+    m = rng.standard_normal(6) * mis_sigma
     for (i, j), x in zip(_OFFDIAG, m):
         K[i, j] += x
     return K
@@ -151,11 +172,11 @@ def draw(spec: ImuSpec, rngs):
     g, a = spec.gyro, spec.accel
     K_g, b_g, K_a, b_a, gm0 = [], [], [], [], []
     for rng in rngs:
-        b_g.append(rng.standard_normal(3) * _axes(g.bias))
-        b_a.append(rng.standard_normal(3) * _axes(a.bias))
+        b_g.append(rng.standard_normal(3) * g.bias)
+        b_a.append(rng.standard_normal(3) * a.bias)
         K_g.append(_draw_K(rng, g.scale_factor, g.misalignment))
         K_a.append(_draw_K(rng, a.scale_factor, a.misalignment))
-        gm0.append(rng.standard_normal(6) * np.concatenate([_axes(g.gm_sigma), _axes(a.gm_sigma)]))
+        gm0.append(rng.standard_normal(6) * np.concatenate([g.gm_sigma, a.gm_sigma]))
     return ImuErrors(K_g=np.array(K_g), b_g=np.array(b_g), K_a=np.array(K_a), b_a=np.array(b_a),
                      **_noise_terms(spec), gm0=np.array(gm0))
 

@@ -142,7 +142,7 @@ def test_filter_that_estimates_accel_biases_is_pulled_off_the_tilt_equilibrium(a
                              config)
     v = np.zeros(layout.n)
     v[em.PHIE], v[layout["b_a"].start] = 1.0, 1.0 / G
-    resid = np.sqrt(v @ seq.P_end @ v) / (SPEC10.accel.bias / G)
+    resid = np.sqrt(v @ seq.P_end @ v) / (SPEC10.accel.bias[0] / G)  # the same on every axis
     assert resid > 0.2
 
 

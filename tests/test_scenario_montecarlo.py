@@ -45,8 +45,8 @@ def test_table4_files_cover_every_row_and_build_the_motions():
     np.testing.assert_allclose(traj.at(t)[:, 7], Trajectory(ref).at(t)[:, 7], atol=1e-12)
     # the all-errors set adds the cited scale factors and misalignments
     spec = sc.with_errors_set("all").imu_spec()
-    assert spec.gyro.scale_factor == pytest.approx(2e-6) and spec.accel.misalignment > 0
-    assert sc.imu_spec().gyro.scale_factor == 0.0
+    assert np.all(spec.gyro.scale_factor == 2e-6) and np.all(spec.accel.misalignment > 0)
+    assert np.all(sc.imu_spec().gyro.scale_factor == 0.0)
 
 
 @pytest.mark.parametrize("which", ["section4", "all"])
