@@ -8,8 +8,8 @@ the number of workers, or the order batches finish.
 Storage (``insbench.storage``): the command owns its results folder (a lock), each
 finished batch is written at once to ``runs/batch_<first>_<last>.npz`` (by the local worker
 process that made it; dask workers, which may be on other machines, send it back to be
-written) and dropped from memory; a rerun finds the finished runs whatever the split that made them and computes
-only the others.  The per-run histories are kept decimated (``outputs.decimation_s``),
+written) and dropped from memory; a rerun finds the finished runs whatever the split that
+made them and computes only the others.  The per-run histories are kept decimated (``outputs.decimation_s``),
 never at the IMU or output rate.  At the end, from the batch files in bounded memory
 (``summarise``): ``envelopes.parquet`` (per epoch and series: mean, std, RMS and the
 scenario's percentiles), ``runs.parquet`` (per run: TRMS, final and maximum radial error).
@@ -20,6 +20,7 @@ worker is left for ``NO_WORKER_S``.  Either way the run stops with one line, the
 runs kept.  Pool workers exit when the main process dies (a watchdog on the parent PID).
 """
 
+import contextlib
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
@@ -32,7 +33,8 @@ import time
 import numpy as np
 import pandas as pd
 
-from . import imu_model, metrics, run as run_mod, storage, strapdown as sd, trajectory as tr, units as u
+from . import imu_model, metrics, run as run_mod, storage, strapdown as sd, trajectory as tr
+from . import units as u
 from .scenario import Scenario
 from .storage import OutputError
 
@@ -40,8 +42,6 @@ SERIES = ("north", "east", "radial", "v_N", "v_E", "phi_N", "phi_E", "phi_D")
 ALIGN_EVERY = 10  # alignment updates between stored attitude errors
 #: a dask cluster with no worker for this long [s] is taken as lost
 NO_WORKER_S = 10.0
-#: memory [bytes] for one epoch chunk of one series over all runs (envelopes, exact percentiles)
-CHUNK_BYTES = 64 * 2**20
 
 
 class RunInterrupted(RuntimeError):
@@ -93,7 +93,6 @@ def run_batch(scenario_json, run_ids, threads=1, chunk_s=600.0):
     out["b_g"], out["b_a"] = errors.b_g, errors.b_a
     out["K_g"], out["K_a"] = errors.K_g, errors.K_a
     return out
-
 
 
 def check_scheduler(address, timeout=3.0):
@@ -228,6 +227,19 @@ def prepare_job(sc: Scenario, out, workers, batch_size=None, force=False):
     # large batches: every run of a batch shares one truth trajectory
     size = batch_size or sc.analysis.batch_runs or max(1, min(64, -(-len(missing) // workers)))
     return Job(sc, out, ident, lock, done, batches(missing, size))
+
+
+@contextlib.contextmanager
+def held():
+    """A list to prepare jobs into; every job's folder is released on the way out, however
+    the block ends."""
+    jobs = []
+    try:
+        yield jobs
+    finally:
+        for job in jobs:
+            if job is not None:
+                job.release()
 
 
 def execute(jobs, workers, cluster="processes", progress=True):
@@ -401,11 +413,11 @@ def summarise(sc: Scenario, out: Path, selected, ident, write=False, shown=5):
     selected batch files (``storage.select``), in memory that does not grow with the runs.
 
     Pass 1 reads the batch files memory-mapped, a run at a time: per-run scalars, the
-    first ``shown`` runs' histories, the ensemble TRMS curve (summed in run order).  Pass 2 reads each series in epoch chunks
-    of every file, memory-mapped (``CHUNK_BYTES`` for all runs at once), for the mean, the
-    standard deviation and the exact percentiles over runs: the same numbers as over all
-    runs at once, whatever the batch split.  ``write``: also ``runs.parquet`` and
-    ``envelopes.parquet`` in ``out``.
+    first ``shown`` runs' histories, the ensemble TRMS curve (summed in run order).  Pass 2
+    reads each series in epoch chunks of every file, memory-mapped (``storage.CHUNK_BYTES``
+    for all runs at once), for the mean, the standard deviation and the exact percentiles
+    over runs: the same numbers as over all runs at once, whatever the batch split.
+    ``write``: also ``runs.parquet`` and ``envelopes.parquet`` in ``out``.
     """
     per_run = {k: [] for k in ("run", "trms", "final_radial", "max_radial")}
     keep = {k: [] for k in SERIES + ("lat", "lon", "align_phi")}
@@ -452,7 +464,7 @@ def summarise(sc: Scenario, out: Path, selected, ident, write=False, shown=5):
 def _envelope(name, t, selected, n, pct):
     """Envelope rows of one series: mean, std (ddof 1), RMS and percentiles over the runs."""
     epochs = len(t)
-    step = max(1, CHUNK_BYTES // (8 * n))
+    step = max(1, storage.CHUNK_BYTES // (8 * n))
     cols = {"mean": [], "std": [], "rms": []} | {f"p{p:g}": [] for p in pct}
     for a in range(0, epochs, step):
         b = min(epochs, a + step)

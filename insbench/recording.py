@@ -21,7 +21,6 @@ the alignment.  Written to a temporary name and renamed.
 """
 
 import contextlib
-import os
 from pathlib import Path
 
 import numpy as np
@@ -92,39 +91,39 @@ def write(path, sc, summary, mc, cres, seq=None, shown=5):
     """
     import rerun as rr
     import yaml
+    from .storage import write_atomic
     rr.set_strict_mode(True)
     path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    rec = rr.RecordingStream("insbench", recording_id=f"{sc.name}-{sc.sha256()[:16]}",
-                             send_properties=False)
-    try:
-        rec.save(str(tmp))
-        align = sc.alignment_config()
-        t0 = align.duration
-        rec.log("scenario", rr.TextDocument(yaml.safe_dump(sc.model_dump(mode="json"), sort_keys=False),
-                                            media_type=rr.MediaType.TEXT), static=True)
-        rec.log("summary", rr.TextDocument(_summary_md(sc, summary), media_type=rr.MediaType.MARKDOWN),
-                static=True)
-        rr.send_columns("phase", indexes=[rr.TimeColumn(TIMELINE, duration=[0.0, align.coarse, t0])],
-                        columns=rr.TextLog.columns(text=["coarse alignment", "fine alignment (Kalman filter)",
-                                                         "free inertial navigation"]), recording=rec)
-        _covariance(rec, rr, cres, t0)
-        if mc is not None:
-            _monte_carlo(rec, rr, sc, mc, t0, shown)
-        _trms(rec, rr, sc, cres, mc, t0)
-        if seq is not None:
-            _alignment(rec, rr, seq, mc, shown)
-        rec.send_blueprint(blueprint(t0 + sc.navigate_s, t0))
-        rec.flush()
-        rec.disconnect()
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(Exception):
-            rec.disconnect()
-        tmp.unlink(missing_ok=True)
-        raise
-    finally:
-        del rec
+
+    def write(tmp):
+        rec = rr.RecordingStream("insbench", recording_id=f"{sc.name}-{sc.sha256()[:16]}",
+                                 send_properties=False)
+        try:
+            rec.save(str(tmp))
+            align = sc.alignment_config()
+            t0 = align.duration
+            rec.log("scenario", rr.TextDocument(yaml.safe_dump(sc.model_dump(mode="json"),
+                                                               sort_keys=False),
+                                                media_type=rr.MediaType.TEXT), static=True)
+            rec.log("summary", rr.TextDocument(_summary_md(sc, summary),
+                                               media_type=rr.MediaType.MARKDOWN), static=True)
+            rr.send_columns("phase", indexes=[rr.TimeColumn(TIMELINE, duration=[0.0, align.coarse, t0])],
+                            columns=rr.TextLog.columns(text=["coarse alignment",
+                                                             "fine alignment (Kalman filter)",
+                                                             "free inertial navigation"]),
+                            recording=rec)
+            _covariance(rec, rr, cres, t0)
+            if mc is not None:
+                _monte_carlo(rec, rr, sc, mc, t0, shown)
+            _trms(rec, rr, sc, cres, mc, t0)
+            if seq is not None:
+                _alignment(rec, rr, seq, mc, shown)
+            rec.send_blueprint(blueprint(t0 + sc.navigate_s, t0))
+            rec.flush()
+        finally:  # the file is complete (or abandoned) before it is renamed (or removed)
+            with contextlib.suppress(Exception):
+                rec.disconnect()
+    write_atomic(path, write)
     return path
 
 

@@ -37,6 +37,9 @@ import numpy as np
 FORMAT = 3  #: batch file format (3: keyed by the run identity)
 #: arrays of a batch shared by its runs (every other array has one row per run)
 SHARED = ("t", "truth_lat", "truth_lon", "align_t")
+#: memory [bytes] for one epoch chunk of one series over all runs, when summaries read the
+#: batch files (``montecarlo.summarise``); its statistics need about one more chunk
+CHUNK_BYTES = 64 * 2**20
 
 
 class OutputError(RuntimeError):
@@ -188,17 +191,12 @@ def save_batch(out: Path, result, ident):
 
 
 def load_batch(path: Path, ident):
-    """The batch's arrays, or None if unreadable, damaged or of another run identity."""
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            meta = json.loads(str(z["meta"]))
-            arrays = {k: z[k] for k in z.files if k != "meta"}
-    except Exception:
+    """The batch's arrays (all in memory), or None if unreadable, damaged or of another run
+    identity (checked by :func:`verify`)."""
+    if verify(path, ident) is None:
         return None
-    if (meta.get("format") != FORMAT or meta.get("run_identity") != ident
-            or meta.get("checksum") != checksum(arrays) or "run" not in arrays):
-        return None
-    return arrays
+    with np.load(path, allow_pickle=False) as z:
+        return {k: z[k] for k in z.files if k != "meta"}
 
 
 def verify(path: Path, ident, block=16 * 2**20):

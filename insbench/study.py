@@ -56,9 +56,13 @@ def _summary(sc, cov_m, idx_m, res=None, out=None):
         summary["outputs"] = {k: str(out / f) for k, f in (
             ("runs", "runs.parquet"), ("envelopes", "envelopes.parquet"),
             ("scenario", "scenario.yaml"), ("summary", "summary.json"))}
-        storage.write_atomic(out / "summary.json",
-                             lambda p: p.write_text(json.dumps(summary, indent=1) + "\n"))
+        _write_summary(out, summary)
     return summary
+
+
+def _write_summary(out, summary):
+    storage.write_atomic(out / "summary.json",
+                         lambda p: p.write_text(json.dumps(summary, indent=1) + "\n"))
 
 
 class FinishingError(RuntimeError):
@@ -97,8 +101,7 @@ def _record(sc, out, summary, res, cres, seq):
     def write():
         path = rec_mod.write(out / "recording.rrd", sc, summary, res, cres, seq)
         summary["outputs"]["recording"] = str(path)
-        storage.write_atomic(out / "summary.json",
-                             lambda p: p.write_text(json.dumps(summary, indent=1) + "\n"))
+        _write_summary(out, summary)
     _finishing("recording", out, f"insbench record {out}", write)
 
 
@@ -123,8 +126,7 @@ def run_scenarios(scenarios, outs, mc=True, workers=None, cluster="processes", p
     workers = workers or os.cpu_count() or 1
     if mc and cluster not in ("processes", "local"):  # before anything is written
         montecarlo.check_scheduler(cluster)
-    jobs = []
-    try:
+    with montecarlo.held() as jobs:
         for sc, o in zip(scenarios, outs):
             jobs.append(montecarlo.prepare_job(sc, o, sc.analysis.workers or workers, force=force)
                         if mc and sc.analysis.runs > 0 else None)
@@ -142,10 +144,6 @@ def run_scenarios(scenarios, outs, mc=True, workers=None, cluster="processes", p
                 except FinishingError as e:
                     failed.append(str(e))
             summaries.append(s)
-    finally:
-        for job in jobs:
-            if job is not None:
-                job.release()
     if failed:
         raise FinishingError(failed[0] if len(failed) == 1 else
                              f"{len(failed)} recordings failed; first: {failed[0]}")
@@ -187,8 +185,7 @@ def table4(runs=16, out="results/table4", reports="reports", workers=None, clust
     from .report import table4_report
     workers = workers or os.cpu_count() or 1
     if runs > 0:
-        jobs = []
-        try:
+        with montecarlo.held() as jobs:
             for row, base in table4_scenarios():
                 for which in ("section4", "all"):
                     jobs.append(montecarlo.prepare_job(
@@ -197,9 +194,6 @@ def table4(runs=16, out="results/table4", reports="reports", workers=None, clust
             montecarlo.execute(jobs, workers, cluster, progress)
             for job in jobs:
                 montecarlo.finish_job(job)
-        finally:
-            for job in jobs:
-                job.release()
     # covariance only: results of an earlier Monte-Carlo must not be mixed in
     if runs == 0:
         return table4_report(None, reports, figures)

@@ -105,7 +105,7 @@ def test_output_directories_that_cannot_be_made(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a_file", "tiny.yaml"]
 
 
-def test_example_scenarios_validate_with_their_committed_identity():
+def test_example_scenarios_validate_within_the_bounds():
     """The bounds refuse nothing that the bench ships (and change no identity)."""
     files = sorted((ROOT / "scenarios").glob("*/*.yaml"))
     r = _cli("validate", *map(str, files))

@@ -156,7 +156,7 @@ def test_summaries_do_not_depend_on_the_epoch_chunk(tmp_path, monkeypatch):
     sc, _ = tiny_scenario(tmp_path, runs=5, nav_h=2.0, rate=10.0, batch=2)
     out = tmp_path / "out"
     whole = montecarlo.simulate(sc, out, workers=1, progress=False)
-    monkeypatch.setattr(montecarlo, "CHUNK_BYTES", 8 * 5 * 7)
+    monkeypatch.setattr(storage, "CHUNK_BYTES", 8 * 5 * 7)
     _, chunked = montecarlo.load_result(out)
     pd.testing.assert_frame_equal(chunked.envelopes, whole.envelopes, check_exact=True)
     x = np.concatenate([storage.load_batch(f, sc.run_identity())["phi_D"]
