@@ -18,10 +18,10 @@ cold_numba_cache()
 import numpy as np  # noqa: E402
 import scipy.linalg  # noqa: E402
 
-from insbench import covariance as cov, errormodel as em  # noqa: E402
-from insbench.imu_model import ImuSpec  # noqa: E402
-from insbench.motions import table4_motions  # noqa: E402
-from insbench.trajectory import Trajectory  # noqa: E402
+from insbench.estimation import covariance as cov, errormodel as em  # noqa: E402
+from insbench.sensors.imu_errors import ImuSpec  # noqa: E402
+from insbench.truth.motions import table4_motions  # noqa: E402
+from insbench.truth.trajectory import Trajectory  # noqa: E402
 
 SPEC = ImuSpec.from_field_units(
     gyro_bias_dph=0.0011, arw_dpsh=0.0011, gyro_gm_dph=0.0005, gyro_gm_tau_s=3600,

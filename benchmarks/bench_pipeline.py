@@ -11,10 +11,11 @@ from _common import batch_args, emit, peak_rss_mb, timed
 
 import numpy as np  # noqa: E402
 
-from insbench import imu_model, pipeline  # noqa: E402
-from insbench.imu import TruthStream  # noqa: E402
-from insbench.motions import table4_motions  # noqa: E402
-from insbench.trajectory import Trajectory  # noqa: E402
+from insbench.ins import pipeline  # noqa: E402
+from insbench.sensors import imu_errors as imu_model  # noqa: E402
+from insbench.truth.ideal_imu import TruthStream  # noqa: E402
+from insbench.truth.motions import table4_motions  # noqa: E402
+from insbench.truth.trajectory import Trajectory  # noqa: E402
 
 DT = 0.01
 

@@ -21,7 +21,9 @@ from _common import emit
 
 import numpy as np  # noqa: E402
 
-from insbench import montecarlo, recording, scenario, storage, study  # noqa: E402
+from insbench import scenario  # noqa: E402
+from insbench.outputs import recording  # noqa: E402
+from insbench.runs import storage, study, summary as mc_summary  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -56,7 +58,7 @@ def summarised(sc, results, d):
     for r in results:
         storage.save_batch(d, r, ident)
     selected, _ = storage.select(storage.scan(d, ident), sc.analysis.runs)
-    return montecarlo.summarise(sc, d, selected, ident)
+    return mc_summary.summarise(sc, d, selected, ident)
 
 
 def main():
@@ -70,7 +72,7 @@ def main():
     d = Path(tempfile.mkdtemp(prefix="insbench-rec-"))
     mc = summarised(sc, results, d / "out")
     t0 = time.perf_counter()
-    path = recording.write(d / "r.rrd", sc, summary, mc, cres, seq)
+    path = recording.write(d / "r.rrd", sc, summary, mc, cres, seq, study.trms_curves(sc, cres, mc))
     wall = time.perf_counter() - t0
     size = path.stat().st_size / 1e6
     verify = subprocess.run([str(Path(sys.executable).with_name("rerun")), "rrd", "verify", str(path)],

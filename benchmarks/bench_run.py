@@ -14,10 +14,14 @@ from _common import emit, timed
 
 import numpy as np  # noqa: E402
 
-from insbench import alignment as al, imu_model, metrics, run  # noqa: E402
-from insbench.imu_model import ImuSpec  # noqa: E402
-from insbench.motions import after_alignment, table4_motions  # noqa: E402
-from insbench.trajectory import Trajectory  # noqa: E402
+from insbench.analysis import metrics  # noqa: E402
+from insbench.estimation import alignment as al  # noqa: E402
+from insbench.runs import run  # noqa: E402
+from insbench.sensors import imu_errors as imu_model  # noqa: E402
+from insbench.sensors.imu_errors import ImuSpec  # noqa: E402
+from insbench.timing import Timing  # noqa: E402
+from insbench.truth.motions import after_alignment, table4_motions  # noqa: E402
+from insbench.truth.trajectory import Trajectory  # noqa: E402
 
 SPEC = ImuSpec.from_field_units(gyro_bias_dph=0.0011, arw_dpsh=0.0011, accel_bias_ug=30)
 DT = 0.01
@@ -28,7 +32,7 @@ def batch(traj, config, runs, hours, seed=1):
     imu = [np.random.default_rng(s.spawn(2)[0]) for s in ss]
     aid = [np.random.default_rng(s.spawn(2)[1]) for s in ss]
     return run.align_and_navigate(traj, SPEC, imu_model.draw(SPEC, imu), imu, aid, config,
-                                  hours * 3600.0, dt=DT, out_every=100)
+                                  Timing.for_alignment(config, DT, 1.0, hours * 3600.0))
 
 
 def main():

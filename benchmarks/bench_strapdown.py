@@ -13,9 +13,10 @@ cold_numba_cache()
 
 import numpy as np  # noqa: E402
 
-from insbench import attitude, earth, strapdown, units  # noqa: E402
-from insbench import trajectory as tr  # noqa: E402
-from insbench.imu import TruthStream  # noqa: E402
+from insbench import attitude, earth, units  # noqa: E402
+from insbench.ins import strapdown  # noqa: E402
+from insbench.truth import trajectory as tr  # noqa: E402
+from insbench.truth.ideal_imu import TruthStream  # noqa: E402
 
 LAT = 36 * units.DEG
 DT = 0.01

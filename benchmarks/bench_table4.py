@@ -16,7 +16,7 @@ import time
 
 from _common import emit
 
-from insbench import study  # noqa: E402
+from insbench.runs import table4  # noqa: E402
 
 
 def main():
@@ -26,14 +26,14 @@ def main():
     args = ap.parse_args()
     reports = args.reports or tempfile.mkdtemp(prefix="insbench-table4-")
     t0 = time.perf_counter()
-    study.table4(runs=0, out=tempfile.mkdtemp(), reports=tempfile.mkdtemp(), progress=False)
+    table4.table4(runs=0, out=tempfile.mkdtemp(), reports=tempfile.mkdtemp(), progress=False)
     t_cov = time.perf_counter() - t0
     t0 = time.perf_counter()
-    rows = study.table4(runs=args.runs, out=tempfile.mkdtemp(prefix="insbench-mc-"),
+    rows = table4.table4(runs=args.runs, out=tempfile.mkdtemp(prefix="insbench-mc-"),
                         reports=reports, progress=False)
     wall = time.perf_counter() - t0
     samples = 0
-    for _, sc in study.table4_scenarios():
+    for _, sc in table4.table4_scenarios():
         samples += 2 * args.runs * (sc.alignment.duration_h + sc.navigation.duration_h) * 3600 \
             * sc.imu.rate_hz
     self_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0

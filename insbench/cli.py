@@ -6,7 +6,7 @@ import sys
 
 import numpy as np
 
-from . import __version__
+from insbench import __version__
 
 MAX_LAT_DEG = 89.0  # the NED mechanization divides by cos(lat); refused closer to the poles
 
@@ -68,12 +68,12 @@ def _one_of(names, what):
 
 
 def _motion_names():
-    from .motions import table4_motions
+    from insbench.truth.motions import table4_motions
     return table4_motions()
 
 
 def _method_names():
-    from .index import METHODS
+    from insbench.analysis.index import METHODS
     return METHODS
 
 
@@ -84,7 +84,7 @@ _MOTION_HELP = "a Table 4 manoeuvre (default stationary; a wrong name lists them
 
 def drift(args):
     """24 h perfect-sensor run: how much the integrator itself drifts."""
-    from .drift import perfect_sensor_drift
+    from insbench.runs.drift import perfect_sensor_drift
     res = perfect_sensor_drift(args.motion, args.lat_deg, args.hours, args.rate_hz)
     if args.json:
         print(json.dumps(res))
@@ -108,7 +108,8 @@ def _print_table(title, rows):
 
 def index(args):
     """The paper's closed-form TRMS indices (corrected, and as printed where they differ)."""
-    from . import index as ix, units as u
+    from insbench import units as u
+    from insbench.analysis import index as ix
     res = ix.indices(args.gyro_bias_dph * u.DPH, args.accel_bias_ug * u.UG, args.arw_dpsh * u.DPSH,
                      args.lat_deg * u.DEG, args.hours * u.HOUR)
     if args.json:
@@ -128,7 +129,8 @@ def index(args):
 
 def spec(args):
     """Section 4: gyro bias = random walk that meets a TRMS target."""
-    from . import index as ix, units as u
+    from insbench import units as u
+    from insbench.analysis import index as ix
     try:
         g, _ = ix.solve_spec(args.target_nmi * u.NMI, args.accel_bias_ug * u.UG,
                              args.lat_deg * u.DEG, args.hours * u.HOUR, args.method)
@@ -150,35 +152,18 @@ def spec(args):
 
 def covariance(args):
     """Covariance TRMS of a motion with the given sensor specs."""
-    from . import alignment as al, index as ix, metrics, run, units as u
-    from .imu_model import ImuSpec
-    from .motions import after_alignment, table4_motions
-    from .trajectory import Trajectory
-    lat = args.lat_deg * u.DEG
+    from insbench import units as u
+    from insbench.runs.study import motion_covariance
+    from insbench.sensors.imu_errors import ImuSpec
     spec_ = ImuSpec.from_field_units(gyro_bias_dph=args.gyro_bias_dph, arw_dpsh=args.arw_dpsh,
                                      accel_bias_ug=args.accel_bias_ug, vrw_ug_rthz=args.vrw_ug_rthz)
-    T = args.hours * u.HOUR
-    align_s = args.align_hours * u.HOUR
-    for name, x in (("--hours", T), ("--align-hours", align_s)):
-        if abs(x / args.step_s - round(x / args.step_s)) > 1e-9:
-            _say(f"insbench covariance: error: --step-s {args.step_s:g} does not divide "
-                 f"{name} into whole steps")
-            return 2
-    config = al.AlignmentConfig(duration=align_s, coarse=min(300.0, align_s / 2))
-    traj = Trajectory(after_alignment(table4_motions(lat)[args.motion], align_s))
-    res, _ = run.covariance_run(traj, spec_, config, T, args.step_s, args.alignment)
-    layout = res.layout
-    trms = float(metrics.covariance_trms_curve(res.P_ne[:, 0, 0], res.P_ne[:, 1, 1])[-1])
-    out = {"motion": args.motion, "alignment": args.alignment, "hours": args.hours,
-           "trms_m": trms, "trms_nmi": trms / u.NMI,
-           "sigma_north_end_m": float(res.sigma["north"][-1]),
-           "sigma_east_end_m": float(res.sigma["east"][-1]),
-           "cep50_end_m": float(metrics.cep50(res.P_ne[-1])), "states": layout.n}
-    if args.motion == "stationary" and args.alignment != "filter":
-        dw, df, q = args.gyro_bias_dph * u.DPH, args.accel_bias_ug * u.UG, args.arw_dpsh * u.DPSH
-        bias = ix.eq51(dw, df, lat, T) if args.alignment == "none" else ix.eq48(dw, df, lat, T)
-        out["index_nmi"] = float(ix.rss(bias, ix.eq58(q, lat, T)) / u.NMI)
-        out["index"] = "eq51+eq58" if args.alignment == "none" else "eq48+eq58"
+    try:
+        out = motion_covariance(args.motion, args.lat_deg * u.DEG, spec_, args.hours * u.HOUR,
+                                args.step_s, args.alignment, args.align_hours * u.HOUR)
+    except ValueError as e:
+        _say(f"insbench covariance: error: {e}")
+        return 2
+    trms = out["trms_m"]
     if args.json:
         print(json.dumps(out))
         return 0
@@ -189,7 +174,7 @@ def covariance(args):
     rows += [("sigma north at end", f"{out['sigma_north_end_m']:9.1f} m"),
              ("sigma east at end", f"{out['sigma_east_end_m']:9.1f} m"),
              ("CEP50 at end", f"{out['cep50_end_m']:9.1f} m")]
-    _print_table(f"covariance analysis, {args.motion}, {args.hours:g} h, {layout.n} states, "
+    _print_table(f"covariance analysis, {args.motion}, {args.hours:g} h, {out['states']} states, "
                  f"alignment errors: {args.alignment}", rows)
     return 0
 
@@ -197,7 +182,8 @@ def covariance(args):
 def _load(path, allow_large=False, runs=None, workers=None):
     """The scenario in ``path`` (``runs`` overriding its analysis.runs), checked against the
     cost limits unless ``allow_large``; a bad one is one line and exit status 2."""
-    from .scenario import ScenarioError, check_cost, load
+    from insbench.runs.cost import check_cost
+    from insbench.scenario import load, ScenarioError
     try:
         sc = load(path)
         if runs is not None:
@@ -241,7 +227,7 @@ def view(args):
 
 
 def schema(args):
-    from .scenario import json_schema
+    from insbench.scenario import json_schema
     print(json.dumps(json_schema(), indent=1))
     return 0
 
@@ -253,10 +239,10 @@ def _cluster(args):
 def _study_errors(call):
     """Run a study; user-level failures become one line and an exit status."""
     import signal
-    from .covariance import NumericalHealthError
-    from .montecarlo import RunInterrupted
-    from .storage import OutputError
-    from .study import FinishingError
+    from insbench.estimation.covariance import NumericalHealthError
+    from insbench.runs.montecarlo import RunInterrupted
+    from insbench.runs.storage import OutputError
+    from insbench.runs.study import FinishingError
 
     def on_term(signum, frame):
         raise KeyboardInterrupt
@@ -286,9 +272,9 @@ def run_cmd(args):
     """Covariance, Monte-Carlo and index of one scenario."""
     runs = 0 if args.no_mc else args.runs
     sc = _load(args.scenario, args.allow_large, runs, args.workers)
-    from . import study
-    from .montecarlo import check_scheduler
-    from .storage import OutputError, check_output_dir
+    from insbench.runs import study
+    from insbench.runs.montecarlo import check_scheduler
+    from insbench.runs.storage import check_output_dir, OutputError
     # before any work: where the results go and the scheduler, each named by where it came from
     out, out_from = ((args.out, "--out") if args.out else
                      (sc.outputs.dir, f"{args.scenario}: outputs.dir") if sc.outputs.dir else
@@ -330,15 +316,15 @@ def run_cmd(args):
 def table4_cmd(args):
     """Table 4 of the paper: every row, both error sets."""
     from pathlib import Path
-    from . import study
-    from .storage import OutputError, check_output_dir
+    from insbench.runs import table4
+    from insbench.runs.storage import check_output_dir, OutputError
     for path, flag in ((args.out, "--out"), (args.reports, "--reports")):
         try:
             check_output_dir(path)
         except OutputError as e:
             _say(f"insbench: error: {flag}: {e}")
             return 2
-    rows = _study_errors(lambda: study.table4(
+    rows = _study_errors(lambda: table4.table4(
         runs=args.runs, out=args.out, reports=args.reports, workers=args.workers,
         cluster=_cluster(args), progress=not args.quiet, force=args.force))
     if args.json:
@@ -352,8 +338,8 @@ def table4_cmd(args):
 
 def report_cmd(args):
     """Rebuild reports/ (Table 4, figures) from the results on disk."""
-    from .report import table4_report
-    from .study import _finishing
+    from insbench.runs.study import _finishing
+    from insbench.runs.table4 import table4_report
     rows = _study_errors(lambda: _finishing(
         "report", args.reports, f"insbench report --results {args.results} --reports {args.reports}",
         lambda: table4_report(args.results, args.reports), kept="the results are unchanged"))
@@ -366,7 +352,7 @@ def report_cmd(args):
 
 def record_cmd(args):
     """Rebuild a results directory's recording.rrd from its finished results."""
-    from . import study
+    from insbench.runs import study
     s = _study_errors(lambda: study.record(args.results))
     if args.json:
         print(json.dumps(s))

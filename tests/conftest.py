@@ -8,7 +8,7 @@ import pytest
 import yaml
 
 from insbench import scenario, units as u
-from insbench.motions import table4_motions  # noqa: F401  (used by the tests)
+from insbench.truth.motions import table4_motions  # noqa: F401  (used by the tests)
 
 LAT = 36.0 * u.DEG  # the paper's latitude
 

@@ -4,13 +4,19 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from insbench import alignment as al, attitude, errormodel as em, imu_model
-from insbench import metrics, pipeline, run, trajectory as tr, units as u
-from insbench.earth import OMEGA_IE, gravity
-from insbench.imu import TruthStream
-from insbench.imu_model import ImuSpec
-from insbench.motions import after_alignment
-from insbench.trajectory import MotionProfile, Trajectory
+from insbench import attitude, units as u
+from insbench.analysis import metrics
+from insbench.earth import gravity, OMEGA_IE
+from insbench.estimation import alignment as al, errormodel as em
+from insbench.ins import pipeline
+from insbench.runs import run
+from insbench.sensors import imu_errors as imu_model
+from insbench.sensors.imu_errors import ImuSpec
+from insbench.timing import Timing
+from insbench.truth import trajectory as tr
+from insbench.truth.ideal_imu import TruthStream
+from insbench.truth.motions import after_alignment
+from insbench.truth.trajectory import MotionProfile, Trajectory
 
 from conftest import LAT, table4_motions
 
@@ -33,7 +39,7 @@ def _coarse_phi(traj, spec, config, runs=4, seed=0):
     batch = pipeline.Batch(traj, errors, imu, 0.01, 100)
     block = int(config.interval / 0.01)
     dtheta, dv, truth = TruthStream(traj, 0.01, block).next(int(config.coarse / 0.01))
-    q = run._coarse(batch, dtheta, dv, np.vstack([traj.at([0.0]), truth]), config, aid)
+    q = run._coarse(batch, dtheta, dv, np.vstack([traj.at([0.0]), truth]), config, aid, block)
     return attitude.attitude_error(q, attitude.euler_to_quat(*truth[-1, [tr.YAW, tr.PITCH, tr.ROLL]])), errors
 
 
@@ -82,8 +88,8 @@ def aligned10():
     traj = Trajectory(after_alignment(table4_motions(LAT)["stationary"], config.duration))
     imu, aid = _streams(30, 11)
     errors = imu_model.draw(SPEC10, imu)
-    res = run.align_and_navigate(traj, SPEC10, errors, imu, aid, config, 0.0, dt=0.02,
-                                 out_every=50)
+    res = run.align_and_navigate(traj, SPEC10, errors, imu, aid, config,
+                                 Timing.for_alignment(config, 0.02, 1.0, 0.0))
     return res, errors, traj, config
 
 
@@ -172,8 +178,8 @@ def consistency_runs():
     traj = Trajectory(table4_motions(LAT)["stationary"])
     imu, aid = _streams(100, 5)
     errors = imu_model.draw(SPEC10, imu)
-    return run.align_and_navigate(traj, SPEC10, errors, imu, aid, config, 0.0, dt=0.05,
-                                  out_every=20)
+    return run.align_and_navigate(traj, SPEC10, errors, imu, aid, config,
+                                 Timing.for_alignment(config, 0.05, 1.0, 0.0))
 
 
 def test_nees_attitude(consistency_runs):
@@ -230,8 +236,8 @@ def test_table4_monte_carlo_against_covariance(name):
     traj = Trajectory(after_alignment(table4_motions(LAT)[name], config.duration))
     imu, aid = _streams(runs, 2026)
     errors = imu_model.draw(SPEC, imu)
-    res = run.align_and_navigate(traj, SPEC, errors, imu, aid, config, 86400.0, dt=0.1,
-                                 out_every=100)
+    res = run.align_and_navigate(traj, SPEC, errors, imu, aid, config,
+                                 Timing.for_alignment(config, 0.1, 10.0, 86400.0))
     e = res.errors()
     ms = metrics.trms(e["north"], e["east"]) ** 2
     mc = np.sqrt(ms.mean())

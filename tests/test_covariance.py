@@ -6,10 +6,13 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from insbench import cli, covariance as cov, errormodel as em, index as ix, metrics, pipeline
-from insbench import trajectory as tr, units as u
-from insbench.imu_model import ImuSpec, draw
-from insbench.trajectory import Trajectory
+from insbench import cli, units as u
+from insbench.analysis import index as ix, metrics
+from insbench.estimation import covariance as cov, errormodel as em
+from insbench.ins import pipeline
+from insbench.sensors.imu_errors import draw, ImuSpec
+from insbench.truth import trajectory as tr
+from insbench.truth.trajectory import Trajectory
 
 from conftest import LAT, table4_motions
 

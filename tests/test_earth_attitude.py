@@ -4,8 +4,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from insbench import attitude as att
-from insbench import earth
+from insbench import attitude as att, earth
 
 
 def test_radii_at_equator_and_pole():

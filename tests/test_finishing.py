@@ -105,7 +105,8 @@ def test_failed_recording_keeps_the_results_and_says_how_to_rebuild(tmp_path):
 def test_rerun_api_error_in_the_recording_step_is_one_line(tmp_path, monkeypatch, capsys):
     """The failure of this issue (an argument the installed rerun-sdk rejects), injected into
     the recording step of ``insbench run`` in-process: exit 4, one line, results kept."""
-    from insbench import cli, recording
+    from insbench import cli
+    from insbench.outputs import recording
 
     def broken(*a, **k):
         raise TypeError("TimePanel.__init__() got an unexpected keyword argument 'play_state'")

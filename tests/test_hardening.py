@@ -12,9 +12,13 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from insbench import alignment as al, covariance as cov, imu_model, montecarlo, run, scenario
-from insbench.motions import after_alignment
-from insbench.trajectory import Trajectory
+from insbench import scenario
+from insbench.estimation import alignment as al, covariance as cov
+from insbench.runs import montecarlo, run, worker
+from insbench.sensors import imu_errors as imu_model
+from insbench.timing import Timing
+from insbench.truth.motions import after_alignment
+from insbench.truth.trajectory import Trajectory
 
 from conftest import LAT, dask_processes, table4_motions, tiny_scenario
 
@@ -41,7 +45,7 @@ def _cli(*args, cwd=None, timeout=120):
 def _generated_cases(d):
     """Cases that are files no repository should hold: a name with a newline in it, and a
     file over the size limit."""
-    from insbench.yaml_reader import MAX_BYTES
+    from insbench.scenario.yaml_reader import MAX_BYTES
     d.mkdir()
     odd = d / "bad\nname.yaml"
     odd.write_text("name: bad\nsite: {lat_deg: 95}\nerrors: {preset: paper_section4}\n")
@@ -225,8 +229,8 @@ def test_output_directory_of_another_scenario_is_refused_by_the_cli(tmp_path):
 def test_numbers_do_not_depend_on_the_chunk_size(tmp_path):
     sc, _ = _tiny(tmp_path, runs=2, nav_h=2.0, rate=20.0)
     text = sc.canonical_json()
-    a = montecarlo.run_batch(text, [0, 1], chunk_s=600.0)
-    b = montecarlo.run_batch(text, [0, 1], chunk_s=77.0)
+    a = worker.run_batch(text, [0, 1], chunk_s=600.0)
+    b = worker.run_batch(text, [0, 1], chunk_s=77.0)
     for k in a:
         assert np.array_equal(a[k], b[k]), k
 
@@ -238,8 +242,8 @@ def test_non_finite_state_stops_the_run_with_time_and_run():
     errors = imu_model.ImuErrors.fixed(2, b_g=[[0.0, 0.0, 0.0], [0.0, np.nan, 0.0]])
     rngs = [np.random.default_rng(i) for i in range(4)]
     with pytest.raises(cov.NumericalHealthError, match=r"run 8: non-finite alignment state at t = 600"):
-        run.align_and_navigate(traj, spec, errors, rngs[:2], rngs[2:], config, 600.0, dt=0.1,
-                               out_every=10, run_ids=[7, 8])
+        run.align_and_navigate(traj, spec, errors, rngs[:2], rngs[2:], config,
+                                 Timing.for_alignment(config, 0.1, 1.0, 600.0), run_ids=[7, 8])
 
 
 def test_poles_are_refused_at_validation():

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from insbench import imu_model as im
 from insbench import units as u
+from insbench.sensors import imu_errors as im
 
 P = 1e-4
 DT = 0.01

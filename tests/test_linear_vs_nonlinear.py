@@ -12,21 +12,24 @@ coupling term or a mis-scaled sensor column shows up as a mismatch of order 100 
 
 import numpy as np
 
-from insbench import covariance as cov, errormodel as em, imu_model, pipeline, strapdown, units as u
-from insbench import trajectory as tr
-from insbench.imu import TruthStream
-from insbench.imu_model import ImuErrors, ImuSpec
-from insbench.trajectory import Trajectory
+from insbench import units as u
+from insbench.estimation import covariance as cov, errormodel as em
+from insbench.ins import pipeline, strapdown
+from insbench.sensors import imu_errors as imu_model
+from insbench.sensors.imu_errors import ImuErrors, ImuSpec
+from insbench.truth import trajectory as tr
+from insbench.truth.ideal_imu import TruthStream
+from insbench.truth.trajectory import Trajectory
 
 from conftest import table4_motions
 
 DAY = 86400.0
 
 
-def _nonlinear(traj, errors, rate_hz, duration, out_s, vert_mode=strapdown.VERT_HOLD):
+def _nonlinear(traj, errors, rate_hz, duration, out_s, vertical=strapdown.HOLD):
     dt = 1.0 / rate_hz
     batch = pipeline.Batch(traj, errors, [np.random.default_rng(i) for i in range(errors.runs)],
-                           dt, out_every=int(round(out_s * rate_hz)), vert_mode=vert_mode)
+                           dt, out_every=int(round(out_s * rate_hz)), vertical=vertical)
     truth, nav = pipeline.simulate(batch, duration, chunk_s=3600.0)
     return pipeline.nav_errors(truth, nav), truth
 
@@ -77,13 +80,14 @@ def test_vertical_accel_bias_damped_loop(lat):
     b_a = 100 * u.UG
     errors = ImuErrors.fixed(1, b_a=[0.0, 0.0, b_a])
     traj = Trajectory(table4_motions(lat)["stationary"])
-    err, truth = _nonlinear(traj, errors, 10.0, 6 * 3600.0, 10.0, strapdown.VERT_DAMPED)
+    damped = strapdown.VerticalChannel(strapdown.VERT_DAMPED, 100.0)
+    err, truth = _nonlinear(traj, errors, 10.0, 6 * 3600.0, 10.0, damped)
     spec = ImuSpec(accel=imu_model.SensorSpec(bias=b_a))
     layout = em.StateLayout.from_spec(spec)
     x0 = np.zeros((layout.n, 1))
     x0[layout["b_a"].start + 2] = b_a
     t, x = cov.propagate_errors(traj, layout, spec, x0, 6 * 3600.0, step=10.0,
-                                vert_mode=strapdown.VERT_DAMPED)
+                                vertical=damped)
     _, _, _, down = _linear_ne(t, x, truth)
     _assert_close("down", err["down"][0], down[0])
 

@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from insbench import metrics, units as u
+from insbench import units as u
+from insbench.analysis import metrics
 
 
 def _samples(T=86400.0, n=86400):

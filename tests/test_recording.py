@@ -7,7 +7,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from insbench import metrics, montecarlo, recording, scenario, storage, study, units as u
+from insbench import scenario, units as u
+from insbench.analysis import metrics
+from insbench.estimation import errormodel
+from insbench.outputs import recording
+from insbench.runs import montecarlo, storage, study
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -28,7 +32,8 @@ def written(tmp_path_factory):
     results = [storage.load_batch(f, sc.run_identity()) for f in files]
     trms, cres, seq = study.covariance_trms(sc)
     summary = study._summary(sc, trms, study.index_trms(sc))
-    path = recording.write(d / "r.rrd", sc, summary, mc, cres, seq, shown=3)
+    path = recording.write(d / "r.rrd", sc, summary, mc, cres, seq, study.trms_curves(sc, cres, mc),
+                           shown=3)
     return path, sc, results, cres, seq
 
 
@@ -98,7 +103,7 @@ def test_values_equal_the_computed_results(written):
     np.testing.assert_allclose(v[:, 0], want, rtol=1e-12)
     # alignment: the filter's sigma at every update
     t, v = _scalars(ch["/alignment/phi_N/filter"])
-    np.testing.assert_allclose(v[:, 0], np.sqrt(seq.P_f[:, 6, 6]), rtol=1e-12)
+    np.testing.assert_allclose(v[:, 0], np.sqrt(seq.P_f[:, errormodel.PHIN, errormodel.PHIN]), rtol=1e-12)
     # one timeline only, no log time
     for chunks in ch.values():
         for c in chunks:

@@ -14,7 +14,7 @@ import numpy as np
 import pandas as pd
 import psutil
 
-from insbench import montecarlo, storage
+from insbench.runs import montecarlo, storage
 
 from conftest import dask_processes, tiny_scenario
 

@@ -11,8 +11,11 @@ import re
 
 import pytest
 
-from insbench import montecarlo, scenario, yaml_reader
-from insbench.scenario import ScenarioError
+from pathlib import Path
+
+from insbench import scenario
+from insbench.runs import cost, worker
+from insbench.scenario import ScenarioError, yaml_reader
 
 from conftest import tiny_scenario
 
@@ -91,16 +94,16 @@ def test_track_over_the_pole_refused_but_not_a_parallel_at_the_same_latitude():
 
 
 def test_cost_guard_is_linear_in_runs_and_allows_the_shipped_scenarios():
-    sc = scenario.load(scenario.Path(__file__).resolve().parent.parent
+    sc = scenario.load(Path(__file__).resolve().parent.parent
                        / "scenarios/table4/row1_stationary.yaml")
-    c1, c2 = scenario.cost(sc, 2), scenario.cost(sc.with_analysis(runs=2 * sc.analysis.runs), 2)
+    c1, c2 = cost.cost(sc, 2), cost.cost(sc.with_analysis(runs=2 * sc.analysis.runs), 2)
     assert c2["samples"] == 2 * c1["samples"]
     assert c1["samples_per_run"] == pytest.approx(25 * 3600 * 100)  # 1 h + 24 h at 100 Hz
-    assert scenario.check_cost(sc, "row1.yaml", 2) == c1
+    assert cost.check_cost(sc, "row1.yaml", 2) == c1
     big = sc.with_analysis(runs=100_000).model_copy(
         update={"imu": sc.imu.model_copy(update={"rate_hz": 1000.0})})
     with pytest.raises(ScenarioError, match=r"row1.yaml: too large: about 9e\+12 IMU samples in all"):
-        scenario.check_cost(big, "row1.yaml", 2)
+        cost.check_cost(big, "row1.yaml", 2)
 
 
 def test_disk_estimate_of_the_histories_matches_the_batch_results(tmp_path):
@@ -108,10 +111,10 @@ def test_disk_estimate_of_the_histories_matches_the_batch_results(tmp_path):
     files keep) against the bytes of those arrays in real batch results: not below them,
     and not more than 20 % above (10 series estimated as 12, three shared)."""
     sc, _ = tiny_scenario(tmp_path, runs=3, nav_h=2.0, rate=10.0, batch=3)
-    res = montecarlo.run_batch(sc.canonical_json(), [0, 1, 2])
+    res = worker.run_batch(sc.canonical_json(), [0, 1, 2])
     n_dec = int(sc.navigate_s / sc.outputs.decimation_s) + 1
     histories = sum(v.nbytes for v in res.values() if v.shape[-1:] == (n_dec,))
-    est = scenario.cost(sc, 1)["disk_bytes"]
+    est = cost.cost(sc, 1)["disk_bytes"]
     assert histories <= est <= 1.2 * histories
 
 
@@ -133,7 +136,7 @@ def test_extends_merges_mappings_and_replaces_lists(tmp_path):
 
 
 def test_table4_rows_share_their_base():
-    root = scenario.Path(__file__).resolve().parent.parent / "scenarios/table4"
+    root = Path(__file__).resolve().parent.parent / "scenarios/table4"
     rows = {f.name[:4]: scenario.load(f) for f in sorted(root.glob("row*.yaml"))}
     assert {r.alignment.method for k, r in rows.items() if k in ("row1", "row2", "row3")} == {"analytic"}
     assert {r.alignment.method for k, r in rows.items() if k >= "row4"} == {"inertial"}

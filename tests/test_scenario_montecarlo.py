@@ -8,8 +8,10 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from insbench import cli, errormodel as em, montecarlo, run, scenario, storage, study, units as u
-from insbench.motions import after_alignment
+from insbench import cli, scenario, units as u
+from insbench.estimation import errormodel as em
+from insbench.runs import montecarlo, run, storage, table4
+from insbench.truth.motions import after_alignment
 
 from conftest import LAT, table4_motions
 
@@ -35,12 +37,12 @@ def test_shipped_scenarios_validate(path):
 
 
 def test_table4_files_cover_every_row_and_build_the_motions():
-    rows = study.table4_scenarios()
+    rows = table4.table4_scenarios()
     assert [r for r, _ in rows] == list(range(1, 8))
     sc = dict(rows)[3]
     traj = sc.trajectory()
     ref = after_alignment(table4_motions(LAT)["turn90_every_2h"], 3600.0)
-    from insbench.trajectory import Trajectory
+    from insbench.truth.trajectory import Trajectory
     t = np.array([0.0, 3600.0, 3600 + 7200 + 10.0, 3600 + 3 * 7200 + 30.0])
     np.testing.assert_allclose(traj.at(t)[:, 7], Trajectory(ref).at(t)[:, 7], atol=1e-12)
     # the all-errors set adds the cited scale factors and misalignments
@@ -148,7 +150,7 @@ def test_cli_run_json(tiny, tmp_path, capsys):
 # ------------------------------------------------------------------ CI Monte-Carlo checks
 
 def _ci_runs(row, which, tmp_path, runs=64):
-    sc = small(dict(study.table4_scenarios())[row].with_errors_set(which), runs=runs, nav_h=6.0,
+    sc = small(dict(table4.table4_scenarios())[row].with_errors_set(which), runs=runs, nav_h=6.0,
                align_h=1.0)
     res = montecarlo.simulate(sc, tmp_path, workers=2, progress=False)
     files = sorted((tmp_path / "runs").glob("*.npz"))
@@ -171,7 +173,7 @@ def ci_runs(request, tmp_path_factory):
 
 def _sensor_values(layout, d):
     """Each run's drawn sensor constants in the layout's state order (n_runs, n_sensor)."""
-    from insbench.errormodel import OFFDIAG
+    from insbench.estimation.errormodel import OFFDIAG
     cols = []
     for name, _, size in layout.blocks:
         triad = "g" if name.endswith("_g") else "a"

@@ -17,9 +17,10 @@ import pytest
 from scipy import optimize
 
 from conftest import table4_motions, LAT
-from insbench import earth, imu_model, pipeline, strapdown
-from insbench import trajectory as tr
-from insbench import units as u
+from insbench import earth, units as u
+from insbench.ins import pipeline, strapdown
+from insbench.sensors import imu_errors as imu_model
+from insbench.truth import trajectory as tr
 
 DAY = 86400.0
 
@@ -157,9 +158,9 @@ def test_vertical_channel_modes():
     errs = imu_model.ImuErrors.fixed(1, b_a=[0, 0, 10 * u.UG])
     # free: unstable with time constant sqrt(R / 2g); damped and held stay bounded
     _, _, e_f = run(prof, errs, dt=0.1, duration=7200.0, out_every=100,
-                        vert_mode=strapdown.VERT_FREE)
+                    vertical=strapdown.VerticalChannel(strapdown.VERT_FREE))
     _, _, e_d = run(prof, errs, dt=0.1, duration=7200.0, out_every=100,
-                    vert_mode=strapdown.VERT_DAMPED, tau_v=100.0)
+                    vertical=strapdown.VerticalChannel(strapdown.VERT_DAMPED, 100.0))
     _, _, e_h = run(prof, errs, dt=0.1, duration=7200.0, out_every=100)
     tau = np.sqrt(earth.radii(LAT)[0] / (2 * earth.gravity(LAT, 0.0)))
     growth = np.log(np.abs(e_f["down"][0][-1] / e_f["down"][0][-int(3600 / 10)]))

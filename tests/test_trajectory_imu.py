@@ -4,11 +4,9 @@ import numpy as np
 import pytest
 from scipy import integrate, optimize
 
-from insbench import attitude as att
-from insbench import earth
-from insbench import trajectory as tr
-from insbench import units as u
-from insbench.imu import TruthStream
+from insbench import attitude as att, earth, units as u
+from insbench.truth import trajectory as tr
+from insbench.truth.ideal_imu import TruthStream
 
 LAT = 36 * u.DEG
 

@@ -15,7 +15,7 @@ the same quantity.  All functions take metres and the sample axis last.
 import numpy as np
 from scipy.optimize import brentq
 
-from .units import NMI
+from insbench.units import NMI
 
 
 def radial(north, east):

@@ -31,8 +31,8 @@ each is checked against ``insbench.covariance`` in ``tests/test_covariance.py``)
 import numpy as np
 from scipy.optimize import brentq
 
-from . import earth, units
-from .earth import OMEGA_IE
+from insbench import earth, units
+from insbench.earth import OMEGA_IE
 
 
 def _constants(lat, h=0.0):
@@ -82,6 +82,24 @@ METHODS = {
     "51+58": lambda dw, df, q, lat, T: rss(eq51(dw, df, lat, T), eq58(q, lat, T)),
     "51p+58": lambda dw, df, q, lat, T: rss(eq51(dw, df, lat, T, printed=True), eq58(q, lat, T)),
 }
+
+
+def _same_on_every_axis(x, what):
+    if not np.all(x == x[0]):
+        raise ValueError(f"the closed-form indices need the same {what} on every axis, got {x}")
+    return float(x[0])
+
+
+def section4_trms(spec, lat, T):
+    """The paper's combined index, eq (48) RSS eq (58) [m], of an ``ImuSpec``.
+
+    spec: its gyro bias [rad/s], gyro noise (ARW) [rad/sqrt(s)] and accelerometer bias
+    [m/s^2], the same on every axis (ValueError otherwise); lat [rad]; T [s] (scalar or
+    array).  The other error terms of the spec are outside the closed forms.
+    """
+    return METHODS["48+58"](_same_on_every_axis(spec.gyro.bias, "gyro bias"),
+                            _same_on_every_axis(spec.accel.bias, "accelerometer bias"),
+                            _same_on_every_axis(spec.gyro.noise, "gyro noise"), lat, T)
 
 
 def indices(gyro_bias, accel_bias, arw, lat, T):

@@ -23,8 +23,8 @@ import math
 import numpy as np
 from numba import njit
 
-from . import earth
-from .imu import ideal_imu
+from insbench import earth
+from insbench.truth.ideal_imu import ideal_imu
 
 #: columns of a truth record
 TRUTH_COLUMNS = ("t", "lat", "lon", "h", "v_N", "v_E", "v_D", "yaw", "pitch", "roll")
@@ -214,7 +214,7 @@ class Trajectory:
     @property
     def C_bn0(self):
         """True attitude C_bn at t = 0."""
-        from .attitude import euler_to_dcm
+        from insbench.attitude import euler_to_dcm
         t0 = self.at([0.0])[0]
         return euler_to_dcm(t0[YAW], t0[PITCH], t0[ROLL])
 

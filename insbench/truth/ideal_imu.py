@@ -31,7 +31,7 @@ evaluation; ``tests/test_strapdown.py`` checks the round trip through the strapd
 import numpy as np
 from numba import njit
 
-from .earth import OMEGA_IE
+from insbench.earth import OMEGA_IE
 
 
 @njit(cache=True, inline="always")

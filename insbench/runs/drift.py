@@ -4,9 +4,11 @@ import time
 
 import numpy as np
 
-from . import imu_model, pipeline, units
-from .motions import table4_motions
-from .trajectory import Trajectory
+from insbench import units
+from insbench.ins import pipeline
+from insbench.sensors import imu_errors as imu_model
+from insbench.truth.motions import table4_motions
+from insbench.truth.trajectory import Trajectory
 
 
 def perfect_sensor_drift(motion="stationary", lat_deg=36.0, hours=24.0, rate_hz=100.0,

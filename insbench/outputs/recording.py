@@ -25,7 +25,8 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__, earth, index as ix, metrics, units as u
+from insbench import __version__, earth, units as u
+from insbench.runs.storage import write_atomic
 
 TIMELINE = "sim_time"
 QUANTITIES = (("north", "m"), ("east", "m"), ("radial", "m"), ("v_N", "m/s"), ("v_E", "m/s"),
@@ -37,13 +38,6 @@ def _series(rec, rr, entity, t, columns, names):
     rec.log(entity, rr.SeriesLines(names=list(names)), static=True)
     rr.send_columns(entity, indexes=[rr.TimeColumn(TIMELINE, duration=np.asarray(t, float))],
                     columns=rr.Scalars.columns(scalars=np.column_stack(columns)), recording=rec)
-
-
-def _cov_sigma(cres, q):
-    """1-sigma history of quantity q from the covariance result (at its epochs)."""
-    if q == "radial":
-        return np.sqrt(cres.P_ne[:, 0, 0] + cres.P_ne[:, 1, 1])
-    return cres.sigma[q]
 
 
 def blueprint(t_end, t_align):
@@ -80,20 +74,22 @@ def blueprint(t_end, t_align):
         rrb.BlueprintPanel(state="collapsed"), rrb.SelectionPanel(state="collapsed"))
 
 
-def write(path, sc, summary, mc, cres, seq=None, shown=5):
-    """Write the recording of a study to ``path``.
+def write(path, sc, summary, mc, cres, seq=None, trms=None, shown=5):
+    """Write the recording of a study to ``path``; it draws what it is handed.
 
     mc: the summarised Monte-Carlo (``montecarlo.MonteCarloResult``) or None;
-    cres: the covariance result of the navigation phase; seq: the alignment's filter sequence.
+    cres: the covariance result of the navigation phase; seq: the alignment's filter sequence;
+    trms: name -> TRMS curve [m] on ``cres.t`` (``study.trms_curves``; default: the
+    covariance's alone).
     Rerun runs in strict mode, so a call the installed rerun-sdk does not accept raises
     instead of leaving a recording with parts missing; on any failure the temporary file is
     removed and nothing is written at ``path``.  Returns the path.
     """
     import rerun as rr
     import yaml
-    from .storage import write_atomic
     rr.set_strict_mode(True)
     path = Path(path)
+    trms = trms or {"covariance": cres.trms_curve}
 
     def write(tmp):
         rec = rr.RecordingStream("insbench", recording_id=f"{sc.name}-{sc.sha256()[:16]}",
@@ -115,7 +111,7 @@ def write(path, sc, summary, mc, cres, seq=None, shown=5):
             _covariance(rec, rr, cres, t0)
             if mc is not None:
                 _monte_carlo(rec, rr, sc, mc, t0, shown)
-            _trms(rec, rr, sc, cres, mc, t0)
+            _trms(rec, rr, cres.t, trms)
             if seq is not None:
                 _alignment(rec, rr, seq, mc, shown)
             rec.send_blueprint(blueprint(t0 + sc.navigate_s, t0))
@@ -146,7 +142,7 @@ def _summary_md(sc, s):
 def _covariance(rec, rr, cres, t0):
     t = cres.t
     for q, _ in QUANTITIES:
-        s = _cov_sigma(cres, q)
+        s = cres.sigma[q]
         lo = 0.0 * s if q == "radial" else -s
         lo3 = 0.0 * s if q == "radial" else -3 * s
         _series(rec, rr, f"errors/{q}/covariance", t, [s, lo, 3 * s, lo3],
@@ -179,30 +175,13 @@ def _monte_carlo(rec, rr, sc, mc, t0, shown):
         rec.log(f"local/runs/{i}", rr.LineStrips3D([np.column_stack([e, n, 0 * n])]), static=True)
 
 
-def _trms(rec, rr, sc, cres, mc, t0):
-    cols, names = [], []
-    c = metrics.covariance_trms_curve(cres.P_ne[:, 0, 0], cres.P_ne[:, 1, 1])
-    t = cres.t
-    cols.append(c / u.NMI)
-    names.append("covariance [nmi]")
-    if mc is not None:  # the Monte-Carlo ensemble TRMS on the covariance epochs it shares
-        cols.append(np.interp(t, mc.t + t0, np.sqrt(mc.trms_curve_ms)) / u.NMI)
-        names.append("Monte-Carlo [nmi]")
-    from .study import index_trms  # applies only to stationary cases of >= 24 h
-    if index_trms(sc) is not None:
-        terms = sc.errors.terms()
-        lat = sc.site.lat_deg * u.DEG
-        T = np.maximum(t - t0, 1.0)
-        idx = ix.rss(ix.eq48(terms.gyro_bias_dph * u.DPH, terms.accel_bias_ug * u.UG, lat, T),
-                     ix.eq58(terms.arw_dpsh * u.DPSH, lat, T))
-        cols.append(idx / u.NMI)
-        names.append("index eq48+eq58 [nmi]")
-    _series(rec, rr, "trms", t, cols, names)
+def _trms(rec, rr, t, curves):
+    names = list(curves)
+    _series(rec, rr, "trms", t, [curves[k] / u.NMI for k in names], [f"{k} [nmi]" for k in names])
 
 
 def _alignment(rec, rr, seq, mc, shown):
-    from .errormodel import ATT
-    sig = np.sqrt(np.einsum("jii->ji", seq.P_f[:, ATT, ATT]))
+    sig = seq.attitude_sigma
     phi = None if mc is None else mc.shown["align_phi"][:shown]
     ta = None if mc is None else mc.align_t
     for i, a in enumerate("NED"):

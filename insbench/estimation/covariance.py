@@ -18,9 +18,12 @@ import numpy as np
 import scipy.linalg
 from numba import njit
 
-from . import earth, errormodel as em, strapdown
-from .earth import OMEGA_IE
-from .imu_model import ImuSpec
+from insbench import earth
+from insbench.analysis import metrics
+from insbench.earth import OMEGA_IE
+from insbench.estimation import errormodel as em
+from insbench.ins import strapdown
+from insbench.sensors.imu_errors import ImuSpec
 
 
 class NumericalHealthError(RuntimeError):
@@ -59,7 +62,7 @@ def van_loan_blocks(F, Q, dt, driven):
     return Phi, Qd
 
 
-def discretise(layout, kin, spec, vert_mode=strapdown.VERT_HOLD, tau_v=100.0):
+def discretise(layout, kin, spec, vertical=strapdown.HOLD):
     """Phi and Q_d of every step of ``kin`` (``errormodel.Kinematics``).
 
     Consecutive steps with identical kinematics share one exponential.  Returns
@@ -67,8 +70,8 @@ def discretise(layout, kin, spec, vert_mode=strapdown.VERT_HOLD, tau_v=100.0):
     """
     first, index = kin.distinct()
     u = kin.take(first)
-    F = em.system_matrices(layout, u, spec, vert_mode, tau_v)
-    Q = em.process_noise(layout, u, spec, vert_mode)
+    F = em.system_matrices(layout, u, spec, vertical)
+    Q = em.process_noise(layout, u, spec, vertical)
     Phi, Qd = van_loan_blocks(F, Q, kin.step, layout.driven)
     return np.ascontiguousarray(Phi), Qd, index
 
@@ -140,12 +143,23 @@ class CovarianceResult:
         s = {k: np.sqrt(self.P_ne[:, i, i]) for i, k in enumerate(("north", "east", "down"))}
         s.update({k: np.sqrt(self.var_v[:, i]) for i, k in enumerate(("v_N", "v_E", "v_D"))})
         s.update({k: np.sqrt(self.var_phi[:, i]) for i, k in enumerate(("phi_N", "phi_E", "phi_D"))})
+        s["radial"] = np.sqrt(self.horizontal_ms)  # the RMS radial error
         return s
 
     @property
     def horizontal_ms(self):
         """E[dN^2 + dE^2] [m^2] at each epoch (the quantity TRMS averages)."""
         return self.P_ne[:, 0, 0] + self.P_ne[:, 1, 1]
+
+    @property
+    def trms_curve(self):
+        """TRMS [m] over [t[0], t[k]] at every epoch k (the paper's eq 32 of the covariance)."""
+        return metrics.covariance_trms_curve(self.P_ne[:, 0, 0], self.P_ne[:, 1, 1])
+
+    @property
+    def trms(self):
+        """TRMS [m] over the whole analysis."""
+        return float(self.trms_curve[-1])
 
     @property
     def P_end(self):
@@ -195,19 +209,19 @@ def _n_steps(duration, step):
     return n
 
 
-def steps(trajectory, layout, spec, n_steps, step, t_start=0.0, vert_mode=strapdown.VERT_HOLD,
-          tau_v=100.0, sub_dt=0.1, chunk_samples=72_000):
+def steps(trajectory, layout, spec, n_steps, step, t_start=0.0, vertical=strapdown.HOLD,
+          sub_dt=0.1, chunk_samples=72_000):
     """Yield (k, kinematics, Phi, Qd, index) for chunks of steps k .. k + len(kinematics) - 1."""
     kin_stream = em.KinematicsStream(trajectory, step, t_start, sub_dt)
     k = 0
     while k < n_steps:
         kin = kin_stream.next(min(max(1, chunk_samples // kin_stream.m), n_steps - k))
-        yield (k, kin) + discretise(layout, kin, spec, vert_mode, tau_v)
+        yield (k, kin) + discretise(layout, kin, spec, vertical)
         k += len(kin)
 
 
 def propagate_errors(trajectory, layout, spec, x0, duration, step=1.0, inputs=None,
-                     vert_mode=strapdown.VERT_HOLD, tau_v=100.0, sub_dt=0.1):
+                     vertical=strapdown.HOLD, sub_dt=0.1):
     """Deterministic linear prediction of the error state: x_k+1 = Phi_k (x_k + u_k/2) + u_k/2.
 
     x0: (n,) or (n, r) for r cases at once; ``inputs`` (N, n[, r]) optional state
@@ -219,7 +233,7 @@ def propagate_errors(trajectory, layout, spec, x0, duration, step=1.0, inputs=No
     out = np.empty((n_steps + 1,) + x.shape)
     out[0] = x
     for k, kin, Phi, _, index in steps(trajectory, layout, spec, n_steps, step, 0.0,
-                                       vert_mode, tau_v, sub_dt):
+                                       vertical, sub_dt):
         for j in range(len(kin)):
             if inputs is None:
                 x = Phi[index[j]] @ x
@@ -231,7 +245,7 @@ def propagate_errors(trajectory, layout, spec, x0, duration, step=1.0, inputs=No
 
 
 def analyse(trajectory, spec: ImuSpec, duration, step=10.0, P0=None, layout=None,
-            vert_mode=strapdown.VERT_HOLD, tau_v=100.0, t_start=0.0, full_at=(),
+            vertical=strapdown.HOLD, t_start=0.0, full_at=(),
             chunk_samples=72_000, sub_dt=0.1, check_every=3600.0):
     """Propagate the error covariance over ``duration`` [s] from ``t_start`` in steps of ``step``.
 
@@ -258,7 +272,7 @@ def analyse(trajectory, spec: ImuSpec, duration, step=10.0, P0=None, layout=None
     lat[0], h[0] = trajectory.lat0, trajectory.h0
     k_full = 0
     for k, kin, Phi, Qd, index in steps(trajectory, layout, spec, n_steps, step, t_start,
-                                        vert_mode, tau_v, sub_dt, chunk_samples):
+                                        vertical, sub_dt, chunk_samples):
         m = len(kin)
         k_full = _propagate(P, Phi, Qd, index, rec[k + 1:k + 1 + m],
                             full_k - k, full_out, k_full)

@@ -24,12 +24,14 @@ bit-identical results, because everything carried between samples lives in
 the state vector and epochs are counted from the run's start.
 """
 
+from dataclasses import dataclass
+
 import numpy as np
 from numba import njit
 
-from . import earth
-from .attitude import apply_attitude_correction
-from .earth import OMEGA_IE
+from insbench import earth
+from insbench.attitude import apply_attitude_correction
+from insbench.earth import OMEGA_IE
 
 # state layout: every slot named once (the compiled kernels read these module-level integers
 # as constants); a 3-vector is named by its first slot, its slice beside it
@@ -58,6 +60,35 @@ N_OUT = len(OUT_COLUMNS)
 O_V, O_Q = slice(O_VN, O_VD + 1), slice(O_Q0, O_Q0 + 4)
 
 VERT_HOLD, VERT_DAMPED, VERT_FREE = 0, 1, 2
+VERTICAL_MODES = {"hold": VERT_HOLD, "damped": VERT_DAMPED, "free": VERT_FREE}
+
+
+@dataclass(frozen=True)
+class VerticalChannel:
+    """The vertical-channel choice, one value threaded everywhere (integrator, error model,
+    covariance, filter): ``mode`` one of VERT_HOLD, VERT_DAMPED, VERT_FREE (see the module
+    docstring) and ``tau_s`` [s], the damped loop's time constant (unused otherwise)."""
+    mode: int = VERT_HOLD
+    tau_s: float = 100.0
+
+    def __post_init__(self):
+        if self.mode not in VERTICAL_MODES.values():
+            raise ValueError(f"unknown vertical channel mode {self.mode}")
+        if not self.tau_s > 0:
+            raise ValueError(f"vertical channel: tau_s must be > 0, got {self.tau_s}")
+
+    @classmethod
+    def named(cls, name, tau_s=100.0):
+        """From the scenario's name of the mode: "hold", "damped" or "free"."""
+        return cls(VERTICAL_MODES[name], float(tau_s))
+
+    def kernel_args(self, h_ref):
+        """(mode, h_ref, tau) as ``integrate`` takes them; h_ref [m] the reference height."""
+        return self.mode, float(h_ref), float(self.tau_s)
+
+
+#: the default: marine, height held at the reference
+HOLD = VerticalChannel()
 
 
 def initial_state(lat, lon, h, v_n, q_bn):

@@ -38,7 +38,7 @@ FORMAT = 3  #: batch file format (3: keyed by the run identity)
 #: arrays of a batch shared by its runs (every other array has one row per run)
 SHARED = ("t", "truth_lat", "truth_lon", "align_t")
 #: memory [bytes] for one epoch chunk of one series over all runs, when summaries read the
-#: batch files (``montecarlo.summarise``); its statistics need about one more chunk
+#: batch files (``summary.summarise``); its statistics need about one more chunk
 CHUNK_BYTES = 64 * 2**20
 
 
@@ -153,7 +153,7 @@ def scenario_yaml(sc):
 
 def load_scenario(out: Path):
     """The scenario stored in ``out``, checked against its run identity (OutputError)."""
-    from .scenario import ScenarioError, load
+    from insbench.scenario import load, ScenarioError
     try:
         sc = load(out / "scenario.yaml")
     except ScenarioError as e:

@@ -30,7 +30,7 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 from numba import njit
 
-from . import units
+from insbench import units
 
 #: layout of the per-run corruption state
 N_ERR_STATE = 12  # 0-2 gyro GM, 3-5 accel GM, 6-8 gyro quantisation residual, 9-11 accel residual

@@ -15,9 +15,12 @@ import threading
 
 import numpy as np
 
-from . import attitude, earth, imu_model, strapdown as sd, trajectory as tr
-from .imu import TruthStream
-from .trajectory import Trajectory
+from insbench import attitude, earth
+from insbench.ins import strapdown as sd
+from insbench.sensors import imu_errors as imu_model
+from insbench.truth import trajectory as tr
+from insbench.truth.ideal_imu import TruthStream
+from insbench.truth.trajectory import Trajectory
 
 
 @dataclass
@@ -35,13 +38,14 @@ class Batch:
     """A batch of runs on one trajectory: the integrator states and the error states."""
 
     def __init__(self, trajectory: Trajectory, errors: imu_model.ImuErrors, rngs, dt,
-                 out_every=1, vert_mode=sd.VERT_HOLD, tau_v=100.0, initial=None):
+                 out_every=1, vertical=sd.HOLD, initial=None):
         self.trajectory = trajectory
         self.errors = errors
         self.rngs = list(rngs)
         self.dt = float(dt)
         self.out_every = int(out_every)
-        self.vert = (vert_mode, float(trajectory.h0), float(tau_v))
+        self.vertical = vertical
+        self.vert = vertical.kernel_args(trajectory.h0)  # as the compiled kernels take it
         if len(self.rngs) != errors.runs:
             raise ValueError(f"{len(self.rngs)} generators for {errors.runs} runs")
         if len({id(g) for g in self.rngs}) != len(self.rngs):

@@ -14,8 +14,8 @@ case (roll 5 deg/10 s, pitch 2 deg/7 s, heave 1 m/8 s) is not in the paper.
 import dataclasses
 import math
 
-from . import trajectory as tr
-from . import units as u
+from insbench import units as u
+from insbench.truth import trajectory as tr
 
 
 def table4_motions(lat=36.0 * u.DEG, lon=0.0):

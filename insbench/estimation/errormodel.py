@@ -55,11 +55,13 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from . import earth, strapdown, trajectory as tr
-from .attitude import euler_to_dcm, skew
-from .earth import OMEGA_IE
-from .imu import TruthStream
-from .imu_model import _OFFDIAG as OFFDIAG, ImuSpec
+from insbench import earth
+from insbench.attitude import euler_to_dcm, skew
+from insbench.earth import OMEGA_IE
+from insbench.ins import strapdown
+from insbench.sensors.imu_errors import _OFFDIAG as OFFDIAG, ImuSpec
+from insbench.truth import trajectory as tr
+from insbench.truth.ideal_imu import TruthStream
 
 NAV_STATES = ("dlat", "dlon", "dh", "dv_N", "dv_E", "dv_D", "phi_N", "phi_E", "phi_D")
 DLAT, DLON, DH, DVN, DVE, DVD, PHIN, PHIE, PHID = range(9)
@@ -264,8 +266,10 @@ def _rate_jacobians(lat, h, v_n):
 
 
 def system_matrices(layout: StateLayout, kin: Kinematics, spec: ImuSpec,
-                    vert_mode=strapdown.VERT_HOLD, tau_v=100.0):
-    """F (N, n, n) of each step: the error dynamics above, averaged over the step."""
+                    vertical=strapdown.HOLD):
+    """F (N, n, n) of each step: the error dynamics above, averaged over the step.
+
+    vertical: the ``strapdown.VerticalChannel`` of the mechanization."""
     N, n = len(kin), layout.n
     lat, h, v = kin.lat, kin.h, kin.v_n
     R_N, R_E = earth.radii(lat)
@@ -292,11 +296,9 @@ def system_matrices(layout: StateLayout, kin: Kinematics, spec: ImuSpec,
     F[:, ATT, ATT] += -skew(w_ie + w_en)
     F[:, ATT, :N_NAV] += J_ie + J_en
     # vertical channel
-    if vert_mode == strapdown.VERT_DAMPED:
-        F[:, DVD, DH] += 1.0 / tau_v**2
-        F[:, DH, DH] += -2.0 / tau_v
-    elif vert_mode not in (strapdown.VERT_HOLD, strapdown.VERT_FREE):
-        raise ValueError(f"unknown vertical channel mode {vert_mode}")
+    if vertical.mode == strapdown.VERT_DAMPED:
+        F[:, DVD, DH] += 1.0 / vertical.tau_s**2
+        F[:, DH, DH] += -2.0 / vertical.tau_s
     # sensor errors
     for name, (rows, sign, W, tau) in {
             "g": (ATT, -1.0, kin.W_g, spec.gyro.gm_tau),
@@ -315,14 +317,14 @@ def system_matrices(layout: StateLayout, kin: Kinematics, spec: ImuSpec,
             s = layout[f"ma_{name}"].start
             for c, (i, j) in enumerate(OFFDIAG):
                 F[:, rows, s + c] = sign * W[:, :, i, j]
-    if vert_mode == strapdown.VERT_HOLD:  # h and v_D are reset every step: no error dynamics
+    if vertical.mode == strapdown.VERT_HOLD:  # h and v_D are reset every step: no error dynamics
         F[:, DH, :] = 0.0
         F[:, DVD, :] = 0.0
     return F
 
 
 def process_noise(layout: StateLayout, kin: Kinematics, spec: ImuSpec,
-                  vert_mode=strapdown.VERT_HOLD):
+                  vertical=strapdown.HOLD):
     """Continuous process-noise covariance in state space, G Q G^T (N, n, n) [per s]."""
     N, n = len(kin), layout.n
     Q = np.zeros((N, n, n))
@@ -335,7 +337,7 @@ def process_noise(layout: StateLayout, kin: Kinematics, spec: ImuSpec,
         if block in layout:
             s = layout[block]
             Q[:, s, s] = np.diag(2.0 * triad.gm_sigma ** 2 / triad.gm_tau)
-    if vert_mode == strapdown.VERT_HOLD:
+    if vertical.mode == strapdown.VERT_HOLD:
         Q[:, DVD, :] = 0.0
         Q[:, :, DVD] = 0.0
     return Q

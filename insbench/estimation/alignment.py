@@ -1,11 +1,10 @@
-"""Alignment: coarse (analytic, inertial-frame) and fine (error-state Kalman filter).
+"""Alignment as estimation: the coarse alignment's error covariance and the fine-alignment filter.
 
-Conventions as in ``insbench.errormodel`` (phi-angle, errors computed minus true).
+Conventions as in ``insbench.estimation.errormodel`` (phi-angle, errors computed minus
+true).  The coarse methods themselves are in ``insbench.ins.coarse``.
 
-**Coarse, stationary (analytic levelling and gyrocompassing).**  Over a window T_c
-the mean specific force f and angular rate w in the body frame give the attitude by
-TRIAD: down_b = -f/|f|, east_b = down_b x w / |.|, north_b = east_b x down_b, and
-C_bn = [north_b east_b down_b]^T.  Linearising, the averaged accelerometer error
+**Coarse, stationary (analytic levelling and gyrocompassing).**  Linearising TRIAD on
+the window's mean specific force and angular rate, the averaged accelerometer error
 e_a (resolved in n) and gyro error e_g leave
 
     phi_N =  e_a,E / g,    phi_E = -e_a,N / g,
@@ -17,22 +16,13 @@ N^2 / T_c on top of the bias variance (``coarse_covariance``): ARW 0.0011 deg/sq
 over 300 s gives sigma(phi_D) ~ 3e-4 rad, far inside the small-angle range of the
 fine filter.
 
-**Coarse, moving (inertial-frame alignment).**  With a reference velocity v_n(t)
-(and position), the velocity equation integrated in the inertially fixed frames b0
-and n0 (the body and navigation frames at the start of the window) reads
+**Coarse, moving (inertial-frame alignment).**  Its accuracy is that of gyrocompassing
+plus the reference-velocity noise over the window (sigma_v / (g T_c) in tilt); the fine
+filter starts from ``moving_tilt_sigma`` and ``moving_heading_sigma``.
 
-    C_b0^n0 alpha(t) = beta(t),   alpha = int C_b^b0 f_b dt,
-    beta = C_n^n0 v - v(0) + int C_n^n0 (omega_ie x v - g) dt,
-
-so C_b0^n0 is the rotation that best maps the alpha's onto the beta's (Wahba's problem,
-solved by SVD); C_bn at the end of the window is C_n0^n C_b0^n0 C_b^b0.  Gravity turning
-with the Earth makes the heading observable, as in gyrocompassing; the accuracy is
-that of gyrocompassing plus the reference-velocity noise over the window
-(sigma_v / (g T_c) in tilt).  It also works stationary (v = 0).
-
-**Fine alignment.**  An error-state Kalman filter on ``errormodel`` (filterpy's
-``KalmanFilter``: predict with the exact Phi, Q_d of ``covariance``, Joseph-form
-update), measurements at a fixed interval: zero velocity when stationary, or the
+**Fine alignment.**  An error-state Kalman filter on ``errormodel`` (the
+``filters.ErrorStateKF``: predict with the exact Phi, Q_d of ``covariance``, filterpy's
+update), measurements (``measurements``) at a fixed interval: zero velocity when stationary, or the
 reference velocity (and position) when moving, as v_INS - v_ref (horizontal: the
 vertical channel is held).  Closed loop: after every update the attitude, velocity
 and position estimates are fed back to the strapdown and those states reset; the
@@ -53,13 +43,12 @@ alignment buys little.
 from dataclasses import dataclass
 
 import numpy as np
-from filterpy.kalman import KalmanFilter
-from numba import njit
 
-from . import covariance as cov, earth, errormodel as em, strapdown
-from .attitude import quat_mult, quat_to_dcm, rotvec_to_quat
-from .earth import OMEGA_IE
-from .imu_model import ImuSpec
+from insbench import earth
+from insbench.earth import OMEGA_IE
+from insbench.estimation import covariance as cov, errormodel as em, filters, measurements
+from insbench.ins import strapdown
+from insbench.sensors.imu_errors import ImuSpec
 
 
 @dataclass(frozen=True)
@@ -89,17 +78,7 @@ class AlignmentConfig:
         return int(round((self.duration - self.coarse) / self.interval))
 
 
-# ------------------------------------------------------------------ coarse
-
-def coarse_analytic(f_b, w_b):
-    """C_bn from mean specific force f_b [m/s^2] and angular rate w_b [rad/s] (TRIAD)."""
-    down = -np.asarray(f_b, dtype=float)
-    down = down / np.linalg.norm(down)
-    east = np.cross(down, w_b)
-    east = east / np.linalg.norm(east)
-    north = np.cross(east, down)
-    return np.array([north, east, down])
-
+# ------------------------------------------------------------------ coarse: its covariance
 
 def coarse_sensitivity(lat):
     """A (3, 6): phi = A [e_a (n, 3); e_g (n, 3)] for the analytic coarse alignment."""
@@ -139,88 +118,15 @@ def coarse_covariance(layout: em.StateLayout, spec: ImuSpec, lat, C_bn, window):
     return P
 
 
-@njit(cache=True)
-def _alpha(dtheta, dv, block):
-    """alpha at the end of every block of samples, and q_b0_b at the end (scalar-first)."""
-    n = dtheta.shape[0] // block
-    out = np.zeros((n, 3))
-    q0, q1, q2, q3 = 1.0, 0.0, 0.0, 0.0
-    a = np.zeros(3)
-    for k in range(n * block):
-        # rotate dv into b0 at the sample midpoint (first order in dtheta: sculling-size error)
-        hx, hy, hz = 0.5 * dtheta[k, 0], 0.5 * dtheta[k, 1], 0.5 * dtheta[k, 2]
-        vx = dv[k, 0] + hy * dv[k, 2] - hz * dv[k, 1]
-        vy = dv[k, 1] + hz * dv[k, 0] - hx * dv[k, 2]
-        vz = dv[k, 2] + hx * dv[k, 1] - hy * dv[k, 0]
-        # C(q) v
-        tx = 2.0 * (q2 * vz - q3 * vy)
-        ty = 2.0 * (q3 * vx - q1 * vz)
-        tz = 2.0 * (q1 * vy - q2 * vx)
-        a[0] += vx + q0 * tx + (q2 * tz - q3 * ty)
-        a[1] += vy + q0 * ty + (q3 * tx - q1 * tz)
-        a[2] += vz + q0 * tz + (q1 * ty - q2 * tx)
-        # q <- q (x) q(dtheta)
-        x, y, z = dtheta[k, 0], dtheta[k, 1], dtheta[k, 2]
-        a2 = x * x + y * y + z * z
-        w = 1.0 - a2 / 8.0 + a2 * a2 / 384.0
-        s = 0.5 - a2 / 48.0
-        x, y, z = s * x, s * y, s * z
-        q0, q1, q2, q3 = (q0 * w - q1 * x - q2 * y - q3 * z, q0 * x + q1 * w + q2 * z - q3 * y,
-                          q0 * y - q1 * z + q2 * w + q3 * x, q0 * z + q1 * y - q2 * x + q3 * w)
-        nq = np.sqrt(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3)
-        q0, q1, q2, q3 = q0 / nq, q1 / nq, q2 / nq, q3 / nq
-        if (k + 1) % block == 0:
-            out[(k + 1) // block - 1] = a
-    return out, np.array([q0, q1, q2, q3])
-
-
-def coarse_inertial(dtheta, dv, dt, lat, h, v_n, block):
-    """Inertial-frame coarse alignment over a window; returns C_bn at its end.
-
-    dtheta, dv: measured increments (n, 3); lat, h, v_n: reference position and
-    velocity at the window start and at the end of every ``block`` of samples
-    (arrays of n // block + 1).
-    """
-    alpha, q_b0_b = _alpha(np.ascontiguousarray(dtheta), np.ascontiguousarray(dv), block)
-    T = block * dt
-    m = alpha.shape[0]
-    q_n0_n = np.array([1.0, 0.0, 0.0, 0.0])
-    beta = np.zeros((m, 3))
-    integral = np.zeros(3)
-    C_prev = np.eye(3)
-    g = earth.gravity(lat, h)
-    for k in range(m):
-        w_in = (earth.omega_ie_n(0.5 * (lat[k] + lat[k + 1]))
-                + earth.omega_en_n(0.5 * (lat[k] + lat[k + 1]), h[k], 0.5 * (v_n[k] + v_n[k + 1])))
-        q_n0_n = quat_mult(q_n0_n, rotvec_to_quat(w_in * T))
-        C = quat_to_dcm(q_n0_n)
-        term = [np.cross(earth.omega_ie_n(lat[i]), v_n[i]) - np.array([0.0, 0.0, g[i]])
-                for i in (k, k + 1)]
-        integral += 0.5 * T * (C_prev @ term[0] + C @ term[1])
-        beta[k] = C @ v_n[k + 1] - v_n[0] + integral
-        C_prev = C
-    # Wahba: C_b0^n0 = argmin sum |beta - C alpha|^2
-    U, _, Vt = np.linalg.svd(beta.T @ alpha)
-    D = np.diag([1.0, 1.0, np.linalg.det(U @ Vt)])
-    C_b0n0 = U @ D @ Vt
-    return C.T @ C_b0n0 @ quat_to_dcm(q_b0_b)
-
-
 # ------------------------------------------------------------------ fine: the filter model
 
-def measurement_model(layout: em.StateLayout, config: AlignmentConfig, lat, h):
-    """(H, R) of the fine alignment: horizontal velocity [m/s] (and position [m] if set)."""
-    H = np.zeros((2, layout.n))
-    H[0, em.DVN] = H[1, em.DVE] = 1.0
-    r = [config.velocity_sigma**2] * 2
+def measurement_models(layout: em.StateLayout, config: AlignmentConfig, lat, h):
+    """The fine alignment's aids in ``layout``: the reference (or zero) velocity, and the
+    reference position if ``config.position_sigma`` > 0 (linearised at lat [rad], h [m])."""
+    models = [measurements.ReferenceVelocity(layout, config.velocity_sigma)]
     if config.position_sigma > 0:
-        R_N, R_E = earth.radii(lat)
-        Hp = np.zeros((2, layout.n))
-        Hp[0, em.DLAT] = R_N + h
-        Hp[1, em.DLON] = (R_E + h) * np.cos(lat)
-        H = np.vstack([H, Hp])
-        r += [config.position_sigma**2] * 2
-    return H, np.diag(r)
+        models.append(measurements.ReferencePosition(layout, config.position_sigma, lat, h))
+    return models
 
 
 def filter_layout(layout: em.StateLayout, config: AlignmentConfig):
@@ -240,8 +146,8 @@ class FilterSequence:
     """The shared covariance/gain sequence of the fine alignment (see the module docstring).
 
     Update j happens at t[j].  The filter's own model (``layout_f``, states ``idx`` of
-    the full error state): Phi[j] propagates from t[j] - interval to t[j], K[j] (n_f, m)
-    is the gain, S[j] (m, m) the innovation covariance, P_f[j] the filter's covariance
+    the full error state): Phi[j] and Qd[j] (n_f, n_f) propagate from t[j] - interval to
+    t[j], K[j] (n_f, m) is the gain, S[j] (m, m) the innovation covariance, P_f[j] the filter's covariance
     after update j, H (m, n_f), R the measurement model.  P_true[j] (n, n) is the
     covariance of the INS's actual errors after update j and its feedback (navigation
     errors and the true sensor errors), from the closed loop below; it equals the
@@ -249,6 +155,7 @@ class FilterSequence:
     """
     t: np.ndarray
     Phi: np.ndarray
+    Qd: np.ndarray
     K: np.ndarray
     S: np.ndarray
     P_f: np.ndarray
@@ -257,11 +164,17 @@ class FilterSequence:
     R: np.ndarray
     layout_f: em.StateLayout
     idx: np.ndarray
+    fed_back: np.ndarray  # (n_f,) bool: the filter states fed back and reset after each update
 
     @property
     def P_end(self):
         """Covariance of the INS errors when free navigation starts."""
         return self.P_true[-1]
+
+    @property
+    def attitude_sigma(self):
+        """(J, 3) the filter's own 1-sigma phi_N, phi_E, phi_D [rad] after each update."""
+        return np.sqrt(np.einsum("jii->ji", self.P_f[:, em.ATT, em.ATT]))
 
 
 def _closed_loop_maps(n, idx, K, H_f, fed_back):
@@ -283,38 +196,43 @@ def _closed_loop_maps(n, idx, K, H_f, fed_back):
 
 
 def filter_sequence(trajectory, layout, spec, P0, config: AlignmentConfig,
-                    vert_mode=strapdown.VERT_HOLD, tau_v=100.0):
-    """Run filterpy's KalmanFilter over the fine alignment (gains, innovations, its covariance)
-    and the closed-loop covariance of the INS's true errors alongside.
+                    vertical=strapdown.HOLD):
+    """The fine alignment's filter (``filters.ErrorStateKF``) over the whole phase: its gains,
+    innovation covariances and covariance, and the closed-loop covariance of the INS's true
+    errors alongside.
 
-    P0: covariance of the full error state at the start of fine alignment.
+    Parameters
+    ----------
+    trajectory : truth.trajectory.Trajectory
+    layout : errormodel.StateLayout
+        The full error state (every sensor error of ``spec``).
+    spec : sensors.imu_errors.ImuSpec
+    P0 : (n, n) array
+        Covariance of the full error state at the start of fine alignment.
+    config : AlignmentConfig
+    vertical : ins.strapdown.VerticalChannel
+
+    Returns
+    -------
+    FilterSequence
     """
     n_up, n = config.n_updates, layout.n
     layout_f, idx = filter_layout(layout, config)
     n_f = layout_f.n
-    fed_back = np.zeros(n_f, dtype=bool)
-    fed_back[:em.N_NAV] = True
-    if config.feedback_biases:
-        for name in ("b_g", "b_a"):
-            if name in layout_f:
-                fed_back[layout_f[name]] = True
-    H_full, R = measurement_model(layout, config, trajectory.lat0, trajectory.h0)
-    H = H_full[:, idx]
-    kf = KalmanFilter(dim_x=n_f, dim_z=H.shape[0])
-    kf.x = np.zeros((n_f, 1))
-    kf.P = np.array(P0, dtype=float)[np.ix_(idx, idx)]
+    fed_back = filters.fed_back_mask(layout_f, ("b_g", "b_a") if config.feedback_biases else ())
+    H, R = measurements.stacked(measurement_models(layout_f, config, trajectory.lat0, trajectory.h0))
+    ix = np.ix_(idx, idx)
+    kf = filters.ErrorStateKF(layout_f, np.array(P0, dtype=float)[ix], fed_back)
     Pz = np.zeros((n + n_f, n + n_f))
     Pz[:n, :n] = P0
-    out = {k: [] for k in ("Phi", "K", "S", "P_f", "P_true")}
-    z0 = np.zeros((H.shape[0], 1))  # the gain sequence does not depend on z
-    ix = np.ix_(idx, idx)
+    out = {k: [] for k in ("Phi", "Qd", "K", "S", "P_f", "P_true")}
+    z0 = np.zeros(H.shape[0])  # the gain sequence does not depend on z
     for k, kin, Phi, Qd, index in cov.steps(trajectory, layout, spec, n_up, config.interval,
-                                            config.coarse, vert_mode, tau_v):
+                                            config.coarse, vertical):
         for j in range(len(kin)):
             F, Q = Phi[index[j]], Qd[index[j]]
-            kf.F, kf.Q = F[ix], Q[ix]
-            kf.predict()
-            kf.update(z0, R=R, H=H)
+            kf.predict(F[ix], Q[ix])
+            kf.update(z0, H, R)
             A = np.zeros_like(Pz)
             A[:n, :n] = F
             A[n:, n:] = kf.F
@@ -323,11 +241,11 @@ def filter_sequence(trajectory, layout, spec, P0, config: AlignmentConfig,
             M, Nv = _closed_loop_maps(n, idx, kf.K, H, fed_back)
             Pz = M @ Pz @ M.T + Nv @ R @ Nv.T
             Pz = 0.5 * (Pz + Pz.T)
-            for name, value in (("Phi", kf.F), ("K", kf.K), ("S", kf.S), ("P_f", kf.P),
-                                ("P_true", Pz[:n, :n])):
+            for name, value in (("Phi", kf.F), ("Qd", Q[ix]), ("K", kf.K), ("S", kf.S),
+                                ("P_f", kf.P), ("P_true", Pz[:n, :n])):
                 out[name].append(np.array(value))
     t = config.coarse + config.interval * np.arange(1, n_up + 1)
-    return FilterSequence(t=t, H=H, R=R, layout_f=layout_f, idx=idx,
+    return FilterSequence(t=t, H=H, R=R, layout_f=layout_f, idx=idx, fed_back=fed_back,
                           **{k: np.array(v) for k, v in out.items()})
 
 

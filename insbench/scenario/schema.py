@@ -1,40 +1,33 @@
-"""Scenario files: YAML read by ``yaml_reader`` (bounded), validated by immutable pydantic models.
+"""The scenario schema: immutable, strict pydantic models of what a scenario file says.
 
 A scenario names the site, the IMU rate and output interval, the ship's motion, the
-IMU error specification, the alignment, the navigation duration, the analysis
-(covariance step, Monte-Carlo runs, seed, workers or dask scheduler) and the outputs.
-Units are in the key names (``lat_deg``, ``rate_hz``, ``bias_dph``, ``speed_kn``,
-``duration_h`` ...); this module converts them to SI (through ``insbench.units``) and
-builds the library objects (:meth:`Scenario.trajectory`, :meth:`Scenario.imu_spec`,
-:meth:`Scenario.alignment_config`).
-
-A file may start from another: ``extends: base.yaml`` (relative to the file) takes the
-base's content and puts the file's own on top (mappings merge key by key; a list or a
-value replaces).  The identity (``sha256``) is that of the merged content.
+IMU error specification, the alignment, the navigation (duration, vertical channel), the
+analysis (covariance step, Monte-Carlo runs, seed, workers or dask scheduler) and the
+outputs.  Units are in the key names (``lat_deg``, ``rate_hz``, ``bias_dph``, ``speed_kn``,
+``duration_h`` ...); the models convert them to SI (through ``insbench.units``), each to
+its library object with one method (:meth:`Scenario.trajectory`, :meth:`Scenario.imu_spec`,
+:meth:`Scenario.alignment_config`, :meth:`Scenario.timing`, :meth:`Scenario.vertical`).
+The classes are named ``...Spec`` for the motion parts, apart from the library's
+``truth.trajectory`` classes they convert to.
 
 Motion timeline: t = 0 starts the alignment, during which the ship holds its initial
 heading and speed; the heading segments start when navigation starts.
 
-Bad input raises :class:`ScenarioError` with one line: the file, the field path,
-what was expected and what was found.  ``insbench validate`` and every command that
-reads a scenario print that line and exit with status 2.  Every field is bounded by
-what a ship, an IMU and a run of this bench can be, and where the error models hold
-(the constants below, each with its reason); types are strict (a number is a number,
-a boolean a boolean); ``cost``/``check_cost`` refuse a study whose estimated samples,
-memory or covariance steps exceed the stated limits, unless allowed.
+Every field is bounded by what a ship, an IMU and a run of this bench can be, and where the
+error models hold (the constants below, each with its reason); types are strict (a number
+is a number, a boolean a boolean).  Reading files: ``insbench.scenario.files``; the cost
+guard: ``insbench.runs.cost``.
 """
 
-import difflib
 import hashlib
 import json
 import math
-from pathlib import Path
 from typing import Annotated, Literal, Optional, Union
 
-import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from . import units as u
+from insbench import units as u
+from insbench.timing import Timing, whole
 
 #: the NED mechanization divides by cos(lat) (transport rate, longitude rate): refused
 #: beyond this latitude, where 1/cos L exceeds 57 and the longitude rate is ill-conditioned;
@@ -87,6 +80,9 @@ VELOCITY_SIGMA_MPS = (1.0e-6, 10.0)
 POSITION_SIGMA_M = (1.0e-3, 1.0e4)
 #: pieces a heading profile may expand to (repeats and swing legs counted): the truth keeps
 #: every piece in memory
+#: the damped vertical loop's time constant [s]: faster than a few IMU samples is not a loop,
+#: slower than the vertical instability's sqrt(R/2g) ~ 570 s by far does not damp it
+VERTICAL_TAU_S = (1.0, 1.0e4)
 MAX_PIECES = 100_000
 MAX_SINES = 16  #: sinusoids per sea-state axis
 MAX_SEED = 2**63 - 1
@@ -113,6 +109,9 @@ PERCENT = _range(0.0, 100.0, "percentile [%]")
 NOT_IDENTITY = {"analysis": ("workers", "scheduler", "batch_runs"), "outputs": ("dir", "recording")}
 #: and settings that change no run's numbers (run i depends on i and these, not on how many
 #: runs there are or how they are summarised): left out of the run identity, so a study grows
+#: fields added after results were first stored: left out of both identities while at their
+#: default, so that the results of a scenario that does not use them keep their identity
+ADDED_DEFAULTS = {"navigation": {"vertical_channel": "hold", "vertical_tau_s": 100.0}}
 NOT_RUN_IDENTITY = {"": ("description",), "analysis": NOT_IDENTITY["analysis"] + ("runs", "percentiles"),
                     "outputs": NOT_IDENTITY["outputs"]}
 
@@ -142,10 +141,8 @@ class Imu(_Model):
 
     @model_validator(mode="after")
     def _whole_samples(self):
-        n = self.output_interval_s * self.rate_hz
-        if abs(n - round(n)) > 1e-9 * n or round(n) < 1:
-            raise ValueError(f"output_interval_s = {self.output_interval_s:g} s must be a whole number "
-                             f"of IMU samples (1/{self.rate_hz:g} s)")
+        whole(self.output_interval_s, 1.0 / self.rate_hz, "output_interval_s",
+              f"IMU samples (1/{self.rate_hz:g} s)")
         return self
 
 
@@ -380,6 +377,12 @@ class Alignment(_Model):
 
 class Navigation(_Model):
     duration_h: DURATION_H = 24.0
+    #: the vertical channel: "hold" (marine: height held at the reference, v_D = 0), "damped"
+    #: (a critically damped loop to the reference height, time constant vertical_tau_s) or
+    #: "free" (pure inertial, unstable: only for short runs)
+    vertical_channel: Literal["hold", "damped", "free"] = "hold"
+    vertical_tau_s: float = _field(*VERTICAL_TAU_S, "damped vertical loop time constant [s]",
+                                   default=100.0)
 
 
 class Analysis(_Model):
@@ -433,9 +436,7 @@ class Scenario(_Model):
                   ("navigation.duration_h", self.navigation.duration_h * 3600.0,
                    self.outputs.decimation_s, "decimation intervals")]
         for name, x, unit, what in checks:
-            k = x / unit
-            if abs(k - round(k)) > 1e-9 * max(1.0, k) or round(k) < 1:
-                raise ValueError(f"{name} = {x:g} s must be a whole number of {what} ({unit:g} s)")
+            whole(x, unit, name, f"{what} ({unit:g} s)")
         sea = self.motion.sea_state
         for axis in ("roll_deg", "pitch_deg", "heave_m"):
             for i, s in enumerate(getattr(sea, axis)):
@@ -454,8 +455,8 @@ class Scenario(_Model):
 
     def profile(self):
         """The MotionProfile, alignment phase in front (see the module docstring)."""
-        from . import trajectory as tr
-        from .motions import after_alignment
+        from insbench.truth import trajectory as tr
+        from insbench.truth.motions import after_alignment
         m = self.motion
         sea = tr.SeaState(
             roll=tuple(tr.Sinusoid(s.amplitude * u.DEG, s.period_s, s.phase_deg * u.DEG)
@@ -471,15 +472,15 @@ class Scenario(_Model):
         return after_alignment(prof, self.alignment.duration_h * u.HOUR)
 
     def trajectory(self):
-        from .trajectory import Trajectory
+        from insbench.truth.trajectory import Trajectory
         return Trajectory(self.profile())
 
     def imu_spec(self):
-        from .imu_model import ImuSpec
+        from insbench.sensors.imu_errors import ImuSpec
         return ImuSpec.from_field_units(**self.errors.terms().model_dump())
 
     def alignment_config(self):
-        from .alignment import AlignmentConfig
+        from insbench.estimation.alignment import AlignmentConfig
         a = self.alignment
         return AlignmentConfig(duration=a.duration_h * u.HOUR, coarse=a.coarse_s,
                                interval=a.interval_s, velocity_sigma=a.velocity_sigma_mps,
@@ -487,13 +488,20 @@ class Scenario(_Model):
                                feedback_biases=a.feedback_biases,
                                filter_states=tuple(a.filter_states))
 
+    def timing(self):
+        """The run's ``insbench.timing.Timing`` (IMU interval, output, alignment, decimation)."""
+        a = self.alignment
+        return Timing.from_seconds(self.dt, self.imu.output_interval_s, a.coarse_s, a.interval_s,
+                                   a.duration_h * u.HOUR, self.navigate_s, self.outputs.decimation_s)
+
+    def vertical(self):
+        """The ``ins.strapdown.VerticalChannel`` of ``navigation``."""
+        from insbench.ins.strapdown import VerticalChannel
+        return VerticalChannel.named(self.navigation.vertical_channel, self.navigation.vertical_tau_s)
+
     @property
     def dt(self):
         return 1.0 / self.imu.rate_hz
-
-    @property
-    def out_every(self):
-        return int(round(self.imu.output_interval_s * self.imu.rate_hz))
 
     @property
     def navigate_s(self):
@@ -504,6 +512,10 @@ class Scenario(_Model):
 
     def _digest(self, leave_out):
         d = self.model_dump(mode="json")
+        for section, defaults in ADDED_DEFAULTS.items():
+            for k, v in defaults.items():
+                if d[section].get(k) == v:
+                    del d[section][k]
         for section, keys in leave_out.items():
             for k in keys:
                 (d[section] if section else d).pop(k, None)
@@ -528,7 +540,7 @@ class Scenario(_Model):
 
 
 def _segment(s):
-    from . import trajectory as tr
+    from insbench.truth import trajectory as tr
     if isinstance(s, Hold):
         return tr.Hold(s.duration_h * u.HOUR)
     if isinstance(s, Turn):
@@ -539,223 +551,6 @@ def _segment(s):
         return tr.Swing(s.amplitude_deg * u.DEG, s.period_h * u.HOUR, s.duration_h * u.HOUR,
                         wave=s.wave, drift_rate=s.drift_dph * u.DPH)
     return tr.Repeat(tuple(_segment(x) for x in s.segments), s.count)
-
-
-# ------------------------------------------------------------------ loading
-
-def _describe(value):
-    text = repr(value)
-    return text if len(text) <= 60 else text[:57] + "..."
-
-
-_TAGS = ("hold", "turn", "turn_by", "swing", "repeat")
-
-
-def _loc(e):
-    return [x for x in e["loc"] if not (isinstance(x, str) and x in _TAGS)]
-
-
-def _one_line(path, err: ValidationError):
-    """The first problem as one line; an unknown key first, with the near miss if any."""
-    errors = sorted(err.errors(), key=lambda e: e["type"] != "extra_forbidden")
-    e = errors[0]
-    loc = _loc(e)
-    field = ".".join(str(x) for x in loc)
-    extra = f" (and {len(errors) - 1} more)" if len(errors) > 1 else ""
-    if e["type"] == "extra_forbidden":
-        missing = [str(_loc(m)[-1]) for m in errors
-                   if m["type"] == "missing" and _loc(m)[:-1] == loc[:-1]]
-        near = difflib.get_close_matches(str(loc[-1]), missing, n=1)
-        hint = f"; did you mean {near[0]!r}?" if near else " (not in the schema; see `insbench schema`)"
-        return f"{path}: {field}: unknown key{hint}{extra}"
-    msg = e["msg"].replace("Value error, ", "")
-    found = "" if e["type"] in ("missing", "value_error") else f", found {_describe(e.get('input'))}"
-    return f"{path}: {field + ': ' if field else ''}{msg}{found}{extra}"
-
-
-#: ``extends:`` chains at most this long (a row extends a base that may extend another)
-MAX_EXTENDS = 4
-
-
-def _read(path):
-    """The text of a scenario (or base) file; ScenarioError (one line) if unreadable."""
-    from .yaml_reader import MAX_BYTES
-    p = Path(path)
-    if not p.exists():
-        raise ScenarioError(f"{path}: no such file")
-    if not p.is_file():
-        raise ScenarioError(f"{path}: is not a file (a directory?)")
-    try:
-        if p.stat().st_size > MAX_BYTES:
-            raise ScenarioError(f"{path}: larger than {MAX_BYTES // 1024} KiB; not a scenario file")
-        return p.read_bytes().decode("utf-8")
-    except UnicodeDecodeError as e:
-        raise ScenarioError(f"{path}: not UTF-8 text (byte {e.start})") from None
-    except OSError as e:
-        raise ScenarioError(f"{path}: cannot read: {e.strerror}") from None
-
-
-def load(path):
-    """Read and validate a scenario file; raise ScenarioError (one line) on any problem."""
-    return loads(_read(path), path)
-
-
-def _parse(text, path):
-    """The mapping of one YAML document (``yaml_reader``: bounded, duplicate keys refused)."""
-    from . import yaml_reader
-    try:
-        data = yaml_reader.load(text)
-    except yaml_reader.YamlLimitError as e:
-        raise ScenarioError(f"{path}: YAML: {e}") from None
-    except yaml.MarkedYAMLError as e:
-        mark = e.problem_mark
-        where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
-        raise ScenarioError(f"{path}: YAML error: {where}{e.problem or e}") from None
-    except (yaml.YAMLError, ValueError) as e:
-        raise ScenarioError(f"{path}: YAML error: {(str(e).splitlines() or [''])[0]}") from None
-    if data is None:
-        raise ScenarioError(f"{path}: empty file, expected a mapping with name, site, errors, ...")
-    if not isinstance(data, dict):
-        raise ScenarioError(f"{path}: (top level): expected a mapping, found a "
-                            f"{type(data).__name__}")
-    _reject_non_finite(data, path, [])
-    return data
-
-
-def _merge(base, over):
-    """``over`` on top of ``base``: mappings merge key by key, anything else is replaced."""
-    out = dict(base)
-    for k, v in over.items():
-        out[k] = _merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
-    return out
-
-
-def _extended(data, path, chain=()):
-    """Resolve ``extends: FILE`` (relative to the file that says it): the base's content with
-    this file's on top, recursively, at most ``MAX_EXTENDS`` deep and without cycles."""
-    if "extends" not in data:
-        return data
-    ref = data["extends"]
-    if not isinstance(ref, str) or not ref:
-        raise ScenarioError(f"{path}: extends: expected the path of a base scenario file, found "
-                            f"{_describe(ref)}")
-    here = Path(path).parent if path != "<string>" else Path.cwd()
-    base_path = (here / ref).resolve()
-    chain = chain + (Path(path).resolve() if path != "<string>" else path,)
-    if base_path in chain:
-        raise ScenarioError(f"{path}: extends: {ref} extends this file again (a cycle)")
-    if len(chain) > MAX_EXTENDS:
-        raise ScenarioError(f"{path}: extends: more than {MAX_EXTENDS} files deep")
-    try:
-        base = _extended(_parse(_read(base_path), base_path), base_path, chain)
-    except ScenarioError as e:  # name the file that extends, then the base's own problem
-        raise ScenarioError(f"{path}: extends: {e}") from None
-    return _merge(base, {k: v for k, v in data.items() if k != "extends"})
-
-
-def loads(text, path="<string>"):
-    """Parse (``yaml_reader``: bounded, duplicate keys refused), resolve ``extends:``,
-    validate, and check the track stays inside the latitude limit; raise ScenarioError
-    (one line) on any problem."""
-    data = _extended(_parse(text, path), path)
-    try:
-        sc = Scenario.model_validate(data)
-    except ValidationError as e:
-        raise ScenarioError(_one_line(path, e)) from None
-    _check_track(sc, path)
-    return sc
-
-
-#: spacing [s] of the latitude check along the track; at 60 kn the ship moves 0.017 deg in it
-TRACK_CHECK_S = 60.0
-
-
-def _check_track(sc, path):
-    """|lat| <= MAX_LAT_DEG along the whole track (alignment and navigation), not only at
-    the start: the NED mechanization fails near the poles."""
-    if sc.motion.speed_kn == 0.0:
-        return
-    import numpy as np
-    from .trajectory import LAT
-    end = (sc.alignment.duration_h + sc.navigation.duration_h) * u.HOUR
-    times = np.append(np.arange(0.0, end, TRACK_CHECK_S), end)
-    lat = sc.trajectory().at(times, max_step=TRACK_CHECK_S)[:, LAT] / u.DEG
-    over = np.abs(lat) > MAX_LAT_DEG
-    if over.any():
-        k = int(np.argmax(over))
-        raise ScenarioError(f"{path}: motion: the track reaches latitude {lat[k]:.3f} deg at "
-                            f"t = {times[k] / u.HOUR:.1f} h, beyond +-{MAX_LAT_DEG:g} deg "
-                            f"(the NED mechanization divides by cos lat)")
-
-
-# ------------------------------------------------------------------ cost guard
-
-#: IMU samples of one run: about 15 min of one core at 1e7 samples/s
-MAX_SAMPLES_PER_RUN = 1.0e10
-#: IMU samples of the whole Monte-Carlo: about 14 h on this bench's 2 cores
-MAX_SAMPLES = 1.0e12
-#: estimated peak memory [bytes] of a study: a third of this bench's 24 GiB machine
-MAX_MEMORY = 8 * 2**30
-#: covariance steps (navigation steps plus alignment updates), each an exact discretisation
-MAX_COVARIANCE_STEPS = 1.0e6
-_STATE_SIZE = {"b_g": 3, "gm_g": 3, "sf_g": 3, "ma_g": 6, "b_a": 3, "gm_a": 3, "sf_a": 3, "ma_a": 6}
-
-
-def cost(sc: Scenario, workers=None):
-    """Estimated cost of the scenario's study (an estimate from the array sizes, not a
-    measurement): IMU samples per run and in all, peak memory [bytes] (the batches in
-    flight, the alignment filter, one batch and the epoch chunks of the summary: not
-    growing with the runs), the batch files' size on disk [bytes], and covariance steps."""
-    import os
-    workers = workers or sc.analysis.workers or os.cpu_count() or 1
-    runs = sc.analysis.runs
-    align_s, nav_s = sc.alignment.duration_h * u.HOUR, sc.navigate_s
-    per_run = (align_s + nav_s) * sc.imu.rate_hz
-    batch = sc.analysis.batch_runs or max(1, min(64, -(-runs // workers)))
-    in_flight = min(workers, max(1, -(-runs // batch))) * min(batch, max(runs, 1))
-    n_out = nav_s / sc.imu.output_interval_s + 1
-    n_dec = nav_s / sc.outputs.decimation_s + 1
-    J = (align_s - sc.alignment.coarse_s) / sc.alignment.interval_s
-    n_f = 9 + sum(_STATE_SIZE[s] for s in sc.alignment.filter_states)
-    disk = 8.0 * runs * n_dec * 12  # the decimated histories in the batch files (10 series)
-    memory = 8.0 * (in_flight * n_out * 24  # navigation records, errors, decimation
-                    + workers * n_out * 10  # truth records
-                    + in_flight * J * (3 + n_f + 4)  # alignment records
-                    + (workers + 1) * J * 3 * n_f ** 2  # the filter sequence (P, Phi, K)
-                    + min(batch, max(runs, 1)) * n_dec * 12)  # one batch read back
-    from .storage import CHUNK_BYTES
-    memory += min(disk, 2.0 * CHUNK_BYTES)  # the summary's epoch chunk and its statistics
-    steps = nav_s / sc.analysis.covariance_step_s + J
-    return {"samples_per_run": per_run, "samples": per_run * runs, "memory_bytes": memory,
-            "disk_bytes": disk, "covariance_steps": steps}
-
-
-def check_cost(sc: Scenario, path, workers=None):
-    """Raise ScenarioError (one line, with the estimate) if the study exceeds a cost limit."""
-    c = cost(sc, workers)
-    limits = [("samples_per_run", MAX_SAMPLES_PER_RUN, "IMU samples per run", "imu.rate_hz or the durations"),
-              ("samples", MAX_SAMPLES, "IMU samples in all runs", "analysis.runs"),
-              ("memory_bytes", MAX_MEMORY, "bytes of memory", "outputs.decimation_s, imu.output_interval_s "
-               "or analysis.batch_runs"),
-              ("covariance_steps", MAX_COVARIANCE_STEPS, "covariance steps",
-               "analysis.covariance_step_s or alignment.interval_s")]
-    for key, limit, what, knob in limits:
-        if c[key] > limit:
-            raise ScenarioError(f"{path}: too large: about {c[key]:.3g} {what}, over the limit of "
-                                f"{limit:.3g} (reduce {knob}, or pass --allow-large)")
-    return c
-
-
-def _reject_non_finite(x, path, loc):
-    """YAML's .nan/.inf reach floats; say where, before pydantic's less direct message."""
-    if isinstance(x, dict):
-        for k, v in x.items():
-            _reject_non_finite(v, path, loc + [str(k)])
-    elif isinstance(x, list):
-        for i, v in enumerate(x):
-            _reject_non_finite(v, path, loc + [str(i)])
-    elif isinstance(x, float) and not math.isfinite(x):
-        raise ScenarioError(f"{path}: {'.'.join(loc)}: expected a finite number, found {x}")
 
 
 def json_schema():

@@ -1,0 +1,133 @@
+"""Navigation filters: one interface, and the error-state Kalman filter that implements it.
+
+A filter is one object per run.  The runner (``runs.run``) drives it with the verbs of an
+aided INS (KF-GINS's engine verbs):
+
+* ``predict(Phi, Qd)``: propagate over one interval with the transition matrix Phi
+  (n, n) and the discrete process noise Q_d (n, n) of ``estimation.covariance``;
+* ``update(z, H, R)``: one measurement from a measurement model (``measurements``):
+  z (m,), H (m, n), R (m, m); returns the innovation nu = z - H x (m,);
+* ``feedback()``: the estimate of the states that are fed back into the INS, (n,) with
+  zeros elsewhere; those states are reset to zero (closed loop);
+* ``x`` (n,) and ``P`` (n, n): the estimate and its covariance.
+
+**Error convention** (declared once, for every filter of this interface): the state is
+the error state of ``estimation.errormodel`` in the filter's own ``layout`` (the nine
+navigation errors first, then the sensor blocks it estimates), every error *computed
+minus true*, the attitude error the phi-angle (C_bn_computed = (I - [phi x]) C_bn_true).
+So the INS is corrected by *subtracting* the fed-back estimate (``strapdown.correct``).
+
+**Shared gains.**  A filter whose P and K do not depend on the measurement values (a
+linear Kalman filter with its models evaluated along the truth, as ``ErrorStateKF`` is)
+says so with ``shares_gains = True``.  For such a filter the runner may compute P and K
+once for a batch (``alignment.filter_sequence``) and run the per-run state update in a
+compiled loop: the same predict/update/feedback arithmetic on x alone, tested equal to
+driving the object (``tests/test_filters.py``).  Any other filter is driven through the
+verbs above, epoch by epoch.
+"""
+
+from abc import ABC, abstractmethod
+
+import numpy as np
+from filterpy.kalman import KalmanFilter
+
+from insbench.estimation.errormodel import N_NAV, StateLayout
+
+
+class NavigationFilter(ABC):
+    """The interface (see the module docstring); ``layout`` is the filter's error-state layout."""
+
+    layout: StateLayout
+    shares_gains = False
+
+    @abstractmethod
+    def predict(self, Phi, Qd):
+        """Propagate x and P over one interval: Phi (n, n), Qd (n, n)."""
+
+    @abstractmethod
+    def update(self, z, H, R):
+        """One measurement z (m,), H (m, n), R (m, m); returns the innovation (m,)."""
+
+    @abstractmethod
+    def feedback(self):
+        """(n,) the fed-back states' estimate (zeros elsewhere); those states are reset."""
+
+    @property
+    @abstractmethod
+    def x(self):
+        """(n,) the error-state estimate."""
+
+    @property
+    @abstractmethod
+    def P(self):
+        """(n, n) its covariance."""
+
+
+class ErrorStateKF(NavigationFilter):
+    """Closed-loop error-state Kalman filter (filterpy's ``KalmanFilter`` for P and K).
+
+    layout: the filter's ``StateLayout``; P0 (n, n) its initial covariance; fed_back (n,)
+    bool: the states fed back into the INS and reset after each update (the navigation
+    states always; sensor states where the scenario says so).  x starts at zero.
+    """
+
+    shares_gains = True
+
+    def __init__(self, layout: StateLayout, P0, fed_back):
+        n = layout.n
+        self.layout = layout
+        self.fed_back = np.asarray(fed_back, dtype=bool)
+        if self.fed_back.shape != (n,) or np.shape(P0) != (n, n):
+            raise ValueError(f"ErrorStateKF: P0 {np.shape(P0)} and fed_back {self.fed_back.shape} "
+                             f"must fit the layout's {n} states")
+        # dim_z is not used: every update passes its own H and R
+        self._kf = KalmanFilter(dim_x=n, dim_z=1)
+        self._kf.x = np.zeros((n, 1))
+        self._kf.P = np.array(P0, dtype=float)
+
+    def predict(self, Phi, Qd):
+        self._kf.F, self._kf.Q = Phi, Qd
+        self._kf.predict()
+
+    def update(self, z, H, R):
+        self._kf.update(np.reshape(z, (-1, 1)), R=R, H=H)  # filterpy 2: z as a column
+        return self._kf.y[:, 0].copy()
+
+    def feedback(self):
+        x = self._kf.x
+        out = np.where(self.fed_back, x[:, 0], 0.0)
+        x[self.fed_back] = 0.0
+        return out
+
+    @property
+    def x(self):
+        return self._kf.x[:, 0]
+
+    @property
+    def P(self):
+        return self._kf.P
+
+    @property
+    def F(self):
+        """(n, n) the transition matrix of the last prediction."""
+        return self._kf.F
+
+    @property
+    def K(self):
+        """(n, m) the gain of the last update."""
+        return self._kf.K
+
+    @property
+    def S(self):
+        """(m, m) the innovation covariance of the last update."""
+        return self._kf.S
+
+
+def fed_back_mask(layout: StateLayout, sensor_blocks=()):
+    """(n,) bool: the navigation states and the named sensor blocks of ``layout``."""
+    mask = np.zeros(layout.n, dtype=bool)
+    mask[:N_NAV] = True
+    for name in sensor_blocks:
+        if name in layout:
+            mask[layout[name]] = True
+    return mask

@@ -1,0 +1,123 @@
+"""Measurement models: what an aid says at a time, as ``(z, H, R)`` or ``None``.
+
+A model is one object per aid.  ``measure(t, ins, truth, rng)`` takes the time t [s from
+t = 0], the INS state vector ``ins`` (``ins.strapdown`` layout), the true record
+``truth`` at t (``truth.trajectory`` columns) and the run's aiding Generator, and returns
+
+* z (m,): the measurement as INS minus aid (so that z = H x + v for the error state x of
+  ``filters``, computed minus true), H (m, n) in the filter's layout, R (m, m) [SI]; or
+* ``None`` when the aid has nothing at t (inside one of its ``outages``).
+
+The aid's own noise is drawn from ``rng`` in the order the models are asked, so a run's
+measurements depend on its seed only.
+"""
+
+from abc import ABC, abstractmethod
+
+import numpy as np
+import scipy.linalg
+
+from insbench import earth
+from insbench.estimation import errormodel
+from insbench.ins import strapdown
+from insbench.truth import trajectory as truth_cols
+
+
+class MeasurementModel(ABC):
+    """An aid's measurement model.  layout: the filter's ``errormodel.StateLayout``;
+    outages: (start, end) windows [s] in which it has no measurement."""
+
+    size: int
+
+    def __init__(self, layout, outages=()):
+        self.layout = layout
+        self.outages = tuple((float(a), float(b)) for a, b in outages)
+
+    def available(self, t):
+        return not any(a <= t < b for a, b in self.outages)
+
+    def measure(self, t, ins, truth, rng):
+        """(z (m,), H (m, n), R (m, m)) or None (no measurement at t)."""
+        if not self.available(t):
+            return None
+        return self._measure(ins, truth, rng)
+
+    @abstractmethod
+    def _measure(self, ins, truth, rng):
+        ...
+
+    @property
+    @abstractmethod
+    def H(self):
+        """(m, n) the measurement matrix (constant for these models)."""
+
+    @property
+    @abstractmethod
+    def R(self):
+        """(m, m) the noise covariance the filter is told."""
+
+
+class ReferenceVelocity(MeasurementModel):
+    """Horizontal velocity against a reference (zero at the quay, or an external velocity):
+    z = v_INS - (v_true + sigma w) [m/s], north and east; w ~ N(0, I)."""
+
+    size = 2
+
+    def __init__(self, layout, sigma, outages=()):
+        super().__init__(layout, outages)
+        self.sigma = float(sigma)
+        self._H = np.zeros((2, layout.n))
+        self._H[0, errormodel.DVN] = self._H[1, errormodel.DVE] = 1.0
+
+    def _measure(self, ins, truth, rng):
+        w = rng.standard_normal(2)
+        z = np.array([ins[strapdown.VN] - truth[truth_cols.VN] - self.sigma * w[0],
+                      ins[strapdown.VE] - truth[truth_cols.VE] - self.sigma * w[1]])
+        return z, self._H, self.R
+
+    @property
+    def H(self):
+        return self._H
+
+    @property
+    def R(self):
+        return np.diag([self.sigma**2] * 2)
+
+
+class ReferencePosition(MeasurementModel):
+    """Horizontal position against a reference, in metres north and east:
+    z = (lat_INS - lat_true) (R_N + h) - sigma w_N, (lon_INS - lon_true) (R_E + h) cos lat
+    - sigma w_E [m], the radii taken at the linearisation point (lat0, h0) [rad, m]: the
+    alignment site (the ship moves a few km in an hour; the scale changes by 1e-3 of it)."""
+
+    size = 2
+
+    def __init__(self, layout, sigma, lat0, h0, outages=()):
+        super().__init__(layout, outages)
+        self.sigma = float(sigma)
+        R_N, R_E = earth.radii(lat0)
+        self._H = np.zeros((2, layout.n))
+        self._H[0, errormodel.DLAT] = R_N + h0
+        self._H[1, errormodel.DLON] = (R_E + h0) * np.cos(lat0)
+
+    def _measure(self, ins, truth, rng):
+        w = rng.standard_normal(2)
+        H = self._H
+        z = np.array([(ins[strapdown.LAT] - truth[truth_cols.LAT]) * H[0, errormodel.DLAT]
+                      - self.sigma * w[0],
+                      (ins[strapdown.LON] - truth[truth_cols.LON]) * H[1, errormodel.DLON]
+                      - self.sigma * w[1]])
+        return z, H, self.R
+
+    @property
+    def H(self):
+        return self._H
+
+    @property
+    def R(self):
+        return np.diag([self.sigma**2] * 2)
+
+
+def stacked(models):
+    """(H, R) of several models measured together: H stacked, R block-diagonal."""
+    return np.vstack([m.H for m in models]), scipy.linalg.block_diag(*[m.R for m in models])

@@ -1,0 +1,86 @@
+"""Figures as PNG (matplotlib, Agg): they draw what they are handed and compute nothing.
+
+* ``index_figure``: one of the paper's Figs 2-4, TRMS against T (curves from
+  ``runs.table4.index_figure_cases``);
+* ``fig5``: position error (1 sigma north, east, RMS radial) and TRMS over 24 h with the
+  section-4 spec, after the 1 h alignment, from a covariance result;
+* ``row_figure``: a Table 4 row's radial error: covariance bound, Monte-Carlo envelope and
+  a few runs.
+
+Every file is written to a temporary name and renamed.
+"""
+
+from pathlib import Path
+
+from insbench import units as u
+
+LINE_STYLES = ("-", "--", ":")
+
+
+def _plt():
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def _save(fig, path):
+    path = Path(path)
+    fig.tight_layout()
+    tmp = path.with_name(f".{path.name}.tmp.png")
+    fig.savefig(tmp, dpi=90)
+    _plt().close(fig)
+    tmp.replace(path)
+
+
+def index_figure(path, case):
+    """case: ``title``, ``t_h`` (N,) [h] and ``curves`` (label -> TRMS [m] on t_h)."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for style, (label, curve) in zip(LINE_STYLES, case["curves"].items()):
+        ax.plot(case["t_h"], curve / u.NMI, style, label=label)
+    ax.set(xlabel="T [h]", ylabel="TRMS [nmi]", title=case["title"])
+    ax.grid(alpha=0.3)
+    ax.legend()
+    _save(fig, path)
+
+
+def fig5(path, cres):
+    """cres: the covariance result of the navigation phase (``CovarianceResult``)."""
+    plt = _plt()
+    th = (cres.t - cres.t[0]) / 3600.0
+    s = cres.sigma
+    fig, ax = plt.subplots(figsize=(7, 4))
+    ax.plot(th, s["north"] / u.NMI, label="1 sigma north")
+    ax.plot(th, s["east"] / u.NMI, label="1 sigma east")
+    ax.plot(th, s["radial"] / u.NMI, label="RMS radial")
+    ax.plot(th, cres.trms_curve / u.NMI, "k", lw=2, label="TRMS")
+    ax.axhline(1.0, color="r", ls=":", label="1 nmi")
+    ax.set(xlabel="time after alignment [h]", ylabel="[nmi]",
+           title="Fig 5: section-4 spec (30 ug, 0.0011 deg/h, 0.0011 deg/sqrt(h)), 36 deg N")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    _save(fig, path)
+
+
+def row_figure(path, title, cres, mc, p95=True, shown=5):
+    """The radial error of one study: cres (``CovarianceResult``), mc (``MonteCarloResult``
+    or None); ``p95``: the envelopes hold a 95th percentile."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7, 4))
+    th = (cres.t - cres.t[0]) / 3600.0
+    sig = cres.sigma["radial"]
+    ax.fill_between(th, 0, 3 * sig / u.NMI, color="C0", alpha=0.15, label="covariance: 3 x RMS radial")
+    ax.plot(th, sig / u.NMI, "C0", label="covariance: RMS radial")
+    if mc is not None:
+        t = mc.t / 3600.0
+        ax.plot(t, mc.envelope("radial", "rms") / u.NMI, "C1--", label=f"Monte-Carlo RMS ({mc.n} runs)")
+        if p95:
+            ax.plot(t, mc.envelope("radial", "p95") / u.NMI, "C1:", label="Monte-Carlo 95th percentile")
+        r = mc.shown["radial"]
+        for k in range(min(shown, len(r))):
+            ax.plot(t, r[k] / u.NMI, color="grey", lw=0.6, alpha=0.7, label="runs" if k == 0 else None)
+    ax.set(xlabel="time after alignment [h]", ylabel="radial error [nmi]", title=title)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    _save(fig, path)

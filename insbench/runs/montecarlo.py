@@ -1,0 +1,194 @@
+"""Monte-Carlo: a scenario's runs in batches on an executor, resumable, summarised at the end.
+
+Seeding (``seeding``): run i's numbers depend on its index only.  Each batch is computed by
+a worker (``worker.run_batch``) on an executor (``executors``: local processes or dask) and
+saved at once to the results folder (``storage``: ``runs/batch_<first>_<last>.npz``, by the
+local worker process that made it; dask workers, which may be on other machines, send it
+back to be written) and dropped from memory; a rerun finds the finished runs whatever the
+split that made them and computes only the others.  The per-run histories are kept
+decimated (``outputs.decimation_s``), never at the IMU or output rate.  At the end the
+batch files are summarised in bounded memory (``summary``).
+"""
+
+import contextlib
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass
+import os
+from pathlib import Path
+import sys
+
+from insbench.runs import executors, storage
+from insbench.runs.executors import check_scheduler
+from insbench.runs.storage import OutputError
+from insbench.runs.summary import MonteCarloResult, summarise
+from insbench.runs.worker import run_batch
+from insbench.scenario import Scenario
+
+__all__ = ["Job", "MonteCarloResult", "RunInterrupted", "check_scheduler", "execute",
+           "finish_job", "held", "load_result", "prepare_job", "simulate"]
+
+
+class RunInterrupted(RuntimeError):
+    """The batch stopped before the end (signal, dead worker, lost scheduler); what finished is
+    on disk and a rerun resumes.  ``kept`` and ``total`` count runs."""
+
+    def __init__(self, why, kept, total, out):
+        super().__init__(f"{why}; {kept} of {total} runs are kept in {out}; run the same command "
+                         f"again to resume")
+        self.kept, self.total = kept, total
+
+
+def batches(ids, size):
+    """Contiguous runs of ``ids`` (sorted) cut into batches of at most ``size``."""
+    out, cur = [], []
+    for i in ids:
+        if cur and (i != cur[-1] + 1 or len(cur) == size):
+            out.append(cur)
+            cur = []
+        cur.append(i)
+    return out + ([cur] if cur else [])
+
+
+@dataclass
+class Job:
+    """One scenario's Monte-Carlo: the folder it owns, the finished batch files it uses and
+    the batches still to run."""
+    sc: Scenario
+    out: Path
+    ident: str
+    lock: storage.FolderLock
+    done: list  # [(path, run ids)] in run order
+    todo: list  # [run ids]
+
+    @property
+    def text(self):
+        return self.sc.canonical_json()
+
+    def kept(self):
+        return sum(len(ids) for _, ids in self.done)
+
+    def release(self):
+        self.lock.release()
+
+
+def prepare_job(sc: Scenario, out, workers, batch_size=None, force=False):
+    """Own the output directory, record the scenario, and find which of its runs exist (in
+    any batch split) and which are to run.  Release the job (``Job.release``) when done."""
+    out = Path(out)
+    lock = storage.FolderLock(out)
+    try:
+        ident = storage.prepare(out, sc, force)
+        done, missing = storage.select(storage.scan(out, ident), sc.analysis.runs)
+    except BaseException:
+        lock.release()
+        raise
+    # large batches: every run of a batch shares one truth trajectory
+    size = batch_size or sc.analysis.batch_runs or max(1, min(64, -(-len(missing) // workers)))
+    return Job(sc, out, ident, lock, done, batches(missing, size))
+
+
+@contextlib.contextmanager
+def held():
+    """A list to prepare jobs into; every job's folder is released on the way out, however
+    the block ends."""
+    jobs = []
+    try:
+        yield jobs
+    finally:
+        for job in jobs:
+            if job is not None:
+                job.release()
+
+
+def execute(jobs, workers, cluster="processes", progress=True):
+    """Run every job's missing batches on one executor, saving each batch as it finishes
+    (the main process keeps none of them)."""
+    tasks = [(job, ids) for job in jobs for ids in job.todo]
+    bar = _progress(len(tasks), sum(len(ids) for _, ids in tasks), progress)
+
+    def finish(job, ids, res=None):  # res None: the worker saved the batch itself
+        if res is not None:
+            storage.save_batch(job.out, res, job.ident)
+        job.done.append((storage.batch_path(job.out, ids), ids))
+        job.done.sort(key=lambda d: d[1][0])
+        job.todo.remove(ids)
+        bar.update(len(ids))
+    ex = executors.make_executor(cluster, workers) if tasks else None
+    ok = False
+    try:
+        if ex is None:
+            for job, ids in tasks:
+                finish(job, ids, run_batch(job.text, ids, threads=workers))
+                # (the batch is saved and let go before the next one is computed)
+        elif cluster == "processes":
+            executors.pool_execute(ex, tasks, finish)
+        else:
+            executors.dask_execute(ex, tasks, finish)
+        ok = True
+    except KeyboardInterrupt:
+        raise _interrupted("interrupted", jobs) from None
+    except BrokenProcessPool:
+        raise _interrupted("a worker process died", jobs) from None
+    except executors.ClusterLost as e:
+        raise _interrupted(f"lost the dask cluster ({e})", jobs) from None
+    finally:
+        bar.close()
+        executors.close(ex, cluster, ok)
+
+
+def _interrupted(why, jobs):
+    kept = sum(j.kept() for j in jobs)
+    total = sum(j.sc.analysis.runs for j in jobs)
+    return RunInterrupted(why, kept, total, ", ".join(str(j.out) for j in jobs[:3])
+                          + (" ..." if len(jobs) > 3 else ""))
+
+
+def simulate(sc: Scenario, out: Path, workers=None, cluster="processes", batch_size=None,
+             progress=True, force=False):
+    """Run (or resume) the scenario's Monte-Carlo; returns a :class:`MonteCarloResult`.
+
+    cluster: "processes" (local worker processes), "local" (a dask LocalCluster on
+    127.0.0.1, no dashboard) or a dask scheduler address "tcp://host:port".
+    """
+    workers = workers or sc.analysis.workers or os.cpu_count() or 1
+    job = prepare_job(sc, out, workers, batch_size, force)
+    try:
+        execute([job], workers, cluster, progress)
+        return finish_job(job)
+    finally:
+        job.release()
+
+
+def load_result(out, complete=True):
+    """(Scenario, MonteCarloResult or None) of the finished runs in ``out``, read only.
+
+    ``complete``: raise OutputError (one line) unless every run of the scenario is there."""
+    out = Path(out)
+    sc = storage.load_scenario(out)
+    ident = sc.run_identity()
+    selected, missing = storage.select(storage.scan(out, ident), sc.analysis.runs)
+    if complete and missing:
+        raise OutputError(f"{out}: the batch files hold {sc.analysis.runs - len(missing)} of "
+                          f"{sc.analysis.runs} runs; run `insbench run` on "
+                          f"{out / 'scenario.yaml'} to complete them")
+    return sc, (summarise(sc, out, selected, ident) if selected else None)
+
+
+def finish_job(job: Job, shown=5):
+    """Summarise a finished job from its batch files and write the parquet files."""
+    return summarise(job.sc, job.out, job.done, job.ident, write=True, shown=shown)
+
+
+class _NoBar:
+    def update(self, n):
+        pass
+
+    def close(self):
+        pass
+
+
+def _progress(n_batches, runs, enabled):
+    if not enabled or not n_batches or not sys.stderr.isatty():
+        return _NoBar()
+    from tqdm import tqdm
+    return tqdm(total=runs, unit="run", desc="Monte-Carlo", file=sys.stderr)

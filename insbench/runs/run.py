@@ -1,0 +1,342 @@
+"""The align-then-navigate run: truth -> IMU errors -> coarse -> fine alignment -> free inertial.
+
+Thin orchestration over ``ins.pipeline`` (truth stream, per-run corruption and
+integration on threads), ``ins.coarse`` (the coarse methods), ``estimation.alignment``
+(the fine-alignment filter and its aids) and ``estimation.covariance`` (the same phases as
+a covariance analysis).
+
+Phases on one time axis from t = 0 (``insbench.timing``): coarse window [0, coarse],
+fine alignment (coarse, align], free inertial navigation (align, align + navigate].
+Navigation errors and TRMS are counted from the end of the alignment.
+
+The fine alignment drives a filter behind ``estimation.filters.NavigationFilter`` with
+the measurement models of ``estimation.measurements``, one update per interval.  The
+default filter (``ErrorStateKF``) shares its gains over the batch, so its P and K are
+computed once (``alignment.filter_sequence``) and each run's state update runs in the
+compiled loop ``_fine_alignment``; a filter given by ``filter_factory`` is driven
+through the interface, epoch by epoch (``_fine_alignment_driven``).  Both do the same
+arithmetic for the same filter (``tests/test_filters.py``).
+"""
+
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+import scipy.linalg
+
+from insbench import attitude
+from insbench.estimation import alignment, covariance, errormodel
+from insbench.ins import coarse as coarse_alignment, pipeline, strapdown
+from insbench.sensors import imu_errors
+from insbench.sensors.imu_errors import ImuErrors, ImuSpec
+from insbench.timing import Timing
+from insbench.truth import trajectory as truth_cols
+from insbench.truth.ideal_imu import TruthStream
+
+
+@dataclass
+class AlignmentRecord:
+    """Per update j (at seq.t[j]) and run r: phi_true after feedback (runs, J, 3), the state
+    estimate before the update (runs, J, n) and the innovation (runs, J, m; NaN where an
+    aid had no measurement)."""
+    phi: np.ndarray
+    x_minus: np.ndarray
+    innovation: np.ndarray
+
+
+@dataclass
+class RunResult:
+    truth: np.ndarray  # (m, 10) from the end of the alignment (first record at t = align)
+    nav: np.ndarray  # (runs, m, 11)
+    seq: alignment.FilterSequence
+    align: AlignmentRecord
+
+    def errors(self):
+        return pipeline.nav_errors(self.truth, self.nav)
+
+
+def _coarse(batch, dtheta, dv, truth_c, config, aid_rngs, block):
+    """Coarse attitude (runs, 4) of every run from its measured increments over the window."""
+    q = np.empty((batch.runs, 4))
+    for r in range(batch.runs):
+        mt, mv = batch.measure(r, dtheta, dv)
+        if config.method == "analytic":
+            C = coarse_alignment.coarse_analytic(mv.sum(axis=0), mt.sum(axis=0))
+        else:
+            v_ref = truth_c[:, truth_cols.VEL] + config.velocity_sigma * aid_rngs[r].standard_normal(
+                truth_c[:, truth_cols.VEL].shape)
+            C = coarse_alignment.coarse_inertial(mt, mv, batch.dt, truth_c[:, truth_cols.LAT],
+                                                 truth_c[:, truth_cols.H], v_ref, block)
+        q[r] = attitude.dcm_to_quat(C)
+    return q
+
+
+@njit(cache=True, nogil=True)
+def _fine_alignment(x, dtheta, dv, dt, block, K_err, b_err, coef, err_state, rng, comp,
+                    Phi, K, H, ref, noise, sig, fb, vert_mode, h_ref, tau_v,
+                    q_out, x_minus_out, nu_out):
+    """Closed-loop fine alignment of one run with shared gains (``filters.ErrorStateKF``'s
+    predict, update and feedback on x alone): per update j, corrupt and integrate a block of
+    true increments, propagate the filter state, update with z = INS - reference (the
+    ``ReferenceVelocity`` and ``ReferencePosition`` models: reference = truth ref[j] =
+    (v_N, v_E, lat, lon) plus sig * noise[j]), feed the navigation estimate back into the
+    strapdown state and reset it (sensor estimates too where fb >= 0)."""
+    n_f = Phi.shape[1]
+    m = H.shape[0]
+    mt = np.empty((block, 3))
+    mv = np.empty((block, 3))
+    out = np.empty((1, strapdown.N_OUT))
+    x_hat = np.zeros(n_f)
+    z = np.empty(m)
+    for j in range(Phi.shape[0]):
+        k0 = j * block
+        imu_errors.corrupt_chunk(dtheta[k0:k0 + block], dv[k0:k0 + block], dt, K_err, b_err, coef,
+                                 err_state, rng, mt, mv)
+        for i in range(3):
+            for k in range(block):
+                mt[k, i] -= comp[0, i] * dt
+                mv[k, i] -= comp[1, i] * dt
+        strapdown.integrate(x, mt, mv, dt, block, out, vert_mode, h_ref, tau_v)
+        x_hat = Phi[j] @ x_hat
+        z[0] = x[strapdown.VN] - ref[j, 0] - sig[0] * noise[j, 0]
+        z[1] = x[strapdown.VE] - ref[j, 1] - sig[1] * noise[j, 1]
+        if m > 2:
+            z[2] = (x[strapdown.LAT] - ref[j, 2]) * H[2, errormodel.DLAT] - sig[2] * noise[j, 2]
+            z[3] = (x[strapdown.LON] - ref[j, 3]) * H[3, errormodel.DLON] - sig[3] * noise[j, 3]
+        nu = z - H @ x_hat
+        x_minus_out[j] = x_hat
+        nu_out[j] = nu
+        x_hat = x_hat + K[j] @ nu
+        strapdown.correct_state(x, x_hat[errormodel.PHIN:errormodel.PHIN + 3],
+                                x_hat[errormodel.DVN:errormodel.DVN + 3],
+                                x_hat[errormodel.DLAT:errormodel.DLAT + 3])
+        x_hat[:errormodel.N_NAV] = 0.0
+        for s in range(2):
+            if fb[s] >= 0:
+                for i in range(3):
+                    comp[s, i] += x_hat[fb[s] + i]
+                    x_hat[fb[s] + i] = 0.0
+        q_out[j] = x[strapdown.Q0:strapdown.Q0 + 4]
+
+
+#: the sensor blocks whose fed-back estimate compensates the IMU: Batch.compensation rows
+COMPENSATED = ("b_g", "b_a")
+
+
+def _fine_alignment_driven(batch, r, filt, models, seq, block, dtheta, dv, truth, rng, q_out,
+                           x_minus_out, nu_out):
+    """The fine alignment of run r driven through the filter interface: per update j,
+    integrate a block, ``predict(Phi, Qd)``, ask every model, ``update(z, H, R)`` with what
+    they gave (nothing inside their outages), ``feedback()`` into the strapdown state and,
+    for the bias blocks, into the IMU compensation."""
+    out = np.empty((1, strapdown.N_OUT))
+    x = batch.x[r]
+    lay = filt.layout
+    for j in range(len(seq.t)):
+        k0 = j * block
+        mt, mv = batch.measure(r, dtheta[k0:k0 + block], dv[k0:k0 + block])
+        strapdown.integrate(x, mt, mv, batch.dt, block, out, *batch.vert)
+        filt.predict(seq.Phi[j], seq.Qd[j])
+        x_minus_out[j] = filt.x
+        got = [m.measure(seq.t[j], x, truth[j], rng) for m in models]
+        nu_out[j] = np.nan
+        if any(g is not None for g in got):
+            given = [g for g in got if g is not None]
+            z, H, R = (np.concatenate([g[0] for g in given]), np.vstack([g[1] for g in given]),
+                       scipy.linalg.block_diag(*[g[2] for g in given]))
+            cols = np.concatenate([np.full(m.size, g is not None) for m, g in zip(models, got)])
+            nu_out[j, cols] = filt.update(z, H, R)
+        fb = filt.feedback()
+        strapdown.correct_state(x, fb[errormodel.ATT], fb[errormodel.VEL], fb[errormodel.POS])
+        for s, name in enumerate(COMPENSATED):
+            if name in lay:
+                batch.compensation[r, s] += fb[lay[name]]
+        q_out[j] = x[strapdown.Q]
+
+
+def _check_finite(values, t, labels, phase):
+    """values (runs, epochs, k): raise NumericalHealthError at the first non-finite entry."""
+    bad = ~np.isfinite(values).all(axis=2)
+    if bad.any():
+        r, k = np.argwhere(bad)[0]
+        raise covariance.NumericalHealthError(
+            f"run {labels[r]}: non-finite {phase} state at t = {t[min(k, len(t) - 1)]:.1f} s")
+
+
+def _record(x, t):
+    """A navigation record (runs, N_OUT) of the current states, in ``OUT_COLUMNS`` order."""
+    return np.column_stack([np.full(x.shape[0], t), x[:, strapdown.LAT], x[:, strapdown.LON],
+                            x[:, strapdown.HGT], x[:, strapdown.V], x[:, strapdown.Q]])
+
+
+def align_and_navigate(trajectory, spec: ImuSpec, errors: ImuErrors, imu_rngs, aid_rngs,
+                       config: alignment.AlignmentConfig, timing: Timing, vertical=strapdown.HOLD,
+                       workers=None, layout=None, chunk_s=600.0, run_ids=None, filter_factory=None,
+                       aids=None):
+    """Run the whole align-then-navigate sequence for a batch of runs (one filter per run).
+
+    Parameters
+    ----------
+    trajectory : truth.trajectory.Trajectory
+        The true motion, alignment phase included (t = 0 starts the coarse window).
+    spec : sensors.imu_errors.ImuSpec
+        The IMU error specification (the covariance and the filter's models).
+    errors : sensors.imu_errors.ImuErrors
+        This batch's drawn IMU errors, ``runs`` of them.
+    imu_rngs, aid_rngs : list of numpy.random.Generator, one per run
+        The IMU errors' and the aiding (reference) noise's streams.
+    config : estimation.alignment.AlignmentConfig
+    timing : insbench.timing.Timing
+        IMU interval, output decimation, alignment blocks and the navigation duration;
+        its alignment must agree with ``config``.
+    vertical : ins.strapdown.VerticalChannel
+    workers : int, optional
+        Threads (the kernels release the GIL); default: the cores.
+    layout : errormodel.StateLayout, optional
+        The full error state; default: every error of ``spec``.
+    chunk_s : float
+        Integration chunk [s] of the navigation phase (the results do not depend on it).
+    run_ids : list of int, optional
+        Labels of the runs in error messages.
+    filter_factory : callable, optional
+        ``filter_factory(layout_f, P0_f, fed_back) -> NavigationFilter`` for each run,
+        driven through the interface; default: ``ErrorStateKF`` on the compiled path
+        with its gains shared over the batch.
+    aids : list of estimation.measurements.MeasurementModel, optional
+        The fine alignment's measurement models in the filter's layout (``seq.layout_f``),
+        instead of the reference velocity (and position) of ``config``; needs
+        ``filter_factory`` (the shared sequence assumes the references at every update).
+
+    Returns
+    -------
+    RunResult
+        truth (m, 10) and nav (runs, m, 11) from the end of the alignment at the output
+        interval; the alignment's FilterSequence and AlignmentRecord.
+
+    A non-finite state stops everything with :class:`covariance.NumericalHealthError`
+    naming the run and the time.
+    """
+    if (timing.coarse_s, timing.update_s, timing.align_s) != (config.coarse, config.interval,
+                                                             config.duration):
+        raise ValueError("align_and_navigate: the timing's alignment differs from the config's")
+    if aids is not None and filter_factory is None:
+        raise ValueError("align_and_navigate: aids other than the alignment's references need a "
+                         "filter driven through the interface (filter_factory)")
+    workers = workers or pipeline.default_workers()
+    layout = layout or errormodel.StateLayout.from_spec(spec)
+    dt, block = timing.dt, timing.block
+    P0 = alignment.initial_covariance(layout, spec, trajectory, config)
+    seq = alignment.filter_sequence(trajectory, layout, spec, P0, config, vertical)
+    batch = pipeline.Batch(trajectory, errors, imu_rngs, dt, timing.out_every, vertical)
+    runs = batch.runs
+    # coarse window: the truth at every interval is the reference of the inertial method
+    ts = TruthStream(trajectory, dt, out_every=block)
+    dtheta, dv, truth = ts.next(timing.coarse)
+    truth_c = np.vstack([trajectory.at([0.0]), truth])
+    q = _coarse(batch, dtheta, dv, truth_c, config, aid_rngs, block)
+    for r in range(runs):
+        batch.x[r] = strapdown.initial_state(truth[-1, truth_cols.LAT], truth[-1, truth_cols.LON],
+                                             truth[-1, truth_cols.H], truth[-1, truth_cols.VEL], q[r])
+        batch.x[r, strapdown.K_SAMPLE] = timing.coarse
+    # fine alignment: truth of the whole phase (one record per update), then one filter per run
+    lay_f = seq.layout_f
+    models = aids if aids is not None else alignment.measurement_models(
+        lay_f, config, trajectory.lat0, trajectory.h0)
+    J, m = timing.n_updates, sum(model.size for model in models)
+    dtheta, dv, truth = ts.next(J * block)
+    rec = AlignmentRecord(phi=np.empty((runs, J, 3)), x_minus=np.empty((runs, J, lay_f.n)),
+                          innovation=np.empty((runs, J, m)))
+    q_ins = np.empty((runs, J, 4))
+    if filter_factory is None:
+        align_run = _compiled_alignment(batch, seq, config, block, dtheta, dv, truth, aid_rngs,
+                                        q_ins, rec)
+    else:
+        P0_f = P0[np.ix_(seq.idx, seq.idx)]
+
+        def align_run(r):
+            _fine_alignment_driven(batch, r, filter_factory(lay_f, P0_f, seq.fed_back), models, seq,
+                                   block, dtheta, dv, truth, aid_rngs[r], q_ins[r], rec.x_minus[r],
+                                   rec.innovation[r])
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        list(pool.map(align_run, range(runs)))
+    q_true = attitude.euler_to_quat(truth[:, truth_cols.YAW], truth[:, truth_cols.PITCH],
+                                    truth[:, truth_cols.ROLL])
+    rec.phi[:] = attitude.attitude_error(q_ins, q_true[None])
+    truth_end = truth[-1:]
+    labels = list(range(runs)) if run_ids is None else list(run_ids)
+    _check_finite(np.concatenate([rec.x_minus.reshape(runs, -1), batch.x], axis=1)[:, None], truth_end[:, truth_cols.T], labels, "alignment")
+    nav_end = _record(batch.x, truth_end[0, truth_cols.T])[:, None]
+    # free inertial navigation
+    ts.out_every = timing.out_every
+    chunks = []
+    for c in pipeline.stream(batch, timing.navigate_s, chunk_s, workers, truth_stream=ts):
+        _check_finite(c.nav, c.truth[:, truth_cols.T], labels, "navigation")
+        chunks.append(c)
+    return RunResult(truth=np.concatenate([truth_end] + [c.truth for c in chunks]),
+                     nav=np.concatenate([nav_end] + [c.nav for c in chunks], axis=1),
+                     seq=seq, align=rec)
+
+
+def _compiled_alignment(batch, seq, config, block, dtheta, dv, truth, aid_rngs, q_ins, rec):
+    """The per-run task of the shared-gain ErrorStateKF: ``_fine_alignment`` on the
+    sequence's Phi and K, against the reference velocity (and position) at every update."""
+    J, m = len(seq.t), seq.H.shape[0]
+    ref = np.ascontiguousarray(truth[:, [truth_cols.VN, truth_cols.VE, truth_cols.LAT,
+                                         truth_cols.LON]])  # what z compares
+    sig = np.array([config.velocity_sigma] * 2 + [config.position_sigma] * 2)[:m]
+    fb = np.array([seq.layout_f[b].start if config.feedback_biases and b in seq.layout_f else -1
+                   for b in COMPENSATED])
+    Phi, K, H = (np.ascontiguousarray(a) for a in (seq.Phi, seq.K, seq.H))
+
+    def align_run(r):
+        noise = aid_rngs[r].standard_normal((J, m))
+        _fine_alignment(batch.x[r], dtheta, dv, batch.dt, block, *batch._kargs[r],
+                        batch.err_state[r], batch.rngs[r], batch.compensation[r], Phi, K, H, ref,
+                        noise, sig, fb, *batch.vert, q_ins[r], rec.x_minus[r], rec.innovation[r])
+    return align_run
+
+
+def covariance_run(trajectory, spec: ImuSpec, config: alignment.AlignmentConfig, navigate,
+                   step=10.0, align="filter", layout=None, full_at=(), vertical=strapdown.HOLD):
+    """Covariance analysis of the same phases; TRMS counted from the end of the alignment.
+
+    Parameters
+    ----------
+    trajectory : truth.trajectory.Trajectory
+    spec : sensors.imu_errors.ImuSpec
+    config : estimation.alignment.AlignmentConfig
+    navigate : float
+        Navigation duration [s] after the alignment.
+    step : float
+        Covariance step [s].
+    align : {"filter", "independent", "none"}
+        "filter": the fine-alignment filter's closed-loop covariance, cross-covariances with
+        the sensor states kept; "independent": the self-alignment attitude errors taken
+        independent of the biases, as the paper's eq 48 does; "none": no initial errors.
+    layout : errormodel.StateLayout, optional
+    full_at : sequence of float
+        Times [s, from t = 0] at which the full covariance is kept.
+    vertical : ins.strapdown.VerticalChannel
+
+    Returns
+    -------
+    (covariance.CovarianceResult of the navigation phase, alignment.FilterSequence or None)
+    """
+    layout = layout or errormodel.StateLayout.from_spec(spec)
+    seq = None
+    if align == "filter":
+        seq = alignment.filter_sequence(trajectory, layout, spec,
+                                        alignment.initial_covariance(layout, spec, trajectory, config),
+                                        config, vertical)
+        P0 = seq.P_end
+    elif align == "independent":
+        P0 = covariance.initial_covariance(layout, spec, covariance.independent_alignment_sigma(
+            spec, trajectory.lat0, trajectory.C_bn0))
+    elif align == "none":
+        P0 = covariance.initial_covariance(layout, spec)
+    else:
+        raise ValueError(f"unknown alignment option {align!r}")
+    res = covariance.analyse(trajectory, spec, navigate, step, P0=P0, layout=layout,
+                             t_start=config.duration, full_at=full_at, vertical=vertical)
+    return res, seq

@@ -1,0 +1,18 @@
+"""Seeding: one independent, reproducible random stream per run and purpose.
+
+Run i draws everything from ``SeedSequence(seed, spawn_key=(i, IMU_STREAM))`` (IMU errors)
+and ``(i, AIDING_STREAM)`` (aiding noise) -- the children ``SeedSequence(seed).spawn``
+would give -- so a run's numbers depend on its index only, not on the batch it is in, the
+number of workers, or the order batches finish.
+"""
+
+import numpy as np
+
+#: spawn-key purposes of a run's streams
+IMU_STREAM, AIDING_STREAM = 0, 1
+
+
+def run_streams(seed, i):
+    """(imu, aiding) Generators of run i."""
+    return (np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(i, IMU_STREAM))),
+            np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(i, AIDING_STREAM))))

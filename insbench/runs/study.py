@@ -1,0 +1,217 @@
+"""A scenario's whole study: covariance, Monte-Carlo, closed-form index, summary, recording.
+
+Orchestration only: ``run.covariance_run`` (covariance through the same phases),
+``montecarlo`` (the nonlinear batch), ``analysis.index`` (the closed forms, where they
+apply: stationary, no manoeuvre, the section-4 error terms) and ``outputs.recording``
+(which draws what this module hands it).  Table 4: ``runs.table4``.
+"""
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+
+from insbench import units as u
+from insbench.analysis import index, metrics
+from insbench.estimation import alignment
+from insbench.runs import montecarlo, run, storage
+from insbench.scenario import Scenario
+from insbench.timing import whole
+from insbench.truth.motions import after_alignment, table4_motions
+from insbench.truth.trajectory import Trajectory
+
+
+def covariance_trms(sc: Scenario, alignment="filter"):
+    """(TRMS [m], CovarianceResult of the navigation phase, the alignment's FilterSequence)."""
+    res, seq = run.covariance_run(sc.trajectory(), sc.imu_spec(), sc.alignment_config(),
+                                  sc.navigate_s, sc.analysis.covariance_step_s, alignment,
+                                  vertical=sc.vertical())
+    return res.trms, res, seq
+
+
+def index_applies(sc: Scenario):
+    """The closed-form index applies: stationary, no manoeuvre, T >= 24 h (the indices
+    average the Earth-period terms over whole periods)."""
+    m = sc.motion
+    return not (m.speed_kn or m.heading_segments or m.sea_state.roll_deg or m.sea_state.pitch_deg
+                or sc.navigation.duration_h < 24.0)
+
+
+def index_trms(sc: Scenario):
+    """eq (48) RSS eq (58) [m] where it applies (``index_applies``), else None."""
+    if not index_applies(sc):
+        return None
+    return float(index.section4_trms(sc.imu_spec(), sc.site.lat_deg * u.DEG, sc.navigate_s))
+
+
+def trms_curves(sc: Scenario, cres, mc=None):
+    """What the recording's TRMS panel draws, on the covariance epochs ``cres.t``: name ->
+    TRMS [m] over [end of alignment, t]: the covariance's, the Monte-Carlo ensemble's
+    (interpolated onto the covariance epochs it shares) and the index where it applies."""
+    t0 = sc.alignment_config().duration
+    curves = {"covariance": cres.trms_curve}
+    if mc is not None:
+        curves["Monte-Carlo"] = np.interp(cres.t, mc.t + t0, np.sqrt(mc.trms_curve_ms))
+    if index_applies(sc):
+        curves["index eq48+eq58"] = index.section4_trms(sc.imu_spec(), sc.site.lat_deg * u.DEG,
+                                                        np.maximum(cres.t - t0, 1.0))
+    return curves
+
+
+def _summary(sc, cov_m, idx_m, res=None, out=None):
+    summary = {"scenario": sc.name, "sha256": sc.sha256(), "runs": 0,
+               "trms_nmi": {"covariance": cov_m / u.NMI, "monte_carlo": None,
+                            "monte_carlo_stderr": None,
+                            "index": None if idx_m is None else idx_m / u.NMI},
+               "outputs": {}}
+    if res is not None:
+        summary["runs"] = res.n
+        summary["run_ids"] = storage.run_ranges(res.run_ids)
+        summary["trms_nmi"]["monte_carlo"] = res.trms_m / u.NMI
+        summary["trms_nmi"]["monte_carlo_stderr"] = res.trms_stderr_m / u.NMI
+        summary["outputs"] = {k: str(out / f) for k, f in (
+            ("runs", "runs.parquet"), ("envelopes", "envelopes.parquet"),
+            ("scenario", "scenario.yaml"), ("summary", "summary.json"))}
+        _write_summary(out, summary)
+    return summary
+
+
+def _write_summary(out, summary):
+    storage.write_atomic(out / "summary.json",
+                         lambda p: p.write_text(json.dumps(summary, indent=1) + "\n"))
+
+
+class FinishingError(RuntimeError):
+    """A step after the Monte-Carlo (the recording, the report) failed.  The results it draws
+    from are complete on disk; the one-line message says what failed, where the traceback
+    was written, and the command that rebuilds that output alone."""
+
+
+def _finishing(what, out, rebuild, call, kept="the results are complete"):
+    """Run ``call()``, a step that only draws finished results.  Any failure becomes a
+    :class:`FinishingError`; its traceback goes to ``out/<what>-error.txt``."""
+    import traceback
+    try:
+        return call()
+    except (KeyboardInterrupt, FinishingError):
+        raise
+    except Exception as e:
+        log = Path(out) / f"{what}-error.txt"
+        try:
+            log.parent.mkdir(parents=True, exist_ok=True)
+            log.write_text(traceback.format_exc())
+            where = f"traceback in {log}"
+        except OSError:
+            where = "no traceback written"
+        msg = (str(e).strip().splitlines() or [""])[0]
+        raise FinishingError(f"writing the {what} failed ({type(e).__name__}: {msg}; {where}); "
+                             f"{kept}; rebuild the {what} alone with "
+                             f"`{rebuild}`") from None
+
+
+def _record(sc, out, summary, res, cres, seq):
+    """Write ``out/recording.rrd`` (from the MonteCarloResult ``res``) and name it in
+    ``summary.json``."""
+    from insbench.outputs import recording
+
+    def write():
+        path = recording.write(out / "recording.rrd", sc, summary, res, cres, seq,
+                               trms_curves(sc, cres, res))
+        summary["outputs"]["recording"] = str(path)
+        _write_summary(out, summary)
+    _finishing("recording", out, f"insbench record {out}", write)
+
+
+def cluster_for(sc: Scenario, cluster="processes"):
+    """The executor a study of ``sc`` runs on: ``cluster`` as given, except that the default
+    ("processes") gives way to the scenario's own ``analysis.scheduler``."""
+    if cluster == "processes" and sc.analysis.scheduler:
+        return sc.analysis.scheduler
+    return cluster
+
+
+def run_scenarios(scenarios, outs, mc=True, workers=None, cluster="processes", progress=True,
+                  force=False, recording=True):
+    """Covariance, Monte-Carlo (all scenarios' batches on one executor) and index; summaries.
+
+    A recording that cannot be written does not stop the other scenarios; their failures are
+    raised together at the end as one :class:`FinishingError`."""
+    outs = [Path(o) for o in outs]
+    if len(scenarios) == 1:  # the scenario's own analysis settings, unless overridden
+        workers = workers or scenarios[0].analysis.workers
+        cluster = cluster_for(scenarios[0], cluster)
+    workers = workers or os.cpu_count() or 1
+    if mc and cluster not in ("processes", "local"):  # before anything is written
+        montecarlo.check_scheduler(cluster)
+    with montecarlo.held() as jobs:
+        for sc, o in zip(scenarios, outs):
+            jobs.append(montecarlo.prepare_job(sc, o, sc.analysis.workers or workers, force=force)
+                        if mc and sc.analysis.runs > 0 else None)
+        live = [j for j in jobs if j is not None]
+        if live:
+            montecarlo.execute(live, workers, cluster, progress)
+        summaries, failed = [], []
+        for sc, out, job in zip(scenarios, outs, jobs):
+            cov_m, cres, seq = covariance_trms(sc)
+            res = montecarlo.finish_job(job) if job is not None else None
+            s = _summary(sc, cov_m, index_trms(sc), res, out)
+            if recording and sc.outputs.recording and job is not None:
+                try:
+                    _record(sc, out, s, res, cres, seq)
+                except FinishingError as e:
+                    failed.append(str(e))
+            summaries.append(s)
+    if failed:
+        raise FinishingError(failed[0] if len(failed) == 1 else
+                             f"{len(failed)} recordings failed; first: {failed[0]}")
+    return summaries
+
+
+def run_scenario(sc: Scenario, out, mc=True, workers=None, cluster="processes", progress=True,
+                 force=False, recording=True):
+    """Covariance, Monte-Carlo (unless ``mc`` is false or runs = 0), index and the recording;
+    a summary dict."""
+    return run_scenarios([sc], [out], mc, workers, cluster, progress, force, recording)[0]
+
+
+def record(out):
+    """Rebuild ``out/recording.rrd`` from the finished results in ``out`` (no simulation):
+    the scenario stored there, its batch files, and the covariance (recomputed: it is
+    deterministic).  Returns the summary dict."""
+    out = Path(out)
+    if not (out / "scenario.yaml").is_file():  # (the lock would create the folder)
+        raise storage.OutputError(f"{out}: no results here (no scenario.yaml)")
+    with storage.FolderLock(out):
+        sc, res = montecarlo.load_result(out)
+        cov_m, cres, seq = covariance_trms(sc)
+        s = _summary(sc, cov_m, index_trms(sc), res, out)
+        _record(sc, out, s, res, cres, seq)
+    return s
+
+
+def motion_covariance(motion, lat, spec, navigate, step, align="none", align_s=3600.0):
+    """The covariance of a named Table 4 motion (``truth.motions``) after an alignment of
+    ``align_s`` [s] (coarse: 300 s or half of it), a summary dict for ``insbench covariance``.
+
+    lat [rad]; spec: ``ImuSpec``; navigate, step [s]; align: as ``run.covariance_run``.
+    Where the closed forms apply (stationary, alignment errors "none" or "independent")
+    the dict also holds the index eq (51) or eq (48), RSS eq (58).  ValueError (one line)
+    if ``step`` does not divide the durations.
+    """
+    for label, x in (("--hours", navigate), ("--align-hours", align_s)):
+        whole(x, step, label, f"covariance steps (--step-s {step:g} s)")
+    config = alignment.AlignmentConfig(duration=align_s, coarse=min(300.0, align_s / 2))
+    traj = Trajectory(after_alignment(table4_motions(lat)[motion], align_s))
+    res, _ = run.covariance_run(traj, spec, config, navigate, step, align)
+    out = {"motion": motion, "alignment": align, "hours": navigate / u.HOUR,
+           "trms_m": res.trms, "trms_nmi": res.trms / u.NMI,
+           "sigma_north_end_m": float(res.sigma["north"][-1]),
+           "sigma_east_end_m": float(res.sigma["east"][-1]),
+           "cep50_end_m": float(metrics.cep50(res.P_ne[-1])), "states": res.layout.n}
+    if motion == "stationary" and align != "filter":
+        method = "51+58" if align == "none" else "48+58"
+        out["index_nmi"] = float(index.METHODS[method](
+            spec.gyro.bias[0], spec.accel.bias[0], spec.gyro.noise[0], lat, navigate) / u.NMI)
+        out["index"] = "eq51+eq58" if align == "none" else "eq48+eq58"
+    return out

@@ -1,0 +1,125 @@
+"""The Monte-Carlo summarised from its batch files, in memory that does not grow with the runs.
+
+``runs.parquet`` (per run: TRMS, final and maximum radial error), ``envelopes.parquet``
+(per epoch and series: mean, std, RMS and the scenario's percentiles), and the
+:class:`MonteCarloResult` a recording or a report draws.
+"""
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from insbench import units as u
+from insbench.analysis import metrics
+from insbench.runs import storage
+from insbench.runs.storage import OutputError
+from insbench.runs.worker import SERIES
+from insbench.scenario import Scenario
+
+
+@dataclass
+class MonteCarloResult:
+    """A Monte-Carlo summarised.  Histories are decimated, at ``t`` [s from the end of the
+    alignment]; ``shown`` holds the first runs' histories (series, lat, lon, align_phi)."""
+    runs: pd.DataFrame  # per run
+    envelopes: pd.DataFrame  # per epoch and series
+    trms_m: float  # ensemble TRMS
+    trms_stderr_m: float
+    t: np.ndarray
+    truth_lat: np.ndarray
+    truth_lon: np.ndarray
+    align_t: np.ndarray
+    shown: dict
+    trms_curve_ms: np.ndarray  # ensemble mean of each run's squared TRMS curve, per epoch
+
+    @property
+    def n(self):
+        return len(self.runs)
+
+    @property
+    def run_ids(self):
+        return [int(i) for i in self.runs["run"]]
+
+    def envelope(self, series, column):
+        """One envelope column of one series, per epoch."""
+        e = self.envelopes
+        return e.loc[e["series"] == series, column].to_numpy()
+
+
+def summarise(sc: Scenario, out: Path, selected, ident, write=False, shown=5):
+    """Per-run summaries, per-epoch envelopes and what a recording or report draws, from the
+    selected batch files (``storage.select``), in memory that does not grow with the runs.
+
+    Pass 1 reads the batch files memory-mapped, a run at a time: per-run scalars, the
+    first ``shown`` runs' histories, the ensemble TRMS curve (summed in run order).  Pass 2
+    reads each series in epoch chunks of every file, memory-mapped (``storage.CHUNK_BYTES``
+    for all runs at once), for the mean, the standard deviation and the exact percentiles
+    over runs: the same numbers as over all runs at once, whatever the batch split.
+    ``write``: also ``runs.parquet`` and ``envelopes.parquet`` in ``out``.
+    """
+    per_run = {k: [] for k in ("run", "trms", "final_radial", "max_radial")}
+    keep = {k: [] for k in SERIES + ("lat", "lon", "align_phi")}
+    curve = None
+    first = None
+    for path, ids in selected:  # memory-mapped, a run at a time where it is large
+        n_b = len(ids)
+        first = first or {k: np.array(storage.mapped(path, k)) for k in storage.SHARED}
+        for k in per_run:
+            per_run[k].append(np.array(storage.mapped(path, k)[:n_b]))
+        room = min(n_b, shown - sum(len(x) for x in keep["north"]))
+        if room > 0:
+            for k in keep:
+                keep[k].append(np.array(storage.mapped(path, k)[:room]))
+        north, east = storage.mapped(path, "north"), storage.mapped(path, "east")
+        for i in range(n_b):  # in run order: the same sum whatever the split
+            c = metrics.trms_curve(north[i], east[i]) ** 2
+            curve = c if curve is None else curve + c
+        del north, east
+    if first is None:
+        raise OutputError(f"{out}: no finished runs to summarise")
+    runs_df = pd.DataFrame({"run": np.concatenate(per_run["run"]),
+                            "trms_m": np.concatenate(per_run["trms"]),
+                            "final_radial_m": np.concatenate(per_run["final_radial"]),
+                            "max_radial_m": np.concatenate(per_run["max_radial"])})
+    runs_df["trms_nmi"] = runs_df["trms_m"] / u.NMI
+    n = len(runs_df)
+    env_df = pd.concat([_envelope(name, first["t"], selected, n, sc.analysis.percentiles)
+                        for name in SERIES], ignore_index=True)
+    ms = runs_df["trms_m"].to_numpy() ** 2
+    trms = float(np.sqrt(ms.mean()))
+    se = float(0.5 * trms * ms.std(ddof=1) / ms.mean() / np.sqrt(len(ms))) if len(ms) > 1 else np.nan
+    res = MonteCarloResult(runs=runs_df, envelopes=env_df, trms_m=trms, trms_stderr_m=se,
+                           t=first["t"], truth_lat=first["truth_lat"], truth_lon=first["truth_lon"],
+                           align_t=first["align_t"],
+                           shown={k: np.concatenate(v) for k, v in keep.items()},
+                           trms_curve_ms=curve / n)
+    if write:
+        storage.write_atomic(out / "runs.parquet", lambda p: runs_df.to_parquet(p, index=False))
+        storage.write_atomic(out / "envelopes.parquet", lambda p: env_df.to_parquet(p, index=False))
+    return res
+
+
+def _envelope(name, t, selected, n, pct):
+    """Envelope rows of one series: mean, std (ddof 1), RMS and percentiles over the runs."""
+    epochs = len(t)
+    step = max(1, storage.CHUNK_BYTES // (8 * n))
+    cols = {"mean": [], "std": [], "rms": []} | {f"p{p:g}": [] for p in pct}
+    for a in range(0, epochs, step):
+        b = min(epochs, a + step)
+        x = np.empty((n, b - a))
+        r = 0
+        for path, ids in selected:
+            m = storage.mapped(path, name)
+            x[r:r + len(ids)] = m[:len(ids), a:b]
+            r += len(ids)
+            del m  # unmapped: the pages it touched leave this process
+        cols["mean"].append(x.mean(axis=0))
+        cols["std"].append(x.std(axis=0, ddof=1) if n > 1 else np.zeros(b - a))
+        cols["rms"].append(np.sqrt(np.mean(np.square(x), axis=0)))
+        for p, v in zip(pct, np.percentile(x, pct, axis=0)):
+            cols[f"p{p:g}"].append(v)
+    env = {"t_h": t / 3600.0, "series": name}
+    env.update({k: np.concatenate(v) for k, v in cols.items()})
+    return pd.DataFrame(env)

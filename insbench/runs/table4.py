@@ -1,0 +1,150 @@
+"""The paper's Table 4 and Figs 2-5 reproduced: the rows' Monte-Carlo, covariance and index.
+
+``table4`` runs every row with both error sets (all batches on one executor), then
+``table4_report`` rebuilds the rows from the results on disk and the covariance
+(recomputed: it is deterministic), so ``insbench report`` and ``insbench table4`` give the
+same numbers.  The figures' curves are computed here (``index_figure_cases``) and drawn by
+``outputs.figures``; the table is written by ``outputs.tables``.
+"""
+
+import glob
+import os
+from pathlib import Path
+
+import numpy as np
+
+from insbench import paper, units as u
+from insbench.analysis import index
+from insbench.estimation import covariance, errormodel
+from insbench.outputs import figures, tables
+from insbench.runs import montecarlo
+from insbench.runs.study import _finishing, covariance_trms
+from insbench.scenario import load
+from insbench.sensors.imu_errors import ImuSpec
+from insbench.truth.motions import table4_motions
+from insbench.truth.trajectory import Trajectory
+
+SCENARIO_DIR = Path(__file__).resolve().parent.parent.parent / "scenarios"
+ERROR_SETS = ("section4", "all")
+
+
+def table4_scenarios():
+    """[(row, Scenario)] of scenarios/table4, in row order."""
+    files = sorted(glob.glob(str(SCENARIO_DIR / "table4" / "row*.yaml")))
+    return [(int(Path(f).name[3]), load(f)) for f in files]
+
+
+def table4(runs=16, out="results/table4", reports="reports", workers=None, cluster="processes",
+           progress=True, force=False, figures=True):
+    """Every row and both error sets: the Monte-Carlo (all batches on one executor), then the
+    report (``table4_report``: covariance, table, figures).  Returns the rows."""
+    workers = workers or os.cpu_count() or 1
+    if runs > 0:
+        with montecarlo.held() as jobs:
+            for row, base in table4_scenarios():
+                for which in ERROR_SETS:
+                    jobs.append(montecarlo.prepare_job(
+                        base.with_errors_set(which).with_analysis(runs=runs),
+                        Path(out) / f"row{row}_{which}", workers, force=force))
+            montecarlo.execute(jobs, workers, cluster, progress)
+            for job in jobs:
+                montecarlo.finish_job(job)
+    # covariance only: results of an earlier Monte-Carlo must not be mixed in
+    if runs == 0:
+        return table4_report(None, reports, figures)
+    return _finishing("report", out, f"insbench report --results {out} --reports {reports}",
+                      lambda: table4_report(out, reports, figures))
+
+
+def table4_report(results="results/table4", reports="reports", draw=True):
+    """Rows of Table 4 from the results on disk plus the covariance; writes md, csv, PNGs.
+
+    ``results=None``: covariance only."""
+    rep = Path(reports)
+    rep.mkdir(parents=True, exist_ok=True)
+    rows = []
+    for row, base in table4_scenarios():
+        for which in ERROR_SETS:
+            sc, mc = base.with_errors_set(which), None
+            out = None if results is None else Path(results) / f"row{row}_{which}"
+            if out is not None and (out / "scenario.yaml").exists():
+                # each run id counted once, whatever the splits on disk; runs = those found
+                sc, mc = montecarlo.load_result(out, complete=False)
+            cov_m, cres, _ = covariance_trms(sc)
+            published = paper.TABLE4_NMI[row][which == "all"]
+            rows.append({"row": row, "errors": which, "paper_nmi": published,
+                         "covariance_nmi": cov_m / u.NMI,
+                         "monte_carlo_nmi": None if mc is None else mc.trms_m / u.NMI,
+                         "monte_carlo_stderr_nmi": None if mc is None else mc.trms_stderr_m / u.NMI,
+                         "runs": 0 if mc is None else mc.n,
+                         "covariance_vs_paper": cov_m / u.NMI / published - 1.0, "scenario": sc.name})
+            if draw and which == "section4":
+                figures.row_figure(rep / f"table4_row{row}.png",
+                                   f"Table 4 row {row}: {sc.name.replace('table4_', '')}", cres, mc,
+                                   95.0 in sc.analysis.percentiles)
+                if row == 1:
+                    figures.fig5(rep / "fig5_spec_24h.png", cres)
+    values = None
+    if draw:
+        values = {}
+        for case in index_figure_cases():
+            figures.index_figure(rep / case["name"], case)
+            values[case["name"]] = case["at_end"]
+    tables.write_table4(rows, summary_rows(rows), rep, values)
+    return rows
+
+
+def _rms(x):
+    return float(np.sqrt(np.mean(np.square(x))))
+
+
+def summary_rows(rows):
+    """Per error set, the RMS over the rows of the paper's, the covariance's and (when every
+    row has one) the Monte-Carlo's TRMS [nmi]."""
+    out = []
+    for which in ERROR_SETS:
+        sel = [r for r in rows if r["errors"] == which]
+        if sel:
+            mcs = [r["monte_carlo_nmi"] for r in sel if r["monte_carlo_nmi"] is not None]
+            out.append({"errors": which, "paper_nmi": _rms([r["paper_nmi"] for r in sel]),
+                        "covariance_nmi": _rms([r["covariance_nmi"] for r in sel]),
+                        "monte_carlo_nmi": _rms(mcs) if len(mcs) == len(sel) else None})
+    return out
+
+
+def index_figure_cases(lat_deg=paper.LAT_DEG, hours=paper.HOURS, step=60.0):
+    """Figs 2-4: per figure the covariance TRMS against T and the closed-form indices
+    (corrected, and as printed where it differs), stationary, with the paper's Figs 2-4 spec.
+
+    Returns a list of dicts: ``name`` (file), ``title``, ``t_h`` (N,) [h], ``curves``
+    (label -> TRMS [m] on t_h) and ``at_end`` (the values at T [nmi]: covariance, index,
+    printed or None)."""
+    lat, T = lat_deg * u.DEG, hours * u.HOUR
+    traj = Trajectory(table4_motions(lat)["stationary"])
+    spec_text = "0.001 deg/h, 0.001 deg/sqrt(h), 50 ug"
+    fs = paper.FIG_SPEC
+    dw, q, df = fs["gyro_bias_dph"] * u.DPH, fs["arw_dpsh"] * u.DPSH, fs["accel_bias_ug"] * u.UG
+    bias = ImuSpec.from_field_units(gyro_bias_dph=fs["gyro_bias_dph"], accel_bias_ug=fs["accel_bias_ug"])
+    walk = ImuSpec.from_field_units(arw_dpsh=fs["arw_dpsh"])
+    layout = errormodel.StateLayout.from_spec(bias)
+    aligned = covariance.initial_covariance(layout, bias, covariance.independent_alignment_sigma(bias, lat))
+    cases = [
+        ("fig2_eq51.png", "Fig 2: sensor biases only", bias, None,
+         lambda t: index.eq51(dw, df, lat, t), lambda t: index.eq51(dw, df, lat, t, printed=True)),
+        ("fig3_eq48.png", "Fig 3: biases and (independent) alignment errors", bias, aligned,
+         lambda t: index.eq48(dw, df, lat, t), None),
+        ("fig4_eq58.png", "Fig 4: gyro random walk only", walk, None,
+         lambda t: index.eq58(q, lat, t), None),
+    ]
+    out = []
+    for name, title, spec, P0, corrected, printed in cases:
+        res = covariance.analyse(traj, spec, T, step, P0=P0)
+        tt = np.maximum(res.t, step)
+        curves = {"covariance analysis": res.trms_curve,
+                  "performance index (corrected)": corrected(tt)}
+        if printed is not None:
+            curves["performance index as printed"] = printed(tt)
+        out.append(dict(name=name, title=f"{title} ({spec_text})", t_h=res.t / 3600.0, curves=curves,
+                        at_end=dict(covariance=res.trms / u.NMI, index=float(corrected(T)) / u.NMI,
+                                    printed=None if printed is None else float(printed(T)) / u.NMI)))
+    return out

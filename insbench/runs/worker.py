@@ -1,0 +1,63 @@
+"""A worker's task: simulate a batch of a scenario's runs and return (or save) their arrays.
+
+The arrays are what a batch file holds (``storage``): per run the decimated error
+histories of ``SERIES``, the track, the fine alignment's attitude errors every
+``ALIGN_EVERY`` updates, the TRMS and the drawn sensor constants.
+"""
+
+from pathlib import Path
+
+import numpy as np
+
+from insbench.analysis import metrics
+from insbench.ins import strapdown as sd
+from insbench.runs import run as run_mod, storage
+from insbench.runs.seeding import run_streams
+from insbench.scenario import Scenario
+from insbench.sensors import imu_errors as imu_model
+from insbench.truth import trajectory as tr
+
+SERIES = ("north", "east", "radial", "v_N", "v_E", "phi_N", "phi_E", "phi_D")
+ALIGN_EVERY = 10  # alignment updates between stored attitude errors
+
+
+def run_batch(scenario_json, run_ids, threads=1, chunk_s=600.0):
+    """Simulate the runs ``run_ids`` of a scenario (given as JSON); returns a dict of arrays.
+
+    The numbers do not depend on ``threads`` or ``chunk_s`` (the integration chunk)."""
+    sc = Scenario.model_validate_json(scenario_json)
+    traj, spec, config = sc.trajectory(), sc.imu_spec(), sc.alignment_config()
+    streams = [run_streams(sc.analysis.seed, i) for i in run_ids]
+    imu = [s[0] for s in streams]
+    aid = [s[1] for s in streams]
+    errors = imu_model.draw(spec, imu)
+    timing = sc.timing()
+    res = run_mod.align_and_navigate(traj, spec, errors, imu, aid, config, timing, sc.vertical(),
+                                     workers=threads, chunk_s=chunk_s, run_ids=run_ids)
+    e = res.errors()
+    every = timing.decimate
+    phi = e["phi"]
+    hist = dict(north=e["north"], east=e["east"], radial=e["radial"], v_N=e["v_N"], v_E=e["v_E"],
+                phi_N=phi[..., 0], phi_E=phi[..., 1], phi_D=phi[..., 2])
+    hist["lat"], hist["lon"] = res.nav[..., sd.O_LAT], res.nav[..., sd.O_LON]
+    out = {k: np.ascontiguousarray(v[:, ::every]) for k, v in hist.items()}
+    out["t"] = res.truth[::every, tr.T] - config.duration
+    out["truth_lat"], out["truth_lon"] = res.truth[::every, tr.LAT], res.truth[::every, tr.LON]
+    # the fine alignment's attitude errors, every ALIGN_EVERY updates
+    out["align_t"] = res.seq.t[ALIGN_EVERY - 1::ALIGN_EVERY]
+    out["align_phi"] = np.ascontiguousarray(res.align.phi[:, ALIGN_EVERY - 1::ALIGN_EVERY])
+    out["run"] = np.asarray(run_ids, dtype=np.int64)
+    out["trms"] = metrics.trms(e["north"], e["east"])
+    out["final_radial"] = e["radial"][:, -1]
+    out["max_radial"] = e["radial"].max(axis=1)
+    # the run's drawn sensor constants, for analyses conditioned on them
+    out["b_g"], out["b_a"] = errors.b_g, errors.b_a
+    out["K_g"], out["K_a"] = errors.K_g, errors.K_a
+    return out
+
+
+def run_and_save(scenario_json, run_ids, out, ident):
+    """A local worker's task: simulate the runs and save their batch file itself, so that
+    only the run ids travel back to the main process (whose memory then holds no batch)."""
+    storage.save_batch(Path(out), run_batch(scenario_json, run_ids), ident)
+    return run_ids

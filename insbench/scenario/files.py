@@ -1,0 +1,173 @@
+"""Scenario files: read (bounded, ``yaml_reader``), ``extends:`` resolved, validated (``schema``).
+
+Bad input raises :class:`~insbench.scenario.schema.ScenarioError` with one line: the file,
+the field path, what was expected and what was found.  A file may start from another:
+``extends: base.yaml`` (relative to the file) takes the base's content and puts the file's
+own on top (mappings merge key by key; a list or a value replaces).
+"""
+
+import difflib
+import math
+from pathlib import Path
+
+import yaml
+from pydantic import ValidationError
+
+from insbench import units as u
+from insbench.scenario.schema import MAX_LAT_DEG, Scenario, ScenarioError
+
+def _describe(value):
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+_TAGS = ("hold", "turn", "turn_by", "swing", "repeat")
+
+
+def _loc(e):
+    return [x for x in e["loc"] if not (isinstance(x, str) and x in _TAGS)]
+
+
+def _one_line(path, err: ValidationError):
+    """The first problem as one line; an unknown key first, with the near miss if any."""
+    errors = sorted(err.errors(), key=lambda e: e["type"] != "extra_forbidden")
+    e = errors[0]
+    loc = _loc(e)
+    field = ".".join(str(x) for x in loc)
+    extra = f" (and {len(errors) - 1} more)" if len(errors) > 1 else ""
+    if e["type"] == "extra_forbidden":
+        missing = [str(_loc(m)[-1]) for m in errors
+                   if m["type"] == "missing" and _loc(m)[:-1] == loc[:-1]]
+        near = difflib.get_close_matches(str(loc[-1]), missing, n=1)
+        hint = f"; did you mean {near[0]!r}?" if near else " (not in the schema; see `insbench schema`)"
+        return f"{path}: {field}: unknown key{hint}{extra}"
+    msg = e["msg"].replace("Value error, ", "")
+    found = "" if e["type"] in ("missing", "value_error") else f", found {_describe(e.get('input'))}"
+    return f"{path}: {field + ': ' if field else ''}{msg}{found}{extra}"
+
+
+#: ``extends:`` chains at most this long (a row extends a base that may extend another)
+MAX_EXTENDS = 4
+
+
+def _read(path):
+    """The text of a scenario (or base) file; ScenarioError (one line) if unreadable."""
+    from insbench.scenario.yaml_reader import MAX_BYTES
+    p = Path(path)
+    if not p.exists():
+        raise ScenarioError(f"{path}: no such file")
+    if not p.is_file():
+        raise ScenarioError(f"{path}: is not a file (a directory?)")
+    try:
+        if p.stat().st_size > MAX_BYTES:
+            raise ScenarioError(f"{path}: larger than {MAX_BYTES // 1024} KiB; not a scenario file")
+        return p.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise ScenarioError(f"{path}: not UTF-8 text (byte {e.start})") from None
+    except OSError as e:
+        raise ScenarioError(f"{path}: cannot read: {e.strerror}") from None
+
+
+def load(path):
+    """Read and validate a scenario file; raise ScenarioError (one line) on any problem."""
+    return loads(_read(path), path)
+
+
+def _parse(text, path):
+    """The mapping of one YAML document (``yaml_reader``: bounded, duplicate keys refused)."""
+    from insbench.scenario import yaml_reader
+    try:
+        data = yaml_reader.load(text)
+    except yaml_reader.YamlLimitError as e:
+        raise ScenarioError(f"{path}: YAML: {e}") from None
+    except yaml.MarkedYAMLError as e:
+        mark = e.problem_mark
+        where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
+        raise ScenarioError(f"{path}: YAML error: {where}{e.problem or e}") from None
+    except (yaml.YAMLError, ValueError) as e:
+        raise ScenarioError(f"{path}: YAML error: {(str(e).splitlines() or [''])[0]}") from None
+    if data is None:
+        raise ScenarioError(f"{path}: empty file, expected a mapping with name, site, errors, ...")
+    if not isinstance(data, dict):
+        raise ScenarioError(f"{path}: (top level): expected a mapping, found a "
+                            f"{type(data).__name__}")
+    _reject_non_finite(data, path, [])
+    return data
+
+
+def _merge(base, over):
+    """``over`` on top of ``base``: mappings merge key by key, anything else is replaced."""
+    out = dict(base)
+    for k, v in over.items():
+        out[k] = _merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
+
+
+def _extended(data, path, chain=()):
+    """Resolve ``extends: FILE`` (relative to the file that says it): the base's content with
+    this file's on top, recursively, at most ``MAX_EXTENDS`` deep and without cycles."""
+    if "extends" not in data:
+        return data
+    ref = data["extends"]
+    if not isinstance(ref, str) or not ref:
+        raise ScenarioError(f"{path}: extends: expected the path of a base scenario file, found "
+                            f"{_describe(ref)}")
+    here = Path(path).parent if path != "<string>" else Path.cwd()
+    base_path = (here / ref).resolve()
+    chain = chain + (Path(path).resolve() if path != "<string>" else path,)
+    if base_path in chain:
+        raise ScenarioError(f"{path}: extends: {ref} extends this file again (a cycle)")
+    if len(chain) > MAX_EXTENDS:
+        raise ScenarioError(f"{path}: extends: more than {MAX_EXTENDS} files deep")
+    try:
+        base = _extended(_parse(_read(base_path), base_path), base_path, chain)
+    except ScenarioError as e:  # name the file that extends, then the base's own problem
+        raise ScenarioError(f"{path}: extends: {e}") from None
+    return _merge(base, {k: v for k, v in data.items() if k != "extends"})
+
+
+def loads(text, path="<string>"):
+    """Parse (``yaml_reader``: bounded, duplicate keys refused), resolve ``extends:``,
+    validate, and check the track stays inside the latitude limit; raise ScenarioError
+    (one line) on any problem."""
+    data = _extended(_parse(text, path), path)
+    try:
+        sc = Scenario.model_validate(data)
+    except ValidationError as e:
+        raise ScenarioError(_one_line(path, e)) from None
+    _check_track(sc, path)
+    return sc
+
+
+#: spacing [s] of the latitude check along the track; at 60 kn the ship moves 0.017 deg in it
+TRACK_CHECK_S = 60.0
+
+
+def _check_track(sc, path):
+    """|lat| <= MAX_LAT_DEG along the whole track (alignment and navigation), not only at
+    the start: the NED mechanization fails near the poles."""
+    if sc.motion.speed_kn == 0.0:
+        return
+    import numpy as np
+    from insbench.truth.trajectory import LAT
+    end = (sc.alignment.duration_h + sc.navigation.duration_h) * u.HOUR
+    times = np.append(np.arange(0.0, end, TRACK_CHECK_S), end)
+    lat = sc.trajectory().at(times, max_step=TRACK_CHECK_S)[:, LAT] / u.DEG
+    over = np.abs(lat) > MAX_LAT_DEG
+    if over.any():
+        k = int(np.argmax(over))
+        raise ScenarioError(f"{path}: motion: the track reaches latitude {lat[k]:.3f} deg at "
+                            f"t = {times[k] / u.HOUR:.1f} h, beyond +-{MAX_LAT_DEG:g} deg "
+                            f"(the NED mechanization divides by cos lat)")
+
+
+def _reject_non_finite(x, path, loc):
+    """YAML's .nan/.inf reach floats; say where, before pydantic's less direct message."""
+    if isinstance(x, dict):
+        for k, v in x.items():
+            _reject_non_finite(v, path, loc + [str(k)])
+    elif isinstance(x, list):
+        for i, v in enumerate(x):
+            _reject_non_finite(v, path, loc + [str(i)])
+    elif isinstance(x, float) and not math.isfinite(x):
+        raise ScenarioError(f"{path}: {'.'.join(loc)}: expected a finite number, found {x}")

@@ -1,0 +1,240 @@
+"""The filter interface: the compiled shared-gain path against the same filter driven through
+the interface, a third party's filter plugged in, outages, timing and the vertical channel."""
+
+import numpy as np
+import pytest
+
+from insbench import scenario, units as u
+from insbench.estimation import alignment, errormodel, measurements
+from insbench.estimation.filters import ErrorStateKF, NavigationFilter, fed_back_mask
+from insbench.ins import strapdown
+from insbench.runs import run, study
+from insbench.sensors import imu_errors
+from insbench.sensors.imu_errors import ImuSpec
+from insbench.timing import Timing, whole
+from insbench.truth import trajectory as truth_cols
+from insbench.truth.motions import after_alignment
+from insbench.truth.trajectory import Trajectory
+
+from conftest import LAT, table4_motions
+
+#: biases and noise ten times the paper's spec, every error the filter can be told of
+SPEC = ImuSpec.from_field_units(gyro_bias_dph=0.011, arw_dpsh=0.0011, accel_bias_ug=300,
+                                vrw_ug_rthz=20)
+#: a quarter-hour alignment at 20 Hz with position aiding and bias feedback: every branch
+#: of the fine alignment (velocity and position models, sensor feedback into the IMU)
+CONFIG = alignment.AlignmentConfig(duration=900.0, coarse=300.0, position_sigma=3.0,
+                                   feedback_biases=True, filter_states=("b_g", "b_a"))
+TIMING = Timing.for_alignment(CONFIG, 0.05, 10.0, 600.0)
+
+
+def _batch(config=CONFIG, timing=TIMING, runs=3, seed=4, motion="stationary", spec=SPEC,
+           errors=None, **kw):
+    ss = np.random.SeedSequence(seed).spawn(runs)
+    imu = [np.random.default_rng(s.spawn(2)[0]) for s in ss]
+    aid = [np.random.default_rng(s.spawn(2)[1]) for s in ss]
+    traj = Trajectory(after_alignment(table4_motions(LAT)[motion], config.duration))
+    errors = imu_errors.draw(spec, imu) if errors is None else errors
+    return run.align_and_navigate(traj, spec, errors, imu, aid, config, timing, workers=1, **kw)
+
+
+class PlainKF(NavigationFilter):
+    """A third party's error-state filter written against the public interface alone
+    (numpy, Joseph form), with no shared gains: driven epoch by epoch."""
+
+    def __init__(self, layout, P0, fed_back):
+        self.layout, self.fed_back = layout, np.asarray(fed_back)
+        self._x, self._P = np.zeros(layout.n), np.array(P0, dtype=float)
+        self.trace = []
+
+    def predict(self, Phi, Qd):
+        self._x = Phi @ self._x
+        self._P = Phi @ self._P @ Phi.T + Qd
+
+    def update(self, z, H, R):
+        nu = z - H @ self._x
+        S = H @ self._P @ H.T + R
+        K = np.linalg.solve(S, H @ self._P).T
+        self._x = self._x + K @ nu
+        IKH = np.eye(self.layout.n) - K @ H
+        self._P = IKH @ self._P @ IKH.T + K @ R @ K.T
+        return nu
+
+    def feedback(self):
+        out = np.where(self.fed_back, self._x, 0.0)
+        self._x[self.fed_back] = 0.0
+        self.trace.append(np.diag(self._P).copy())
+        return out
+
+    @property
+    def x(self):
+        return self._x
+
+    @property
+    def P(self):
+        return self._P
+
+
+@pytest.fixture(scope="module")
+def compiled():
+    return _batch()
+
+
+def _assert_same_run(a, b, atol_phi):
+    """Two runs of the same filter: the alignment's attitude errors (~1e-4 rad; a wrong sign,
+    a missed feedback or a shifted noise draw changes them by their own size) and
+    innovations, and the navigation errors after it (metres, m/s, rad) to atol_phi scaled
+    by the Earth radius (position) and by g (velocity, over a Schuler period)."""
+    np.testing.assert_allclose(a.align.phi, b.align.phi, rtol=0, atol=atol_phi)
+    np.testing.assert_allclose(a.align.innovation, b.align.innovation, rtol=0,
+                               atol=1e-6 * np.abs(a.align.innovation).max())
+    ea, eb = a.errors(), b.errors()
+    for key, scale in (("north", 6.4e6), ("east", 6.4e6), ("v_N", 10.0), ("v_E", 10.0),
+                       ("phi", 1.0)):
+        assert np.max(np.abs(ea[key])) > 100 * atol_phi * scale  # not compared at nothing
+        np.testing.assert_allclose(ea[key], eb[key], rtol=0, atol=atol_phi * scale, err_msg=key)
+
+
+def test_compiled_path_is_the_filter_driven_through_the_interface(compiled):
+    """The compiled shared-gain loop does ErrorStateKF's predict/update/feedback arithmetic on
+    x alone: driving ErrorStateKF objects through the interface (each computing its own P and
+    K) gives the same runs, to rounding (BLAS summation order)."""
+    driven = _batch(filter_factory=ErrorStateKF)
+    assert np.max(np.abs(compiled.align.phi)) > 1e-5  # the errors compared are not nothing
+    _assert_same_run(compiled, driven, atol_phi=1e-11)
+
+
+def test_a_third_party_filter_plugs_in_through_the_interface(compiled):
+    """PlainKF (numpy, no filterpy) behind the interface gives the same runs as insbench's
+    filter, and its covariance after the last update equals the shared sequence's."""
+    made = []
+
+    def factory(layout, P0, fed_back):
+        made.append(PlainKF(layout, P0, fed_back))
+        return made[-1]
+    res = _batch(filter_factory=factory)
+    assert len(made) == 3 and made[0].layout.n == errormodel.N_NAV + 6
+    _assert_same_run(compiled, res, atol_phi=1e-10)
+    np.testing.assert_allclose(made[0].P, compiled.seq.P_f[-1], rtol=1e-8,
+                               atol=1e-12 * np.abs(compiled.seq.P_f[-1]).max())
+
+
+def test_feedback_reaches_the_imu_compensation():
+    """With feedback_biases the estimated biases are subtracted from the IMU: the driven
+    filter's last x of the bias blocks is zero (reset) and runs without feedback differ."""
+    no_fb = alignment.AlignmentConfig(duration=900.0, coarse=300.0, position_sigma=3.0,
+                                      filter_states=("b_g", "b_a"))
+    a = _batch(filter_factory=ErrorStateKF)
+    b = _batch(config=no_fb, filter_factory=ErrorStateKF)
+    lay = a.seq.layout_f
+    assert np.all(b.align.x_minus[:, -1, lay["b_a"]] != 0.0)
+    assert np.max(np.abs(a.align.phi[:, -1] - b.align.phi[:, -1])) > 1e-7
+
+
+def test_outage_gives_no_measurement_and_the_filter_coasts():
+    """An aid inside its outage returns None: no update (innovations NaN exactly there), the
+    filter only predicts (its velocity variance grows through the window) and the next
+    measurement pulls it back down as a direct measurement of it does: P R / (P + R) (the
+    north velocity barely correlated with the east, R the reference's variance)."""
+    lay = alignment.filter_layout(errormodel.StateLayout.from_spec(SPEC), CONFIG)[0]
+    window = (400.0, 500.0)
+    vel = measurements.ReferenceVelocity(lay, CONFIG.velocity_sigma, outages=[window])
+    assert vel.measure(450.0, np.zeros(strapdown.N_STATE), np.zeros(len(truth_cols.TRUTH_COLUMNS)),
+                       np.random.default_rng(0)) is None
+    made = []
+
+    def factory(layout, P0, fed_back):
+        made.append(PlainKF(layout, P0, fed_back))
+        return made[-1]
+    res = _batch(filter_factory=factory, aids=[vel], runs=1)
+    t = res.seq.t
+    inside = (t >= window[0]) & (t < window[1])
+    nu = res.align.innovation[0]
+    assert np.all(np.isnan(nu[inside])) and np.all(np.isfinite(nu[~inside]))
+    var_v = np.array(made[0].trace)[:, errormodel.DVN]
+    k0, k1 = np.flatnonzero(inside)[[0, -1]]
+    assert np.all(np.diff(var_v[k0:k1 + 1]) > 0)
+    R = CONFIG.velocity_sigma**2
+    assert var_v[k1 + 1] == pytest.approx(var_v[k1] * R / (var_v[k1] + R), rel=0.03)
+
+
+def test_aids_need_a_filter_driven_through_the_interface():
+    lay = alignment.filter_layout(errormodel.StateLayout.from_spec(SPEC), CONFIG)[0]
+    with pytest.raises(ValueError, match="filter_factory"):
+        _batch(aids=[measurements.ReferenceVelocity(lay, 0.01)])
+
+
+def test_error_state_kf_checks_its_shapes():
+    lay = errormodel.StateLayout.from_spec(ImuSpec())
+    with pytest.raises(ValueError, match="9 states"):
+        ErrorStateKF(lay, np.eye(8), fed_back_mask(lay))
+
+
+# ------------------------------------------------------------------ timing
+
+def test_whole_multiples():
+    assert whole(3600.0, 0.01, "x") == 360_000
+    assert whole(0.0, 0.1, "x", zero=True) == 0
+    for bad in (3600.005, 0.0, -1.0):
+        with pytest.raises(ValueError, match="x = .* must be a whole number of 0.01 s"):
+            whole(bad, 0.01, "x")
+
+
+def test_timing_counts_and_refusals():
+    t = Timing.from_seconds(0.01, 60.0, 300.0, 1.0, 3600.0, 86400.0, 120.0)
+    assert (t.out_every, t.coarse, t.block, t.n_updates, t.navigate, t.decimate) == (
+        6000, 30_000, 100, 3300, 8_640_000, 2)
+    assert t.align_samples * t.dt == pytest.approx(3600.0)
+    with pytest.raises(ValueError, match="coarse window = 300.5 s"):
+        Timing.from_seconds(0.01, 60.0, 300.5, 1.0, 3600.0, 60.0)
+    with pytest.raises(ValueError, match="alignment duration = 3630 s .* output intervals"):
+        Timing.from_seconds(0.01, 60.0, 300.0, 1.0, 3630.0, 60.0)
+    with pytest.raises(ValueError, match="timing's alignment differs"):
+        _batch(timing=Timing.from_seconds(0.05, 10.0, 300.0, 1.0, 1200.0, 60.0))
+
+
+# ------------------------------------------------------------------ the vertical channel
+
+SCENARIO = """name: vert
+site: {lat_deg: 36.0}
+errors: {preset: paper_section4, additional: {vrw_ug_rthz: 10}}
+navigation: {duration_h: 2%s}
+alignment: {duration_h: 0.25}
+analysis: {covariance_step_s: 10}
+"""
+
+
+def test_vertical_channel_is_a_scenario_field():
+    """``navigation.vertical_channel`` reaches the covariance: held, the height error has no
+    dynamics (sigma 0); damped, velocity random walk drives it; the identity of a scenario
+    that states the default equals the one that omits it."""
+    held = scenario.loads(SCENARIO % "")
+    same = scenario.loads(SCENARIO % ", vertical_channel: hold, vertical_tau_s: 100")
+    damped = scenario.loads(SCENARIO % ", vertical_channel: damped, vertical_tau_s: 50")
+    assert held.vertical() == strapdown.HOLD
+    assert damped.vertical() == strapdown.VerticalChannel(strapdown.VERT_DAMPED, 50.0)
+    assert held.sha256() == same.sha256() and held.run_identity() == same.run_identity()
+    assert damped.sha256() != held.sha256()
+    _, c_held, _ = study.covariance_trms(held)
+    _, c_damped, _ = study.covariance_trms(damped)
+    assert np.all(c_held.sigma["down"] == 0.0)
+    assert c_damped.sigma["down"][-1] > 0.01
+    with pytest.raises(scenario.ScenarioError, match="navigation.vertical_channel"):
+        scenario.loads(SCENARIO % ", vertical_channel: damp")
+
+
+def test_vertical_channel_reaches_the_integrator():
+    """Held: the INS height is the reference height exactly; damped: a vertical accelerometer
+    bias b moves it to the loop's equilibrium, |dh| = b tau^2 (k2 dh = b with k2 = 1/tau^2;
+    the gravity gradient 2 g tau^2 / R is 3e-3 of it), settled after 60 tau."""
+    b = 100 * u.UG
+    spec = ImuSpec(accel=imu_errors.SensorSpec(bias=[0.0, 0.0, b]))
+    errors = imu_errors.ImuErrors.fixed(1, b_a=[0.0, 0.0, b])
+    cfg = alignment.AlignmentConfig(duration=900.0, coarse=300.0)
+    timing = Timing.for_alignment(cfg, 0.05, 10.0, 1800.0)
+    held = _batch(config=cfg, timing=timing, spec=spec, errors=errors, runs=1)
+    damped = _batch(config=cfg, timing=timing, spec=spec, errors=errors, runs=1,
+                    vertical=strapdown.VerticalChannel(strapdown.VERT_DAMPED, 30.0))
+    assert np.all(held.nav[0, :, strapdown.O_H] == held.truth[:, truth_cols.H])
+    dh = damped.nav[0, -1, strapdown.O_H] - damped.truth[-1, truth_cols.H]
+    assert abs(dh) == pytest.approx(b * 30.0**2, rel=0.01)
