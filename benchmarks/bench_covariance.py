@@ -18,7 +18,7 @@ cold_numba_cache()
 import numpy as np  # noqa: E402
 import scipy.linalg  # noqa: E402
 
-from insbench.estimation import covariance as cov, errormodel as em  # noqa: E402
+from insbench.estimation import covariance, errormodel  # noqa: E402
 from insbench.sensors.imu_errors import ImuSpec  # noqa: E402
 from insbench.truth.motions import table4_motions  # noqa: E402
 from insbench.truth.trajectory import Trajectory  # noqa: E402
@@ -31,15 +31,15 @@ SPEC = ImuSpec.from_field_units(
 
 def naive(traj, duration, step):
     """Per step: F and Q, a 2n x 2n expm, P update, all in plain numpy/scipy."""
-    layout = em.StateLayout.from_spec(SPEC)
-    P = cov.initial_covariance(layout, SPEC)
+    layout = errormodel.StateLayout.from_spec(SPEC)
+    P = covariance.initial_covariance(layout, SPEC)
     n_steps = int(duration / step)
-    kin = em.KinematicsStream(traj, step).next(n_steps)
+    kin = errormodel.KinematicsStream(traj, step).next(n_steps)
     n = layout.n
     for k in range(n_steps):
         one = kin.take([k])
-        F = em.system_matrices(layout, one, SPEC)[0]
-        Q = em.process_noise(layout, one, SPEC)[0]
+        F = errormodel.system_matrices(layout, one, SPEC)[0]
+        Q = errormodel.process_noise(layout, one, SPEC)[0]
         M = np.zeros((2 * n, 2 * n))
         M[:n, :n], M[:n, n:], M[n:, n:] = -F, Q, F.T
         E = scipy.linalg.expm(M * step)
@@ -54,13 +54,13 @@ def main():
     args = ap.parse_args()
     duration = args.hours * 3600.0
     motions = table4_motions()
-    fig = {"states": em.StateLayout.from_spec(SPEC).n, "hours": args.hours}
+    fig = {"states": errormodel.StateLayout.from_spec(SPEC).n, "hours": args.hours}
     st = Trajectory(motions["stationary"])
-    _, fig["compile_and_first_call_s"] = timed(cov.analyse, st, SPEC, 3600.0, 60.0)
+    _, fig["compile_and_first_call_s"] = timed(covariance.analyse, st, SPEC, 3600.0, 60.0)
     for name in ("stationary", "10kn_360deg_per_24h"):
         traj = Trajectory(motions[name])
         for step in (10.0, 1.0):
-            res, wall = timed(cov.analyse, traj, SPEC, duration, step)
+            res, wall = timed(covariance.analyse, traj, SPEC, duration, step)
             key = f"{'stationary' if name == 'stationary' else 'moving'}_{int(step)}s"
             fig[f"{key}_wall_s"] = round(wall, 3)
             fig[f"{key}_trms_m"] = float(np.sqrt(np.mean(res.horizontal_ms[1:])))

@@ -12,7 +12,7 @@ from _common import batch_args, emit, peak_rss_mb, timed
 import numpy as np  # noqa: E402
 
 from insbench.ins import pipeline  # noqa: E402
-from insbench.sensors import imu_errors as imu_model  # noqa: E402
+from insbench.sensors import imu_errors  # noqa: E402
 from insbench.truth.ideal_imu import TruthStream  # noqa: E402
 from insbench.truth.motions import table4_motions  # noqa: E402
 from insbench.truth.trajectory import Trajectory  # noqa: E402
@@ -46,13 +46,13 @@ def main():
     _, t_fill = timed(lambda: [rng.standard_normal(out=buf) for _ in range(5)])
 
     # the whole noisy pipeline: biases, ARW and VRW on 6 axes, generated inside the kernel
-    spec = imu_model.ImuSpec.from_field_units(gyro_bias_dph=0.0011, arw_dpsh=0.0011,
+    spec = imu_errors.ImuSpec.from_field_units(gyro_bias_dph=0.0011, arw_dpsh=0.0011,
                                               accel_bias_ug=30, vrw_ug_rthz=10)
     rngs = [np.random.default_rng(q) for q in np.random.SeedSequence(2024).spawn(args.runs)]
     g = [np.random.default_rng(1)]  # its own generator: the timed runs' streams stay untouched
-    list(pipeline.stream(pipeline.Batch(traj, imu_model.draw(spec, g), g, DT, 100), 100 * DT,
+    list(pipeline.stream(pipeline.Batch(traj, imu_errors.draw(spec, g), g, DT, 100), 100 * DT,
                          workers=1))  # compile outside the timing
-    batch = pipeline.Batch(traj, imu_model.draw(spec, rngs), rngs, DT, out_every=100)
+    batch = pipeline.Batch(traj, imu_errors.draw(spec, rngs), rngs, DT, out_every=100)
     sq = []
 
     def consume():

@@ -15,9 +15,9 @@ from _common import emit, timed
 import numpy as np  # noqa: E402
 
 from insbench.analysis import metrics  # noqa: E402
-from insbench.estimation import alignment as al  # noqa: E402
+from insbench.estimation import alignment  # noqa: E402
 from insbench.runs import run  # noqa: E402
-from insbench.sensors import imu_errors as imu_model  # noqa: E402
+from insbench.sensors import imu_errors  # noqa: E402
 from insbench.sensors.imu_errors import ImuSpec  # noqa: E402
 from insbench.timing import Timing  # noqa: E402
 from insbench.truth.motions import after_alignment, table4_motions  # noqa: E402
@@ -31,7 +31,7 @@ def batch(traj, config, runs, hours, seed=1):
     ss = np.random.SeedSequence(seed).spawn(runs)
     imu = [np.random.default_rng(s.spawn(2)[0]) for s in ss]
     aid = [np.random.default_rng(s.spawn(2)[1]) for s in ss]
-    return run.align_and_navigate(traj, SPEC, imu_model.draw(SPEC, imu), imu, aid, config,
+    return run.align_and_navigate(traj, SPEC, imu_errors.draw(SPEC, imu), imu, aid, config,
                                   Timing.for_alignment(config, DT, 1.0, hours * 3600.0))
 
 
@@ -40,7 +40,7 @@ def main():
     ap.add_argument("--runs", type=int, default=16)
     ap.add_argument("--hours", type=float, default=24.0)
     args = ap.parse_args()
-    config = al.AlignmentConfig()
+    config = alignment.AlignmentConfig()
     traj = Trajectory(after_alignment(table4_motions()["stationary"], config.duration))
     batch(traj, config, 2, 0.1)  # compile
     samples = (config.duration + args.hours * 3600.0) / DT

@@ -15,7 +15,7 @@ import numpy as np  # noqa: E402
 
 from insbench import attitude, earth, units  # noqa: E402
 from insbench.ins import strapdown  # noqa: E402
-from insbench.truth import trajectory as tr  # noqa: E402
+from insbench.truth import trajectory  # noqa: E402
 from insbench.truth.ideal_imu import TruthStream  # noqa: E402
 
 LAT = 36 * units.DEG
@@ -60,7 +60,7 @@ def pyins_run(dtheta, dv, x0):
 
 def main():
     args, n = batch_args(dt=DT)
-    traj = tr.Trajectory(tr.MotionProfile(lat=LAT))
+    traj = trajectory.Trajectory(trajectory.MotionProfile(lat=LAT))
     (dtheta, dv, _), t_gen = timed(TruthStream(traj, DT).next, n)
     x0 = strapdown.initial_state(LAT, 0.0, 0.0, [0, 0, 0], [1.0, 0, 0, 0])
     out_every = 6000

@@ -139,10 +139,6 @@ def dcm_to_euler(C):
     return yaw, pitch, roll
 
 
-def quat_to_euler(q):
-    return dcm_to_euler(quat_to_dcm(q))
-
-
 def rotvec_to_quat(rv):
     """Quaternion of the rotation vector rv [rad] (exact, series near zero)."""
     rv = np.asarray(rv, dtype=float)

@@ -109,9 +109,11 @@ def _print_table(title, rows):
 def index(args):
     """The paper's closed-form TRMS indices (corrected, and as printed where they differ)."""
     from insbench import units as u
-    from insbench.analysis import index as ix
-    res = ix.indices(args.gyro_bias_dph * u.DPH, args.accel_bias_ug * u.UG, args.arw_dpsh * u.DPSH,
-                     args.lat_deg * u.DEG, args.hours * u.HOUR)
+    from insbench.analysis import index as closed_forms
+    from insbench.sensors.imu_errors import ImuSpec
+    spec_ = ImuSpec.from_field_units(gyro_bias_dph=args.gyro_bias_dph, arw_dpsh=args.arw_dpsh,
+                                     accel_bias_ug=args.accel_bias_ug)
+    res = closed_forms.indices(spec_, args.lat_deg * u.DEG, args.hours * u.HOUR)
     if args.json:
         print(json.dumps(res))
         return 0
@@ -130,9 +132,9 @@ def index(args):
 def spec(args):
     """Section 4: gyro bias = random walk that meets a TRMS target."""
     from insbench import units as u
-    from insbench.analysis import index as ix
+    from insbench.analysis import index as closed_forms
     try:
-        g, _ = ix.solve_spec(args.target_nmi * u.NMI, args.accel_bias_ug * u.UG,
+        g, _ = closed_forms.solve_spec(args.target_nmi * u.NMI, args.accel_bias_ug * u.UG,
                              args.lat_deg * u.DEG, args.hours * u.HOUR, args.method)
     except ValueError as e:
         _say(f"insbench spec: error: {e}")

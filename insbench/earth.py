@@ -31,7 +31,6 @@ K_SOMIGLIANA = 0.00193185265241  #: Somigliana constant
 M_RATIO = OMEGA_IE**2 * A**2 * B / GM  #: omega^2 a^2 b / GM
 
 #: sidereal day, Schuler and Foucault periods are derived from these in tests.
-EARTH_PERIOD = 2.0 * np.pi / OMEGA_IE  #: sidereal day [s]
 
 
 def radii(lat):

@@ -18,12 +18,10 @@ G0 = 9.80665  #: standard gravity used for "g" units [m/s^2] (BIPM)
 DEG = math.pi / 180.0  #: degree -> rad
 ARCSEC = DEG / 3600.0  #: arc second -> rad
 HOUR = 3600.0  #: hour -> s
-MINUTE = 60.0  #: minute -> s
 DPH = DEG / HOUR  #: deg/h -> rad/s
 DPS = DEG  #: deg/s -> rad/s
 DPSH = DEG / math.sqrt(HOUR)  #: deg/sqrt(h) -> rad/sqrt(s)   (angle random walk)
 UG = 1e-6 * G0  #: micro-g -> m/s^2
-MG = 1e-3 * G0  #: milli-g -> m/s^2
 UG_PER_RTHZ = UG  #: ug/sqrt(Hz) -> (m/s^2)/sqrt(Hz) = m/s/sqrt(s) (velocity random walk)
 PPM = 1e-6  #: part per million -> dimensionless
 KNOT = 1852.0 / 3600.0  #: knot -> m/s

@@ -7,13 +7,13 @@ from scipy import stats
 from insbench import attitude, units as u
 from insbench.analysis import metrics
 from insbench.earth import gravity, OMEGA_IE
-from insbench.estimation import alignment as al, errormodel as em
+from insbench.estimation import alignment, errormodel
 from insbench.ins import pipeline
 from insbench.runs import run
-from insbench.sensors import imu_errors as imu_model
+from insbench.sensors import imu_errors
 from insbench.sensors.imu_errors import ImuSpec
 from insbench.timing import Timing
-from insbench.truth import trajectory as tr
+from insbench.truth import trajectory
 from insbench.truth.ideal_imu import TruthStream
 from insbench.truth.motions import after_alignment
 from insbench.truth.trajectory import MotionProfile, Trajectory
@@ -35,19 +35,19 @@ def _streams(runs, seed):
 
 def _coarse_phi(traj, spec, config, runs=4, seed=0):
     imu, aid = _streams(runs, seed)
-    errors = imu_model.draw(spec, imu)
+    errors = imu_errors.draw(spec, imu)
     batch = pipeline.Batch(traj, errors, imu, 0.01, 100)
     block = int(config.interval / 0.01)
     dtheta, dv, truth = TruthStream(traj, 0.01, block).next(int(config.coarse / 0.01))
     q = run._coarse(batch, dtheta, dv, np.vstack([traj.at([0.0]), truth]), config, aid, block)
-    return attitude.attitude_error(q, attitude.euler_to_quat(*truth[-1, [tr.YAW, tr.PITCH, tr.ROLL]])), errors
+    return attitude.attitude_error(q, attitude.euler_to_quat(*truth[-1, [trajectory.YAW, trajectory.PITCH, trajectory.ROLL]])), errors
 
 
 # ------------------------------------------------------------------ coarse
 
 def test_coarse_analytic_exact_with_perfect_sensors():
     prof = MotionProfile(lat=LAT, heading=37 * u.DEG)
-    phi, _ = _coarse_phi(Trajectory(prof), ImuSpec(), al.AlignmentConfig())
+    phi, _ = _coarse_phi(Trajectory(prof), ImuSpec(), alignment.AlignmentConfig())
     assert np.max(np.abs(phi)) < 1e-10
 
 
@@ -55,8 +55,8 @@ def test_coarse_analytic_error_is_the_linear_equilibrium():
     """phi = A e: phi_N = b_E/g, phi_E = -b_N/g, phi_D = eps_E/(Omega cos L) - tan L b_E/g
     (biases only, heading 0 so body axes are N, E, D); 0.5 % of each value's scale."""
     spec = ImuSpec.from_field_units(gyro_bias_dph=0.011, accel_bias_ug=300)
-    phi, errors = _coarse_phi(Trajectory(MotionProfile(lat=LAT)), spec, al.AlignmentConfig())
-    want = (al.coarse_sensitivity(LAT) @ np.hstack([errors.b_a, errors.b_g]).T).T
+    phi, errors = _coarse_phi(Trajectory(MotionProfile(lat=LAT)), spec, alignment.AlignmentConfig())
+    want = (alignment.coarse_sensitivity(LAT) @ np.hstack([errors.b_a, errors.b_g]).T).T
     assert np.all(np.abs(phi - want) < 0.005 * np.sqrt(np.mean(want**2, axis=0)))
 
 
@@ -64,7 +64,7 @@ def test_coarse_inertial_exact_reference_moving_ship():
     """Inertial-frame alignment, 10 kn with sea state, exact reference velocity, perfect sensors:
     limited only by the first-order rotation of dv in the alpha sums (1e-6 rad)."""
     prof = table4_motions(LAT)["10kn_sea_state"]
-    config = al.AlignmentConfig(method="inertial", coarse=600.0, velocity_sigma=1e-9)
+    config = alignment.AlignmentConfig(method="inertial", coarse=600.0, velocity_sigma=1e-9)
     phi, _ = _coarse_phi(Trajectory(prof), ImuSpec(), config)
     assert np.max(np.abs(phi[:, :2])) < 1e-7 and np.max(np.abs(phi[:, 2])) < 1e-6
 
@@ -74,7 +74,7 @@ def test_coarse_inertial_accuracy_with_noisy_reference():
     Omega T cos L (the turn of gravity in inertial space); both well inside the fine filter's
     prior of 1e-3 and 1e-2 rad."""
     prof = table4_motions(LAT)["10kn_360deg_per_24h"]
-    config = al.AlignmentConfig(method="inertial", coarse=600.0, velocity_sigma=0.05)
+    config = alignment.AlignmentConfig(method="inertial", coarse=600.0, velocity_sigma=0.05)
     phi, _ = _coarse_phi(Trajectory(prof), SPEC, config, runs=8)
     assert np.max(np.abs(phi[:, :2])) < 3e-4 and np.max(np.abs(phi[:, 2])) < 1e-2
 
@@ -84,10 +84,10 @@ def test_coarse_inertial_accuracy_with_noisy_reference():
 @pytest.fixture(scope="module")
 def aligned10():
     """30 runs of a 1 h stationary alignment at heading 0 with the SPEC10 errors."""
-    config = al.AlignmentConfig()
+    config = alignment.AlignmentConfig()
     traj = Trajectory(after_alignment(table4_motions(LAT)["stationary"], config.duration))
     imu, aid = _streams(30, 11)
-    errors = imu_model.draw(SPEC10, imu)
+    errors = imu_errors.draw(SPEC10, imu)
     res = run.align_and_navigate(traj, SPEC10, errors, imu, aid, config,
                                  Timing.for_alignment(config, 0.02, 1.0, 0.0))
     return res, errors, traj, config
@@ -120,8 +120,8 @@ def test_fine_alignment_equilibrium_covariance(aligned10):
     """The same in the covariance: regression coefficients of each attitude error on its
     equilibrium combination are 1 (tilt within 5 %, azimuth 10 %), correlations near 1."""
     _, _, traj, config = aligned10
-    layout = em.StateLayout.from_spec(SPEC10)
-    seq = al.filter_sequence(traj, layout, SPEC10, al.initial_covariance(layout, SPEC10, traj, config),
+    layout = errormodel.StateLayout.from_spec(SPEC10)
+    seq = alignment.filter_sequence(traj, layout, SPEC10, alignment.initial_covariance(layout, SPEC10, traj, config),
                              config)
     P = seq.P_end
     ia, ig = layout["b_a"].start, layout["b_g"].start
@@ -131,10 +131,10 @@ def test_fine_alignment_equilibrium_covariance(aligned10):
     eq[2, ig + 1] = 1 / (OMEGA_IE * np.cos(LAT))
     eq[2, ia + 1] = -np.tan(LAT) / G
     for i, tol, rho_min in ((0, 0.05, 0.999), (1, 0.05, 0.999), (2, 0.10, 0.98)):
-        cov_pe = P[em.PHIN + i] @ eq[i]
+        cov_pe = P[errormodel.PHIN + i] @ eq[i]
         var_e = eq[i] @ P @ eq[i]
         assert abs(cov_pe / var_e - 1) < tol, i
-        assert cov_pe / np.sqrt(var_e * P[em.PHIN + i, em.PHIN + i]) > rho_min, i
+        assert cov_pe / np.sqrt(var_e * P[errormodel.PHIN + i, errormodel.PHIN + i]) > rho_min, i
 
 
 def test_filter_that_estimates_accel_biases_is_pulled_off_the_tilt_equilibrium(aligned10):
@@ -142,12 +142,12 @@ def test_filter_that_estimates_accel_biases_is_pulled_off_the_tilt_equilibrium(a
     the north and down gyro biases along an unobservable direction (phi_E, b_N, eps_N, eps_D)
     = (-1, g, Omega sin L, Omega cos L), and the east tilt ends 28 % off -b_N/g."""
     _, _, traj, _ = aligned10
-    config = al.AlignmentConfig(filter_states=None)
-    layout = em.StateLayout.from_spec(SPEC10)
-    seq = al.filter_sequence(traj, layout, SPEC10, al.initial_covariance(layout, SPEC10, traj, config),
+    config = alignment.AlignmentConfig(filter_states=None)
+    layout = errormodel.StateLayout.from_spec(SPEC10)
+    seq = alignment.filter_sequence(traj, layout, SPEC10, alignment.initial_covariance(layout, SPEC10, traj, config),
                              config)
     v = np.zeros(layout.n)
-    v[em.PHIE], v[layout["b_a"].start] = 1.0, 1.0 / G
+    v[errormodel.PHIE], v[layout["b_a"].start] = 1.0, 1.0 / G
     resid = np.sqrt(v @ seq.P_end @ v) / (SPEC10.accel.bias[0] / G)  # the same on every axis
     assert resid > 0.2
 
@@ -158,12 +158,12 @@ def test_closed_loop_covariance_equals_optimal_filter():
     """Filter modelling every state: the INS-error covariance of the closed loop equals the
     filter's covariance on the navigation block and its cross-covariances (orthogonality of
     the optimal estimate's error), and the prior on the sensor block."""
-    config = al.AlignmentConfig(filter_states=None, duration=900.0)
+    config = alignment.AlignmentConfig(filter_states=None, duration=900.0)
     traj = Trajectory(table4_motions(LAT)["stationary"])
-    layout = em.StateLayout.from_spec(SPEC)
-    P0 = al.initial_covariance(layout, SPEC, traj, config)
-    seq = al.filter_sequence(traj, layout, SPEC, P0, config)
-    P_true, P_f, n = seq.P_end, seq.P_f[-1], em.N_NAV
+    layout = errormodel.StateLayout.from_spec(SPEC)
+    P0 = alignment.initial_covariance(layout, SPEC, traj, config)
+    seq = alignment.filter_sequence(traj, layout, SPEC, P0, config)
+    P_true, P_f, n = seq.P_end, seq.P_f[-1], errormodel.N_NAV
     d = np.sqrt(np.diag(P_f))
     scale = np.outer(d, d) + 1e-300
     assert np.all(np.abs(P_true[:n] - P_f[:n]) <= 1e-6 * scale[:n])
@@ -174,10 +174,10 @@ def test_closed_loop_covariance_equals_optimal_filter():
 @pytest.fixture(scope="module")
 def consistency_runs():
     """100 runs, 30 min alignment, the filter modelling every error state (consistent design)."""
-    config = al.AlignmentConfig(filter_states=None, duration=1800.0)
+    config = alignment.AlignmentConfig(filter_states=None, duration=1800.0)
     traj = Trajectory(table4_motions(LAT)["stationary"])
     imu, aid = _streams(100, 5)
-    errors = imu_model.draw(SPEC10, imu)
+    errors = imu_errors.draw(SPEC10, imu)
     return run.align_and_navigate(traj, SPEC10, errors, imu, aid, config,
                                  Timing.for_alignment(config, 0.05, 1.0, 0.0))
 
@@ -188,7 +188,7 @@ def test_nees_attitude(consistency_runs):
     epoch's, so the per-epoch band is conservative for it)."""
     res = consistency_runs
     N = res.align.phi.shape[0]
-    Pinv = np.linalg.inv(res.seq.P_f[:, em.ATT, em.ATT])
+    Pinv = np.linalg.inv(res.seq.P_f[:, errormodel.ATT, errormodel.ATT])
     nees = np.einsum("rji,jik,rjk->rj", res.align.phi, Pinv, res.align.phi).mean(axis=0)
     lo, hi = stats.chi2.ppf([0.025, 0.975], 3 * N) / N
     epochs = np.arange(299, len(nees), 300)
@@ -209,10 +209,10 @@ def test_normalised_innovations(consistency_runs):
 
 # ------------------------------------------------------------------ Table 4, rows 1 and 2
 
-def _row(name, alignment="filter", config=al.AlignmentConfig()):
+def _row(name, align="filter", config=alignment.AlignmentConfig()):
     traj = Trajectory(after_alignment(table4_motions(LAT)[name], config.duration))
-    res, _ = run.covariance_run(traj, SPEC, config, 86400.0, 10.0, alignment)
-    return metrics.covariance_trms_curve(res.P_ne[:, 0, 0], res.P_ne[:, 1, 1])[-1] / u.NMI
+    res, _ = run.covariance_run(traj, SPEC, config, 86400.0, 10.0, align)
+    return res.trms / u.NMI
 
 
 def test_table4_rows_1_and_2_covariance():
@@ -231,11 +231,11 @@ def test_table4_monte_carlo_against_covariance(name):
     """300 nonlinear runs (10 Hz IMU), 1 h alignment then 24 h free inertial: ensemble TRMS within
     10 % of the covariance TRMS.  The run count makes 10 % at least 3 standard errors of the
     Monte-Carlo estimate (checked from the runs themselves)."""
-    config = al.AlignmentConfig()
+    config = alignment.AlignmentConfig()
     runs = 300
     traj = Trajectory(after_alignment(table4_motions(LAT)[name], config.duration))
     imu, aid = _streams(runs, 2026)
-    errors = imu_model.draw(SPEC, imu)
+    errors = imu_errors.draw(SPEC, imu)
     res = run.align_and_navigate(traj, SPEC, errors, imu, aid, config,
                                  Timing.for_alignment(config, 0.1, 10.0, 86400.0))
     e = res.errors()
@@ -244,5 +244,5 @@ def test_table4_monte_carlo_against_covariance(name):
     se = 0.5 * ms.std(ddof=1) / ms.mean() / np.sqrt(runs)  # relative s.e. of sqrt(mean)
     assert 0.10 >= 3 * se
     c, _ = run.covariance_run(traj, SPEC, config, 86400.0, 10.0)
-    want = metrics.covariance_trms_curve(c.P_ne[:, 0, 0], c.P_ne[:, 1, 1])[-1]
+    want = c.trms
     assert mc == pytest.approx(want, rel=0.10)

@@ -7,11 +7,11 @@ import pytest
 from scipy import stats
 
 from insbench import cli, units as u
-from insbench.analysis import index as ix, metrics
-from insbench.estimation import covariance as cov, errormodel as em
+from insbench.analysis import index
+from insbench.estimation import covariance, errormodel
 from insbench.ins import pipeline
-from insbench.sensors.imu_errors import draw, ImuSpec
-from insbench.truth import trajectory as tr
+from insbench.sensors.imu_errors import draw, ImuSpec, SensorSpec
+from insbench.truth import trajectory
 from insbench.truth.trajectory import Trajectory
 
 from conftest import LAT, table4_motions
@@ -25,7 +25,7 @@ def stationary():
 
 
 def _trms(res):
-    return metrics.covariance_trms_curve(res.P_ne[:, 0, 0], res.P_ne[:, 1, 1])[-1]
+    return res.trms
 
 
 # ------------------------------------------------------------------ discretisation
@@ -35,7 +35,7 @@ def test_van_loan_double_integrator():
     dt, q = 2.5, 0.3
     F = np.array([[0.0, 1.0], [0.0, 0.0]])
     Q = np.diag([0.0, q])
-    Phi, Qd = cov.van_loan(F, Q, dt)
+    Phi, Qd = covariance.van_loan(F, Q, dt)
     np.testing.assert_allclose(Phi, [[1.0, dt], [0.0, 1.0]], rtol=1e-14)
     np.testing.assert_allclose(Qd, q * np.array([[dt**3 / 3, dt**2 / 2], [dt**2 / 2, dt]]), rtol=1e-12)
 
@@ -43,7 +43,7 @@ def test_van_loan_double_integrator():
 def test_van_loan_gauss_markov():
     """First-order Gauss-Markov: Phi = exp(-dt/tau), Q_d = sigma^2 (1 - exp(-2 dt/tau))."""
     tau, sigma, dt = 300.0, 2.0, 45.0
-    Phi, Qd = cov.van_loan(np.array([[-1 / tau]]), np.array([[2 * sigma**2 / tau]]), dt)
+    Phi, Qd = covariance.van_loan(np.array([[-1 / tau]]), np.array([[2 * sigma**2 / tau]]), dt)
     assert Phi[0, 0] == pytest.approx(np.exp(-dt / tau), rel=1e-14)
     assert Qd[0, 0] == pytest.approx(sigma**2 * (1 - np.exp(-2 * dt / tau)), rel=1e-12)
 
@@ -52,7 +52,7 @@ def test_result_does_not_depend_on_the_step(stationary):
     """Exact discretisation: 1 s, 10 s and 60 s steps give the same covariance at common epochs."""
     spec = ImuSpec.from_field_units(gyro_bias_dph=0.0011, arw_dpsh=0.0011, accel_bias_ug=30,
                                     vrw_ug_rthz=20, gyro_gm_dph=0.001, gyro_gm_tau_s=1800)
-    res = {s: cov.analyse(stationary, spec, 6 * 3600.0, step=s) for s in (1.0, 10.0, 60.0)}
+    res = {s: covariance.analyse(stationary, spec, 6 * 3600.0, step=s) for s in (1.0, 10.0, 60.0)}
     ref = res[60.0]
     scale = np.sqrt(np.einsum("kii,kjj->kij", ref.P_ne, ref.P_ne)) + 1e-30  # sqrt(P_ii P_jj)
     for s in (1.0, 10.0):
@@ -70,14 +70,14 @@ def test_psd_and_symmetric_for_48h_all_error_states(stationary):
         gyro_bias_dph=0.0011, arw_dpsh=0.0011, gyro_gm_dph=0.0005, gyro_sf_ppm=5,
         gyro_misalignment_arcsec=3, accel_bias_ug=30, vrw_ug_rthz=10, accel_gm_ug=5,
         accel_sf_ppm=50, accel_misalignment_arcsec=10)
-    res = cov.analyse(stationary, spec, 2 * DAY, step=60.0, check_every=3600.0)
+    res = covariance.analyse(stationary, spec, 2 * DAY, step=60.0, check_every=3600.0)
     assert res.layout.n == 9 + 2 * (3 + 3 + 3 + 6)
     assert len(res.P_full) == 48  # kept (and checked) every hour
     for t, P in res.P_full.items():
         assert np.array_equal(P, P.T)
         d = np.sqrt(np.diag(P))
         live = d > 0  # dh and dv_D are identically zero with the vertical channel held
-        assert not np.any(P[~live]) and list(np.flatnonzero(~live)) == [em.DH, em.DVD]
+        assert not np.any(P[~live]) and list(np.flatnonzero(~live)) == [errormodel.DH, errormodel.DVD]
         lam = np.linalg.eigvalsh(P[np.ix_(live, live)] / np.outer(d[live], d[live]))
         assert lam[0] > -1e-9, (t, lam[0])
 
@@ -85,12 +85,12 @@ def test_psd_and_symmetric_for_48h_all_error_states(stationary):
 def test_health_check_names_time_and_state():
     P = np.diag([1.0, 1.0, 1.0])
     P[0, 1] = P[1, 0] = 1.5  # correlation > 1: not PSD
-    with pytest.raises(cov.NumericalHealthError, match=r"t = 12\.0 s.*state (a|b)"):
-        cov.check_psd(P, 12.0, ["a", "b", "c"])
+    with pytest.raises(covariance.NumericalHealthError, match=r"t = 12\.0 s.*state (a|b)"):
+        covariance.check_psd(P, 12.0, ["a", "b", "c"])
     P = np.eye(3)
     P[2, 2] = np.nan
-    with pytest.raises(cov.NumericalHealthError, match="not finite at t = 3.0 s.*state c"):
-        cov.check_psd(P, 3.0, ["a", "b", "c"])
+    with pytest.raises(covariance.NumericalHealthError, match="not finite at t = 3.0 s.*state c"):
+        covariance.check_psd(P, 3.0, ["a", "b", "c"])
 
 
 # ------------------------------------------------------------------ against the paper's indices
@@ -113,19 +113,19 @@ def test_indices_against_covariance(stationary, name):
     both = ImuSpec.from_field_units(gyro_bias_dph=gb, arw_dpsh=arw, accel_bias_ug=ab)
     walk = ImuSpec.from_field_units(arw_dpsh=arw)
     bias = ImuSpec.from_field_units(gyro_bias_dph=gb, accel_bias_ug=ab)
-    layout = em.StateLayout.from_spec(bias)
-    aligned = cov.initial_covariance(layout, bias, cov.independent_alignment_sigma(bias, LAT))
+    layout = errormodel.StateLayout.from_spec(bias)
+    aligned = covariance.initial_covariance(layout, bias, covariance.independent_alignment_sigma(bias, LAT))
     got = {
-        "eq51+eq58": _trms(cov.analyse(stationary, both, DAY, 60.0)),
-        "eq58": _trms(cov.analyse(stationary, walk, DAY, 60.0)),
-        "eq51": _trms(cov.analyse(stationary, bias, DAY, 60.0)),
-        "eq48": _trms(cov.analyse(stationary, bias, DAY, 60.0, P0=aligned)),
+        "eq51+eq58": _trms(covariance.analyse(stationary, both, DAY, 60.0)),
+        "eq58": _trms(covariance.analyse(stationary, walk, DAY, 60.0)),
+        "eq51": _trms(covariance.analyse(stationary, bias, DAY, 60.0)),
+        "eq48": _trms(covariance.analyse(stationary, bias, DAY, 60.0, P0=aligned)),
     }
     want = {
-        "eq51+eq58": ix.rss(ix.eq51(dw, df, LAT, DAY), ix.eq58(q, LAT, DAY)),
-        "eq58": ix.eq58(q, LAT, DAY),
-        "eq51": ix.eq51(dw, df, LAT, DAY),
-        "eq48": ix.eq48(dw, df, LAT, DAY),
+        "eq51+eq58": index.rss(index.eq51(dw, df, LAT, DAY), index.eq58(q, LAT, DAY)),
+        "eq58": index.eq58(q, LAT, DAY),
+        "eq51": index.eq51(dw, df, LAT, DAY),
+        "eq48": index.eq48(dw, df, LAT, DAY),
     }
     for key in got:
         assert got[key] == pytest.approx(want[key], rel=0.01), key
@@ -136,27 +136,27 @@ def test_eq51_as_printed_is_off():
     with the Figs 2-4 spec (the corrected form is within 1 %, test above)."""
     traj = Trajectory(table4_motions(LAT)["stationary"])
     bias = ImuSpec.from_field_units(gyro_bias_dph=0.001, accel_bias_ug=50)
-    got = _trms(cov.analyse(traj, bias, DAY, 60.0))
-    printed = ix.eq51(0.001 * u.DPH, 50 * u.UG, LAT, DAY, printed=True)
+    got = _trms(covariance.analyse(traj, bias, DAY, 60.0))
+    printed = index.eq51(0.001 * u.DPH, 50 * u.UG, LAT, DAY, printed=True)
     assert abs(printed / got - 1) > 0.03
 
 
 def test_accelerometer_bias_term_alone(stationary):
     """3 df^2 / w_s^4 (two axes) and not 3/2: accelerometer biases alone, 24 h."""
     spec = ImuSpec.from_field_units(accel_bias_ug=50)
-    got = _trms(cov.analyse(stationary, spec, DAY, 60.0))
-    want = ix.eq51(0.0, 50 * u.UG, LAT, DAY)
+    got = _trms(covariance.analyse(stationary, spec, DAY, 60.0))
+    want = index.eq51(0.0, 50 * u.UG, LAT, DAY)
     assert got == pytest.approx(want, rel=0.01)
 
 
 def test_short_time_random_walk(stationary):
     """sigma = g sqrt(Q) t^2.5 / sqrt(20) for t << Schuler period (the paper prints /20)."""
     spec = ImuSpec.from_field_units(arw_dpsh=0.001)
-    res = cov.analyse(stationary, spec, 60.0, step=1.0)
+    res = covariance.analyse(stationary, spec, 60.0, step=1.0)
     t = 60.0
     q = 0.001 * u.DPSH
     # both horizontal axes tilt: each position sigma follows the single-axis law
-    assert res.sigma["north"][-1] == pytest.approx(ix.short_time_arw_sigma(q, LAT, t), rel=0.01)
+    assert res.sigma["north"][-1] == pytest.approx(index.short_time_arw_sigma(q, LAT, t), rel=0.01)
 
 
 # ------------------------------------------------------------------ the spec solver
@@ -164,22 +164,35 @@ def test_short_time_random_walk(stationary):
 def test_spec_solver_reproduces_the_paper():
     """48+58 gives the paper's 0.0011 (30 ug) and 0.00105 (50 ug) at its rounding (0.00005)."""
     for ab, paper in ((30, 0.0011), (50, 0.00105)):
-        g, q = ix.solve_spec(u.NMI, ab * u.UG, LAT, DAY, "48+58")
+        g, q = index.solve_spec(u.NMI, ab * u.UG, LAT, DAY, "48+58")
         assert g / u.DPH == pytest.approx(q / u.DPSH)
         assert round(g / u.DPH / 5e-5) * 5e-5 == pytest.approx(paper)
         # and the solution meets the target exactly
-        assert ix.rss(ix.eq48(g, ab * u.UG, LAT, DAY), ix.eq58(q, LAT, DAY)) == pytest.approx(u.NMI)
+        assert index.rss(index.eq48(g, ab * u.UG, LAT, DAY), index.eq58(q, LAT, DAY)) == pytest.approx(u.NMI)
 
 
 def test_the_text_method_does_not_reproduce_the_paper():
     """What the text says (eqs 51 and 58) gives 0.00115 for 30 ug, not the paper's 0.0011."""
-    g, _ = ix.solve_spec(u.NMI, 30 * u.UG, LAT, DAY, "51+58")
+    g, _ = index.solve_spec(u.NMI, 30 * u.UG, LAT, DAY, "51+58")
     assert round(g / u.DPH / 5e-5) * 5e-5 != pytest.approx(0.0011)
 
 
 def test_spec_solver_refuses_impossible_target():
     with pytest.raises(ValueError, match="accelerometer bias alone"):
-        ix.solve_spec(100.0, 100 * u.UG, LAT, DAY)
+        index.solve_spec(100.0, 100 * u.UG, LAT, DAY)
+
+
+def test_indices_of_a_spec_object():
+    """The indices of an ImuSpec are those of its per-axis values: the spec the solver returns
+    meets the target through ``combined_trms``; a spec whose axes differ is refused (the
+    closed forms assume every axis alike)."""
+    g, q = index.solve_spec(u.NMI, 30 * u.UG, LAT, DAY, "48+58")
+    spec = ImuSpec(gyro=SensorSpec(bias=g, noise=q), accel=SensorSpec(bias=30 * u.UG))
+    assert index.combined_trms(spec, LAT, DAY) == pytest.approx(u.NMI, rel=1e-10)
+    assert index.indices(spec, LAT, DAY)["eq48_rss_eq58_nmi"] == pytest.approx(1.0, rel=1e-10)
+    skewed = ImuSpec(gyro=SensorSpec(bias=[g, g, 2 * g], noise=q))
+    with pytest.raises(ValueError, match="same gyro bias on every axis"):
+        index.combined_trms(skewed, LAT, DAY)
 
 
 # ------------------------------------------------------------------ Monte-Carlo
@@ -199,11 +212,11 @@ def test_covariance_against_monte_carlo(stationary):
     batch = pipeline.Batch(stationary, errors, rngs, 1.0 / rate, out_every=int(rate * 600))
     truth, nav = pipeline.simulate(batch, hours * 3600.0, chunk_s=3600.0)
     err = pipeline.nav_errors(truth, nav)
-    res = cov.analyse(stationary, spec, hours * 3600.0, step=60.0)
+    res = covariance.analyse(stationary, spec, hours * 3600.0, step=60.0)
     alpha = 1e-3 / 6
     lo, hi = stats.chi2.ppf([alpha / 2, 1 - alpha / 2], runs)
     for hour in (2, 4, 6):
-        i = np.searchsorted(truth[:, tr.T], hour * 3600.0)
+        i = np.searchsorted(truth[:, trajectory.T], hour * 3600.0)
         k = np.searchsorted(res.t, hour * 3600.0)
         for axis, j in (("north", 0), ("east", 1)):
             ratio = np.sum(err[axis][:, i] ** 2) / res.P_ne[k, j, j]
@@ -220,7 +233,7 @@ def test_cli_index_json(capsys):
                 "eq51_nmi_as_printed"):
         assert key in out
     assert out["eq48_rss_eq58_nmi"] == pytest.approx(
-        ix.rss(ix.eq48(0.0011 * u.DPH, 30 * u.UG, LAT, DAY), ix.eq58(0.0011 * u.DPSH, LAT, DAY)) / u.NMI)
+        index.rss(index.eq48(0.0011 * u.DPH, 30 * u.UG, LAT, DAY), index.eq58(0.0011 * u.DPSH, LAT, DAY)) / u.NMI)
 
 
 def test_cli_spec_json(capsys):
@@ -262,13 +275,13 @@ def test_block_van_loan_equals_full(stationary):
     spec = ImuSpec.from_field_units(
         gyro_bias_dph=0.0011, arw_dpsh=0.0011, gyro_gm_dph=0.0005, gyro_sf_ppm=5,
         accel_bias_ug=30, vrw_ug_rthz=10, accel_gm_ug=5, accel_misalignment_arcsec=10)
-    layout = em.StateLayout.from_spec(spec)
+    layout = errormodel.StateLayout.from_spec(spec)
     traj = Trajectory(table4_motions(LAT)["10kn_sea_state"])
-    kin = em.KinematicsStream(traj, 10.0).next(5)
-    F = em.system_matrices(layout, kin, spec)
-    Q = em.process_noise(layout, kin, spec)
-    Phi, Qd = cov.van_loan(F, Q, 10.0)
-    Phi_b, Qd_b = cov.van_loan_blocks(F, Q, 10.0, layout.driven)
+    kin = errormodel.KinematicsStream(traj, 10.0).next(5)
+    F = errormodel.system_matrices(layout, kin, spec)
+    Q = errormodel.process_noise(layout, kin, spec)
+    Phi, Qd = covariance.van_loan(F, Q, 10.0)
+    Phi_b, Qd_b = covariance.van_loan_blocks(F, Q, 10.0, layout.driven)
     np.testing.assert_allclose(Phi_b, Phi, rtol=1e-12, atol=1e-12)  # entries up to g dt ~ 100
     # relative to sqrt(Qd_ii Qd_jj); the constants' Qd is zero in theory, rounding in the
     # full Van Loan leaves ~1e-12 of the largest variance there
@@ -279,7 +292,7 @@ def test_block_van_loan_equals_full(stationary):
 
 def test_layout_has_only_the_states_the_spec_needs():
     spec = ImuSpec.from_field_units(gyro_bias_dph=0.001, accel_sf_ppm=20)
-    layout = em.StateLayout.from_spec(spec)
+    layout = errormodel.StateLayout.from_spec(spec)
     assert [b[0] for b in layout.blocks] == ["b_g", "sf_a"]
     assert layout.n == 15 and layout.names[9:] == ["b_g_x", "b_g_y", "b_g_z",
                                                    "sf_a_x", "sf_a_y", "sf_a_z"]

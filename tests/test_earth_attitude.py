@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from insbench import attitude as att, earth
+from insbench import attitude, earth
 
 
 def test_radii_at_equator_and_pole():
@@ -77,35 +77,35 @@ def _scipy(yaw, pitch, roll):
 def test_euler_dcm_quat_against_scipy():
     y, p, r = ANGLES.T
     R = _scipy(y, p, r)
-    np.testing.assert_allclose(att.euler_to_dcm(y, p, r), R.as_matrix(), atol=1e-14)
-    q = att.euler_to_quat(y, p, r)
+    np.testing.assert_allclose(attitude.euler_to_dcm(y, p, r), R.as_matrix(), atol=1e-14)
+    q = attitude.euler_to_quat(y, p, r)
     qs = R.as_quat()[:, [3, 0, 1, 2]]
     np.testing.assert_allclose(q * np.sign(q[:, :1]), qs * np.sign(qs[:, :1]), atol=1e-14)
-    np.testing.assert_allclose(att.quat_to_dcm(q), R.as_matrix(), atol=1e-14)
-    q2 = att.dcm_to_quat(R.as_matrix())
+    np.testing.assert_allclose(attitude.quat_to_dcm(q), R.as_matrix(), atol=1e-14)
+    q2 = attitude.dcm_to_quat(R.as_matrix())
     np.testing.assert_allclose(q2, qs * np.sign(qs[:, :1]), atol=1e-13)
-    y2, p2, r2 = att.dcm_to_euler(R.as_matrix())
+    y2, p2, r2 = attitude.dcm_to_euler(R.as_matrix())
     np.testing.assert_allclose(np.column_stack([y2, p2, r2]), R.as_euler("ZYX"), atol=1e-12)
 
 
 def test_rotvec_and_product_against_scipy():
     rv = rng.normal(size=(200, 3)) * np.array([[1.0], [1e-3], [1e-7], [3.0]] * 50)
-    q = att.rotvec_to_quat(rv)
+    q = attitude.rotvec_to_quat(rv)
     qs = Rotation.from_rotvec(rv).as_quat()[:, [3, 0, 1, 2]]
     np.testing.assert_allclose(q, qs, atol=1e-15)
-    np.testing.assert_allclose(att.quat_to_rotvec(q), Rotation.from_quat(qs[:, [1, 2, 3, 0]]).as_rotvec(),
+    np.testing.assert_allclose(attitude.quat_to_rotvec(q), Rotation.from_quat(qs[:, [1, 2, 3, 0]]).as_rotvec(),
                                atol=1e-13)
     a, b = Rotation.random(50, random_state=1), Rotation.random(50, random_state=2)
     qa, qb = a.as_quat()[:, [3, 0, 1, 2]], b.as_quat()[:, [3, 0, 1, 2]]
-    np.testing.assert_allclose(att.quat_to_dcm(att.quat_mult(qa, qb)), (a * b).as_matrix(), atol=1e-14)
+    np.testing.assert_allclose(attitude.quat_to_dcm(attitude.quat_mult(qa, qb)), (a * b).as_matrix(), atol=1e-14)
 
 
 def test_attitude_error_convention():
     """C_computed = (I - [phi x]) C_true to first order; correction removes it exactly."""
-    q_true = att.euler_to_quat(0.3, 0.1, -0.2)
+    q_true = attitude.euler_to_quat(0.3, 0.1, -0.2)
     phi = np.array([2e-5, -1e-5, 3e-4])
-    C_comp = (np.eye(3) - att.skew(phi)) @ att.quat_to_dcm(q_true)
-    q_comp = att.dcm_to_quat(C_comp)
-    np.testing.assert_allclose(att.attitude_error(q_comp, q_true), phi, rtol=0, atol=1e-7)
-    q_fixed = att.apply_attitude_correction(q_comp, att.attitude_error(q_comp, q_true))
-    np.testing.assert_allclose(att.attitude_error(q_fixed, q_true), 0.0, atol=1e-15)
+    C_comp = (np.eye(3) - attitude.skew(phi)) @ attitude.quat_to_dcm(q_true)
+    q_comp = attitude.dcm_to_quat(C_comp)
+    np.testing.assert_allclose(attitude.attitude_error(q_comp, q_true), phi, rtol=0, atol=1e-7)
+    q_fixed = attitude.apply_attitude_correction(q_comp, attitude.attitude_error(q_comp, q_true))
+    np.testing.assert_allclose(attitude.attitude_error(q_fixed, q_true), 0.0, atol=1e-15)

@@ -13,9 +13,9 @@ import pandas as pd
 import pytest
 
 from insbench import scenario
-from insbench.estimation import alignment as al, covariance as cov
+from insbench.estimation import alignment, covariance
 from insbench.runs import montecarlo, run, worker
-from insbench.sensors import imu_errors as imu_model
+from insbench.sensors import imu_errors
 from insbench.timing import Timing
 from insbench.truth.motions import after_alignment
 from insbench.truth.trajectory import Trajectory
@@ -236,12 +236,12 @@ def test_numbers_do_not_depend_on_the_chunk_size(tmp_path):
 
 
 def test_non_finite_state_stops_the_run_with_time_and_run():
-    config = al.AlignmentConfig(duration=600.0)
+    config = alignment.AlignmentConfig(duration=600.0)
     traj = Trajectory(after_alignment(table4_motions(LAT)["stationary"], config.duration))
-    spec = imu_model.ImuSpec.from_field_units(gyro_bias_dph=0.001)
-    errors = imu_model.ImuErrors.fixed(2, b_g=[[0.0, 0.0, 0.0], [0.0, np.nan, 0.0]])
+    spec = imu_errors.ImuSpec.from_field_units(gyro_bias_dph=0.001)
+    errors = imu_errors.ImuErrors.fixed(2, b_g=[[0.0, 0.0, 0.0], [0.0, np.nan, 0.0]])
     rngs = [np.random.default_rng(i) for i in range(4)]
-    with pytest.raises(cov.NumericalHealthError, match=r"run 8: non-finite alignment state at t = 600"):
+    with pytest.raises(covariance.NumericalHealthError, match=r"run 8: non-finite alignment state at t = 600"):
         run.align_and_navigate(traj, spec, errors, rngs[:2], rngs[2:], config,
                                  Timing.for_alignment(config, 0.1, 1.0, 600.0), run_ids=[7, 8])
 

@@ -10,7 +10,7 @@ import pytest
 from scipy import stats
 
 from insbench import units as u
-from insbench.sensors import imu_errors as im
+from insbench.sensors import imu_errors
 
 P = 1e-4
 DT = 0.01
@@ -22,12 +22,12 @@ def chi2_bounds(dof):
 
 def noise_only(spec, n, seed=1):
     rng = np.random.default_rng(seed)
-    err = im.ImuErrors.fixed(1, spec=spec)
+    err = imu_errors.ImuErrors.fixed(1, spec=spec)
     z = np.zeros((n, 3))
-    return im.corrupt(z, z, DT, err, 0, rng)[:2]
+    return imu_errors.corrupt(z, z, DT, err, 0, rng)[:2]
 
 
-SPEC = im.ImuSpec.from_field_units(arw_dpsh=0.0011, vrw_ug_rthz=30.0)
+SPEC = imu_errors.ImuSpec.from_field_units(arw_dpsh=0.0011, vrw_ug_rthz=30.0)
 N_ARW = 0.0011 * u.DPSH
 N_VRW = 30.0 * u.UG_PER_RTHZ
 
@@ -64,16 +64,16 @@ def test_random_walk_spectral_density_is_flat_at_N2(sensor, N):
 def test_gauss_markov_variance_and_correlation_time():
     """Across R independent runs: Var m(t) = sigma^2, corr(m(t), m(t + tau)) = 1/e."""
     sigma, tau, R = 0.003 * u.DPH, 50.0, 4000
-    spec = im.ImuSpec(gyro=im.SensorSpec(gm_sigma=sigma, gm_tau=tau))
+    spec = imu_errors.ImuSpec(gyro=imu_errors.SensorSpec(gm_sigma=sigma, gm_tau=tau))
     rngs = [np.random.default_rng(s) for s in np.random.SeedSequence(3).spawn(R)]
-    err = im.draw(spec, rngs)
+    err = imu_errors.draw(spec, rngs)
     z = np.zeros((int(tau / DT), 3))
     m0, m1, inc = np.empty((R, 3)), np.empty((R, 3)), np.empty((R, 3))
     for r in range(R):
-        st = im.initial_state(err, r)
-        im.corrupt(z[:1000], z[:1000], DT, err, r, rngs[r], st)  # 10 s in
+        st = imu_errors.initial_state(err, r)
+        imu_errors.corrupt(z[:1000], z[:1000], DT, err, r, rngs[r], st)  # 10 s in
         m0[r] = st[:3]
-        out, _, _ = im.corrupt(z, z, DT, err, r, rngs[r], st)
+        out, _, _ = imu_errors.corrupt(z, z, DT, err, r, rngs[r], st)
         m1[r] = st[:3]
         inc[r] = out.sum(axis=0)
     lo, hi = chi2_bounds(R)
@@ -88,11 +88,11 @@ def test_gauss_markov_variance_and_correlation_time():
 
 
 def test_random_constants_are_drawn_with_their_sigmas():
-    spec = im.ImuSpec.from_field_units(gyro_bias_dph=0.0011, accel_bias_ug=30, gyro_sf_ppm=5,
+    spec = imu_errors.ImuSpec.from_field_units(gyro_bias_dph=0.0011, accel_bias_ug=30, gyro_sf_ppm=5,
                                        gyro_misalignment_arcsec=3, accel_sf_ppm=40,
                                        accel_misalignment_arcsec=20)
     R = 3000
-    err = im.draw(spec, [np.random.default_rng(s) for s in np.random.SeedSequence(4).spawn(R)])
+    err = imu_errors.draw(spec, [np.random.default_rng(s) for s in np.random.SeedSequence(4).spawn(R)])
     lo, hi = chi2_bounds(3 * R)
     checks = [(err.b_g, 0.0011 * u.DPH), (err.b_a, 30 * u.UG),
               (np.diagonal(err.K_g, axis1=1, axis2=2) - 1, 5e-6),
@@ -105,30 +105,30 @@ def test_random_constants_are_drawn_with_their_sigmas():
 
 def test_bias_scale_factor_misalignment_act_on_increments():
     K = np.eye(3) + np.array([[10e-6, 2e-6, 0], [0, -5e-6, 0], [1e-6, 0, 0]])
-    err = im.ImuErrors.fixed(1, b_g=[1e-7, 0, -2e-7], K_g=K)
+    err = imu_errors.ImuErrors.fixed(1, b_g=[1e-7, 0, -2e-7], K_g=K)
     dth = np.random.default_rng(0).normal(size=(100, 3)) * 1e-3
-    out, _, _ = im.corrupt(dth, dth, DT, err, 0, np.random.default_rng(0))
+    out, _, _ = imu_errors.corrupt(dth, dth, DT, err, 0, np.random.default_rng(0))
     np.testing.assert_allclose(out, dth @ K.T + np.array([1e-7, 0, -2e-7]) * DT, rtol=0, atol=1e-19)
 
 
 def test_quantisation_carries_the_residual():
     q = 0.5 * u.ARCSEC
-    spec = im.ImuSpec(gyro=im.SensorSpec(quantum=q))
-    err = im.ImuErrors.fixed(1, spec=spec)
+    spec = imu_errors.ImuSpec(gyro=imu_errors.SensorSpec(quantum=q))
+    err = imu_errors.ImuErrors.fixed(1, spec=spec)
     dth = np.full((100000, 3), 7.3e-5 * DT) * np.array([1.0, -0.3, 2.2])
-    out, _, st = im.corrupt(dth, dth, DT, err, 0, np.random.default_rng(0))
+    out, _, st = imu_errors.corrupt(dth, dth, DT, err, 0, np.random.default_rng(0))
     assert np.all(np.abs(np.round(out / q) * q - out) < 1e-18)  # whole quanta
     err_sum = np.cumsum(out - dth, axis=0)
     assert np.max(np.abs(err_sum)) <= 0.5 * q * (1 + 1e-9)  # never more than half a quantum
 
 
 def test_corruption_is_chunk_invariant():
-    spec = im.ImuSpec.from_field_units(arw_dpsh=0.01, vrw_ug_rthz=10, gyro_gm_dph=0.01,
+    spec = imu_errors.ImuSpec.from_field_units(arw_dpsh=0.01, vrw_ug_rthz=10, gyro_gm_dph=0.01,
                                        accel_gm_ug=5, accel_quantum_mps=1e-6)
-    err = im.draw(spec, [np.random.default_rng(9)])
+    err = imu_errors.draw(spec, [np.random.default_rng(9)])
     x = np.random.default_rng(1).normal(size=(5000, 3)) * 1e-3
-    one = im.corrupt(x, x, DT, err, 0, np.random.default_rng(5))
-    rng, st = np.random.default_rng(5), im.initial_state(err, 0)
-    parts = [im.corrupt(x[a:b], x[a:b], DT, err, 0, rng, st) for a, b in [(0, 7), (7, 3000), (3000, 5000)]]
+    one = imu_errors.corrupt(x, x, DT, err, 0, np.random.default_rng(5))
+    rng, st = np.random.default_rng(5), imu_errors.initial_state(err, 0)
+    parts = [imu_errors.corrupt(x[a:b], x[a:b], DT, err, 0, rng, st) for a, b in [(0, 7), (7, 3000), (3000, 5000)]]
     np.testing.assert_array_equal(one[0], np.concatenate([p[0] for p in parts]))
     np.testing.assert_array_equal(one[1], np.concatenate([p[1] for p in parts]))

@@ -13,11 +13,11 @@ coupling term or a mis-scaled sensor column shows up as a mismatch of order 100 
 import numpy as np
 
 from insbench import units as u
-from insbench.estimation import covariance as cov, errormodel as em
+from insbench.estimation import covariance, errormodel
 from insbench.ins import pipeline, strapdown
-from insbench.sensors import imu_errors as imu_model
+from insbench.sensors import imu_errors
 from insbench.sensors.imu_errors import ImuErrors, ImuSpec
-from insbench.truth import trajectory as tr
+from insbench.truth import trajectory
 from insbench.truth.ideal_imu import TruthStream
 from insbench.truth.trajectory import Trajectory
 
@@ -36,9 +36,9 @@ def _nonlinear(traj, errors, rate_hz, duration, out_s, vertical=strapdown.HOLD):
 
 def _linear_ne(t, x, truth):
     """North/east [m] and phi from linear states x (N+1, n, r), at the truth epochs t[1:]."""
-    T = em.position_to_metres(truth[:, tr.LAT], truth[:, tr.H])
-    pos = np.einsum("kij,kjr->kir", T, x[1:, em.POS])
-    return pos[:, 0].T, pos[:, 1].T, np.moveaxis(x[1:, em.ATT], 1, 2).transpose(1, 0, 2), pos[:, 2].T
+    T = errormodel.position_to_metres(truth[:, trajectory.LAT], truth[:, trajectory.H])
+    pos = np.einsum("kij,kjr->kir", T, x[1:, errormodel.POS])
+    return pos[:, 0].T, pos[:, 1].T, np.moveaxis(x[1:, errormodel.ATT], 1, 2).transpose(1, 0, 2), pos[:, 2].T
 
 
 def _assert_close(name, nonlin, lin, frac=0.01):
@@ -61,12 +61,12 @@ def test_each_horizontal_bias_axis_stationary(lat):
     errors = ImuErrors.fixed(5, b_g=cases[:, :3], b_a=cases[:, 3:])
     traj = Trajectory(table4_motions(lat)["stationary"])
     err, truth = _nonlinear(traj, errors, 10.0, DAY, 10.0)
-    spec = ImuSpec(gyro=imu_model.SensorSpec(bias=b_g), accel=imu_model.SensorSpec(bias=b_a))
-    layout = em.StateLayout.from_spec(spec)
+    spec = ImuSpec(gyro=imu_errors.SensorSpec(bias=b_g), accel=imu_errors.SensorSpec(bias=b_a))
+    layout = errormodel.StateLayout.from_spec(spec)
     x0 = np.zeros((layout.n, 5))
     x0[layout["b_g"].start:layout["b_g"].start + 3, :3] = np.eye(3) * b_g
     x0[layout["b_a"].start:layout["b_a"].start + 2, 3:] = np.eye(2) * b_a
-    t, x = cov.propagate_errors(traj, layout, spec, x0, DAY, step=10.0)
+    t, x = covariance.propagate_errors(traj, layout, spec, x0, DAY, step=10.0)
     north, east, phi, _ = _linear_ne(t, x, truth)
     for r, label in enumerate(["gyro x", "gyro y", "gyro z", "accel x", "accel y"]):
         _assert_close(f"{label} north", err["north"][r], north[r])
@@ -82,11 +82,11 @@ def test_vertical_accel_bias_damped_loop(lat):
     traj = Trajectory(table4_motions(lat)["stationary"])
     damped = strapdown.VerticalChannel(strapdown.VERT_DAMPED, 100.0)
     err, truth = _nonlinear(traj, errors, 10.0, 6 * 3600.0, 10.0, damped)
-    spec = ImuSpec(accel=imu_model.SensorSpec(bias=b_a))
-    layout = em.StateLayout.from_spec(spec)
+    spec = ImuSpec(accel=imu_errors.SensorSpec(bias=b_a))
+    layout = errormodel.StateLayout.from_spec(spec)
     x0 = np.zeros((layout.n, 1))
     x0[layout["b_a"].start + 2] = b_a
-    t, x = cov.propagate_errors(traj, layout, spec, x0, 6 * 3600.0, step=10.0,
+    t, x = covariance.propagate_errors(traj, layout, spec, x0, 6 * 3600.0, step=10.0,
                                 vertical=damped)
     _, _, _, down = _linear_ne(t, x, truth)
     _assert_close("down", err["down"][0], down[0])
@@ -100,18 +100,18 @@ def test_gyro_scale_factor_during_turns(lat):
     errors = ImuErrors.fixed(1, K_g=K)
     traj = Trajectory(table4_motions(lat)["turn90_every_2h"])
     err, truth = _nonlinear(traj, errors, 50.0, DAY, 10.0)
-    spec = ImuSpec(gyro=imu_model.SensorSpec(scale_factor=sf))
-    layout = em.StateLayout.from_spec(spec)
+    spec = ImuSpec(gyro=imu_errors.SensorSpec(scale_factor=sf))
+    layout = errormodel.StateLayout.from_spec(spec)
     x0 = np.zeros((layout.n, 1))
     x0[layout["sf_g"].start + 2] = sf
-    t, x = cov.propagate_errors(traj, layout, spec, x0, DAY, step=10.0, sub_dt=0.02)
+    t, x = covariance.propagate_errors(traj, layout, spec, x0, DAY, step=10.0, sub_dt=0.02)
     north, east, phi, _ = _linear_ne(t, x, truth)
     _assert_close("north", err["north"][0], north[0])
     _assert_close("east", err["east"][0], east[0])
     _assert_close("heading", err["phi"][0, :, 2], phi[0, :, 2])
     # each 90 deg turn adds -sf * pi/2 to phi_D (computed heading turns 1 + sf as far; in the
     # 10 s around a turn the Earth-rate coupling changes phi by ~Omega * 10 s, i.e. 7e-4 relative)
-    t_rec = truth[:, tr.T]
+    t_rec = truth[:, trajectory.T]
     turn_s = 90.0 / 13.0
     for k in range(1, 12):
         start = k * 7200.0 + (k - 1) * turn_s
@@ -128,21 +128,21 @@ def test_angle_random_walk_realisation(lat):
     spec = ImuSpec.from_field_units(arw_dpsh=0.003)
     traj = Trajectory(table4_motions(lat)["stationary"])
     stream = TruthStream(traj, dt, out_every=int(step * rate))
-    errors = imu_model.draw(spec, [np.random.default_rng(7)])
+    errors = imu_errors.draw(spec, [np.random.default_rng(7)])
     rng = np.random.default_rng(11)
     n = int(duration * rate)
     dtheta, dv, truth = stream.next(n)
-    mt, mv, _ = imu_model.corrupt(dtheta, dv, dt, errors, 0, rng)
+    mt, mv, _ = imu_errors.corrupt(dtheta, dv, dt, errors, 0, rng)
     x = strapdown.initial_state(traj.lat0, traj.lon0, traj.h0, np.zeros(3),
                                 np.array([1.0, 0, 0, 0]))
     out = np.empty((strapdown.n_records(0, n, int(step * rate)), strapdown.N_OUT))
     strapdown.integrate(x, mt, mv, dt, int(step * rate), out)
     err = pipeline.nav_errors(truth, out[None])
     # drive the linear model with the gyro noise increments resolved in n (C_bn = I here)
-    layout = em.StateLayout.from_spec(spec)
+    layout = errormodel.StateLayout.from_spec(spec)
     inputs = np.zeros((int(duration / step), layout.n))
-    inputs[:, em.ATT] = -(mt - dtheta).reshape(-1, int(step * rate), 3).sum(axis=1)
-    t, xl = cov.propagate_errors(traj, layout, spec, np.zeros(layout.n), duration, step, inputs)
+    inputs[:, errormodel.ATT] = -(mt - dtheta).reshape(-1, int(step * rate), 3).sum(axis=1)
+    t, xl = covariance.propagate_errors(traj, layout, spec, np.zeros(layout.n), duration, step, inputs)
     north, east, phi, _ = _linear_ne(t, xl[:, :, None], truth)
     _assert_close("north", err["north"][0], north[0])
     _assert_close("east", err["east"][0], east[0])

@@ -74,7 +74,3 @@ def test_cep50_elliptic_against_samples():
 
 def test_cep50_degenerate_line():
     assert metrics.cep50(np.diag([0.0, 4.0])) == pytest.approx(2 * 0.6744897501960817)
-
-
-def test_nmi():
-    assert metrics.to_nmi(1852.0) == 1.0

@@ -36,8 +36,8 @@ def test_every_number_in_the_schema_is_bounded_and_strings_are_bounded():
     schema = scenario.json_schema()
     fields = list(_numeric_fields(schema))
     found = {(m, n) for m, n, _ in fields}  # the walk reaches nested models, lists and optionals
-    assert {("ErrorTerms", "gyro_bias_dph"), ("Sine", "period_s"), ("Analysis", "percentiles"),
-            ("Analysis", "workers"), ("Repeat", "count"), ("Site", "lat_deg")} <= found
+    assert {("ErrorTerms", "gyro_bias_dph"), ("SineTerm", "period_s"), ("Analysis", "percentiles"),
+            ("Analysis", "workers"), ("RepeatSegment", "count"), ("Site", "lat_deg")} <= found
     for model, name, c in fields:
         assert "minimum" in c or "exclusiveMinimum" in c, (model, name)
         assert "maximum" in c or "exclusiveMaximum" in c, (model, name)

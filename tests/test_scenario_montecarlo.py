@@ -9,7 +9,7 @@ import pytest
 from scipy import stats
 
 from insbench import cli, scenario, units as u
-from insbench.estimation import errormodel as em
+from insbench.estimation import errormodel
 from insbench.runs import montecarlo, run, storage, table4
 from insbench.truth.motions import after_alignment
 
@@ -217,14 +217,14 @@ def test_monte_carlo_conditioned_on_the_drawn_biases_ci(ci_runs):
     row, sc, res, d, t, c, hours, align = ci_runs
     n = len(d["north"])
     layout = c.layout
-    s_idx = np.arange(em.N_NAV, layout.n)
+    s_idx = np.arange(errormodel.N_NAV, layout.n)
     s = _sensor_values(layout, d)
     alpha = 1e-3 / 3
     lo, hi = stats.chi2.ppf([alpha / 2, 1 - alpha / 2], 2 * n)
     for hour in hours:
         P = c.P_full[align + hour * 3600.0]
         # (dlat, dlon) -> metres north, east (rows 2 and 3 stay at the site)
-        Tm = em.position_to_metres(sc.site.lat_deg * u.DEG, sc.site.height_m)[:2, :2]
+        Tm = errormodel.position_to_metres(sc.site.lat_deg * u.DEG, sc.site.height_m)[:2, :2]
         Pps = Tm @ P[:2][:, s_idx]
         Pss = P[np.ix_(s_idx, s_idx)]
         gain = Pps @ np.linalg.inv(Pss)

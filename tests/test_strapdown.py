@@ -19,24 +19,24 @@ from scipy import optimize
 from conftest import table4_motions, LAT
 from insbench import earth, units as u
 from insbench.ins import pipeline, strapdown
-from insbench.sensors import imu_errors as imu_model
-from insbench.truth import trajectory as tr
+from insbench.sensors import imu_errors
+from insbench.truth import trajectory
 
 DAY = 86400.0
 
 
 def run(profile, errors=None, dt=0.01, duration=DAY, out_every=None, chunk_s=3600.0, rngs=None,
         **kw):
-    errors = errors or imu_model.ImuErrors.fixed(1)
+    errors = errors or imu_errors.ImuErrors.fixed(1)
     out_every = out_every or int(round(60.0 / dt))
     rngs = rngs or [np.random.default_rng(r) for r in range(errors.runs)]
-    batch = pipeline.Batch(tr.Trajectory(profile), errors, rngs, dt, out_every=out_every, **kw)
+    batch = pipeline.Batch(trajectory.Trajectory(profile), errors, rngs, dt, out_every=out_every, **kw)
     truth, nav = pipeline.simulate(batch, duration, chunk_s=chunk_s)
     return truth, nav, pipeline.nav_errors(truth, nav)
 
 
 def test_perfect_sensors_stationary_24h_100hz():
-    _, _, e = run(tr.MotionProfile(lat=LAT))
+    _, _, e = run(trajectory.MotionProfile(lat=LAT))
     assert np.max(e["radial"]) < 0.01
     # attitude round trip: integrating the exact increments reproduces the truth
     assert np.max(np.abs(e["phi"])) < 1e-8
@@ -53,13 +53,13 @@ def test_perfect_sensors_table4_motions_24h_100hz(name):
 
 def test_chunking_is_bit_identical():
     prof = table4_motions()["10kn_sea_state"]
-    spec = imu_model.ImuSpec.from_field_units(gyro_bias_dph=0.01, arw_dpsh=0.003, accel_bias_ug=50,
+    spec = imu_errors.ImuSpec.from_field_units(gyro_bias_dph=0.01, arw_dpsh=0.003, accel_bias_ug=50,
                                               vrw_ug_rthz=20, gyro_gm_dph=0.002, gyro_gm_tau_s=300,
                                               gyro_sf_ppm=5, accel_misalignment_arcsec=10)
 
     def go(chunk_s):
         rngs = [np.random.default_rng(s) for s in np.random.SeedSequence(5).spawn(3)]
-        return run(prof, imu_model.draw(spec, rngs), dt=0.01, duration=1200.0, out_every=7,
+        return run(prof, imu_errors.draw(spec, rngs), dt=0.01, duration=1200.0, out_every=7,
                    chunk_s=chunk_s, rngs=rngs)[1]
 
     np.testing.assert_array_equal(go(1200.0), go(13.37))
@@ -93,9 +93,9 @@ def test_accelerometer_bias_schuler(axis):
     """
     b = np.zeros(3)
     b[axis] = 100 * u.UG
-    truth, _, e = run(tr.MotionProfile(lat=LAT), imu_model.ImuErrors.fixed(1, b_a=b), dt=0.1,
+    truth, _, e = run(trajectory.MotionProfile(lat=LAT), imu_errors.ImuErrors.fixed(1, b_a=b), dt=0.1,
                       out_every=100)
-    t = truth[:, tr.T]
+    t = truth[:, trajectory.T]
     z = e["north"][0] + 1j * e["east"][0]
     ws = earth.schuler_omega(LAT)
     wf = earth.OMEGA_IE * np.sin(LAT)
@@ -122,9 +122,9 @@ def test_accelerometer_bias_schuler(axis):
 
 def test_east_gyro_bias_24h_latitude_oscillation():
     eps = 0.01 * u.DPH
-    truth, _, e = run(tr.MotionProfile(lat=LAT), imu_model.ImuErrors.fixed(1, b_g=[0, eps, 0]),
+    truth, _, e = run(trajectory.MotionProfile(lat=LAT), imu_errors.ImuErrors.fixed(1, b_g=[0, eps, 0]),
                       dt=0.1, out_every=600)
-    t = truth[:, tr.T]
+    t = truth[:, trajectory.T]
     W = earth.OMEGA_IE
     c, res = _fit(t, e["dlat"][0], _basis(t, [np.sin(W * t), 1 - np.cos(W * t)]))
     assert c[0] == pytest.approx(-eps / W, rel=0.03)
@@ -136,9 +136,9 @@ def test_north_and_up_gyro_bias_longitude_drift(axis):
     eps = 0.01 * u.DPH
     b = np.zeros(3)
     b[axis] = eps
-    truth, _, e = run(tr.MotionProfile(lat=LAT), imu_model.ImuErrors.fixed(1, b_g=b),
+    truth, _, e = run(trajectory.MotionProfile(lat=LAT), imu_errors.ImuErrors.fixed(1, b_g=b),
                       dt=0.1, out_every=600)
-    t = truth[:, tr.T]
+    t = truth[:, trajectory.T]
     W = earth.OMEGA_IE
     c, res = _fit(t, e["dlon"][0], _basis(t, [t, np.sin(W * t), 1 - np.cos(W * t)]))
     e_N, e_U = (eps, 0.0) if axis == 0 else (0.0, -eps)  # z gyro points down
@@ -150,12 +150,12 @@ def test_north_and_up_gyro_bias_longitude_drift(axis):
 def test_shared_generator_is_refused():
     g = np.random.default_rng(1)
     with pytest.raises(ValueError, match="own Generator"):
-        pipeline.Batch(tr.Trajectory(tr.MotionProfile(lat=LAT)), imu_model.ImuErrors.fixed(2), [g, g], 0.1)
+        pipeline.Batch(trajectory.Trajectory(trajectory.MotionProfile(lat=LAT)), imu_errors.ImuErrors.fixed(2), [g, g], 0.1)
 
 
 def test_vertical_channel_modes():
-    prof = tr.MotionProfile(lat=LAT)
-    errs = imu_model.ImuErrors.fixed(1, b_a=[0, 0, 10 * u.UG])
+    prof = trajectory.MotionProfile(lat=LAT)
+    errs = imu_errors.ImuErrors.fixed(1, b_a=[0, 0, 10 * u.UG])
     # free: unstable with time constant sqrt(R / 2g); damped and held stay bounded
     _, _, e_f = run(prof, errs, dt=0.1, duration=7200.0, out_every=100,
                     vertical=strapdown.VerticalChannel(strapdown.VERT_FREE))
@@ -175,11 +175,11 @@ def test_vertical_channel_modes():
 def test_correction_interface_removes_errors():
     x = strapdown.initial_state(LAT, 0.1, 0.0, [1.0, 2.0, 0.0], [1.0, 0.0, 0.0, 0.0])
     ref = x.copy()
-    from insbench import attitude as att
-    x[strapdown.Q] = att.quat_normalize(att.quat_mult(att.rotvec_to_quat([0, 0, -1e-3]), x[strapdown.Q]))
+    from insbench import attitude
+    x[strapdown.Q] = attitude.quat_normalize(attitude.quat_mult(attitude.rotvec_to_quat([0, 0, -1e-3]), x[strapdown.Q]))
     x[strapdown.V] += [0.1, -0.2, 0.0]
     x[strapdown.LAT] += 1e-6
-    phi = att.attitude_error(x[strapdown.Q], ref[strapdown.Q])
+    phi = attitude.attitude_error(x[strapdown.Q], ref[strapdown.Q])
     strapdown.correct(x, dphi=phi, dv=[0.1, -0.2, 0.0], dpos=[1e-6, 0.0, 0.0])
     np.testing.assert_allclose(x[strapdown.Q], ref[strapdown.Q], atol=1e-15)
     np.testing.assert_allclose(x[strapdown.V], ref[strapdown.V], atol=1e-15)

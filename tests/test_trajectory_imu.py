@@ -4,51 +4,51 @@ import numpy as np
 import pytest
 from scipy import integrate, optimize
 
-from insbench import attitude as att, earth, units as u
-from insbench.truth import trajectory as tr
+from insbench import attitude, earth, units as u
+from insbench.truth import trajectory
 from insbench.truth.ideal_imu import TruthStream
 
 LAT = 36 * u.DEG
 
 
 def test_segments_compile_to_continuous_pieces():
-    traj = tr.Trajectory(tr.MotionProfile(lat=LAT, heading=0.1, heading_segments=(
-        tr.Repeat((tr.Hold(100.0), tr.TurnBy(-90 * u.DEG, 13 * u.DEG)), 3),
-        tr.Swing(30 * u.DEG, 800.0, 1000.0))))
+    traj = trajectory.Trajectory(trajectory.MotionProfile(lat=LAT, heading=0.1, heading_segments=(
+        trajectory.Repeat((trajectory.Hold(100.0), trajectory.TurnBy(-90 * u.DEG, 13 * u.DEG)), 3),
+        trajectory.Swing(30 * u.DEG, 800.0, 1000.0))))
     p = traj.heading_pieces
     assert np.all(p[1:, 0] == p[:-1, 1])  # contiguous
     turn = 90 / 13
     assert p[1, 1] - p[1, 0] == pytest.approx(turn)
     t_swing = 3 * (100 + turn)
-    yaw = traj.at(np.array([t_swing, t_swing + 200.0, t_swing + 600.0, t_swing + 800.0]))[:, tr.YAW]
+    yaw = traj.at(np.array([t_swing, t_swing + 200.0, t_swing + 600.0, t_swing + 800.0]))[:, trajectory.YAW]
     base = 0.1 - 3 * np.pi / 2
     np.testing.assert_allclose(yaw, base + np.radians([0, 30, -30, 0]), atol=1e-12)
 
 
 def test_rhumb_line_east_keeps_latitude():
     s, t = 10 * u.KNOT, 3600.0
-    truth = tr.Trajectory(tr.MotionProfile(lat=LAT, heading=np.pi / 2, speed=s)).at([t])[0]
-    assert truth[tr.LAT] == pytest.approx(LAT, abs=1e-15)
+    truth = trajectory.Trajectory(trajectory.MotionProfile(lat=LAT, heading=np.pi / 2, speed=s)).at([t])[0]
+    assert truth[trajectory.LAT] == pytest.approx(LAT, abs=1e-15)
     R_E = earth.radii(LAT)[1]
-    assert truth[tr.LON] == pytest.approx(s * t / (R_E * np.cos(LAT)), rel=1e-12)
+    assert truth[trajectory.LON] == pytest.approx(s * t / (R_E * np.cos(LAT)), rel=1e-12)
 
 
 def test_meridian_arc_north():
     """Sailing north for 24 h covers a meridian arc of length s t (quadrature of R_N)."""
     s, t = 10 * u.KNOT, 86400.0
-    lat = tr.Trajectory(tr.MotionProfile(lat=LAT, speed=s)).at([t], max_step=10.0)[0, tr.LAT]
+    lat = trajectory.Trajectory(trajectory.MotionProfile(lat=LAT, speed=s)).at([t], max_step=10.0)[0, trajectory.LAT]
     arc = lambda L: integrate.quad(lambda x: earth.radii(x)[0], LAT, L, epsabs=1e-9)[0] - s * t
     assert lat == pytest.approx(optimize.brentq(arc, LAT, LAT + 0.1, xtol=1e-15), abs=2e-12)
 
 
 # --- increments against finite differences of the truth, integrated by quad ---
 
-PROFILE = tr.MotionProfile(
+PROFILE = trajectory.MotionProfile(
     lat=LAT, heading=0.3, speed=10 * u.KNOT,
-    heading_segments=(tr.Hold(5.003), tr.TurnBy(90 * u.DEG, 13 * u.DEG)),
-    speed_segments=(tr.Hold(7.0), tr.Accelerate(2 * u.KNOT, 20.0)),
-    sea=tr.SeaState(roll=(tr.Sinusoid(5 * u.DEG, 10.0),), pitch=(tr.Sinusoid(2 * u.DEG, 7.0, 0.4),),
-                    heave=(tr.Sinusoid(1.0, 8.0, 1.0),)))
+    heading_segments=(trajectory.Hold(5.003), trajectory.TurnBy(90 * u.DEG, 13 * u.DEG)),
+    speed_segments=(trajectory.Hold(7.0), trajectory.Accelerate(2 * u.KNOT, 20.0)),
+    sea=trajectory.SeaState(roll=(trajectory.Sinusoid(5 * u.DEG, 10.0),), pitch=(trajectory.Sinusoid(2 * u.DEG, 7.0, 0.4),),
+                    heave=(trajectory.Sinusoid(1.0, 8.0, 1.0),)))
 
 
 BREAKS = (5.003, 5.003 + 90 / 13, 7.0)  # where PROFILE's rates jump
@@ -67,15 +67,15 @@ def _rates_by_differences(traj, t, eps=1e-5):
     off = np.array([-eps, 0.0, eps]) if side == 0 else side * np.array([0.0, eps, 2 * eps])
     w = np.array([-0.5, 0.0, 0.5]) if side == 0 else side * np.array([-1.5, 2.0, -0.5])
     order = np.argsort(off)
-    rec = np.empty((3, len(tr.TRUTH_COLUMNS)))
+    rec = np.empty((3, len(trajectory.TRUTH_COLUMNS)))
     rec[order] = traj.at(t + off[order], max_step=0.05)
-    C = att.euler_to_dcm(rec[:, tr.YAW], rec[:, tr.PITCH], rec[:, tr.ROLL])
+    C = attitude.euler_to_dcm(rec[:, trajectory.YAW], rec[:, trajectory.PITCH], rec[:, trajectory.ROLL])
     i0 = 1 if side == 0 else 0  # the stencil point at t
     W = C[i0].T @ np.tensordot(w, C, axes=1) / eps  # [omega_nb_b x]
     w_nb = np.array([W[2, 1], W[0, 2], W[1, 0]])
-    lat, h, v = rec[i0, tr.LAT], rec[i0, tr.H], rec[i0, tr.VN:tr.VD + 1]
+    lat, h, v = rec[i0, trajectory.LAT], rec[i0, trajectory.H], rec[i0, trajectory.VN:trajectory.VD + 1]
     w_ie, w_en = earth.omega_ie_n(lat), earth.omega_en_n(lat, h, v)
-    vdot = w @ rec[:, tr.VN:tr.VD + 1] / eps
+    vdot = w @ rec[:, trajectory.VN:trajectory.VD + 1] / eps
     f_n = vdot + np.cross(2 * w_ie + w_en, v) - np.array([0, 0, earth.gravity(lat, h)])
     return np.concatenate([w_nb + C[i0].T @ (w_ie + w_en), C[i0].T @ f_n])
 
@@ -84,7 +84,7 @@ def _rates_by_differences(traj, t, eps=1e-5):
 def test_increments_match_quadrature_of_differenced_truth(k):
     """Sample intervals of 10 ms, including those holding the turn's start (5.003 s) and end."""
     dt = 0.01
-    traj = tr.Trajectory(PROFILE)
+    traj = trajectory.Trajectory(PROFILE)
     dtheta, dv, _ = TruthStream(traj, dt).next(k + 1)
     a, b = k * dt, (k + 1) * dt
     pts = [p for p in BREAKS if a < p < b]
@@ -97,7 +97,7 @@ def test_increments_match_quadrature_of_differenced_truth(k):
 
 
 def test_truth_records_do_not_depend_on_chunking():
-    traj = tr.Trajectory(PROFILE)
+    traj = trajectory.Trajectory(PROFILE)
     one = TruthStream(traj, 0.01, out_every=7)
     d1, v1, t1 = one.next(3000)
     many = TruthStream(traj, 0.01, out_every=7)
@@ -105,7 +105,7 @@ def test_truth_records_do_not_depend_on_chunking():
     np.testing.assert_array_equal(d1, np.concatenate([p[0] for p in parts]))
     np.testing.assert_array_equal(v1, np.concatenate([p[1] for p in parts]))
     np.testing.assert_array_equal(t1, np.concatenate([p[2] for p in parts]))
-    assert t1[0, tr.T] == pytest.approx(0.07)
+    assert t1[0, trajectory.T] == pytest.approx(0.07)
 
 
 # --- the compiled fast paths against plain numpy evaluations ---
@@ -120,13 +120,13 @@ def test_trigonometry_near_an_anchor_is_within_rounding():
         out = np.empty((d.size, 2))
         tab = np.array([[x_a, np.sin(x_a), np.cos(x_a)]])
         for i in range(d.size):
-            out[i, 0], out[i, 1] = tr._sincos_at(tab, 0, x_a + d[i])
+            out[i, 0], out[i, 1] = trajectory._sincos_at(tab, 0, x_a + d[i])
             tab[0] = [x_a, np.sin(x_a), np.cos(x_a)]  # back to the anchor under test
         return out
 
     rng = np.random.default_rng(7)
     for x_a in rng.uniform(-7.0, 7.0, 50):
-        d = np.concatenate([rng.uniform(-tr.NEAR, tr.NEAR, 500), [3 * tr.NEAR, -0.5]])
+        d = np.concatenate([rng.uniform(-trajectory.NEAR, trajectory.NEAR, 500), [3 * trajectory.NEAR, -0.5]])
         got = near(x_a, d)
         # four products and three sums, each rounded once: about 1 ulp of 1
         np.testing.assert_allclose(got[:, 0], np.sin(x_a + d), rtol=0, atol=np.spacing(1.0))
@@ -148,7 +148,7 @@ def _reference_increments(lat_a, t_a, t_b, psi, psi_dot, speed, h):
         a = speed * psi_dot * np.array([-np.sin(yaw), np.cos(yaw), 0.0])
         lat = lat_a + (tn - t_a) * v[0] / (earth.radii(lat_a)[0] + h)
         w_ie, w_en = earth.omega_ie_n(lat), earth.omega_en_n(lat, h, v)
-        C = att.euler_to_dcm(yaw, 0.0, 0.0)
+        C = attitude.euler_to_dcm(yaw, 0.0, 0.0)
         f_n = a + np.cross(2 * w_ie + w_en, v) - np.array([0.0, 0.0, earth.gravity(lat, h)])
         dtheta += hw * (C.T @ (w_ie + w_en) + np.array([0.0, 0.0, psi_dot]))
         dv += hw * (C.T @ f_n)
@@ -165,14 +165,14 @@ def test_late_increments_match_plain_numpy(label, t_first):
     1e-17 rad (dtheta <= 2.3e-3 rad, ulp 4e-19) leaves room for a few roundings.
     """
     dt, s, psi0, rate, t_turn = 0.01, 10 * u.KNOT, 0.3, 13 * u.DEG, 72000.0
-    traj = tr.Trajectory(tr.MotionProfile(lat=LAT, heading=psi0, speed=s, heading_segments=(
-        tr.Hold(t_turn), tr.TurnBy(90 * u.DEG, 13 * u.DEG))))
+    traj = trajectory.Trajectory(trajectory.MotionProfile(lat=LAT, heading=psi0, speed=s, heading_segments=(
+        trajectory.Hold(t_turn), trajectory.TurnBy(90 * u.DEG, 13 * u.DEG))))
     k0 = int(round(t_first / dt))
     ts = TruthStream(traj, dt, out_every=k0)
     ts.next(k0)  # truth at the end of sample k0 - 1 = the start of sample k0
     ts.out_every = 1
     dtheta, dv, truth = ts.next(40)
-    lat_start = np.concatenate([[np.nan], truth[:-1, tr.LAT]])
+    lat_start = np.concatenate([[np.nan], truth[:-1, trajectory.LAT]])
     in_turn = label == "turn"
     psi = (lambda t: psi0 + rate * (t - t_turn)) if in_turn else (lambda t: psi0)
     for k in range(1, 40):

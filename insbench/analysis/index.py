@@ -16,7 +16,7 @@ Table 2 over whole Earth periods, Schuler terms averaged):
 * eq (58), angle random walk alone: 3 sqrt(Q) R sqrt(T/6) = R sqrt(3 Q T / 2).
 
 Misprints of the printed paper (derivations and evidence in ``docs/error-model.md``;
-each is checked against ``insbench.covariance`` in ``tests/test_covariance.py``):
+each is checked against ``insbench.estimation.covariance`` in ``tests/test_covariance.py``):
 
 * eq (51) prints the accelerometer term as (3/2) df^2/w_s^4: that is one axis of
   eqs (49)-(50); both axes give 3 df^2/w_s^4.  ``eq51_as_printed`` keeps the
@@ -90,20 +90,26 @@ def _same_on_every_axis(x, what):
     return float(x[0])
 
 
-def section4_trms(spec, lat, T):
-    """The paper's combined index, eq (48) RSS eq (58) [m], of an ``ImuSpec``.
+def combined_trms(spec, lat, T, method="48+58"):
+    """A combined index of ``METHODS`` [m] of an ``ImuSpec``; the default, eq (48) RSS eq (58),
+    is the paper's section-4 index.
 
     spec: its gyro bias [rad/s], gyro noise (ARW) [rad/sqrt(s)] and accelerometer bias
     [m/s^2], the same on every axis (ValueError otherwise); lat [rad]; T [s] (scalar or
     array).  The other error terms of the spec are outside the closed forms.
     """
-    return METHODS["48+58"](_same_on_every_axis(spec.gyro.bias, "gyro bias"),
-                            _same_on_every_axis(spec.accel.bias, "accelerometer bias"),
-                            _same_on_every_axis(spec.gyro.noise, "gyro noise"), lat, T)
+    return METHODS[method](_same_on_every_axis(spec.gyro.bias, "gyro bias"),
+                           _same_on_every_axis(spec.accel.bias, "accelerometer bias"),
+                           _same_on_every_axis(spec.gyro.noise, "gyro noise"), lat, T)
 
 
-def indices(gyro_bias, accel_bias, arw, lat, T):
-    """All indices [nmi] as a dict (the keys of ``insbench index --json``)."""
+def indices(spec, lat, T):
+    """All indices [nmi] of an ``ImuSpec`` (its gyro bias, ARW and accelerometer bias, the
+    same on every axis) at lat [rad] over T [s], as a dict (the keys of ``insbench index
+    --json``)."""
+    gyro_bias = _same_on_every_axis(spec.gyro.bias, "gyro bias")
+    accel_bias = _same_on_every_axis(spec.accel.bias, "accelerometer bias")
+    arw = _same_on_every_axis(spec.gyro.noise, "gyro noise")
     nmi = units.NMI
     out = {
         "eq48_nmi": eq48(gyro_bias, accel_bias, lat, T) / nmi,

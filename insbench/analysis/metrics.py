@@ -1,4 +1,4 @@
-"""Navigation performance metrics: the paper's TRMS, radial error, CEP50, nmi.
+"""Navigation performance metrics: the paper's TRMS, radial error, CEP50.
 
 TRMS (the paper's eq 32) of errors sampled at t_1 .. t_n (the start epoch t_0 = 0
 excluded) is the root of the mean over the samples of the squared radial
@@ -14,8 +14,6 @@ the same quantity.  All functions take metres and the sample axis last.
 
 import numpy as np
 from scipy.optimize import brentq
-
-from insbench.units import NMI
 
 
 def radial(north, east):
@@ -80,8 +78,3 @@ def cep50(P_ne):
 def cep50_samples(north, east, axis=0):
     """Sample CEP50: the median radial error across ``axis`` (the runs) [m]."""
     return np.median(radial(north, east), axis=axis)
-
-
-def to_nmi(metres):
-    """Metres -> nautical miles."""
-    return np.asarray(metres) / NMI

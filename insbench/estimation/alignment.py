@@ -46,7 +46,7 @@ import numpy as np
 
 from insbench import earth
 from insbench.earth import OMEGA_IE
-from insbench.estimation import covariance as cov, errormodel as em, filters, measurements
+from insbench.estimation import covariance, errormodel, filters, measurements
 from insbench.ins import strapdown
 from insbench.sensors.imu_errors import ImuSpec
 
@@ -91,7 +91,7 @@ def coarse_sensitivity(lat):
     return A
 
 
-def coarse_covariance(layout: em.StateLayout, spec: ImuSpec, lat, C_bn, window):
+def coarse_covariance(layout: errormodel.StateLayout, spec: ImuSpec, lat, C_bn, window):
     """Error covariance after the analytic coarse alignment, with its sensor cross-covariances.
 
     Sensor errors averaged over the window: biases and Gauss-Markov states (taken as
@@ -99,7 +99,7 @@ def coarse_covariance(layout: em.StateLayout, spec: ImuSpec, lat, C_bn, window):
     misalignments are neglected in the coarse map (their effect at rest is the
     corresponding tiny bias).
     """
-    P = cov.initial_covariance(layout, spec)
+    P = covariance.initial_covariance(layout, spec)
     A = coarse_sensitivity(lat)
     n = layout.n
     # M maps the state vector to the averaged sensor errors in n: [e_a; e_g]
@@ -112,15 +112,15 @@ def coarse_covariance(layout: em.StateLayout, spec: ImuSpec, lat, C_bn, window):
     W[:3, :3] = C_bn @ np.diag(spec.accel.noise ** 2 / window) @ C_bn.T
     W[3:, 3:] = C_bn @ np.diag(spec.gyro.noise ** 2 / window) @ C_bn.T
     AM = A @ M
-    P[em.ATT, em.ATT] = AM @ P @ AM.T + A @ W @ A.T
-    P[em.ATT, em.N_NAV:] = (AM @ P)[:, em.N_NAV:]
-    P[em.N_NAV:, em.ATT] = P[em.ATT, em.N_NAV:].T
+    P[errormodel.ATT, errormodel.ATT] = AM @ P @ AM.T + A @ W @ A.T
+    P[errormodel.ATT, errormodel.N_NAV:] = (AM @ P)[:, errormodel.N_NAV:]
+    P[errormodel.N_NAV:, errormodel.ATT] = P[errormodel.ATT, errormodel.N_NAV:].T
     return P
 
 
 # ------------------------------------------------------------------ fine: the filter model
 
-def measurement_models(layout: em.StateLayout, config: AlignmentConfig, lat, h):
+def measurement_models(layout: errormodel.StateLayout, config: AlignmentConfig, lat, h):
     """The fine alignment's aids in ``layout``: the reference (or zero) velocity, and the
     reference position if ``config.position_sigma`` > 0 (linearised at lat [rad], h [m])."""
     models = [measurements.ReferenceVelocity(layout, config.velocity_sigma)]
@@ -129,16 +129,16 @@ def measurement_models(layout: em.StateLayout, config: AlignmentConfig, lat, h):
     return models
 
 
-def filter_layout(layout: em.StateLayout, config: AlignmentConfig):
+def filter_layout(layout: errormodel.StateLayout, config: AlignmentConfig):
     """The filter's own state layout (navigation + the sensor blocks it estimates) and the
     indices of its states in the full error state."""
     keep = [b for b in layout.blocks if config.filter_states is None or b[0] in config.filter_states]
-    blocks, idx, start = [], list(range(em.N_NAV)), em.N_NAV
+    blocks, idx, start = [], list(range(errormodel.N_NAV)), errormodel.N_NAV
     for name, s0, size in keep:
         blocks.append((name, start, size))
         idx += list(range(s0, s0 + size))
         start += size
-    return em.StateLayout(tuple(blocks), start), np.array(idx)
+    return errormodel.StateLayout(tuple(blocks), start), np.array(idx)
 
 
 @dataclass
@@ -162,7 +162,7 @@ class FilterSequence:
     P_true: np.ndarray
     H: np.ndarray
     R: np.ndarray
-    layout_f: em.StateLayout
+    layout_f: errormodel.StateLayout
     idx: np.ndarray
     fed_back: np.ndarray  # (n_f,) bool: the filter states fed back and reset after each update
 
@@ -174,7 +174,7 @@ class FilterSequence:
     @property
     def attitude_sigma(self):
         """(J, 3) the filter's own 1-sigma phi_N, phi_E, phi_D [rad] after each update."""
-        return np.sqrt(np.einsum("jii->ji", self.P_f[:, em.ATT, em.ATT]))
+        return np.sqrt(np.einsum("jii->ji", self.P_f[:, errormodel.ATT, errormodel.ATT]))
 
 
 def _closed_loop_maps(n, idx, K, H_f, fed_back):
@@ -227,7 +227,7 @@ def filter_sequence(trajectory, layout, spec, P0, config: AlignmentConfig,
     Pz[:n, :n] = P0
     out = {k: [] for k in ("Phi", "Qd", "K", "S", "P_f", "P_true")}
     z0 = np.zeros(H.shape[0])  # the gain sequence does not depend on z
-    for k, kin, Phi, Qd, index in cov.steps(trajectory, layout, spec, n_up, config.interval,
+    for k, kin, Phi, Qd, index in covariance.steps(trajectory, layout, spec, n_up, config.interval,
                                             config.coarse, vertical):
         for j in range(len(kin)):
             F, Q = Phi[index[j]], Qd[index[j]]
@@ -253,7 +253,7 @@ def initial_covariance(layout, spec, trajectory, config: AlignmentConfig):
     """Covariance at the start of fine alignment (after the coarse one)."""
     if config.method == "analytic":
         return coarse_covariance(layout, spec, trajectory.lat0, trajectory.C_bn0, config.coarse)
-    P = cov.initial_covariance(layout, spec)
-    P[em.PHIN, em.PHIN] = P[em.PHIE, em.PHIE] = config.moving_tilt_sigma**2
-    P[em.PHID, em.PHID] = config.moving_heading_sigma**2
+    P = covariance.initial_covariance(layout, spec)
+    P[errormodel.PHIN, errormodel.PHIN] = P[errormodel.PHIE, errormodel.PHIE] = config.moving_tilt_sigma**2
+    P[errormodel.PHID, errormodel.PHID] = config.moving_heading_sigma**2
     return P

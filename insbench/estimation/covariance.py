@@ -1,6 +1,6 @@
 """Linear covariance analysis of the navigation errors along a true trajectory.
 
-The error state of ``insbench.errormodel`` obeys x' = F(t) x + w, E[w w^T] = Q(t) delta.
+The error state of ``insbench.estimation.errormodel`` obeys x' = F(t) x + w, E[w w^T] = Q(t) delta.
 Over each step of length dt, F and Q are replaced by their means over the step
 (``errormodel.KinematicsStream``) and discretised exactly (Van Loan 1978):
 
@@ -21,9 +21,10 @@ from numba import njit
 from insbench import earth
 from insbench.analysis import metrics
 from insbench.earth import OMEGA_IE
-from insbench.estimation import errormodel as em
+from insbench.estimation import errormodel
 from insbench.ins import strapdown
 from insbench.sensors.imu_errors import ImuSpec
+from insbench.timing import whole
 
 
 class NumericalHealthError(RuntimeError):
@@ -70,15 +71,22 @@ def discretise(layout, kin, spec, vertical=strapdown.HOLD):
     """
     first, index = kin.distinct()
     u = kin.take(first)
-    F = em.system_matrices(layout, u, spec, vertical)
-    Q = em.process_noise(layout, u, spec, vertical)
+    F = errormodel.system_matrices(layout, u, spec, vertical)
+    Q = errormodel.process_noise(layout, u, spec, vertical)
     Phi, Qd = van_loan_blocks(F, Q, kin.step, layout.driven)
     return np.ascontiguousarray(Phi), Qd, index
 
 
+#: the per-step record of the propagation: the position block of P (row-major, 9), then the
+#: variances of the velocity and attitude errors (3 each)
+R_POS0, R_VAR0, N_REC = 0, 9, 15
+R_POS, R_VEL, R_ATT = slice(R_POS0, R_VAR0), slice(R_VAR0, R_VAR0 + 3), slice(R_VAR0 + 3, N_REC)
+
+
 @njit(cache=True)
 def _propagate(P, Phi, Qd, index, rec, full_steps, full_out, k_full):
-    """P <- Phi P Phi^T + Qd for each step; rec[k] = (P[0:3,0:3], diag P[3:9]) after step k."""
+    """P <- Phi P Phi^T + Qd for each step; rec[k] = (the position block of P, the variances
+    of the velocity and attitude errors) after step k (``R_POS``, ``R_VEL``, ``R_ATT``)."""
     n = P.shape[0]
     AP = np.empty((n, n))
     APA = np.empty((n, n))
@@ -94,9 +102,9 @@ def _propagate(P, Phi, Qd, index, rec, full_steps, full_out, k_full):
                 P[j, i] = x
         for i in range(3):
             for j in range(3):
-                rec[k, 3 * i + j] = P[i, j]
+                rec[k, R_POS0 + 3 * i + j] = P[errormodel.DLAT + i, errormodel.DLAT + j]
         for i in range(6):
-            rec[k, 9 + i] = P[3 + i, 3 + i]
+            rec[k, R_VAR0 + i] = P[errormodel.DVN + i, errormodel.DVN + i]
         while k_full < full_steps.shape[0] and full_steps[k_full] == k + 1:
             full_out[k_full] = P
             k_full += 1
@@ -104,7 +112,9 @@ def _propagate(P, Phi, Qd, index, rec, full_steps, full_out, k_full):
 
 
 def _record(P):
-    return np.concatenate([P[:3, :3].ravel(), np.diag(P)[3:9]])
+    d = np.diag(P)
+    return np.concatenate([P[errormodel.POS, errormodel.POS].ravel(), d[errormodel.VEL],
+                           d[errormodel.ATT]])
 
 
 def check_psd(P, t, names, tol=1e-9):
@@ -134,7 +144,7 @@ class CovarianceResult:
     P_ne: np.ndarray
     var_v: np.ndarray
     var_phi: np.ndarray
-    layout: em.StateLayout
+    layout: errormodel.StateLayout
     P_full: dict = field(default_factory=dict)
 
     @property
@@ -166,7 +176,7 @@ class CovarianceResult:
         return self.P_full[max(self.P_full)]
 
 
-def initial_covariance(layout: em.StateLayout, spec: ImuSpec, nav_sigma=None, P_nav=None):
+def initial_covariance(layout: errormodel.StateLayout, spec: ImuSpec, nav_sigma=None, P_nav=None):
     """Diagonal P0: sensor states from the spec, navigation states from ``nav_sigma`` (9,).
 
     ``P_nav`` may instead give a full (n, n) covariance whose non-zero entries
@@ -174,7 +184,7 @@ def initial_covariance(layout: em.StateLayout, spec: ImuSpec, nav_sigma=None, P_
     """
     P0 = np.diag(layout.sensor_sigma(spec) ** 2)
     if nav_sigma is not None:
-        P0[:em.N_NAV, :em.N_NAV] += np.diag(np.asarray(nav_sigma, dtype=float) ** 2)
+        P0[:errormodel.N_NAV, :errormodel.N_NAV] += np.diag(np.asarray(nav_sigma, dtype=float) ** 2)
     if P_nav is not None:
         P_nav = np.asarray(P_nav, dtype=float)
         m = P_nav.shape[0]
@@ -195,24 +205,21 @@ def independent_alignment_sigma(spec: ImuSpec, lat, C_bn0=np.eye(3), h=0.0):
     s_a = resolved(spec.accel.bias)
     s_g = resolved(spec.gyro.bias)
     g = earth.gravity(lat, h)
-    sigma = np.zeros(em.N_NAV)
-    sigma[em.PHIN] = s_a[1] / g
-    sigma[em.PHIE] = s_a[0] / g
-    sigma[em.PHID] = s_g[1] / (OMEGA_IE * np.cos(lat))
+    sigma = np.zeros(errormodel.N_NAV)
+    sigma[errormodel.PHIN] = s_a[1] / g
+    sigma[errormodel.PHIE] = s_a[0] / g
+    sigma[errormodel.PHID] = s_g[1] / (OMEGA_IE * np.cos(lat))
     return sigma
 
 
 def _n_steps(duration, step):
-    n = int(round(duration / step))
-    if n < 1 or abs(n * step - duration) > 1e-9 * max(1.0, duration):
-        raise ValueError(f"duration {duration} s is not a positive whole number of steps of {step} s")
-    return n
+    return whole(duration, step, "duration", f"covariance steps of {step:g} s")
 
 
 def steps(trajectory, layout, spec, n_steps, step, t_start=0.0, vertical=strapdown.HOLD,
           sub_dt=0.1, chunk_samples=72_000):
     """Yield (k, kinematics, Phi, Qd, index) for chunks of steps k .. k + len(kinematics) - 1."""
-    kin_stream = em.KinematicsStream(trajectory, step, t_start, sub_dt)
+    kin_stream = errormodel.KinematicsStream(trajectory, step, t_start, sub_dt)
     k = 0
     while k < n_steps:
         kin = kin_stream.next(min(max(1, chunk_samples // kin_stream.m), n_steps - k))
@@ -247,14 +254,34 @@ def propagate_errors(trajectory, layout, spec, x0, duration, step=1.0, inputs=No
 def analyse(trajectory, spec: ImuSpec, duration, step=10.0, P0=None, layout=None,
             vertical=strapdown.HOLD, t_start=0.0, full_at=(),
             chunk_samples=72_000, sub_dt=0.1, check_every=3600.0):
-    """Propagate the error covariance over ``duration`` [s] from ``t_start`` in steps of ``step``.
+    """Propagate the error covariance over ``duration`` from ``t_start`` in steps of ``step``.
 
-    P0 defaults to the sensor sigmas of ``spec`` with zero navigation errors.  ``full_at``
-    lists times [s] at which the full P is kept (it is also kept at every health
-    check, every ``check_every`` seconds, and at the end).
+    Parameters
+    ----------
+    trajectory : truth.trajectory.Trajectory
+        The truth the error dynamics are evaluated along.
+    spec : sensors.imu_errors.ImuSpec
+    duration, step : float
+        [s]; duration a whole number of steps.
+    P0 : (n, n) array, optional
+        Initial covariance; default the sensor sigmas of ``spec``, zero navigation errors.
+    layout : errormodel.StateLayout, optional
+        Default: every error term of ``spec``.
+    vertical : ins.strapdown.VerticalChannel
+    t_start : float
+        [s] from t = 0 (a whole number of sub-steps).
+    full_at : sequence of float
+        Times [s] at which the full P is kept (also at every health check, every
+        ``check_every`` seconds, and at the end).
+
+    Returns
+    -------
+    CovarianceResult
+        t (N+1,) [s]; P_ne (N+1, 3, 3) [m^2]; var_v (N+1, 3) [m^2/s^2]; var_phi (N+1, 3)
+        [rad^2]; the full P at the times kept.
     """
     n_steps = _n_steps(duration, step)
-    layout = layout or em.StateLayout.from_spec(spec)
+    layout = layout or errormodel.StateLayout.from_spec(spec)
     P = np.array(initial_covariance(layout, spec) if P0 is None else P0, dtype=float)
     if P.shape != (layout.n, layout.n):
         raise ValueError(f"P0 is {P.shape}, the layout has {layout.n} states")
@@ -265,7 +292,7 @@ def analyse(trajectory, spec: ImuSpec, duration, step=10.0, P0=None, layout=None
     checks = set(range(every, n_steps + 1, every)) | {n_steps}
     full_k = np.array(sorted(set(full_k) | checks), dtype=np.int64)
     full_out = np.empty((len(full_k), layout.n, layout.n))
-    rec = np.empty((n_steps + 1, 15))
+    rec = np.empty((n_steps + 1, N_REC))
     rec[0] = _record(P)
     lat = np.empty(n_steps + 1)
     h = np.empty(n_steps + 1)
@@ -283,8 +310,8 @@ def analyse(trajectory, spec: ImuSpec, duration, step=10.0, P0=None, layout=None
         if kk in checks:
             check_psd(Pk, t[kk], names)
         P_full[float(t[kk])] = Pk
-    T = em.position_to_metres(lat, h)
-    P_pos = rec[:, :9].reshape(-1, 3, 3)
+    T = errormodel.position_to_metres(lat, h)
+    P_pos = rec[:, R_POS].reshape(-1, 3, 3)
     return CovarianceResult(
-        t=t, P_ne=T @ P_pos @ np.swapaxes(T, -1, -2), var_v=rec[:, 9:12], var_phi=rec[:, 12:15],
+        t=t, P_ne=T @ P_pos @ np.swapaxes(T, -1, -2), var_v=rec[:, R_VEL], var_phi=rec[:, R_ATT],
         layout=layout, P_full=P_full)

@@ -23,10 +23,10 @@ with d_omega_ie = Omega (-sin L, 0, -cos L) dlat, d_omega_en the perturbation of
 transport rate in dlat, dh and dv, and d_g = (0, 0, -2 g dh / R) (the small
 latitude dependence of gravity and of the radii is neglected, as in Groves).  The
 vertical channel follows the integrator's mode: held (dh = dv_D = 0, rows zeroed),
-damped (the loop gains of ``insbench.strapdown``) or free.
+damped (the loop gains of ``insbench.ins.strapdown``) or free.
 
 Sensor errors are augmented states, one block per term of the IMU spec that is
-non-zero (``imu_model``'s model: d_x = (S + M) x + b + m + noise):
+non-zero (``sensors.imu_errors``'s model: d_x = (S + M) x + b + m + noise):
 
 ========  ====  ==================================================  ===========
 block     size  meaning                                             dynamics
@@ -59,8 +59,9 @@ from insbench import earth
 from insbench.attitude import euler_to_dcm, skew
 from insbench.earth import OMEGA_IE
 from insbench.ins import strapdown
-from insbench.sensors.imu_errors import _OFFDIAG as OFFDIAG, ImuSpec
-from insbench.truth import trajectory as tr
+from insbench.sensors.imu_errors import OFFDIAG, ImuSpec
+from insbench.timing import whole
+from insbench.truth import trajectory as truth_cols
 from insbench.truth.ideal_imu import TruthStream
 
 NAV_STATES = ("dlat", "dlon", "dh", "dv_N", "dv_E", "dv_D", "phi_N", "phi_E", "phi_D")
@@ -201,9 +202,7 @@ class KinematicsStream:
         self.step = float(step)
         self.m = max(1, int(np.ceil(step / sub_dt - 1e-9)))
         self.sub = self.step / self.m
-        k0 = int(round(t_start / self.sub))
-        if abs(k0 * self.sub - t_start) > 1e-9 * max(1.0, t_start):
-            raise ValueError(f"t_start {t_start} s is not a multiple of the sub-step {self.sub} s")
+        k0 = whole(t_start, self.sub, "t_start", f"sub-steps of {self.sub:g} s", zero=True)
         self.t = float(t_start)
         self._stream = TruthStream(trajectory, self.sub)
         while k0:  # skip to the start, in bounded pieces
@@ -212,7 +211,7 @@ class KinematicsStream:
     def next(self, n_steps):
         m, sub = self.m, self.sub
         dtheta, dv, truth = self._stream.next(n_steps * m)
-        C_end = euler_to_dcm(truth[:, tr.YAW], truth[:, tr.PITCH], truth[:, tr.ROLL])
+        C_end = euler_to_dcm(truth[:, truth_cols.YAW], truth[:, truth_cols.PITCH], truth[:, truth_cols.ROLL])
         C = C_end - 0.5 * C_end @ skew(dtheta)
         w = dtheta / sub
         f = dv / sub
@@ -222,7 +221,7 @@ class KinematicsStream:
 
         kin = Kinematics(
             t0=self.t + self.step * np.arange(n_steps), step=self.step,
-            lat=mean(truth[:, tr.LAT]), h=mean(truth[:, tr.H]), v_n=mean(truth[:, tr.VEL]),
+            lat=mean(truth[:, truth_cols.LAT]), h=mean(truth[:, truth_cols.H]), v_n=mean(truth[:, truth_cols.VEL]),
             C_bn=mean(C), f_n=mean(np.einsum("kij,kj->ki", C, f)),
             W_g=mean(C[:, :, :, None] * w[:, None, None, :]),
             W_a=mean(C[:, :, :, None] * f[:, None, None, :]),

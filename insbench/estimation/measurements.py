@@ -25,7 +25,8 @@ from insbench.truth import trajectory as truth_cols
 
 class MeasurementModel(ABC):
     """An aid's measurement model.  layout: the filter's ``errormodel.StateLayout``;
-    outages: (start, end) windows [s] in which it has no measurement."""
+    outages: (start, end) windows [s] in which it has no measurement.  Subclasses set
+    ``size`` and their ``H``; the base keeps the outages."""
 
     size: int
 
@@ -46,10 +47,7 @@ class MeasurementModel(ABC):
     def _measure(self, ins, truth, rng):
         ...
 
-    @property
-    @abstractmethod
-    def H(self):
-        """(m, n) the measurement matrix (constant for these models)."""
+    H: np.ndarray  #: (m, n) the measurement matrix
 
     @property
     @abstractmethod
@@ -57,34 +55,37 @@ class MeasurementModel(ABC):
         """(m, m) the noise covariance the filter is told."""
 
 
-class ReferenceVelocity(MeasurementModel):
+class _WhiteReference(MeasurementModel):
+    """A reference with white noise of one sigma on each of its ``size`` rows."""
+
+    def __init__(self, layout, sigma, outages=()):
+        super().__init__(layout, outages)
+        self.sigma = float(sigma)
+        self.H = np.zeros((self.size, layout.n))
+
+    @property
+    def R(self):
+        return np.diag([self.sigma**2] * self.size)
+
+
+class ReferenceVelocity(_WhiteReference):
     """Horizontal velocity against a reference (zero at the quay, or an external velocity):
     z = v_INS - (v_true + sigma w) [m/s], north and east; w ~ N(0, I)."""
 
     size = 2
 
     def __init__(self, layout, sigma, outages=()):
-        super().__init__(layout, outages)
-        self.sigma = float(sigma)
-        self._H = np.zeros((2, layout.n))
-        self._H[0, errormodel.DVN] = self._H[1, errormodel.DVE] = 1.0
+        super().__init__(layout, sigma, outages)
+        self.H[0, errormodel.DVN] = self.H[1, errormodel.DVE] = 1.0
 
     def _measure(self, ins, truth, rng):
         w = rng.standard_normal(2)
         z = np.array([ins[strapdown.VN] - truth[truth_cols.VN] - self.sigma * w[0],
                       ins[strapdown.VE] - truth[truth_cols.VE] - self.sigma * w[1]])
-        return z, self._H, self.R
-
-    @property
-    def H(self):
-        return self._H
-
-    @property
-    def R(self):
-        return np.diag([self.sigma**2] * 2)
+        return z, self.H, self.R
 
 
-class ReferencePosition(MeasurementModel):
+class ReferencePosition(_WhiteReference):
     """Horizontal position against a reference, in metres north and east:
     z = (lat_INS - lat_true) (R_N + h) - sigma w_N, (lon_INS - lon_true) (R_E + h) cos lat
     - sigma w_E [m], the radii taken at the linearisation point (lat0, h0) [rad, m]: the
@@ -93,29 +94,19 @@ class ReferencePosition(MeasurementModel):
     size = 2
 
     def __init__(self, layout, sigma, lat0, h0, outages=()):
-        super().__init__(layout, outages)
-        self.sigma = float(sigma)
+        super().__init__(layout, sigma, outages)
         R_N, R_E = earth.radii(lat0)
-        self._H = np.zeros((2, layout.n))
-        self._H[0, errormodel.DLAT] = R_N + h0
-        self._H[1, errormodel.DLON] = (R_E + h0) * np.cos(lat0)
+        self.H[0, errormodel.DLAT] = R_N + h0
+        self.H[1, errormodel.DLON] = (R_E + h0) * np.cos(lat0)
 
     def _measure(self, ins, truth, rng):
         w = rng.standard_normal(2)
-        H = self._H
+        H = self.H
         z = np.array([(ins[strapdown.LAT] - truth[truth_cols.LAT]) * H[0, errormodel.DLAT]
                       - self.sigma * w[0],
                       (ins[strapdown.LON] - truth[truth_cols.LON]) * H[1, errormodel.DLON]
                       - self.sigma * w[1]])
         return z, H, self.R
-
-    @property
-    def H(self):
-        return self._H
-
-    @property
-    def R(self):
-        return np.diag([self.sigma**2] * 2)
 
 
 def stacked(models):

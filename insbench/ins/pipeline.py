@@ -16,9 +16,10 @@ import threading
 import numpy as np
 
 from insbench import attitude, earth
-from insbench.ins import strapdown as sd
-from insbench.sensors import imu_errors as imu_model
-from insbench.truth import trajectory as tr
+from insbench.ins import strapdown
+from insbench.sensors import imu_errors
+from insbench.timing import whole
+from insbench.truth import trajectory as truth_cols
 from insbench.truth.ideal_imu import TruthStream
 from insbench.truth.trajectory import Trajectory
 
@@ -37,8 +38,8 @@ def default_workers():
 class Batch:
     """A batch of runs on one trajectory: the integrator states and the error states."""
 
-    def __init__(self, trajectory: Trajectory, errors: imu_model.ImuErrors, rngs, dt,
-                 out_every=1, vertical=sd.HOLD, initial=None):
+    def __init__(self, trajectory: Trajectory, errors: imu_errors.ImuErrors, rngs, dt,
+                 out_every=1, vertical=strapdown.HOLD, initial=None):
         self.trajectory = trajectory
         self.errors = errors
         self.rngs = list(rngs)
@@ -51,11 +52,11 @@ class Batch:
         if len({id(g) for g in self.rngs}) != len(self.rngs):
             raise ValueError("each run needs its own Generator (runs are integrated concurrently)")
         t0 = trajectory.at([0.0])[0]
-        q0 = attitude.euler_to_quat(t0[tr.YAW], t0[tr.PITCH], t0[tr.ROLL])
-        x0 = sd.initial_state(t0[tr.LAT], t0[tr.LON], t0[tr.H], t0[tr.VEL], q0)
+        q0 = attitude.euler_to_quat(t0[truth_cols.YAW], t0[truth_cols.PITCH], t0[truth_cols.ROLL])
+        x0 = strapdown.initial_state(t0[truth_cols.LAT], t0[truth_cols.LON], t0[truth_cols.H], t0[truth_cols.VEL], q0)
         self.x = np.tile(x0, (errors.runs, 1)) if initial is None else np.array(initial, dtype=float)
-        self.err_state = np.stack([imu_model.initial_state(errors, r) for r in range(errors.runs)])
-        self._kargs = [imu_model.kernel_args(errors, r, self.dt) for r in range(errors.runs)]
+        self.err_state = np.stack([imu_errors.initial_state(errors, r) for r in range(errors.runs)])
+        self._kargs = [imu_errors.kernel_args(errors, r, self.dt) for r in range(errors.runs)]
         self._perfect = errors.is_perfect
         self._local = threading.local()
         #: sensor-bias compensation per run, [gyro, accel] (runs, 2, 3) [rad/s, m/s^2],
@@ -79,7 +80,7 @@ class Batch:
         if self._perfect and not np.any(self.compensation[r]):
             return dtheta, dv
         mt, mv = self._buffers(dtheta.shape[0])
-        imu_model.corrupt_chunk(dtheta, dv, self.dt, *self._kargs[r], self.err_state[r],
+        imu_errors.corrupt_chunk(dtheta, dv, self.dt, *self._kargs[r], self.err_state[r],
                                 self.rngs[r], mt, mv)
         if np.any(self.compensation[r]):
             mt -= self.compensation[r, 0] * self.dt
@@ -89,7 +90,7 @@ class Batch:
     def step_run(self, r, dtheta, dv, out):
         """Corrupt and integrate one chunk of true increments for run r."""
         mt, mv = self.measure(r, dtheta, dv)
-        sd.integrate(self.x[r], mt, mv, self.dt, self.out_every, out, *self.vert)
+        strapdown.integrate(self.x[r], mt, mv, self.dt, self.out_every, out, *self.vert)
 
 
 def stream(batch: Batch, duration, chunk_s=600.0, workers=None, truth_stream=None):
@@ -99,9 +100,10 @@ def stream(batch: Batch, duration, chunk_s=600.0, workers=None, truth_stream=Non
     past an alignment); by default a new one starts at t = 0.
     """
     dt = batch.dt
-    n_total = int(round(duration / dt))
-    if abs(n_total * dt - duration) > 1e-9 * max(1.0, duration):
-        raise ValueError(f"duration {duration} s is not a whole number of IMU samples of {dt} s")
+    n_total = whole(duration, dt, "duration", f"IMU samples of {dt:g} s", zero=True)
+    if truth_stream is not None and truth_stream.dt != dt:
+        raise ValueError(f"the truth stream's interval {truth_stream.dt:g} s is not the batch's "
+                         f"{dt:g} s")
     n_chunk = max(1, int(round(chunk_s / dt)))
     if truth_stream is None:
         truth_stream = TruthStream(batch.trajectory, dt, batch.out_every)
@@ -115,8 +117,8 @@ def stream(batch: Batch, duration, chunk_s=600.0, workers=None, truth_stream=Non
             dtheta, dv, truth = pending.result()
             if k + n < n_total:
                 pending = pool.submit(truth_stream.next, min(n_chunk, n_total - k - n))
-            m = sd.n_records(k_start + k, n, batch.out_every)
-            nav = np.empty((batch.runs, m, sd.N_OUT))
+            m = strapdown.n_records(k_start + k, n, batch.out_every)
+            nav = np.empty((batch.runs, m, strapdown.N_OUT))
             list(pool.map(lambda r: batch.step_run(r, dtheta, dv, nav[r]), range(batch.runs)))
             k += n
             yield Chunk(truth=truth, nav=nav)
@@ -126,7 +128,7 @@ def simulate(batch: Batch, duration, chunk_s=600.0, workers=None):
     """Run the whole duration and return (truth (m, 10), nav (runs, m, 11))."""
     chunks = list(stream(batch, duration, chunk_s, workers))
     if not chunks:
-        return np.empty((0, len(tr.TRUTH_COLUMNS))), np.empty((batch.runs, 0, sd.N_OUT))
+        return np.empty((0, len(truth_cols.TRUTH_COLUMNS))), np.empty((batch.runs, 0, strapdown.N_OUT))
     return (np.concatenate([c.truth for c in chunks]),
             np.concatenate([c.nav for c in chunks], axis=1))
 
@@ -139,17 +141,17 @@ def nav_errors(truth, nav):
     ``v_N``, ``v_E``, ``v_D`` [m/s] and ``phi`` (..., m, 3) [rad] in the
     phi-angle convention of ``insbench.attitude``.
     """
-    lat_t, lon_t, h_t = truth[:, tr.LAT], truth[:, tr.LON], truth[:, tr.H]
-    dlat = nav[..., sd.O_LAT] - lat_t
-    dlon = nav[..., sd.O_LON] - lon_t
+    lat_t, lon_t, h_t = truth[:, truth_cols.LAT], truth[:, truth_cols.LON], truth[:, truth_cols.H]
+    dlat = nav[..., strapdown.O_LAT] - lat_t
+    dlon = nav[..., strapdown.O_LON] - lon_t
     R_N, R_E = earth.radii(lat_t)
     north = dlat * (R_N + h_t)
     east = dlon * (R_E + h_t) * np.cos(lat_t)
-    q_true = attitude.euler_to_quat(truth[:, tr.YAW], truth[:, tr.PITCH], truth[:, tr.ROLL])
+    q_true = attitude.euler_to_quat(truth[:, truth_cols.YAW], truth[:, truth_cols.PITCH], truth[:, truth_cols.ROLL])
     return dict(
-        north=north, east=east, down=-(nav[..., sd.O_H] - h_t), radial=np.hypot(north, east),
+        north=north, east=east, down=-(nav[..., strapdown.O_H] - h_t), radial=np.hypot(north, east),
         dlat=dlat, dlon=dlon,
-        v_N=nav[..., sd.O_VN] - truth[:, tr.VN], v_E=nav[..., sd.O_VE] - truth[:, tr.VE],
-        v_D=nav[..., sd.O_VD] - truth[:, tr.VD],
-        phi=attitude.attitude_error(nav[..., sd.O_Q], q_true),
+        v_N=nav[..., strapdown.O_VN] - truth[:, truth_cols.VN], v_E=nav[..., strapdown.O_VE] - truth[:, truth_cols.VE],
+        v_D=nav[..., strapdown.O_VD] - truth[:, truth_cols.VD],
+        phi=attitude.attitude_error(nav[..., strapdown.O_Q], q_true),
     )

@@ -47,7 +47,7 @@ SIN_LAT, COS_LAT = 21, 22  #: sin, cos of LAT, carried incrementally (resynchron
 RN_P, RE_P, G_P = 23, 24, 25  #: radii and gravity at the previous step's midpoint
 N_STATE = 26
 Q, V = slice(Q0, Q0 + 4), slice(VN, VD + 1)
-DTH_P, DV_P, V_P = slice(DTH_P0, DTH_P0 + 3), slice(DV_P0, DV_P0 + 3), slice(V_P0, V_P0 + 3)
+V_P = slice(V_P0, V_P0 + 3)
 
 #: sin/cos(lat) are updated by the angle-sum formula each sample and recomputed
 #: exactly every RESYNC samples (counted from the run start, so chunk-invariant)
@@ -57,7 +57,7 @@ RESYNC = 65536
 OUT_COLUMNS = ("t", "lat", "lon", "h", "v_N", "v_E", "v_D", "q0", "q1", "q2", "q3")
 O_T, O_LAT, O_LON, O_H, O_VN, O_VE, O_VD, O_Q0 = 0, 1, 2, 3, 4, 5, 6, 7  #: q in O_Q0..O_Q0+3
 N_OUT = len(OUT_COLUMNS)
-O_V, O_Q = slice(O_VN, O_VD + 1), slice(O_Q0, O_Q0 + 4)
+O_Q = slice(O_Q0, O_Q0 + 4)
 
 VERT_HOLD, VERT_DAMPED, VERT_FREE = 0, 1, 2
 VERTICAL_MODES = {"hold": VERT_HOLD, "damped": VERT_DAMPED, "free": VERT_FREE}

@@ -79,7 +79,7 @@ def write(path, sc, summary, mc, cres, seq=None, trms=None, shown=5):
 
     mc: the summarised Monte-Carlo (``montecarlo.MonteCarloResult``) or None;
     cres: the covariance result of the navigation phase; seq: the alignment's filter sequence;
-    trms: name -> TRMS curve [m] on ``cres.t`` (``study.trms_curves``; default: the
+    trms: name -> TRMS curve [m] on ``cres.t`` (``runs.study.trms_curves``; default: the
     covariance's alone).
     Rerun runs in strict mode, so a call the installed rerun-sdk does not accept raises
     instead of leaving a recording with parts missing; on any failure the temporary file is

@@ -3,6 +3,7 @@
 import os
 
 from insbench import units as u
+from insbench.estimation.errormodel import N_NAV, SENSOR_BLOCKS
 from insbench.runs.storage import CHUNK_BYTES
 from insbench.scenario import Scenario, ScenarioError
 
@@ -14,7 +15,7 @@ MAX_SAMPLES = 1.0e12
 MAX_MEMORY = 8 * 2**30
 #: covariance steps (navigation steps plus alignment updates), each an exact discretisation
 MAX_COVARIANCE_STEPS = 1.0e6
-_STATE_SIZE = {"b_g": 3, "gm_g": 3, "sf_g": 3, "ma_g": 6, "b_a": 3, "gm_a": 3, "sf_a": 3, "ma_a": 6}
+_STATE_SIZE = {name: size for name, size, _, _ in SENSOR_BLOCKS}
 
 
 def cost(sc: Scenario, workers=None):
@@ -32,7 +33,7 @@ def cost(sc: Scenario, workers=None):
     n_out = nav_s / sc.imu.output_interval_s + 1
     n_dec = nav_s / sc.outputs.decimation_s + 1
     J = (align_s - sc.alignment.coarse_s) / sc.alignment.interval_s
-    n_f = 9 + sum(_STATE_SIZE[s] for s in sc.alignment.filter_states)
+    n_f = N_NAV + sum(_STATE_SIZE[s] for s in sc.alignment.filter_states)
     disk = 8.0 * runs * n_dec * 12  # the decimated histories in the batch files (10 series)
     memory = 8.0 * (in_flight * n_out * 24  # navigation records, errors, decimation
                     + workers * n_out * 10  # truth records

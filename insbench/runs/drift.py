@@ -6,7 +6,7 @@ import numpy as np
 
 from insbench import units
 from insbench.ins import pipeline
-from insbench.sensors import imu_errors as imu_model
+from insbench.sensors import imu_errors
 from insbench.truth.motions import table4_motions
 from insbench.truth.trajectory import Trajectory
 
@@ -17,7 +17,7 @@ def perfect_sensor_drift(motion="stationary", lat_deg=36.0, hours=24.0, rate_hz=
     dt = 1.0 / rate_hz
     out_every = max(1, int(round(out_interval_s / dt)))
     traj = Trajectory(table4_motions(lat_deg * units.DEG)[motion])
-    batch = pipeline.Batch(traj, imu_model.ImuErrors.fixed(1), [np.random.default_rng(0)], dt,
+    batch = pipeline.Batch(traj, imu_errors.ImuErrors.fixed(1), [np.random.default_rng(0)], dt,
                            out_every=out_every)
     duration = round(hours * 3600.0 * rate_hz) * dt
     t0 = time.perf_counter()

@@ -145,10 +145,28 @@ def _interrupted(why, jobs):
 
 def simulate(sc: Scenario, out: Path, workers=None, cluster="processes", batch_size=None,
              progress=True, force=False):
-    """Run (or resume) the scenario's Monte-Carlo; returns a :class:`MonteCarloResult`.
+    """Run (or resume) the scenario's Monte-Carlo into its results folder.
 
-    cluster: "processes" (local worker processes), "local" (a dask LocalCluster on
-    127.0.0.1, no dashboard) or a dask scheduler address "tcp://host:port".
+    Parameters
+    ----------
+    sc : Scenario
+    out : path
+        The results folder (locked while this runs; see ``storage``).
+    workers : int, optional
+        Processes (default: the scenario's ``analysis.workers``, else the cores).
+    cluster : str
+        "processes" (local worker processes), "local" (a dask LocalCluster on 127.0.0.1,
+        no dashboard) or a dask scheduler address "tcp://host:port".
+    batch_size : int, optional
+        Runs per batch (default: the scenario's ``batch_runs``, else runs / workers, <= 64).
+    progress : bool
+        A progress bar on a terminal.
+    force : bool
+        Replace a folder that holds another scenario's runs.
+
+    Returns
+    -------
+    summary.MonteCarloResult
     """
     workers = workers or sc.analysis.workers or os.cpu_count() or 1
     job = prepare_job(sc, out, workers, batch_size, force)

@@ -42,7 +42,7 @@ def index_trms(sc: Scenario):
     """eq (48) RSS eq (58) [m] where it applies (``index_applies``), else None."""
     if not index_applies(sc):
         return None
-    return float(index.section4_trms(sc.imu_spec(), sc.site.lat_deg * u.DEG, sc.navigate_s))
+    return float(index.combined_trms(sc.imu_spec(), sc.site.lat_deg * u.DEG, sc.navigate_s))
 
 
 def trms_curves(sc: Scenario, cres, mc=None):
@@ -54,7 +54,7 @@ def trms_curves(sc: Scenario, cres, mc=None):
     if mc is not None:
         curves["Monte-Carlo"] = np.interp(cres.t, mc.t + t0, np.sqrt(mc.trms_curve_ms))
     if index_applies(sc):
-        curves["index eq48+eq58"] = index.section4_trms(sc.imu_spec(), sc.site.lat_deg * u.DEG,
+        curves["index eq48+eq58"] = index.combined_trms(sc.imu_spec(), sc.site.lat_deg * u.DEG,
                                                         np.maximum(cres.t - t0, 1.0))
     return curves
 
@@ -211,7 +211,6 @@ def motion_covariance(motion, lat, spec, navigate, step, align="none", align_s=3
            "cep50_end_m": float(metrics.cep50(res.P_ne[-1])), "states": res.layout.n}
     if motion == "stationary" and align != "filter":
         method = "51+58" if align == "none" else "48+58"
-        out["index_nmi"] = float(index.METHODS[method](
-            spec.gyro.bias[0], spec.accel.bias[0], spec.gyro.noise[0], lat, navigate) / u.NMI)
+        out["index_nmi"] = float(index.combined_trms(spec, lat, navigate, method) / u.NMI)
         out["index"] = "eq51+eq58" if align == "none" else "eq48+eq58"
     return out

@@ -10,12 +10,12 @@ from pathlib import Path
 import numpy as np
 
 from insbench.analysis import metrics
-from insbench.ins import strapdown as sd
+from insbench.ins import strapdown
 from insbench.runs import run as run_mod, storage
 from insbench.runs.seeding import run_streams
 from insbench.scenario import Scenario
-from insbench.sensors import imu_errors as imu_model
-from insbench.truth import trajectory as tr
+from insbench.sensors import imu_errors
+from insbench.truth import trajectory
 
 SERIES = ("north", "east", "radial", "v_N", "v_E", "phi_N", "phi_E", "phi_D")
 ALIGN_EVERY = 10  # alignment updates between stored attitude errors
@@ -30,7 +30,7 @@ def run_batch(scenario_json, run_ids, threads=1, chunk_s=600.0):
     streams = [run_streams(sc.analysis.seed, i) for i in run_ids]
     imu = [s[0] for s in streams]
     aid = [s[1] for s in streams]
-    errors = imu_model.draw(spec, imu)
+    errors = imu_errors.draw(spec, imu)
     timing = sc.timing()
     res = run_mod.align_and_navigate(traj, spec, errors, imu, aid, config, timing, sc.vertical(),
                                      workers=threads, chunk_s=chunk_s, run_ids=run_ids)
@@ -39,10 +39,10 @@ def run_batch(scenario_json, run_ids, threads=1, chunk_s=600.0):
     phi = e["phi"]
     hist = dict(north=e["north"], east=e["east"], radial=e["radial"], v_N=e["v_N"], v_E=e["v_E"],
                 phi_N=phi[..., 0], phi_E=phi[..., 1], phi_D=phi[..., 2])
-    hist["lat"], hist["lon"] = res.nav[..., sd.O_LAT], res.nav[..., sd.O_LON]
+    hist["lat"], hist["lon"] = res.nav[..., strapdown.O_LAT], res.nav[..., strapdown.O_LON]
     out = {k: np.ascontiguousarray(v[:, ::every]) for k, v in hist.items()}
-    out["t"] = res.truth[::every, tr.T] - config.duration
-    out["truth_lat"], out["truth_lon"] = res.truth[::every, tr.LAT], res.truth[::every, tr.LON]
+    out["t"] = res.truth[::every, trajectory.T] - config.duration
+    out["truth_lat"], out["truth_lon"] = res.truth[::every, trajectory.LAT], res.truth[::every, trajectory.LON]
     # the fine alignment's attitude errors, every ALIGN_EVERY updates
     out["align_t"] = res.seq.t[ALIGN_EVERY - 1::ALIGN_EVERY]
     out["align_phi"] = np.ascontiguousarray(res.align.phi[:, ALIGN_EVERY - 1::ALIGN_EVERY])

@@ -7,8 +7,8 @@ outputs.  Units are in the key names (``lat_deg``, ``rate_hz``, ``bias_dph``, ``
 ``duration_h`` ...); the models convert them to SI (through ``insbench.units``), each to
 its library object with one method (:meth:`Scenario.trajectory`, :meth:`Scenario.imu_spec`,
 :meth:`Scenario.alignment_config`, :meth:`Scenario.timing`, :meth:`Scenario.vertical`).
-The classes are named ``...Spec`` for the motion parts, apart from the library's
-``truth.trajectory`` classes they convert to.
+The motion's classes (``HoldSegment`` ... ``SeaStateSection``) are named apart from the
+library's ``truth.trajectory`` classes they convert to (``to_segment``, ``to_sea_state``).
 
 Motion timeline: t = 0 starts the alignment, during which the ship holds its initial
 heading and speed; the heading segments start when navigation starts.
@@ -148,26 +148,38 @@ class Imu(_Model):
 
 # ------------------------------------------------------------------ motion
 
-class Hold(_Model):
+class HoldSegment(_Model):
     type: Literal["hold"]
     duration_h: DURATION_H
 
+    def to_segment(self):
+        from insbench.truth import trajectory
+        return trajectory.Hold(self.duration_h * u.HOUR)
 
-class Turn(_Model):
+
+class TurnSegment(_Model):
     """Constant-rate turn; positive rate turns clockwise seen from above (to starboard)."""
     type: Literal["turn"]
     rate_dph: TURN_RATE_DPH
     duration_h: DURATION_H
 
+    def to_segment(self):
+        from insbench.truth import trajectory
+        return trajectory.Turn(self.rate_dph * u.DPH, self.duration_h * u.HOUR)
 
-class TurnBy(_Model):
-    """Turn by angle_deg (positive: clockwise) at rate_dps [deg/s]."""
+
+class TurnBySegment(_Model):
+    """TurnSegment by angle_deg (positive: clockwise) at rate_dps [deg/s]."""
     type: Literal["turn_by"]
     angle_deg: float = _field(-3600.0, 3600.0, "turn angle [deg], up to ten full turns")
     rate_dps: float = _field(0.0, MAX_RATE_DPS, "turn rate [deg/s]", lo_open=True)
 
+    def to_segment(self):
+        from insbench.truth import trajectory
+        return trajectory.TurnBy(self.angle_deg * u.DEG, self.rate_dps * u.DPS)
 
-class Swing(_Model):
+
+class SwingSegment(_Model):
     """Heading swing of +-amplitude about the base course, optionally drifting at drift_dph."""
     type: Literal["swing"]
     amplitude_deg: float = _field(0.0, 180.0, "swing amplitude [deg]", lo_open=True)
@@ -182,6 +194,12 @@ class Swing(_Model):
         k = 4.0 if self.wave == "triangle" else 2.0 * math.pi
         return k * self.amplitude_deg / (self.period_h * 3600.0) + abs(self.drift_dph) / 3600.0
 
+    def to_segment(self):
+        from insbench.truth import trajectory
+        return trajectory.Swing(self.amplitude_deg * u.DEG, self.period_h * u.HOUR,
+                                self.duration_h * u.HOUR, wave=self.wave,
+                                drift_rate=self.drift_dph * u.DPH)
+
     @model_validator(mode="after")
     def _rate(self):
         if self.peak_rate_dps > MAX_RATE_DPS:
@@ -190,14 +208,18 @@ class Swing(_Model):
         return self
 
 
-class Repeat(_Model):
+class RepeatSegment(_Model):
     type: Literal["repeat"]
     count: Annotated[int, Field(ge=1, le=100_000)]
     segments: list["Segment"]
 
+    def to_segment(self):
+        from insbench.truth import trajectory
+        return trajectory.Repeat(tuple(s.to_segment() for s in self.segments), self.count)
 
-Segment = Annotated[Union[Hold, Turn, TurnBy, Swing, Repeat], Field(discriminator="type")]
-Repeat.model_rebuild()
+
+Segment = Annotated[Union[HoldSegment, TurnSegment, TurnBySegment, SwingSegment, RepeatSegment], Field(discriminator="type")]
+RepeatSegment.model_rebuild()
 
 
 def _pieces(segments):
@@ -205,9 +227,9 @@ def _pieces(segments):
     without expanding them."""
     n = 0
     for s in segments:
-        if isinstance(s, Repeat):
+        if isinstance(s, RepeatSegment):
             n += s.count * _pieces(s.segments)
-        elif isinstance(s, Swing) and s.wave == "triangle":
+        elif isinstance(s, SwingSegment) and s.wave == "triangle":
             n += 2 * math.ceil(s.duration_h / s.period_h) + 2
         else:
             n += 1
@@ -220,32 +242,43 @@ def _peak_rate_dps(segments):
     """Fastest heading rate [deg/s] of the segments."""
     rates = [0.0]
     for s in segments:
-        if isinstance(s, Repeat):
+        if isinstance(s, RepeatSegment):
             rates.append(_peak_rate_dps(s.segments))
-        elif isinstance(s, Turn):
+        elif isinstance(s, TurnSegment):
             rates.append(abs(s.rate_dph) / 3600.0)
-        elif isinstance(s, TurnBy):
+        elif isinstance(s, TurnBySegment):
             rates.append(s.rate_dps)
-        elif isinstance(s, Swing):
+        elif isinstance(s, SwingSegment):
             rates.append(s.peak_rate_dps)
     return max(rates)
 
 
-class Sine(_Model):
+class SineTerm(_Model):
     amplitude: float = _field(0.0, 1.0e3, "amplitude: deg for roll and pitch, m for heave")
     period_s: float = _field(0.0, 3600.0, "period [s], at least "
                      f"{MIN_SAMPLES_PER_PERIOD} IMU samples", lo_open=True)
     phase_deg: ANGLE_DEG = 0.0
+
+    def to_sinusoid(self, unit):
+        """The library's Sinusoid, the amplitude times ``unit`` (u.DEG for angles, 1 for m)."""
+        from insbench.truth import trajectory
+        return trajectory.Sinusoid(self.amplitude * unit, self.period_s, self.phase_deg * u.DEG)
 
 
 def _sines(description):
     return Field([], max_length=MAX_SINES, description=description)
 
 
-class SeaState(_Model):
-    roll_deg: list[Sine] = _sines(f"roll sinusoids; amplitudes sum to at most {MAX_ROLL_DEG:g} deg")
-    pitch_deg: list[Sine] = _sines(f"pitch sinusoids; amplitudes sum to at most {MAX_PITCH_DEG:g} deg")
-    heave_m: list[Sine] = _sines(f"heave sinusoids; amplitudes sum to at most {MAX_HEAVE_M:g} m")
+class SeaStateSection(_Model):
+    roll_deg: list[SineTerm] = _sines(f"roll sinusoids; amplitudes sum to at most {MAX_ROLL_DEG:g} deg")
+    pitch_deg: list[SineTerm] = _sines(f"pitch sinusoids; amplitudes sum to at most {MAX_PITCH_DEG:g} deg")
+    heave_m: list[SineTerm] = _sines(f"heave sinusoids; amplitudes sum to at most {MAX_HEAVE_M:g} m")
+
+    def to_sea_state(self):
+        from insbench.truth import trajectory
+        return trajectory.SeaState(roll=tuple(s.to_sinusoid(u.DEG) for s in self.roll_deg),
+                                   pitch=tuple(s.to_sinusoid(u.DEG) for s in self.pitch_deg),
+                                   heave=tuple(s.to_sinusoid(1.0) for s in self.heave_m))
 
     @staticmethod
     def peak_rate(sines):
@@ -274,7 +307,7 @@ class Motion(_Model):
     heading_deg: ANGLE_DEG = 0.0
     speed_kn: float = _field(0.0, 60.0, "speed over ground [kn]", default=0.0)
     heading_segments: list[Segment] = []
-    sea_state: SeaState = SeaState()
+    sea_state: SeaStateSection = SeaStateSection()
 
     @model_validator(mode="after")
     def _bounded(self):
@@ -287,8 +320,8 @@ class Motion(_Model):
     @property
     def peak_rate_dps(self):
         """Fastest rotation of the ship [deg/s]: heading, roll or pitch."""
-        return max(_peak_rate_dps(self.heading_segments), SeaState.peak_rate(self.sea_state.roll_deg),
-                   SeaState.peak_rate(self.sea_state.pitch_deg))
+        return max(_peak_rate_dps(self.heading_segments), SeaStateSection.peak_rate(self.sea_state.roll_deg),
+                   SeaStateSection.peak_rate(self.sea_state.pitch_deg))
 
 
 # ------------------------------------------------------------------ errors
@@ -455,20 +488,14 @@ class Scenario(_Model):
 
     def profile(self):
         """The MotionProfile, alignment phase in front (see the module docstring)."""
-        from insbench.truth import trajectory as tr
         from insbench.truth.motions import after_alignment
+        from insbench.truth.trajectory import MotionProfile
         m = self.motion
-        sea = tr.SeaState(
-            roll=tuple(tr.Sinusoid(s.amplitude * u.DEG, s.period_s, s.phase_deg * u.DEG)
-                       for s in m.sea_state.roll_deg),
-            pitch=tuple(tr.Sinusoid(s.amplitude * u.DEG, s.period_s, s.phase_deg * u.DEG)
-                        for s in m.sea_state.pitch_deg),
-            heave=tuple(tr.Sinusoid(s.amplitude, s.period_s, s.phase_deg * u.DEG)
-                        for s in m.sea_state.heave_m))
-        prof = tr.MotionProfile(
+        prof = MotionProfile(
             lat=self.site.lat_deg * u.DEG, lon=self.site.lon_deg * u.DEG, height=self.site.height_m,
             heading=m.heading_deg * u.DEG, speed=m.speed_kn * u.KNOT,
-            heading_segments=tuple(_segment(s) for s in m.heading_segments), sea=sea)
+            heading_segments=tuple(s.to_segment() for s in m.heading_segments),
+            sea=m.sea_state.to_sea_state())
         return after_alignment(prof, self.alignment.duration_h * u.HOUR)
 
     def trajectory(self):
@@ -537,20 +564,6 @@ class Scenario(_Model):
 
     def with_errors_set(self, which):
         return self.model_copy(update={"errors": self.errors.model_copy(update={"set": which})})
-
-
-def _segment(s):
-    from insbench.truth import trajectory as tr
-    if isinstance(s, Hold):
-        return tr.Hold(s.duration_h * u.HOUR)
-    if isinstance(s, Turn):
-        return tr.Turn(s.rate_dph * u.DPH, s.duration_h * u.HOUR)
-    if isinstance(s, TurnBy):
-        return tr.TurnBy(s.angle_deg * u.DEG, s.rate_dps * u.DPS)
-    if isinstance(s, Swing):
-        return tr.Swing(s.amplitude_deg * u.DEG, s.period_h * u.HOUR, s.duration_h * u.HOUR,
-                        wave=s.wave, drift_rate=s.drift_dph * u.DPH)
-    return tr.Repeat(tuple(_segment(x) for x in s.segments), s.count)
 
 
 def json_schema():

@@ -42,7 +42,7 @@ class SensorSpec:
 
     Each sigma may be given as a scalar (the same on every axis) or per axis; it is held
     per axis from construction on: ``bias``, ``noise``, ``gm_sigma``, ``scale_factor`` as
-    (3,) arrays (x, y, z), ``misalignment`` as (6,) in ``_OFFDIAG`` order (read-only).
+    (3,) arrays (x, y, z), ``misalignment`` as (6,) in ``OFFDIAG`` order (read-only).
     Two specs are equal when every value is.
     gyro: bias [rad/s], noise [rad/sqrt(s)], gm_sigma [rad/s], quantum [rad];
     accel: bias [m/s^2], noise [m/s/sqrt(s)], gm_sigma [m/s^2], quantum [m/s].
@@ -156,13 +156,13 @@ def _noise_terms(spec):
                 quantum_g=float(spec.gyro.quantum), quantum_a=float(spec.accel.quantum))
 
 
-_OFFDIAG = ((0, 1), (0, 2), (1, 0), (1, 2), (2, 0), (2, 1))
+OFFDIAG = ((0, 1), (0, 2), (1, 0), (1, 2), (2, 0), (2, 1))
 
 
 def _draw_K(rng, sf_sigma, mis_sigma):
     K = np.eye(3) + np.diag(rng.standard_normal(3) * sf_sigma)
     m = rng.standard_normal(6) * mis_sigma
-    for (i, j), x in zip(_OFFDIAG, m):
+    for (i, j), x in zip(OFFDIAG, m):
         K[i, j] += x
     return K
 

@@ -22,7 +22,7 @@ a node is predicted to first order from the start of its piece (error about
 (v dt)^2 / R^2, i.e. 1e-17 rad), and enters only through gravity, the radii
 and the Earth rate; those, and the sines and cosines of heading and latitude,
 are expanded about anchors that move with the ship (see the kernels of
-``insbench.trajectory``), at the rounding level of double precision.  Tests in
+``insbench.truth.trajectory``), at the rounding level of double precision.  Tests in
 ``tests/test_trajectory_imu.py`` check the increments against scipy's adaptive
 quadrature of the differenced truth and, after 20 h, against a plain numpy
 evaluation; ``tests/test_strapdown.py`` checks the round trip through the strapdown.

@@ -15,43 +15,43 @@ import dataclasses
 import math
 
 from insbench import units as u
-from insbench.truth import trajectory as tr
+from insbench.truth import trajectory
 
 
 def table4_motions(lat=36.0 * u.DEG, lon=0.0):
     """Dict name -> MotionProfile for the Table 4 manoeuvres and a sea-state case."""
     kn10 = 10 * u.KNOT
     day = 86400.0
-    swing = tr.Swing(30 * u.DEG, 8 * 3600.0, day)
+    swing = trajectory.Swing(30 * u.DEG, 8 * 3600.0, day)
     return {
-        "stationary": tr.MotionProfile(lat=lat, lon=lon),
-        "heading180": tr.MotionProfile(lat=lat, lon=lon, heading_segments=(
-            tr.TurnBy(math.pi, 13 * u.DEG),)),
-        "turn90_every_2h": tr.MotionProfile(lat=lat, lon=lon, heading_segments=(
-            tr.Repeat((tr.Hold(7200.0), tr.TurnBy(90 * u.DEG, 13 * u.DEG)), 12),)),
-        "10kn_360deg_per_24h": tr.MotionProfile(lat=lat, lon=lon, speed=kn10, heading_segments=(
-            tr.Turn(-2 * math.pi / day, day),)),
-        "10kn_swing_30deg": tr.MotionProfile(lat=lat, lon=lon, speed=kn10, heading_segments=(swing,)),
-        "10kn_360deg_per_48h_with_swing": tr.MotionProfile(
+        "stationary": trajectory.MotionProfile(lat=lat, lon=lon),
+        "heading180": trajectory.MotionProfile(lat=lat, lon=lon, heading_segments=(
+            trajectory.TurnBy(math.pi, 13 * u.DEG),)),
+        "turn90_every_2h": trajectory.MotionProfile(lat=lat, lon=lon, heading_segments=(
+            trajectory.Repeat((trajectory.Hold(7200.0), trajectory.TurnBy(90 * u.DEG, 13 * u.DEG)), 12),)),
+        "10kn_360deg_per_24h": trajectory.MotionProfile(lat=lat, lon=lon, speed=kn10, heading_segments=(
+            trajectory.Turn(-2 * math.pi / day, day),)),
+        "10kn_swing_30deg": trajectory.MotionProfile(lat=lat, lon=lon, speed=kn10, heading_segments=(swing,)),
+        "10kn_360deg_per_48h_with_swing": trajectory.MotionProfile(
             lat=lat, lon=lon, speed=kn10,
-            heading_segments=(tr.Swing(30 * u.DEG, 8 * 3600.0, day, drift_rate=-math.pi / day),)),
-        "10kn_180deg_in_1h": tr.MotionProfile(lat=lat, lon=lon, speed=kn10, heading_segments=(
-            tr.TurnBy(math.pi, math.pi / 3600.0),)),
-        "10kn_sea_state": tr.MotionProfile(
+            heading_segments=(trajectory.Swing(30 * u.DEG, 8 * 3600.0, day, drift_rate=-math.pi / day),)),
+        "10kn_180deg_in_1h": trajectory.MotionProfile(lat=lat, lon=lon, speed=kn10, heading_segments=(
+            trajectory.TurnBy(math.pi, math.pi / 3600.0),)),
+        "10kn_sea_state": trajectory.MotionProfile(
             lat=lat, lon=lon, speed=kn10, heading=40 * u.DEG,
-            sea=tr.SeaState(roll=(tr.Sinusoid(5 * u.DEG, 10.0),),
-                            pitch=(tr.Sinusoid(2 * u.DEG, 7.0, 0.3),),
-                            heave=(tr.Sinusoid(1.0, 8.0),))),
+            sea=trajectory.SeaState(roll=(trajectory.Sinusoid(5 * u.DEG, 10.0),),
+                            pitch=(trajectory.Sinusoid(2 * u.DEG, 7.0, 0.3),),
+                            heave=(trajectory.Sinusoid(1.0, 8.0),))),
     }
 
 
-def after_alignment(profile: tr.MotionProfile, align_s):
+def after_alignment(profile: trajectory.MotionProfile, align_s):
     """The profile with an alignment phase of ``align_s`` [s] in front: the heading (and
     the speed) of the profile's start are held while aligning, then its segments run."""
     if align_s <= 0:
         return profile
     return dataclasses.replace(
         profile,
-        heading_segments=(tr.Hold(align_s),) + tuple(profile.heading_segments),
-        speed_segments=((tr.Hold(align_s),) + tuple(profile.speed_segments)
+        heading_segments=(trajectory.Hold(align_s),) + tuple(profile.heading_segments),
+        speed_segments=((trajectory.Hold(align_s),) + tuple(profile.speed_segments)
                         if profile.speed_segments else ()))

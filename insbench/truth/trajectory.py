@@ -8,7 +8,7 @@ compiled into *pieces* on which every quantity is analytic,
 
 so that velocity, acceleration, attitude and Euler rates are exact at any
 time, and the only integrals (position on the ellipsoid, IMU increments) are
-taken piece by piece with Gauss-Legendre quadrature (see ``insbench.imu``).
+taken piece by piece with Gauss-Legendre quadrature (see ``insbench.truth.ideal_imu``).
 
 Conventions: NED velocity, ZYX attitude (see ``insbench.earth``).  The ship
 moves along its heading (no crab angle): v_N = s cos(yaw), v_E = s sin(yaw),
@@ -422,7 +422,7 @@ def _gauss_piece(u, w, lat, an, tab, hc, sc, roll, pitch, heave, h0, level):
         if not level:
             sp_, cp = _sincos_at(tab, PITCH_ROW, p)
             sr, cr = _sincos_at(tab, ROLL_ROW, r)
-        # latitude at the node to first order (see the insbench.imu docstring)
+        # latitude at the node to first order (see the insbench.truth.ideal_imu docstring)
         s_n, c_n, R_N, R_E, g = _earth_near(an, lat + (tn - u) * v_N * an[9], h)
         wx, wy, wz, fx, fy, fz, lat_dot, lon_dot = ideal_imu(
             cy, sy, yaw_dot, cp, sp_, p_dot, cr, sr, r_dot, level, v_N, v_E, v_D, a_N, a_E, a_D,
