@@ -37,7 +37,7 @@ def fake_results(sc, cres, seq, runs, per_batch=50):
         n = min(per_batch, runs - b)
         r = {"t": t, "run": np.arange(b, b + n)}
         for q in ("north", "east", "v_N", "v_E", "phi_N", "phi_E", "phi_D"):
-            sig = recording._cov_sigma(cres, q)[k]
+            sig = cres.sigma[q][k]
             r[q] = rng.standard_normal((n, len(t))) * sig
         r["radial"] = np.hypot(r["north"], r["east"])
         r["lat"] = cres.t[0] * 0 + np.radians(36.0) + r["north"] / 6.37e6

@@ -221,17 +221,17 @@ def filter_sequence(trajectory, layout, spec, P0, config: AlignmentConfig,
     n_f = layout_f.n
     fed_back = filters.fed_back_mask(layout_f, ("b_g", "b_a") if config.feedback_biases else ())
     H, R = measurements.stacked(measurement_models(layout_f, config, trajectory.lat0, trajectory.h0))
-    ix = np.ix_(idx, idx)
-    kf = filters.ErrorStateKF(layout_f, np.array(P0, dtype=float)[ix], fed_back)
+    kf = filters.ErrorStateKF(layout_f, np.array(P0, dtype=float)[np.ix_(idx, idx)], fed_back)
     Pz = np.zeros((n + n_f, n + n_f))
     Pz[:n, :n] = P0
     out = {k: [] for k in ("Phi", "Qd", "K", "S", "P_f", "P_true")}
     z0 = np.zeros(H.shape[0])  # the gain sequence does not depend on z
-    for k, kin, Phi, Qd, index in covariance.steps(trajectory, layout, spec, n_up, config.interval,
-                                            config.coarse, vertical):
+    for k, kin, Phi, Qd, index in covariance.steps(trajectory, layout, spec, n_up,
+                                                   config.interval, config.coarse, vertical):
+        Phi_f, Qd_f = Phi[:, idx][:, :, idx], Qd[:, idx][:, :, idx]  # the filter's, per distinct step
         for j in range(len(kin)):
             F, Q = Phi[index[j]], Qd[index[j]]
-            kf.predict(F[ix], Q[ix])
+            kf.predict(Phi_f[index[j]], Qd_f[index[j]])
             kf.update(z0, H, R)
             A = np.zeros_like(Pz)
             A[:n, :n] = F
@@ -241,8 +241,9 @@ def filter_sequence(trajectory, layout, spec, P0, config: AlignmentConfig,
             M, Nv = _closed_loop_maps(n, idx, kf.K, H, fed_back)
             Pz = M @ Pz @ M.T + Nv @ R @ Nv.T
             Pz = 0.5 * (Pz + Pz.T)
-            for name, value in (("Phi", kf.F), ("Qd", Q[ix]), ("K", kf.K), ("S", kf.S),
-                                ("P_f", kf.P), ("P_true", Pz[:n, :n])):
+            out["Phi"].append(Phi_f[index[j]])  # views, stacked once at the end
+            out["Qd"].append(Qd_f[index[j]])
+            for name, value in (("K", kf.K), ("S", kf.S), ("P_f", kf.P), ("P_true", Pz[:n, :n])):
                 out[name].append(np.array(value))
     t = config.coarse + config.interval * np.arange(1, n_up + 1)
     return FilterSequence(t=t, H=H, R=R, layout_f=layout_f, idx=idx, fed_back=fed_back,
