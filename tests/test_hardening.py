@@ -144,9 +144,12 @@ def _wait_for_batches(out, n, proc, timeout=120):
 
 def _start_after_first_batch(path, out, *extra, timeout=120):
     """Start ``insbench run`` in the background; return once its first batch is on disk."""
+    # as a terminal's foreground job has it: SIGINT at its default, even when this suite
+    # runs as a background job (which starts with SIGINT ignored, and Python then keeps it so)
     proc = subprocess.Popen(CLI + ["run", str(path), "--out", str(out), "--quiet", *extra],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env={**os.environ, "PYTHONPATH": str(ROOT)})
+                            env={**os.environ, "PYTHONPATH": str(ROOT)},
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     _wait_for_batches(out, 1, proc, timeout)
     return proc
 
