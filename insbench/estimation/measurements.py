@@ -18,6 +18,7 @@ import numpy as np
 import scipy.linalg
 
 from insbench import earth
+from insbench.attitude import quat_to_dcm, skew
 from insbench.estimation import errormodel
 from insbench.ins import strapdown
 from insbench.truth import trajectory as truth_cols
@@ -47,7 +48,7 @@ class MeasurementModel(ABC):
     def _measure(self, ins, truth, rng):
         ...
 
-    H: np.ndarray  #: (m, n) the measurement matrix
+    H: np.ndarray = None  #: (m, n) the measurement matrix where it is constant (else None)
 
     @property
     @abstractmethod
@@ -106,6 +107,56 @@ class ReferencePosition(_WhiteReference):
                       - self.sigma * w[0],
                       (ins[strapdown.LON] - truth[truth_cols.LON]) * H[1, errormodel.DLON]
                       - self.sigma * w[1]])
+        return z, H, self.R
+
+
+class GnssPosition(MeasurementModel):
+    """GNSS antenna position (``sensors.aids.GnssRecord``) against the INS's, in metres
+    north, east, down:
+
+        z = r_INS + C_bn,INS l_b - r_GNSS  (lat, lon scaled by R_N + h, (R_E + h) cos lat; -h),
+
+    so that z = H x - e with H = [diag(R_N + h, (R_E + h) cos lat, -1) on dlat, dlon, dh;
+    skew(C_bn l_b) on phi] (the phi-angle: C_INS l = (I - [phi x]) C l = C l + (C l) x phi),
+    R the sigma the receiver reports.  Nothing at a time without a record, or invalid."""
+
+    size = 3
+
+    def __init__(self, layout, record, lever_arm=(0.0, 0.0, 0.0)):
+        super().__init__(layout)
+        self.record = record
+        self.lever_arm = np.asarray(lever_arm, dtype=float)
+        self._index = {round(float(x) * 1e6): k for k, x in enumerate(record.t)}
+        self._R = np.diag(np.square(record.reported_sigma))
+
+    @property
+    def R(self):
+        return self._R
+
+    def measure(self, t, ins, truth, rng):
+        k = self._index.get(round(float(t) * 1e6))
+        if k is None or not self.record.valid[k] or not self.available(t):
+            return None
+        return self.at(k, ins)
+
+    def _measure(self, ins, truth, rng):  # (measure looks the record up itself)
+        raise NotImplementedError
+
+    def at(self, k, ins):
+        """(z, H, R) of record k against the INS state ``ins``."""
+        lat, h = ins[strapdown.LAT], ins[strapdown.HGT]
+        R_N, R_E = earth.radii(lat)
+        C = quat_to_dcm(ins[strapdown.Q])
+        arm = C @ self.lever_arm
+        rec = self.record
+        z = np.array([(lat - rec.lat[k]) * (R_N + h) + arm[0],
+                      (ins[strapdown.LON] - rec.lon[k]) * (R_E + h) * np.cos(lat) + arm[1],
+                      -(h - rec.h[k]) + arm[2]])
+        H = np.zeros((3, self.layout.n))
+        H[0, errormodel.DLAT] = R_N + h
+        H[1, errormodel.DLON] = (R_E + h) * np.cos(lat)
+        H[2, errormodel.DH] = -1.0
+        H[:, errormodel.ATT] = skew(arm)
         return z, H, self.R
 
 

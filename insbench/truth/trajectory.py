@@ -218,6 +218,29 @@ class Trajectory:
         t0 = self.at([0.0])[0]
         return euler_to_dcm(t0[YAW], t0[PITCH], t0[ROLL])
 
+    def euler_rates_at(self, times):
+        """(yaw_dot, pitch_dot, roll_dot) [rad/s] at ``times`` [s], exact (the pieces' and
+        sinusoids' derivatives), each (N,)."""
+        t = np.asarray(times, dtype=float)
+        p = self.heading_pieces
+        i = np.clip(np.searchsorted(p[:, 0], t, side="right") - 1, 0, len(p) - 1)
+        tau = t - p[i, 0]
+        yaw_dot = p[i, 3] + 2.0 * p[i, 4] * tau + p[i, 5] * p[i, 6] * np.cos(p[i, 6] * tau + p[i, 7])
+
+        def rate(s):
+            return sum(a * w * np.cos(w * t + ph) for a, w, ph in s) + 0.0 * t
+        return yaw_dot, rate(self.pitch), rate(self.roll)
+
+    def body_rates_at(self, times, truth=None):
+        """omega_nb^b [rad/s] (N, 3) at ``times``: the body's rate relative to the navigation
+        frame, from the exact Euler rates (ZYX).  ``truth``: the records at those times, if
+        already computed (``at``)."""
+        truth = self.at(times) if truth is None else truth
+        yd, pd, rd = self.euler_rates_at(times)
+        sp, cp = np.sin(truth[:, PITCH]), np.cos(truth[:, PITCH])
+        sr, cr = np.sin(truth[:, ROLL]), np.cos(truth[:, ROLL])
+        return np.column_stack([rd - yd * sp, pd * cr + yd * sr * cp, -pd * sr + yd * cr * cp])
+
     def _args(self):
         return (self.heading_pieces, self.speed_pieces, self.roll, self.pitch, self.heave,
                 self.breakpoints, self.h0)
