@@ -211,3 +211,58 @@ def test_gnss_position_model_linearises_the_antenna_position():
     np.testing.assert_allclose(z, H @ err, atol=1e-4)
     assert R.shape == (3, 3) and model.measure(rec.t[55], ins, None, None) is None
     assert model.measure(rec.t[k] + 0.5, ins, None, None) is None  # no record at that time
+
+
+def _ins_with_errors(traj, t, err_v, err_phi, dt):
+    """An INS state at the truth at t with velocity errors err_v [m/s] and attitude errors
+    err_phi [rad] (computed minus true), its last gyro increment the true omega_ib dt."""
+    from insbench.attitude import euler_to_quat
+    from insbench.ins import strapdown
+    x = traj.at([t])[0]
+    q = euler_to_quat(x[truth_cols.YAW], x[truth_cols.PITCH], x[truth_cols.ROLL])
+    ins = strapdown.initial_state(x[truth_cols.LAT], x[truth_cols.LON], x[truth_cols.H],
+                                  x[truth_cols.VEL], q)
+    C = euler_to_dcm(x[truth_cols.YAW], x[truth_cols.PITCH], x[truth_cols.ROLL])
+    w_in = earth.omega_ie_n(x[truth_cols.LAT]) + earth.omega_en_n(x[truth_cols.LAT], x[truth_cols.H],
+                                                               x[truth_cols.VEL])
+    w_ib = traj.body_rates_at([t])[0] + C.T @ w_in
+    ins[strapdown.DTH_P0:strapdown.DTH_P0 + 3] = w_ib * dt
+    strapdown.correct(ins, dphi=-np.asarray(err_phi), dv=-np.asarray(err_v))
+    return ins
+
+
+@pytest.mark.parametrize("kind", ["gnss_velocity", "speed_log", "dvl"])
+def test_velocity_models_linearise_with_the_lever_arm(kind):
+    """Each velocity model's z against an INS with known velocity (0.1 m/s) and attitude
+    (1 mrad) errors, the sensor 25 m from the IMU on a rolling, swinging ship, equals H x to
+    second order: |phi| |dv| (the body-frame models rotate the velocity error, 1.7e-4 m/s
+    here) plus phi^2 v and phi omega_ie l (below 2e-5 m/s); a wrong sign on the attitude
+    term is 2 |phi x v| ~ 1e-2 m/s, a lever-arm term left out 1e-3 m/s or more."""
+    from insbench.estimation import errormodel, measurements
+    from insbench.sensors.imu_errors import ImuSpec
+    traj, dt = _moving(), 0.01
+    arm = (15.0, -4.0, -20.0)
+    rng = np.random.default_rng(0)
+    layout = errormodel.StateLayout.from_spec(ImuSpec())
+    if kind == "gnss_velocity":
+        rec = aids.simulate_gnss(aids.GnssSpec(sigma_white=(0.0, 0.0, 0.0), velocity_sigma=1e-300,
+                                               lever_arm=arm), traj, rng, 0.0, 100.0)
+        model = measurements.GnssVelocity(layout, rec, arm, dt)
+    elif kind == "speed_log":
+        rec = aids.simulate_speed_log(aids.SpeedLogSpec(sigma=0.0, lever_arm=arm), traj, rng, 0.0, 100.0)
+        model = measurements.SpeedLog(layout, rec, 0.05, arm, dt)
+    else:
+        rec = aids.simulate_dvl(aids.DvlSpec(sigma=0.0, lever_arm=arm), traj, rng, 0.0, 100.0)
+        model = measurements.DvlVelocity(layout, rec, 0.01, arm, dt)
+    err = np.zeros(layout.n)
+    err[errormodel.VEL] = [0.1, -0.07, 0.04]
+    err[errormodel.ATT] = [1e-3, -0.6e-3, 0.9e-3]
+    k = 41
+    ins = _ins_with_errors(traj, rec.t[k], err[errormodel.VEL], err[errormodel.ATT], dt)
+    z, H, R = model.measure(rec.t[k], ins, None, None)
+    assert np.max(np.abs(H @ err)) > 0.02 and R.shape == (model.size, model.size)
+    second = np.linalg.norm(err[errormodel.ATT]) * np.linalg.norm(err[errormodel.VEL]) * (kind != "gnss_velocity")
+    np.testing.assert_allclose(z, H @ err, atol=second + 2e-5)
+    # the same INS without errors sees the record exactly: the lever-arm terms agree
+    exact = _ins_with_errors(traj, rec.t[k], np.zeros(3), np.zeros(3), dt)
+    np.testing.assert_allclose(model.measure(rec.t[k], exact, None, None)[0], 0.0, atol=2e-6)

@@ -110,28 +110,18 @@ class ReferencePosition(_WhiteReference):
         return z, H, self.R
 
 
-class GnssPosition(MeasurementModel):
-    """GNSS antenna position (``sensors.aids.GnssRecord``) against the INS's, in metres
-    north, east, down:
+class _Recorded(MeasurementModel):
+    """A model of a simulated aid's record (``sensors.aids``): its measurement at the record's
+    epoch t, nothing at a time without one, where the record is invalid, or in ``outages``.
+    The lever arm l_b [m] (body) and, for velocities, the IMU interval ``dt`` [s]: the body
+    rate omega_ib^b is the INS's last gyro increment over dt (what a real INS has)."""
 
-        z = r_INS + C_bn,INS l_b - r_GNSS  (lat, lon scaled by R_N + h, (R_E + h) cos lat; -h),
-
-    so that z = H x - e with H = [diag(R_N + h, (R_E + h) cos lat, -1) on dlat, dlon, dh;
-    skew(C_bn l_b) on phi] (the phi-angle: C_INS l = (I - [phi x]) C l = C l + (C l) x phi),
-    R the sigma the receiver reports.  Nothing at a time without a record, or invalid."""
-
-    size = 3
-
-    def __init__(self, layout, record, lever_arm=(0.0, 0.0, 0.0)):
-        super().__init__(layout)
+    def __init__(self, layout, record, lever_arm=(0.0, 0.0, 0.0), dt=None, outages=()):
+        super().__init__(layout, outages)
         self.record = record
         self.lever_arm = np.asarray(lever_arm, dtype=float)
+        self.dt = dt
         self._index = {round(float(x) * 1e6): k for k, x in enumerate(record.t)}
-        self._R = np.diag(np.square(record.reported_sigma))
-
-    @property
-    def R(self):
-        return self._R
 
     def measure(self, t, ins, truth, rng):
         k = self._index.get(round(float(t) * 1e6))
@@ -142,12 +132,42 @@ class GnssPosition(MeasurementModel):
     def _measure(self, ins, truth, rng):  # (measure looks the record up itself)
         raise NotImplementedError
 
+    @abstractmethod
     def at(self, k, ins):
-        """(z, H, R) of record k against the INS state ``ins``."""
+        """(z, H, R) of record entry k against the INS state ``ins``."""
+
+    def _point_velocity(self, ins):
+        """(C_bn, v_l): the INS's attitude and its velocity of the point at the lever arm,
+        v_l = v + C_bn (omega_eb x l), omega_eb^b = dtheta / dt - C_bn^T omega_ie^n."""
+        C = quat_to_dcm(ins[strapdown.Q])
+        v = ins[strapdown.V]
+        if not np.any(self.lever_arm):
+            return C, v.copy()
+        w_ib = ins[strapdown.DTH_P0:strapdown.DTH_P0 + 3] / self.dt
+        w_eb = w_ib - C.T @ earth.omega_ie_n(ins[strapdown.LAT])
+        return C, v + C @ np.cross(w_eb, self.lever_arm)
+
+
+class GnssPosition(_Recorded):
+    """GNSS antenna position (``sensors.aids.GnssRecord``) against the INS's, in metres
+    north, east, down:
+
+        z = r_INS + C_bn,INS l_b - r_GNSS  (lat, lon scaled by R_N + h, (R_E + h) cos lat; -h),
+
+    so that z = H x - e with H = [diag(R_N + h, (R_E + h) cos lat, -1) on dlat, dlon, dh;
+    skew(C_bn l_b) on phi] (the phi-angle: C_INS l = (I - [phi x]) C l = C l + (C l) x phi),
+    R the sigma the receiver reports."""
+
+    size = 3
+
+    @property
+    def R(self):
+        return np.diag(np.square(self.record.reported_sigma))
+
+    def at(self, k, ins):
         lat, h = ins[strapdown.LAT], ins[strapdown.HGT]
         R_N, R_E = earth.radii(lat)
-        C = quat_to_dcm(ins[strapdown.Q])
-        arm = C @ self.lever_arm
+        arm = quat_to_dcm(ins[strapdown.Q]) @ self.lever_arm
         rec = self.record
         z = np.array([(lat - rec.lat[k]) * (R_N + h) + arm[0],
                       (ins[strapdown.LON] - rec.lon[k]) * (R_E + h) * np.cos(lat) + arm[1],
@@ -158,6 +178,73 @@ class GnssPosition(MeasurementModel):
         H[2, errormodel.DH] = -1.0
         H[:, errormodel.ATT] = skew(arm)
         return z, H, self.R
+
+
+class GnssVelocity(_Recorded):
+    """GNSS antenna velocity against the INS's at the antenna [m/s], NED:
+    z = v_l,INS - v_GNSS, H = [I on dv; skew(C_bn (omega_eb x l)) on phi] (the gyro errors'
+    effect on the lever-arm term, omega errors times l, is below the noise and left out)."""
+
+    size = 3
+
+    @property
+    def R(self):
+        return np.diag([self.record.reported_velocity_sigma**2] * 3)
+
+    def at(self, k, ins):
+        C, v_l = self._point_velocity(ins)
+        H = np.zeros((3, self.layout.n))
+        H[:, errormodel.VEL] = np.eye(3)
+        H[:, errormodel.ATT] = skew(v_l - ins[strapdown.V])
+        return v_l - self.record.v_n[k], H, self.R
+
+
+class SpeedLog(_Recorded):
+    """Speed-log speed against the INS's speed along the fore axis at the log [m/s]:
+    z = (C_bn^T v_l)_x - s = (C^T v + omega_eb x l)_x - s; with C_INS^T = C^T (I + [phi x]),
+    H = [C[:, 0] on dv; -(C^T [v x])_x on phi] (the lever-arm term is body-frame: no phi).  The current, scale factor and bias are not modelled (the
+    filter cannot see them: a mismatch, as for a real log); ``sigma`` [m/s] is what the filter
+    is told."""
+
+    size = 1
+
+    def __init__(self, layout, record, sigma, lever_arm=(0.0, 0.0, 0.0), dt=None, outages=()):
+        super().__init__(layout, record, lever_arm, dt, outages)
+        self.sigma = float(sigma)
+
+    @property
+    def R(self):
+        return np.array([[self.sigma**2]])
+
+    def at(self, k, ins):
+        C, v_l = self._point_velocity(ins)
+        H = np.zeros((1, self.layout.n))
+        H[0, errormodel.VEL] = C[:, 0]
+        H[0, errormodel.ATT] = -(C[:, 0] @ skew(ins[strapdown.V]))
+        return np.array([C[:, 0] @ v_l - self.record.speed[k]]), H, self.R
+
+
+class DvlVelocity(_Recorded):
+    """DVL bottom-track velocity against the INS's at the DVL, in the body frame [m/s]:
+    z = C_bn^T v_l - v_DVL = C^T v + omega_eb x l - v_DVL, H = [C^T on dv; -C^T [v x] on phi].  Scale factor and
+    misalignment are not modelled; ``sigma`` [m/s] per axis is what the filter is told."""
+
+    size = 3
+
+    def __init__(self, layout, record, sigma, lever_arm=(0.0, 0.0, 0.0), dt=None, outages=()):
+        super().__init__(layout, record, lever_arm, dt, outages)
+        self.sigma = float(sigma)
+
+    @property
+    def R(self):
+        return np.diag([self.sigma**2] * 3)
+
+    def at(self, k, ins):
+        C, v_l = self._point_velocity(ins)
+        H = np.zeros((3, self.layout.n))
+        H[:, errormodel.VEL] = C.T
+        H[:, errormodel.ATT] = -C.T @ skew(ins[strapdown.V])
+        return C.T @ v_l - self.record.v_b[k], H, self.R
 
 
 def stacked(models):

@@ -148,8 +148,8 @@ def _offset_position(truth, d_ned):
 @dataclass
 class GnssRecord:
     """GNSS measurements at t (N,) [s]: lat, lon [rad], h [m] of the antenna, v_n (N, 3) or
-    None, the NED position errors drawn (N, 3) [m], the sigma the receiver reports (3,) [m],
-    and valid (N,) (False in outages)."""
+    None, the NED position errors drawn (N, 3) [m], the sigmas the receiver reports (position
+    (3,) [m], velocity [m/s] per axis), and valid (N,) (False in outages)."""
     t: np.ndarray
     lat: np.ndarray
     lon: np.ndarray
@@ -158,6 +158,7 @@ class GnssRecord:
     error_ned: np.ndarray
     reported_sigma: np.ndarray
     valid: np.ndarray
+    reported_velocity_sigma: float = 0.0
 
 
 def simulate_gnss(spec: GnssSpec, trajectory, rng, t_start, t_end):
@@ -177,7 +178,8 @@ def simulate_gnss(spec: GnssSpec, trajectory, rng, t_start, t_end):
         v = point_velocity(trajectory, truth, t, spec.lever_arm) + spec.velocity_sigma * rng.standard_normal((n, 3))
     true_sigma = np.sqrt(np.square(spec.sigma_white) + np.square(spec.sigma_gm))
     return GnssRecord(t=t, lat=lat, lon=lon, h=h, v_n=v, error_ned=err,
-                      reported_sigma=spec.reported_scale * true_sigma, valid=~spec.outages.inside(t))
+                      reported_sigma=spec.reported_scale * true_sigma, valid=~spec.outages.inside(t),
+                      reported_velocity_sigma=spec.reported_scale * spec.velocity_sigma)
 
 
 @dataclass
