@@ -26,11 +26,11 @@ from numba import njit
 import scipy.linalg
 
 from insbench import attitude
-from insbench.estimation import alignment, covariance, errormodel
+from insbench.estimation import alignment, covariance, errormodel, filters
 from insbench.ins import coarse as coarse_alignment, pipeline, strapdown
 from insbench.sensors import imu_errors
 from insbench.sensors.imu_errors import ImuErrors, ImuSpec
-from insbench.timing import Timing
+from insbench.timing import Timing, whole
 from insbench.truth import trajectory as truth_cols
 from insbench.truth.ideal_imu import TruthStream
 
@@ -51,6 +51,9 @@ class RunResult:
     nav: np.ndarray  # (runs, m, 11)
     seq: alignment.FilterSequence
     align: AlignmentRecord
+    #: aided navigation: the filter's variances of the nine navigation error states (runs, m, 9)
+    #: at the records (errormodel's order and units), else None
+    nav_var: np.ndarray = None
 
     def errors(self):
         return pipeline.nav_errors(self.truth, self.nav)
@@ -132,7 +135,6 @@ def _fine_alignment_driven(batch, r, filt, models, seq, block, dtheta, dv, truth
     for the bias blocks, into the IMU compensation."""
     out = np.empty((1, strapdown.N_OUT))
     x = batch.x[r]
-    lay = filt.layout
     for j in range(len(seq.t)):
         k0 = j * block
         mt, mv = batch.measure(r, dtheta[k0:k0 + block], dv[k0:k0 + block])
@@ -147,12 +149,18 @@ def _fine_alignment_driven(batch, r, filt, models, seq, block, dtheta, dv, truth
                        scipy.linalg.block_diag(*[g[2] for g in given]))
             cols = np.concatenate([np.full(m.size, g is not None) for m, g in zip(models, got)])
             nu_out[j, cols] = filt.update(z, H, R)
-        fb = filt.feedback()
-        strapdown.correct_state(x, fb[errormodel.ATT], fb[errormodel.VEL], fb[errormodel.POS])
-        for s, name in enumerate(COMPENSATED):
-            if name in lay:
-                batch.compensation[r, s] += fb[lay[name]]
+        _feed_back(batch, r, filt)
         q_out[j] = x[strapdown.Q]
+
+
+def _feed_back(batch, r, filt):
+    """The filter's ``feedback()`` into run r: navigation errors out of the strapdown state,
+    the bias blocks into the IMU compensation."""
+    fb = filt.feedback()
+    strapdown.correct_state(batch.x[r], fb[errormodel.ATT], fb[errormodel.VEL], fb[errormodel.POS])
+    for s, name in enumerate(COMPENSATED):
+        if name in filt.layout:
+            batch.compensation[r, s] += fb[filt.layout[name]]
 
 
 def _check_finite(values, t, labels, phase):
@@ -173,7 +181,7 @@ def _record(x, t):
 def align_and_navigate(trajectory, spec: ImuSpec, errors: ImuErrors, imu_rngs, aid_rngs,
                        config: alignment.AlignmentConfig, timing: Timing, vertical=strapdown.HOLD,
                        workers=None, layout=None, chunk_s=600.0, run_ids=None, filter_factory=None,
-                       aids=None):
+                       aids=None, navigation_aids=None, navigation_interval=1.0):
     """Run the whole align-then-navigate sequence for a batch of runs (one filter per run).
 
     Parameters
@@ -207,6 +215,12 @@ def align_and_navigate(trajectory, spec: ImuSpec, errors: ImuErrors, imu_rngs, a
         The fine alignment's measurement models in the filter's layout (``seq.layout_f``),
         instead of the reference velocity (and position) of ``config``; needs
         ``filter_factory`` (the shared sequence assumes the references at every update).
+    navigation_aids : callable, optional
+        ``navigation_aids(r, layout_f) -> [MeasurementModel]``: run r's aids after the
+        alignment (e.g. ``measurements.GnssPosition`` on its simulated record).  The
+        navigation is then aided: the alignment's filter (driven; ``ErrorStateKF`` unless
+        ``filter_factory``) carries on, predicting every ``navigation_interval`` [s] and
+        updating with what the models give; ``RunResult.nav_var`` holds its variances.
 
     Returns
     -------
@@ -223,6 +237,8 @@ def align_and_navigate(trajectory, spec: ImuSpec, errors: ImuErrors, imu_rngs, a
     if aids is not None and filter_factory is None:
         raise ValueError("align_and_navigate: aids other than the alignment's references need a "
                          "filter driven through the interface (filter_factory)")
+    if navigation_aids is not None and filter_factory is None:
+        filter_factory = filters.ErrorStateKF  # the filter object carries on after the alignment
     workers = workers or pipeline.default_workers()
     layout = layout or errormodel.StateLayout.from_spec(spec)
     dt, block = timing.dt, timing.block
@@ -253,11 +269,11 @@ def align_and_navigate(trajectory, spec: ImuSpec, errors: ImuErrors, imu_rngs, a
                                         q_ins, rec)
     else:
         P0_f = P0[np.ix_(seq.idx, seq.idx)]
+        run_filters = [filter_factory(lay_f, P0_f, seq.fed_back) for _ in range(runs)]
 
         def align_run(r):
-            _fine_alignment_driven(batch, r, filter_factory(lay_f, P0_f, seq.fed_back), models, seq,
-                                   block, dtheta, dv, truth, aid_rngs[r], q_ins[r], rec.x_minus[r],
-                                   rec.innovation[r])
+            _fine_alignment_driven(batch, r, run_filters[r], models, seq, block, dtheta, dv, truth,
+                                   aid_rngs[r], q_ins[r], rec.x_minus[r], rec.innovation[r])
     with ThreadPoolExecutor(max_workers=workers) as pool:
         list(pool.map(align_run, range(runs)))
     q_true = attitude.euler_to_quat(truth[:, truth_cols.YAW], truth[:, truth_cols.PITCH],
@@ -267,8 +283,12 @@ def align_and_navigate(trajectory, spec: ImuSpec, errors: ImuErrors, imu_rngs, a
     labels = list(range(runs)) if run_ids is None else list(run_ids)
     _check_finite(np.concatenate([rec.x_minus.reshape(runs, -1), batch.x], axis=1)[:, None], truth_end[:, truth_cols.T], labels, "alignment")
     nav_end = _record(batch.x, truth_end[0, truth_cols.T])[:, None]
-    # free inertial navigation
     ts.out_every = timing.out_every
+    if navigation_aids is not None:
+        return _aided(trajectory, layout, spec, timing, vertical, batch, ts, run_filters,
+                      [navigation_aids(r, lay_f) for r in range(runs)], seq, rec, truth_end,
+                      nav_end, navigation_interval, chunk_s, workers, labels)
+    # free inertial navigation
     chunks = []
     for c in pipeline.stream(batch, timing.navigate_s, chunk_s, workers, truth_stream=ts):
         _check_finite(c.nav, c.truth[:, truth_cols.T], labels, "navigation")
@@ -276,6 +296,68 @@ def align_and_navigate(trajectory, spec: ImuSpec, errors: ImuErrors, imu_rngs, a
     return RunResult(truth=np.concatenate([truth_end] + [c.truth for c in chunks]),
                      nav=np.concatenate([nav_end] + [c.nav for c in chunks], axis=1),
                      seq=seq, align=rec)
+
+
+def _aided(trajectory, layout, spec, timing, vertical, batch, ts, run_filters, run_models, seq, rec,
+           truth_end, nav_end, interval, chunk_s, workers, labels):
+    """The aided navigation phase: per update interval, every run integrates its block, its
+    filter predicts (Phi, Qd of the interval, shared: along the truth), asks its models and
+    updates, and feeds back; records at the output interval after the feedback."""
+    step = whole(interval, timing.dt, "navigation_interval", "IMU samples")
+    if timing.out_every % step:
+        raise ValueError("aided navigation: the output interval must be a whole number of "
+                         "navigation intervals")
+    n_up = whole(timing.navigate_s, interval, "navigation duration", "navigation intervals", zero=True)
+    runs, idx = batch.runs, seq.idx
+    var0 = np.array([np.diag(f.P)[:errormodel.N_NAV] for f in run_filters])[:, None]
+    truths, navs, variances = [truth_end], [nav_end], [var0]
+    for k, kin, Phi, Qd, index in covariance.steps(
+            trajectory, layout, spec, n_up, interval, timing.align_s, vertical,
+            chunk_samples=max(1, int(chunk_s / interval)) * max(1, int(round(interval / 0.1)))):
+        n = len(kin)
+        Phi_f, Qd_f = Phi[:, idx][:, :, idx], Qd[:, idx][:, :, idx]
+        dtheta, dv, truth = ts.next(n * step)
+        t_up = timing.align_s + interval * (k + 1 + np.arange(n))
+        nav = np.empty((runs, len(truth), strapdown.N_OUT))
+        var = np.empty((runs, len(truth), errormodel.N_NAV))
+
+        def one(r):
+            _navigate_driven(batch, r, run_filters[r], run_models[r], Phi_f, Qd_f, index, t_up, step,
+                             dtheta, dv, nav[r], var[r])
+        with ThreadPoolExecutor(max_workers=workers) as pool:
+            list(pool.map(one, range(runs)))
+        _check_finite(nav, truth[:, truth_cols.T], labels, "navigation")
+        truths.append(truth)
+        navs.append(nav)
+        variances.append(var)
+    return RunResult(truth=np.concatenate(truths), nav=np.concatenate(navs, axis=1), seq=seq,
+                     align=rec, nav_var=np.concatenate(variances, axis=1))
+
+
+def _navigate_driven(batch, r, filt, models, Phi_f, Qd_f, index, t_up, step, dtheta, dv, nav_out,
+                     var_out):
+    """Run r's aided navigation over one chunk of updates (see ``_aided``)."""
+    x = batch.x[r]
+    out_every = batch.out_every
+    empty = np.empty((0, strapdown.N_OUT))
+    o = 0
+    for j in range(len(t_up)):
+        k0 = j * step
+        mt, mv = batch.measure(r, dtheta[k0:k0 + step], dv[k0:k0 + step])
+        n_rec = strapdown.n_records(int(x[strapdown.K_SAMPLE]), step, out_every)
+        strapdown.integrate(x, mt, mv, batch.dt, out_every, nav_out[o:o + n_rec] if n_rec else empty,
+                            *batch.vert)
+        filt.predict(Phi_f[index[j]], Qd_f[index[j]])
+        got = [m.measure(t_up[j], x, None, None) for m in models]
+        given = [g for g in got if g is not None]
+        if given:
+            filt.update(np.concatenate([g[0] for g in given]), np.vstack([g[1] for g in given]),
+                        scipy.linalg.block_diag(*[g[2] for g in given]))
+        _feed_back(batch, r, filt)
+        if n_rec:  # the record at this epoch, after the feedback
+            nav_out[o] = _record(x[None], nav_out[o, strapdown.O_T])[0]
+            var_out[o] = np.diag(filt.P)[:errormodel.N_NAV]
+            o += 1
 
 
 def _compiled_alignment(batch, seq, config, block, dtheta, dv, truth, aid_rngs, q_ins, rec):
