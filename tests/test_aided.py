@@ -10,7 +10,7 @@ errors.
 import numpy as np
 import pytest
 
-from insbench import earth
+from insbench import earth, units as u
 from insbench.estimation import alignment, measurements
 from insbench.runs import run
 from insbench.sensors import aids, imu_errors
@@ -102,3 +102,100 @@ def test_no_gnss_update_inside_the_outage(outage):
     assert inside.sum() == 19 and np.all(np.diff(var[inside]) > 0)
     back = np.flatnonzero(t >= b)[0]
     assert t[back] == b and var[back] < 0.01 * var[back - 1]
+
+
+def test_an_aided_scenario_runs_from_yaml_through_the_cli(tmp_path, capsys):
+    """scenarios/aided/gnss_24h_outage_1h_at_6h.yaml, shortened (2 h of navigation, the
+    outage moved to 0.5-1 h, 20 Hz, 3 runs), through ``insbench run --json``: the summary
+    names the filter and gives per axis the Monte-Carlo RMS and the filter's sigma at the
+    end; no free-inertial covariance is reported for it; the outage reaches the stored
+    filter sigma."""
+    import json
+    import pandas as pd
+    import yaml
+    from insbench import cli, scenario
+    from pathlib import Path
+    root = Path(__file__).resolve().parent.parent
+    data = yaml.safe_load((root / "scenarios/aided/gnss_24h_outage_1h_at_6h.yaml").read_text())
+    data["navigation"]["duration_h"] = 2
+    data["imu"]["rate_hz"] = 20
+    data["analysis"]["runs"] = 3
+    data["aiding"]["gnss"]["outages"]["windows_h"] = [[0.5, 1.0]]
+    path = tmp_path / "aided.yaml"
+    path.write_text(yaml.safe_dump(data))
+    out = tmp_path / "out"
+    assert cli.main(["run", str(path), "--out", str(out), "--json", "--quiet", "--workers", "1"]) == 0
+    s = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert s["filter"] == "eskf" and s["runs"] == 3 and s["trms_nmi"]["covariance"] is None
+    for q in ("north", "east"):
+        end = s["errors_at_end"][q]
+        assert 0.1 < end["filter_sigma_m"] < 10.0 and end["monte_carlo_rms_m"] < 20.0
+    env = pd.read_parquet(out / "envelopes.parquet")
+    sig = env[env.series == "sigma_north"].set_index("t_h")["rms"]
+    last_inside = sig[sig.index < 1.0].iloc[-1]
+    assert last_inside > 20 * sig.loc[0.5]  # the position sigma grew through the outage
+    assert sig.loc[1.1] < 2 * sig.loc[0.5]  # and came back with the GNSS
+    assert scenario.load(path).run_identity() != scenario.load(
+        root / "scenarios/aided/gnss_24h_outage_1h_at_6h.yaml").run_identity()
+
+
+def _short(name, tmp_path, hours=1, rate=20, runs=2, **aid):
+    """A shipped aided scenario shortened and with the aid's keys changed, written out."""
+    import yaml
+    from pathlib import Path
+    root = Path(__file__).resolve().parent.parent
+    data = yaml.safe_load((root / "scenarios/aided" / name).read_text())
+    data["navigation"]["duration_h"] = hours
+    data["imu"]["rate_hz"] = rate
+    data["analysis"]["runs"] = runs
+    for key, changes in aid.items():
+        data["aiding"][key].update(changes)
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def test_a_speed_log_in_a_current_drifts_with_the_current(tmp_path):
+    """The log measures speed through water and the filter does not model the 0.5 kn northerly
+    set, so on a northerly course the north error grows as -c t: -926 m after 1 h, within 3 %
+    (the filter settles in about a minute, 1.6 % of it; the section-4 IMU alone moves the ship
+    by under 10 m in an hour of aided navigation), while the filter's own sigma stays metres."""
+    import json
+    from insbench import cli
+    path = _short("speed_log_24h_current.yaml", tmp_path,
+                  speed_log={"current_gm_sigma_kn": 0.0, "scale_factor_sigma_ppm": 0.0})
+    out = tmp_path / "out"
+    assert cli.main(["run", str(path), "--out", str(out), "--quiet", "--workers", "1"]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    c_north = 0.5 * u.KNOT
+    north = s["errors_at_end"]["north"]
+    assert north["monte_carlo_rms_m"] == pytest.approx(c_north * 3600.0, rel=0.03)
+    assert north["filter_sigma_m"] < 0.05 * north["monte_carlo_rms_m"]
+
+
+def test_a_dvl_scale_factor_leaves_an_error_proportional_to_the_distance_run():
+    """DVL bottom track with a 0.5 % scale factor k (no misalignment, no lever arm, 1 mm/s of
+    noise): the filter takes (1 + k) times the ship's speed for the truth, so in 1 h at
+    5 kn the along-track error grows by k times the 9.26 km run, per run within 5 % (the
+    filter settles in a few minutes; the position error the alignment left, which the DVL
+    cannot see, is taken off; the cross-track growth stays under a tenth of it)."""
+    traj = Trajectory(after_alignment(MotionProfile(lat=LAT, speed=5 * u.KNOT, heading=0.0),
+                                      CONFIG.duration))
+    config = alignment.AlignmentConfig(duration=600.0, coarse=300.0, method="inertial",
+                                       velocity_sigma=0.05, filter_states=None)
+    spec = ImuSpec.from_field_units(gyro_bias_dph=0.0011, arw_dpsh=0.0011, accel_bias_ug=30)
+    timing = Timing.for_alignment(config, 0.05, 60.0, 3600.0)
+    dvl = aids.DvlSpec(sigma=1e-3, scale_factor_sigma=0.005)
+    recs = [aids.simulate_dvl(dvl, traj, np.random.default_rng(30 + i), 600.0, 4200.0) for i in range(3)]
+    imu = [np.random.default_rng(i) for i in range(3)]
+    aid = [np.random.default_rng(10 + i) for i in range(3)]
+    res = run.align_and_navigate(
+        traj, spec, imu_errors.draw(spec, imu), imu, aid, config, timing,
+        navigation_aids=lambda r, lay: [measurements.DvlVelocity(lay, recs[r], 0.01, dt=0.05)])
+    e = res.errors()
+    run_m = 5 * u.KNOT * 3600.0
+    for r in range(3):
+        k = recs[r].scale_factor
+        assert abs(k) > 1e-3  # a scale factor that shows
+        assert e["north"][r, -1] - e["north"][r, 0] == pytest.approx(k * run_m, rel=0.05)
+        assert abs(e["east"][r, -1] - e["east"][r, 0]) < 0.1 * abs(k) * run_m

@@ -39,8 +39,8 @@ def cost(sc: Scenario, workers=None):
                     + workers * n_out * 10  # truth records
                     + in_flight * J * (3 + n_f + 4)  # alignment records
                     + (workers + 1) * J * 3 * n_f ** 2  # the filter sequence (P, Phi, K)
-                    + min(batch, max(runs, 1)) * n_dec * 12)  # one batch read back
-
+                    + min(batch, max(runs, 1)) * n_dec * 12  # one batch read back
+                    + (in_flight * n_out * 11 if sc.aiding is not None else 0))  # filter variances
     memory += min(disk, 2.0 * CHUNK_BYTES)  # the summary's epoch chunk and its statistics
     steps = nav_s / sc.analysis.covariance_step_s + J
     return {"samples_per_run": per_run, "samples": per_run * runs, "memory_bytes": memory,

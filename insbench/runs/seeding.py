@@ -8,11 +8,17 @@ number of workers, or the order batches finish.
 
 import numpy as np
 
-#: spawn-key purposes of a run's streams
-IMU_STREAM, AIDING_STREAM = 0, 1
+#: spawn-key purposes of a run's streams: the IMU errors, the alignment's reference noise,
+#: and one per navigation aid
+IMU_STREAM, AIDING_STREAM, GNSS_STREAM, SPEED_LOG_STREAM, DVL_STREAM = 0, 1, 2, 3, 4
 
 
 def run_streams(seed, i):
     """(imu, aiding) Generators of run i."""
     return (np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(i, IMU_STREAM))),
             np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(i, AIDING_STREAM))))
+
+
+def aid_stream(seed, i, purpose):
+    """The Generator of run i's aid ``purpose`` (``GNSS_STREAM``, ...)."""
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(i, purpose)))

@@ -23,7 +23,13 @@ from insbench.truth.trajectory import Trajectory
 
 
 def covariance_trms(sc: Scenario, alignment="filter"):
-    """(TRMS [m], CovarianceResult of the navigation phase, the alignment's FilterSequence)."""
+    """(TRMS [m], CovarianceResult of the navigation phase, the alignment's FilterSequence).
+
+    An aided scenario gives (None, None, None): the covariance analysis here is of free
+    inertial navigation; the aided prediction is the filter's own sigma (in the Monte-Carlo
+    summary) until the covariance of aided navigation lands."""
+    if sc.aiding is not None:
+        return None, None, None
     res, seq = run.covariance_run(sc.trajectory(), sc.imu_spec(), sc.alignment_config(),
                                   sc.navigate_s, sc.analysis.covariance_step_s, alignment,
                                   vertical=sc.vertical())
@@ -34,7 +40,7 @@ def index_applies(sc: Scenario):
     """The closed-form index applies: stationary, no manoeuvre, T >= 24 h (the indices
     average the Earth-period terms over whole periods)."""
     m = sc.motion
-    return not (m.speed_kn or m.heading_segments or m.sea_state.roll_deg or m.sea_state.pitch_deg
+    return sc.aiding is None and not (m.speed_kn or m.heading_segments or m.sea_state.roll_deg or m.sea_state.pitch_deg
                 or sc.navigation.duration_h < 24.0)
 
 
@@ -61,7 +67,8 @@ def trms_curves(sc: Scenario, cres, mc=None):
 
 def _summary(sc, cov_m, idx_m, res=None, out=None):
     summary = {"scenario": sc.name, "sha256": sc.sha256(), "runs": 0,
-               "trms_nmi": {"covariance": cov_m / u.NMI, "monte_carlo": None,
+               "trms_nmi": {"covariance": None if cov_m is None else cov_m / u.NMI,
+                            "monte_carlo": None,
                             "monte_carlo_stderr": None,
                             "index": None if idx_m is None else idx_m / u.NMI},
                "outputs": {}}
@@ -70,6 +77,12 @@ def _summary(sc, cov_m, idx_m, res=None, out=None):
         summary["run_ids"] = storage.run_ranges(res.run_ids)
         summary["trms_nmi"]["monte_carlo"] = res.trms_m / u.NMI
         summary["trms_nmi"]["monte_carlo_stderr"] = res.trms_stderr_m / u.NMI
+        if sc.aiding is not None:
+            summary["filter"] = "eskf"
+            summary["errors_at_end"] = {
+                q: {"monte_carlo_rms_m": float(res.envelope(q, "rms")[-1]),
+                    "filter_sigma_m": float(res.envelope(f"sigma_{q}", "rms")[-1])}
+                for q in ("north", "east")}
         summary["outputs"] = {k: str(out / f) for k, f in (
             ("runs", "runs.parquet"), ("envelopes", "envelopes.parquet"),
             ("scenario", "scenario.yaml"), ("summary", "summary.json"))}
@@ -156,7 +169,7 @@ def run_scenarios(scenarios, outs, mc=True, workers=None, cluster="processes", p
             cov_m, cres, seq = covariance_trms(sc)
             res = montecarlo.finish_job(job) if job is not None else None
             s = _summary(sc, cov_m, index_trms(sc), res, out)
-            if recording and sc.outputs.recording and job is not None:
+            if recording and sc.outputs.recording and job is not None and cres is not None:
                 try:
                     _record(sc, out, s, res, cres, seq)
                 except FinishingError as e:
@@ -184,6 +197,9 @@ def record(out):
         raise storage.OutputError(f"{out}: no results here (no scenario.yaml)")
     with storage.FolderLock(out):
         sc, res = montecarlo.load_result(out)
+        if sc.aiding is not None:
+            raise storage.OutputError(f"{out}: no recording for an aided scenario yet (its "
+                                      f"covariance panels would be of free navigation)")
         cov_m, cres, seq = covariance_trms(sc)
         s = _summary(sc, cov_m, index_trms(sc), res, out)
         _record(sc, out, s, res, cres, seq)

@@ -15,7 +15,7 @@ from insbench import units as u
 from insbench.analysis import metrics
 from insbench.runs import storage
 from insbench.runs.storage import OutputError
-from insbench.runs.worker import SERIES
+from insbench.runs.worker import FILTER_SERIES, SERIES
 from insbench.scenario import Scenario
 
 
@@ -60,7 +60,8 @@ def summarise(sc: Scenario, out: Path, selected, ident, write=False, shown=5):
     ``write``: also ``runs.parquet`` and ``envelopes.parquet`` in ``out``.
     """
     per_run = {k: [] for k in ("run", "trms", "final_radial", "max_radial")}
-    keep = {k: [] for k in SERIES + ("lat", "lon", "align_phi")}
+    series = SERIES + (FILTER_SERIES if sc.aiding is not None else ())
+    keep = {k: [] for k in series + ("lat", "lon", "align_phi")}
     curve = None
     first = None
     for path, ids in selected:  # memory-mapped, a run at a time where it is large
@@ -86,7 +87,7 @@ def summarise(sc: Scenario, out: Path, selected, ident, write=False, shown=5):
     runs_df["trms_nmi"] = runs_df["trms_m"] / u.NMI
     n = len(runs_df)
     env_df = pd.concat([_envelope(name, first["t"], selected, n, sc.analysis.percentiles)
-                        for name in SERIES], ignore_index=True)
+                        for name in series], ignore_index=True)
     ms = runs_df["trms_m"].to_numpy() ** 2
     trms = float(np.sqrt(ms.mean()))
     se = float(0.5 * trms * ms.std(ddof=1) / ms.mean() / np.sqrt(len(ms))) if len(ms) > 1 else np.nan

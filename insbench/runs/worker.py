@@ -9,15 +9,19 @@ from pathlib import Path
 
 import numpy as np
 
+from insbench import earth, units as u
 from insbench.analysis import metrics
+from insbench.estimation import errormodel, measurements
 from insbench.ins import strapdown
 from insbench.runs import run as run_mod, storage
-from insbench.runs.seeding import run_streams
+from insbench.runs.seeding import aid_stream, DVL_STREAM, GNSS_STREAM, run_streams, SPEED_LOG_STREAM
 from insbench.scenario import Scenario
-from insbench.sensors import imu_errors
+from insbench.sensors import aids, imu_errors
 from insbench.truth import trajectory
 
 SERIES = ("north", "east", "radial", "v_N", "v_E", "phi_N", "phi_E", "phi_D")
+#: and, for an aided scenario, the filter's own 1-sigma of the north and east errors [m]
+FILTER_SERIES = ("sigma_north", "sigma_east")
 ALIGN_EVERY = 10  # alignment updates between stored attitude errors
 
 
@@ -32,13 +36,22 @@ def run_batch(scenario_json, run_ids, threads=1, chunk_s=600.0):
     aid = [s[1] for s in streams]
     errors = imu_errors.draw(spec, imu)
     timing = sc.timing()
+    aided = {}
+    if sc.aiding is not None:
+        aided = dict(navigation_aids=_aid_models(sc, traj, run_ids),
+                     navigation_interval=sc.aiding.interval_s)
     res = run_mod.align_and_navigate(traj, spec, errors, imu, aid, config, timing, sc.vertical(),
-                                     workers=threads, chunk_s=chunk_s, run_ids=run_ids)
+                                     workers=threads, chunk_s=chunk_s, run_ids=run_ids, **aided)
     e = res.errors()
     every = timing.decimate
     phi = e["phi"]
     hist = dict(north=e["north"], east=e["east"], radial=e["radial"], v_N=e["v_N"], v_E=e["v_E"],
                 phi_N=phi[..., 0], phi_E=phi[..., 1], phi_D=phi[..., 2])
+    if res.nav_var is not None:
+        lat, h = res.truth[:, trajectory.LAT], res.truth[:, trajectory.H]
+        R_N, R_E = earth.radii(lat)
+        hist["sigma_north"] = np.sqrt(res.nav_var[..., errormodel.DLAT]) * (R_N + h)
+        hist["sigma_east"] = np.sqrt(res.nav_var[..., errormodel.DLON]) * (R_E + h) * np.cos(lat)
     hist["lat"], hist["lon"] = res.nav[..., strapdown.O_LAT], res.nav[..., strapdown.O_LON]
     out = {k: np.ascontiguousarray(v[:, ::every]) for k, v in hist.items()}
     out["t"] = res.truth[::every, trajectory.T] - config.duration
@@ -54,6 +67,35 @@ def run_batch(scenario_json, run_ids, threads=1, chunk_s=600.0):
     out["b_g"], out["b_a"] = errors.b_g, errors.b_a
     out["K_g"], out["K_a"] = errors.K_g, errors.K_a
     return out
+
+
+#: per aid of the scenario: its random stream, its simulator and its measurement model
+_AIDS = {
+    "gnss": (GNSS_STREAM, aids.simulate_gnss,
+             lambda sec, layout, rec, spec, dt: measurements.GnssPosition(layout, rec, spec.lever_arm)),
+    "speed_log": (SPEED_LOG_STREAM, aids.simulate_speed_log,
+                  lambda sec, layout, rec, spec, dt: measurements.SpeedLog(
+                      layout, rec, sec.filter_sigma_mps or sec.sigma_mps, spec.lever_arm, dt)),
+    "dvl": (DVL_STREAM, aids.simulate_dvl,
+            lambda sec, layout, rec, spec, dt: measurements.DvlVelocity(
+                layout, rec, sec.filter_sigma_mps or sec.sigma_mps, spec.lever_arm, dt)),
+}
+
+
+def _aid_models(sc, traj, run_ids):
+    """navigation_aids for ``run.align_and_navigate``: each run's record of every aid of the
+    scenario (its own stream per run and aid, ``seeding``) over the navigation phase, as
+    measurement models in the order of ``schema.AIDS``."""
+    t_nav = sc.alignment.duration_h * u.HOUR
+    made = []
+    for name, sec in sc.aiding.present().items():
+        purpose, simulate, model = _AIDS[name]
+        spec = sec.to_spec(t_nav)
+        records = [simulate(spec, traj, aid_stream(sc.analysis.seed, i, purpose), t_nav,
+                            t_nav + sc.navigate_s) for i in run_ids]
+        made.append((sec, spec, records, model))
+    return lambda r, layout: [model(sec, layout, records[r], spec, sc.dt)
+                              for sec, spec, records, model in made]
 
 
 def run_and_save(scenario_json, run_ids, out, ident):

@@ -83,6 +83,14 @@ POSITION_SIGMA_M = (1.0e-3, 1.0e4)
 #: the damped vertical loop's time constant [s]: faster than a few IMU samples is not a loop,
 #: slower than the vertical instability's sqrt(R/2g) ~ 570 s by far does not damp it
 VERTICAL_TAU_S = (1.0, 1.0e4)
+#: lever arms within a ship's length
+MAX_LEVER_ARM_M = 300.0
+#: aid rates: from one fix in an hour to a fast receiver
+AID_RATE_HZ = (1.0 / 3600.0, 100.0)
+#: GNSS position sigma: up to a coarse, degraded fix
+MAX_GNSS_SIGMA_M = 1.0e3
+#: sea currents: the strongest tidal streams are about 10 kn
+MAX_CURRENT_KN = 12.0
 MAX_PIECES = 100_000
 MAX_SINES = 16  #: sinusoids per sea-state axis
 MAX_SEED = 2**63 - 1
@@ -107,11 +115,12 @@ PERCENT = _range(0.0, 100.0, "percentile [%]")
 
 #: settings that change no number (where and how fast to compute): left out of the identity
 NOT_IDENTITY = {"analysis": ("workers", "scheduler", "batch_runs"), "outputs": ("dir", "recording")}
-#: and settings that change no run's numbers (run i depends on i and these, not on how many
-#: runs there are or how they are summarised): left out of the run identity, so a study grows
 #: fields added after results were first stored: left out of both identities while at their
 #: default, so that the results of a scenario that does not use them keep their identity
-ADDED_DEFAULTS = {"navigation": {"vertical_channel": "hold", "vertical_tau_s": 100.0}}
+ADDED_DEFAULTS = {"navigation": {"vertical_channel": "hold", "vertical_tau_s": 100.0},
+                  "": {"aiding": None}}
+#: and settings that change no run's numbers (run i depends on i and these, not on how many
+#: runs there are or how they are summarised): left out of the run identity, so a study grows
 NOT_RUN_IDENTITY = {"": ("description",), "analysis": NOT_IDENTITY["analysis"] + ("runs", "percentiles"),
                     "outputs": NOT_IDENTITY["outputs"]}
 
@@ -408,6 +417,149 @@ class Alignment(_Model):
         return self
 
 
+# ------------------------------------------------------------------ aiding
+
+_LEVER = Annotated[list[Annotated[float, Field(ge=-MAX_LEVER_ARM_M, le=MAX_LEVER_ARM_M)]],
+                   Field(min_length=3, max_length=3,
+                         description=f"lever arm from the IMU [m], body axes (forward, right, down), "
+                                     f"each within +-{MAX_LEVER_ARM_M:g} m")]
+
+
+class OutagesSection(_Model):
+    """When an aid has nothing, in hours from the start of navigation (the end of the
+    alignment), as the motion's segments count: windows [start, end), and a periodic gap of
+    length_h every period_h from start_h (period_h 0: none)."""
+    windows_h: list[Annotated[list[Annotated[float, Field(ge=0.0, le=MAX_NAV_H)]],
+                              Field(min_length=2, max_length=2)]] = Field([], max_length=1000)
+    period_h: float = _field(0.0, MAX_NAV_H, "period of the periodic gaps [h] (0: none)", default=0.0)
+    length_h: float = _field(0.0, MAX_NAV_H, "length of each periodic gap [h]", default=0.0)
+    start_h: float = _field(0.0, MAX_NAV_H, "start of the first periodic gap [h]", default=0.0)
+
+    @model_validator(mode="after")
+    def _ordered(self):
+        for i, (a, b) in enumerate(self.windows_h):
+            if not a < b:
+                raise ValueError(f"windows_h.{i}: the start {a:g} h must come before the end {b:g} h")
+        if self.period_h and not 0.0 < self.length_h < self.period_h:
+            raise ValueError(f"length_h = {self.length_h:g} h must be inside the period "
+                             f"({self.period_h:g} h)")
+        return self
+
+    def to_outages(self, t_nav):
+        """``sensors.aids.Outages`` with times [s] from t = 0; t_nav [s] the start of navigation."""
+        from insbench.sensors.aids import Outages
+        return Outages(windows=tuple((t_nav + a * u.HOUR, t_nav + b * u.HOUR) for a, b in self.windows_h),
+                       period=self.period_h * u.HOUR, length=self.length_h * u.HOUR,
+                       start=t_nav + self.start_h * u.HOUR)
+
+
+_AID_RATE = _range(*AID_RATE_HZ, "measurement rate [Hz]")
+
+
+class GnssSection(_Model):
+    rate_hz: _AID_RATE = 1.0
+    position_sigma_m: Annotated[list[Annotated[float, Field(ge=0.0, le=MAX_GNSS_SIGMA_M)]],
+                                Field(min_length=3, max_length=3)] = [1.5, 1.5, 3.0]
+    position_gm_sigma_m: Annotated[list[Annotated[float, Field(ge=0.0, le=MAX_GNSS_SIGMA_M)]],
+                                   Field(min_length=3, max_length=3)] = [0.0, 0.0, 0.0]
+    position_gm_tau_s: float = _field(*GM_TAU_S, "Gauss-Markov correlation time [s]", default=300.0)
+    lever_arm_m: _LEVER = [0.0, 0.0, 0.0]
+    outlier_probability: float = _field(0.0, 0.5, "probability of an outlier epoch", default=0.0)
+    outlier_sigma_m: float = _field(0.0, 1.0e4, "outlier sigma [m]", default=0.0)
+    reported_sigma_scale: float = _field(0.01, 100.0, "the sigma the receiver reports / the true "
+                                         "sigma (1: honest)", default=1.0)
+    outages: OutagesSection = OutagesSection()
+
+    def to_spec(self, t_nav):
+        from insbench.sensors.aids import GnssSpec
+        return GnssSpec(rate_hz=self.rate_hz, sigma_white=tuple(self.position_sigma_m),
+                        sigma_gm=tuple(self.position_gm_sigma_m), tau_gm=self.position_gm_tau_s,
+                        lever_arm=tuple(self.lever_arm_m), outlier_probability=self.outlier_probability,
+                        outlier_sigma=self.outlier_sigma_m, reported_scale=self.reported_sigma_scale,
+                        outages=self.outages.to_outages(t_nav))
+
+
+class _VelocityAid(_Model):
+    """What the speed log and the DVL share: rate, lever arm, the sigma the filter is told
+    and the outages (``sigma_mps``, the true noise, is each one's own)."""
+    rate_hz: _AID_RATE = 1.0
+    lever_arm_m: _LEVER = [0.0, 0.0, 0.0]
+    filter_sigma_mps: Optional[float] = _field(1.0e-4, 10.0, "the sigma the filter is told "
+                                               "[m/s] (default: sigma_mps)", default=None)
+    outages: OutagesSection = OutagesSection()
+
+    @model_validator(mode="after")
+    def _told(self):
+        if self.sigma_mps == 0.0 and self.filter_sigma_mps is None:
+            raise ValueError("sigma_mps is 0: give filter_sigma_mps, the sigma the filter is told "
+                             "(it must be > 0)")
+        return self
+
+
+class SpeedLogSection(_VelocityAid):
+    """EM log: speed through water along the fore axis (the sea current is what it cannot see)."""
+    sigma_mps: float = _field(0.0, 10.0, "white noise [m/s]", default=0.05)
+    bias_sigma_mps: float = _field(0.0, 10.0, "bias, drawn once per run [m/s]", default=0.0)
+    scale_factor_sigma_ppm: float = _field(0.0, 1.0e5, "scale-factor error, drawn once per run "
+                                           "[ppm]", default=0.0)
+    current_kn: Annotated[list[Annotated[float, Field(ge=-MAX_CURRENT_KN, le=MAX_CURRENT_KN)]],
+                          Field(min_length=2, max_length=2)] = [0.0, 0.0]
+    current_gm_sigma_kn: float = _field(0.0, MAX_CURRENT_KN, "current Gauss-Markov sigma per "
+                                        "axis [kn]", default=0.0)
+    current_gm_tau_s: float = _field(*GM_TAU_S, "current correlation time [s]", default=3600.0)
+
+    def to_spec(self, t_nav):
+        from insbench.sensors.aids import SpeedLogSpec
+        return SpeedLogSpec(rate_hz=self.rate_hz, sigma=self.sigma_mps, bias_sigma=self.bias_sigma_mps,
+                            scale_factor_sigma=self.scale_factor_sigma_ppm * u.PPM,
+                            current=tuple(c * u.KNOT for c in self.current_kn),
+                            current_gm_sigma=self.current_gm_sigma_kn * u.KNOT,
+                            current_gm_tau=self.current_gm_tau_s, lever_arm=tuple(self.lever_arm_m),
+                            outages=self.outages.to_outages(t_nav))
+
+
+class DvlSection(_VelocityAid):
+    """DVL bottom track: body-frame velocity over ground; outages are losses of bottom lock."""
+    sigma_mps: float = _field(0.0, 10.0, "white noise per axis [m/s]", default=0.01)
+    scale_factor_sigma_ppm: float = _field(0.0, 1.0e5, "scale-factor error, drawn once per run "
+                                           "[ppm]", default=0.0)
+    misalignment_sigma_deg: float = _field(0.0, 10.0, "mounting misalignment per axis, drawn "
+                                           "once per run [deg]", default=0.0)
+
+    def to_spec(self, t_nav):
+        from insbench.sensors.aids import DvlSpec
+        return DvlSpec(rate_hz=self.rate_hz, sigma=self.sigma_mps,
+                       scale_factor_sigma=self.scale_factor_sigma_ppm * u.PPM,
+                       misalignment_sigma=self.misalignment_sigma_deg * u.DEG,
+                       lever_arm=tuple(self.lever_arm_m), outages=self.outages.to_outages(t_nav))
+
+
+class Aiding(_Model):
+    """The aids of the navigation phase (after the alignment), at least one: GNSS position,
+    the speed log, the DVL.  The error-state Kalman filter of the alignment
+    (``estimation.filters.ErrorStateKF``) carries on and updates every ``interval_s`` with
+    what the aids have then."""
+    gnss: Optional[GnssSection] = None
+    speed_log: Optional[SpeedLogSection] = None
+    dvl: Optional[DvlSection] = None
+    interval_s: float = _field(0.0, 600.0, "the filter's predict/update interval [s] (a whole "
+                               "number of IMU samples; the aids' epochs fall on it)", True, 1.0)
+
+    @model_validator(mode="after")
+    def _some(self):
+        if not self.present():
+            raise ValueError("give at least one aid: gnss, speed_log or dvl")
+        return self
+
+    def present(self):
+        """{name: section} of the aids given, in the order of ``AIDS``."""
+        return {k: getattr(self, k) for k in AIDS if getattr(self, k) is not None}
+
+
+#: the aids a scenario can name, in the order their models are asked
+AIDS = ("gnss", "speed_log", "dvl")
+
+
 class Navigation(_Model):
     duration_h: DURATION_H = 24.0
     #: the vertical channel: "hold" (marine: height held at the reference, v_D = 0), "damped"
@@ -447,6 +599,7 @@ class Scenario(_Model):
     errors: Errors
     alignment: Alignment = Alignment()
     navigation: Navigation = Navigation()
+    aiding: Optional[Aiding] = None
     analysis: Analysis = Analysis()
     outputs: Outputs = Outputs()
 
@@ -468,6 +621,18 @@ class Scenario(_Model):
                    "output intervals"),
                   ("navigation.duration_h", self.navigation.duration_h * 3600.0,
                    self.outputs.decimation_s, "decimation intervals")]
+        if self.aiding is not None:
+            step = self.aiding.interval_s
+            checks += [("aiding.interval_s", step, dt, "IMU samples"),
+                       ("imu.output_interval_s", self.imu.output_interval_s, step, "aiding intervals"),
+                       ("navigation.duration_h", self.navigation.duration_h * 3600.0, step,
+                        "aiding intervals"),
+                       ]
+            for name, aid in self.aiding.present().items():
+                checks += [(f"the interval 1 / aiding.{name}.rate_hz", 1.0 / aid.rate_hz, step,
+                            "aiding intervals"),
+                           ("alignment.duration_h", self.alignment.duration_h * 3600.0,
+                            1.0 / aid.rate_hz, f"aiding.{name} intervals")]
         for name, x, unit, what in checks:
             whole(x, unit, name, f"{what} ({unit:g} s)")
         sea = self.motion.sea_state
@@ -540,9 +705,10 @@ class Scenario(_Model):
     def _digest(self, leave_out):
         d = self.model_dump(mode="json")
         for section, defaults in ADDED_DEFAULTS.items():
+            part = d[section] if section else d
             for k, v in defaults.items():
-                if d[section].get(k) == v:
-                    del d[section][k]
+                if k in part and part[k] == v:
+                    del part[k]
         for section, keys in leave_out.items():
             for k in keys:
                 (d[section] if section else d).pop(k, None)
