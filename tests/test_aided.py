@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 
 from insbench import earth, units as u
-from insbench.estimation import alignment, measurements
+from insbench.estimation import alignment, closed_loop, errormodel, measurements
+from insbench.ins import strapdown
 from insbench.runs import run
 from insbench.sensors import aids, imu_errors
 from insbench.sensors.imu_errors import ImuSpec
@@ -32,18 +33,25 @@ class ToldGnss(measurements.GnssPosition):
         return np.diag([0.01**2] * 3)
 
 
-def _runs(spec, gnss, hours, runs, rate_hz, interval, seed=0, told=None):
-    traj = Trajectory(after_alignment(MotionProfile(lat=LAT), CONFIG.duration))
-    timing = Timing.for_alignment(CONFIG, 1.0 / rate_hz, 60.0, hours * 3600.0)
+def _runs(spec, gnss, hours, runs, rate_hz, interval, seed=0, told=None, config=CONFIG,
+          with_covariance=False):
+    traj = Trajectory(after_alignment(MotionProfile(lat=LAT), config.duration))
+    timing = Timing.for_alignment(config, 1.0 / rate_hz, 60.0, hours * 3600.0)
     ss = np.random.SeedSequence(seed).spawn(runs)
     imu = [np.random.default_rng(s.spawn(3)[0]) for s in ss]
     aid = [np.random.default_rng(s.spawn(3)[1]) for s in ss]
-    recs = [aids.simulate_gnss(gnss, traj, np.random.default_rng(s.spawn(3)[2]), CONFIG.duration,
-                               CONFIG.duration + hours * 3600.0) for s in ss]
+    recs = [aids.simulate_gnss(gnss, traj, np.random.default_rng(s.spawn(3)[2]), config.duration,
+                               config.duration + hours * 3600.0) for s in ss]
     model = told or measurements.GnssPosition
-    return run.align_and_navigate(traj, spec, imu_errors.draw(spec, imu), imu, aid, CONFIG, timing,
-                                  navigation_aids=lambda r, lay: [model(lay, recs[r])],
-                                  navigation_interval=interval)
+    res = run.align_and_navigate(traj, spec, imu_errors.draw(spec, imu), imu, aid, config, timing,
+                                 navigation_aids=lambda r, lay: [model(lay, recs[r])],
+                                 navigation_interval=interval)
+    if not with_covariance:
+        return res
+    cres = closed_loop.aided_navigation(traj, errormodel.StateLayout.from_spec(spec), spec, res.seq,
+                                        timing, interval, [model(res.seq.layout_f, recs[0])],
+                                        strapdown.HOLD)
+    return res, cres
 
 
 def test_perfect_imu_and_gnss_stay_on_the_truth():
@@ -64,10 +72,12 @@ def outage():
     spec = ImuSpec.from_field_units(gyro_bias_dph=0.0011, arw_dpsh=0.0011, accel_bias_ug=30)
     window = (CONFIG.duration + 600.0, CONFIG.duration + 1800.0)
     gnss = aids.GnssSpec(rate_hz=0.2, sigma_white=(3.0, 3.0, 3.0), outages=aids.Outages((window,)))
-    return _runs(spec, gnss, 40 / 60, 250, 20.0, 5.0, seed=11), window
+    return _runs(spec, gnss, 40 / 60, 250, 20.0, 5.0, seed=11, with_covariance=True), window
 
 
-def _rms_vs_sigma(res, t):
+def _rms_vs_sigma(res, t, cres=None):
+    """(Monte-Carlo RMS, the filter's RMS sigma, the covariance's) of the horizontal error
+    at t, north and east pooled [m]."""
     k = int(np.argmin(np.abs(res.truth[:, 0] - t)))
     e = res.errors()
     lat = res.truth[k, 1]
@@ -76,26 +86,50 @@ def _rms_vs_sigma(res, t):
     sig_e = np.sqrt(res.nav_var[:, k, 1]) * R_E * np.cos(lat)
     rms = np.sqrt(np.mean(np.concatenate([e["north"][:, k] ** 2, e["east"][:, k] ** 2])))
     sigma = np.sqrt(np.mean(np.concatenate([sig_n**2, sig_e**2])))
-    return rms, sigma
+    if cres is None:
+        return rms, sigma
+    kc = int(np.argmin(np.abs(cres.t - t)))
+    assert cres.t[kc] == res.truth[k, 0]
+    return rms, sigma, np.sqrt(0.5 * (cres.P_ne[kc, 0, 0] + cres.P_ne[kc, 1, 1]))
 
 
 def test_the_filter_is_honest_through_an_outage_and_its_recovery(outage):
-    """Monte-Carlo RMS of the horizontal position error against the filter's own sigma,
-    within 10 %: before the outage, at its end (the error grown by the INS alone), and
-    10 min after the GNSS is back."""
-    res, (a, b) = outage
+    """Monte-Carlo RMS of the horizontal position error against the filter's own sigma and
+    against the closed-loop covariance prediction, within 10 %: before the outage, at its
+    end (the error grown by the INS alone), and 10 min after the GNSS is back."""
+    (res, cres), (a, b) = outage
     for t in (a - 60.0, b, b + 600.0):
-        rms, sigma = _rms_vs_sigma(res, t)
+        rms, sigma, predicted = _rms_vs_sigma(res, t, cres)
         assert rms == pytest.approx(sigma, rel=0.10), (t, rms, sigma)
-    grown, _ = _rms_vs_sigma(res, b)
-    before, _ = _rms_vs_sigma(res, a - 60.0)
+        assert rms == pytest.approx(predicted, rel=0.10), (t, rms, predicted)
+    grown = _rms_vs_sigma(res, b)[0]
+    before = _rms_vs_sigma(res, a - 60.0)[0]
     assert grown > 3 * before  # the outage matters
+
+
+def test_a_filter_that_leaves_the_gyro_biases_out_is_caught_by_the_covariance():
+    """The same outage, gyro biases of 0.01 deg/h, and a filter that estimates the
+    accelerometer biases only: the gyro biases it leaves out grow the error through the
+    outage beyond what it believes.  The closed-loop covariance (y, the true errors, beside
+    x_hat) still predicts the Monte-Carlo RMS within 10 % (the 3.2-standard-error bound of
+    this module), and the filter's own sigma falls short of it by more than a third.
+    (An unmodelled accelerometer bias would not do: at rest the filter takes it for a tilt,
+    -b/g, which cancels it.)"""
+    config = alignment.AlignmentConfig(duration=600.0, coarse=300.0, filter_states=("b_a",))
+    spec = ImuSpec.from_field_units(gyro_bias_dph=0.01, arw_dpsh=0.0011, accel_bias_ug=30)
+    window = (config.duration + 600.0, config.duration + 1800.0)
+    gnss = aids.GnssSpec(rate_hz=0.2, sigma_white=(3.0, 3.0, 3.0), outages=aids.Outages((window,)))
+    res, cres = _runs(spec, gnss, 35 / 60, 250, 20.0, 5.0, seed=12, config=config,
+                      with_covariance=True)
+    rms, sigma, predicted = _rms_vs_sigma(res, window[1] - 60.0, cres)  # the last record inside
+    assert rms == pytest.approx(predicted, rel=0.10), (rms, predicted)
+    assert sigma < 0.67 * rms, (sigma, rms)
 
 
 def test_no_gnss_update_inside_the_outage(outage):
     """Inside the window [a, b) the filter only predicts: its position variance grows at every
     record there; at b the GNSS is back and the variance falls."""
-    res, (a, b) = outage
+    (res, _), (a, b) = outage
     t = res.truth[:, 0]
     inside = (t > a) & (t < b)
     var = res.nav_var[0, :, 0]
@@ -107,8 +141,9 @@ def test_no_gnss_update_inside_the_outage(outage):
 def test_an_aided_scenario_runs_from_yaml_through_the_cli(tmp_path, capsys):
     """scenarios/aided/gnss_24h_outage_1h_at_6h.yaml, shortened (2 h of navigation, the
     outage moved to 0.5-1 h, 20 Hz, 3 runs), through ``insbench run --json``: the summary
-    names the filter and gives per axis the Monte-Carlo RMS and the filter's sigma at the
-    end; no free-inertial covariance is reported for it; the outage reaches the stored
+    names the filter and gives per axis the Monte-Carlo RMS, the filter's sigma and the
+    closed-loop covariance's at the end (the filter models every error of this spec, so the
+    last two agree within 5 %); the recording is written; the outage reaches the stored
     filter sigma."""
     import json
     import pandas as pd
@@ -126,10 +161,12 @@ def test_an_aided_scenario_runs_from_yaml_through_the_cli(tmp_path, capsys):
     out = tmp_path / "out"
     assert cli.main(["run", str(path), "--out", str(out), "--json", "--quiet", "--workers", "1"]) == 0
     s = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
-    assert s["filter"] == "eskf" and s["runs"] == 3 and s["trms_nmi"]["covariance"] is None
+    assert s["filter"] == "eskf" and s["runs"] == 3 and s["trms_nmi"]["covariance"] > 0
     for q in ("north", "east"):
         end = s["errors_at_end"][q]
         assert 0.1 < end["filter_sigma_m"] < 10.0 and end["monte_carlo_rms_m"] < 20.0
+        assert end["covariance_sigma_m"] == pytest.approx(end["filter_sigma_m"], rel=0.05)
+    assert (out / "recording.rrd").stat().st_size > 0
     env = pd.read_parquet(out / "envelopes.parquet")
     sig = env[env.series == "sigma_north"].set_index("t_h")["rms"]
     last_inside = sig[sig.index < 1.0].iloc[-1]

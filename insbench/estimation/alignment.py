@@ -46,7 +46,7 @@ import numpy as np
 
 from insbench import earth
 from insbench.earth import OMEGA_IE
-from insbench.estimation import covariance, errormodel, filters, measurements
+from insbench.estimation import closed_loop, covariance, errormodel, filters, measurements
 from insbench.ins import strapdown
 from insbench.sensors.imu_errors import ImuSpec
 
@@ -165,6 +165,8 @@ class FilterSequence:
     layout_f: errormodel.StateLayout
     idx: np.ndarray
     fed_back: np.ndarray  # (n_f,) bool: the filter states fed back and reset after each update
+    Pz_end: np.ndarray = None  # (n + n_f, n + n_f) the closed loop's joint covariance at the end
+    P_f_end: np.ndarray = None  # (n_f, n_f) the filter's own covariance at the end
 
     @property
     def P_end(self):
@@ -175,24 +177,6 @@ class FilterSequence:
     def attitude_sigma(self):
         """(J, 3) the filter's own 1-sigma phi_N, phi_E, phi_D [rad] after each update."""
         return np.sqrt(np.einsum("jii->ji", self.P_f[:, errormodel.ATT, errormodel.ATT]))
-
-
-def _closed_loop_maps(n, idx, K, H_f, fed_back):
-    """(M, N): z+ = M z- + N v for z = [INS errors y (n); filter state x_hat (n_f)].
-
-    x_hat+ = x_hat- + K (H y- + v - H_f x_hat-); the fed-back filter states are
-    subtracted from the INS errors they estimate and reset to zero.
-    """
-    n_f = len(idx)
-    H = np.zeros((H_f.shape[0], n))
-    H[:, idx] = H_f
-    X = np.hstack([K @ H, np.eye(n_f) - K @ H_f])  # x_hat+ before reset, as a map of z-
-    T = np.zeros((n, n_f))  # fed-back filter state -> INS error slot
-    T[idx[fed_back], np.flatnonzero(fed_back)] = 1.0
-    Z = np.diag((~fed_back).astype(float))
-    M = np.vstack([np.hstack([np.eye(n), np.zeros((n, n_f))]) - T @ X, Z @ X])
-    N = np.vstack([-T @ K, Z @ K])
-    return M, N
 
 
 def filter_sequence(trajectory, layout, spec, P0, config: AlignmentConfig,
@@ -216,37 +200,26 @@ def filter_sequence(trajectory, layout, spec, P0, config: AlignmentConfig,
     -------
     FilterSequence
     """
-    n_up, n = config.n_updates, layout.n
+    n_up = config.n_updates
     layout_f, idx = filter_layout(layout, config)
-    n_f = layout_f.n
     fed_back = filters.fed_back_mask(layout_f, ("b_g", "b_a") if config.feedback_biases else ())
     H, R = measurements.stacked(measurement_models(layout_f, config, trajectory.lat0, trajectory.h0))
-    kf = filters.ErrorStateKF(layout_f, np.array(P0, dtype=float)[np.ix_(idx, idx)], fed_back)
-    Pz = np.zeros((n + n_f, n + n_f))
-    Pz[:n, :n] = P0
+    loop = closed_loop.ClosedLoop(layout_f, idx, fed_back, P0=np.array(P0, dtype=float))
+    kf = loop.kf
     out = {k: [] for k in ("Phi", "Qd", "K", "S", "P_f", "P_true")}
-    z0 = np.zeros(H.shape[0])  # the gain sequence does not depend on z
     for k, kin, Phi, Qd, index in covariance.steps(trajectory, layout, spec, n_up,
                                                    config.interval, config.coarse, vertical):
         Phi_f, Qd_f = Phi[:, idx][:, :, idx], Qd[:, idx][:, :, idx]  # the filter's, per distinct step
         for j in range(len(kin)):
-            F, Q = Phi[index[j]], Qd[index[j]]
-            kf.predict(Phi_f[index[j]], Qd_f[index[j]])
-            kf.update(z0, H, R)
-            A = np.zeros_like(Pz)
-            A[:n, :n] = F
-            A[n:, n:] = kf.F
-            Pz = A @ Pz @ A.T
-            Pz[:n, :n] += Q
-            M, Nv = _closed_loop_maps(n, idx, kf.K, H, fed_back)
-            Pz = M @ Pz @ M.T + Nv @ R @ Nv.T
-            Pz = 0.5 * (Pz + Pz.T)
+            loop.predict(Phi[index[j]], Qd[index[j]], Phi_f[index[j]], Qd_f[index[j]])
+            loop.update(H, R)  # the gain sequence does not depend on z
             out["Phi"].append(Phi_f[index[j]])  # views, stacked once at the end
             out["Qd"].append(Qd_f[index[j]])
-            for name, value in (("K", kf.K), ("S", kf.S), ("P_f", kf.P), ("P_true", Pz[:n, :n])):
+            for name, value in (("K", kf.K), ("S", kf.S), ("P_f", kf.P), ("P_true", loop.P_true)):
                 out[name].append(np.array(value))
     t = config.coarse + config.interval * np.arange(1, n_up + 1)
     return FilterSequence(t=t, H=H, R=R, layout_f=layout_f, idx=idx, fed_back=fed_back,
+                          Pz_end=loop.Pz, P_f_end=np.array(kf.P),
                           **{k: np.array(v) for k, v in out.items()})
 
 

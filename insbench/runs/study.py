@@ -25,14 +25,29 @@ from insbench.truth.trajectory import Trajectory
 def covariance_trms(sc: Scenario, alignment="filter"):
     """(TRMS [m], CovarianceResult of the navigation phase, the alignment's FilterSequence).
 
-    An aided scenario gives (None, None, None): the covariance analysis here is of free
-    inertial navigation; the aided prediction is the filter's own sigma (in the Monte-Carlo
-    summary) until the covariance of aided navigation lands."""
+    An aided scenario's navigation phase is the closed loop of its filter and aids
+    (``closed_loop.aided_navigation``: the aids' H and R along the truth, their schedules)."""
     if sc.aiding is not None:
-        return None, None, None
+        return aided_covariance(sc)
     res, seq = run.covariance_run(sc.trajectory(), sc.imu_spec(), sc.alignment_config(),
                                   sc.navigate_s, sc.analysis.covariance_step_s, alignment,
                                   vertical=sc.vertical())
+    return res.trms, res, seq
+
+
+def aided_covariance(sc: Scenario):
+    """(TRMS [m], CovarianceResult, FilterSequence) of an aided scenario: the alignment's
+    closed loop carried on through the aided navigation."""
+    from insbench.estimation import closed_loop, errormodel
+    from insbench.runs.worker import _aid_models
+    traj, spec, config = sc.trajectory(), sc.imu_spec(), sc.alignment_config()
+    layout = errormodel.StateLayout.from_spec(spec)
+    seq = alignment.filter_sequence(traj, layout, spec,
+                                    alignment.initial_covariance(layout, spec, traj, config),
+                                    config, sc.vertical())
+    models = _aid_models(sc, traj, [0])(0, seq.layout_f)  # run 0's schedule; H, R along the truth
+    res = closed_loop.aided_navigation(traj, layout, spec, seq, sc.timing(), sc.aiding.interval_s,
+                                       models, sc.vertical())
     return res.trms, res, seq
 
 
@@ -65,7 +80,7 @@ def trms_curves(sc: Scenario, cres, mc=None):
     return curves
 
 
-def _summary(sc, cov_m, idx_m, res=None, out=None):
+def _summary(sc, cov_m, idx_m, res=None, out=None, cres=None):
     summary = {"scenario": sc.name, "sha256": sc.sha256(), "runs": 0,
                "trms_nmi": {"covariance": None if cov_m is None else cov_m / u.NMI,
                             "monte_carlo": None,
@@ -81,7 +96,8 @@ def _summary(sc, cov_m, idx_m, res=None, out=None):
             summary["filter"] = "eskf"
             summary["errors_at_end"] = {
                 q: {"monte_carlo_rms_m": float(res.envelope(q, "rms")[-1]),
-                    "filter_sigma_m": float(res.envelope(f"sigma_{q}", "rms")[-1])}
+                    "filter_sigma_m": float(res.envelope(f"sigma_{q}", "rms")[-1]),
+                    "covariance_sigma_m": None if cres is None else float(cres.sigma[q][-1])}
                 for q in ("north", "east")}
         summary["outputs"] = {k: str(out / f) for k, f in (
             ("runs", "runs.parquet"), ("envelopes", "envelopes.parquet"),
@@ -168,8 +184,8 @@ def run_scenarios(scenarios, outs, mc=True, workers=None, cluster="processes", p
         for sc, out, job in zip(scenarios, outs, jobs):
             cov_m, cres, seq = covariance_trms(sc)
             res = montecarlo.finish_job(job) if job is not None else None
-            s = _summary(sc, cov_m, index_trms(sc), res, out)
-            if recording and sc.outputs.recording and job is not None and cres is not None:
+            s = _summary(sc, cov_m, index_trms(sc), res, out, cres)
+            if recording and sc.outputs.recording and job is not None:
                 try:
                     _record(sc, out, s, res, cres, seq)
                 except FinishingError as e:
@@ -197,11 +213,8 @@ def record(out):
         raise storage.OutputError(f"{out}: no results here (no scenario.yaml)")
     with storage.FolderLock(out):
         sc, res = montecarlo.load_result(out)
-        if sc.aiding is not None:
-            raise storage.OutputError(f"{out}: no recording for an aided scenario yet (its "
-                                      f"covariance panels would be of free navigation)")
         cov_m, cres, seq = covariance_trms(sc)
-        s = _summary(sc, cov_m, index_trms(sc), res, out)
+        s = _summary(sc, cov_m, index_trms(sc), res, out, cres)
         _record(sc, out, s, res, cres, seq)
     return s
 

@@ -1,0 +1,164 @@
+"""The closed-loop covariance of an error-state filter and the INS it corrects, along the truth.
+
+The joint state is z = [y; x_hat]: y (n) the INS's true errors in the full error state of
+``errormodel`` (every error of the IMU spec), x_hat (n_f) the filter's estimate in its own
+layout (states ``idx`` of y).  Over an interval both propagate with their own transition
+matrices (the filter's may leave states out), y driven by the true process noise:
+
+    z <- A z + w,  A = diag(Phi, Phi_f),  E[w w^T] = diag(Q_d, 0).
+
+An update with (H_f, R) and the gain K of the filter's own covariance, then the feedback
+(the fed-back estimates subtracted from the INS errors they estimate and reset), is the
+linear map z <- M z + N v (``maps``).  An interval without a measurement still feeds back
+(K = 0: the predicted estimate of the fed-back states).  When the filter models every
+error of the truth, y's covariance equals the filter's own; when it leaves some out, y's
+covariance is what the Monte-Carlo sees and the filter's is what it believes.
+"""
+
+import numpy as np
+
+from insbench.estimation import filters
+
+
+def maps(n, idx, K, H_f, fed_back):
+    """(M, N): z+ = M z- + N v for z = [INS errors y (n); filter state x_hat (n_f)].
+
+    x_hat+ = x_hat- + K (H y- + v - H_f x_hat-); the fed-back filter states are
+    subtracted from the INS errors they estimate and reset to zero.
+    """
+    n_f = len(idx)
+    H = np.zeros((H_f.shape[0], n))
+    H[:, idx] = H_f
+    X = np.hstack([K @ H, np.eye(n_f) - K @ H_f])  # x_hat+ before reset, as a map of z-
+    T = np.zeros((n, n_f))  # fed-back filter state -> INS error slot
+    T[idx[fed_back], np.flatnonzero(fed_back)] = 1.0
+    Z = np.diag((~fed_back).astype(float))
+    M = np.vstack([np.hstack([np.eye(n), np.zeros((n, n_f))]) - T @ X, Z @ X])
+    N = np.vstack([-T @ K, Z @ K])
+    return M, N
+
+
+class ClosedLoop:
+    """The joint covariance ``Pz`` (n + n_f) of y and x_hat, and the filter (an
+    ``ErrorStateKF`` computing its own P and K) that produces x_hat.
+
+    P0 (n, n): the INS errors' covariance at the start, x_hat = 0; or ``Pz`` to carry on
+    from an earlier phase.  layout_f, idx: the filter's layout and its states in y;
+    P0_f: the filter's initial covariance (default P0[idx, idx]); fed_back (n_f,) bool.
+    """
+
+    def __init__(self, layout_f, idx, fed_back, P0=None, P0_f=None, Pz=None):
+        self.idx = np.asarray(idx)
+        self.fed_back = np.asarray(fed_back, dtype=bool)
+        if Pz is None:
+            n = P0.shape[0]
+            Pz = np.zeros((n + len(idx), n + len(idx)))
+            Pz[:n, :n] = P0
+        self.Pz = Pz
+        self.n = Pz.shape[0] - len(idx)
+        P0_f = Pz[:self.n, :self.n][np.ix_(self.idx, self.idx)] if P0_f is None else P0_f
+        self.kf = filters.ErrorStateKF(layout_f, np.array(P0_f, dtype=float), self.fed_back)
+
+    def predict(self, F, Q, F_f, Q_f):
+        """One interval: the truth's Phi, Q_d (n, n) and the filter's (n_f, n_f)."""
+        n = self.n
+        self.kf.predict(F_f, Q_f)
+        A = np.zeros_like(self.Pz)
+        A[:n, :n] = F
+        A[n:, n:] = self.kf.F
+        self.Pz = A @ self.Pz @ A.T
+        self.Pz[:n, :n] += Q
+
+    def update(self, H_f, R):
+        """A measurement (H_f (m, n_f), R (m, m)), or none (m = 0), then the feedback."""
+        if H_f.shape[0]:
+            self.kf.update(np.zeros(H_f.shape[0]), H_f, R)
+            K = self.kf.K
+        else:
+            K = np.zeros((len(self.idx), 0))
+        M, Nv = maps(self.n, self.idx, K, H_f, self.fed_back)
+        self.Pz = M @ self.Pz @ M.T + Nv @ R @ Nv.T
+        self.Pz = 0.5 * (self.Pz + self.Pz.T)
+
+    @property
+    def P_true(self):
+        """(n, n) the covariance of the INS's true errors."""
+        return self.Pz[:self.n, :self.n]
+
+
+def aided_navigation(trajectory, layout, spec, seq, timing, interval, models, vertical):
+    """The closed-loop covariance of aided navigation, carried on from the alignment's end.
+
+    Parameters
+    ----------
+    trajectory, layout, spec, vertical
+        As for ``covariance.analyse`` (layout: the full error state).
+    seq : alignment.FilterSequence
+        The alignment's sequence: its joint covariance and filter covariance at the end.
+    timing : insbench.timing.Timing
+        The run's timing (the output interval and the navigation duration).
+    interval : float
+        The filter's predict/update interval [s].
+    models : list of estimation.measurements.MeasurementModel
+        The aids, in the filter's layout; each is asked at every update time with the INS
+        state *on the truth* (its last gyro increment the true omega_ib dt), so H and R are
+        taken along the truth, and whether it measures follows its own schedule.
+
+    Returns
+    -------
+    covariance.CovarianceResult
+        The true errors' covariance at the output epochs (t from t = 0), and ``P_full`` at the end.
+    """
+    from insbench import attitude, earth
+    from insbench.estimation import covariance, errormodel
+    from insbench.ins import strapdown
+    from insbench.truth import trajectory as truth_cols
+    from insbench.timing import whole
+    step = whole(interval, timing.dt, "interval", "IMU samples")
+    n_up = whole(timing.navigate_s, interval, "navigation duration", "intervals", zero=True)
+    per_out = timing.out_every // step
+    idx = seq.idx
+    loop = ClosedLoop(seq.layout_f, idx, seq.fed_back, P0_f=seq.P_f_end, Pz=np.array(seq.Pz_end))
+    t_up = timing.align_s + interval * np.arange(1, n_up + 1)
+    truth = trajectory.at(t_up) if n_up else np.empty((0, len(truth_cols.TRUTH_COLUMNS)))
+    w_nb = trajectory.body_rates_at(t_up, truth) if n_up else np.empty((0, 3))
+    q = attitude.euler_to_quat(truth[:, truth_cols.YAW], truth[:, truth_cols.PITCH], truth[:, truth_cols.ROLL])
+    C = attitude.quat_to_dcm(q)
+    v = truth[:, truth_cols.VEL]
+    w_in = earth.omega_ie_n(truth[:, truth_cols.LAT]) + earth.omega_en_n(truth[:, truth_cols.LAT],
+                                                                       truth[:, truth_cols.H], v)
+    w_ib = w_nb + np.einsum("kji,kj->ki", C, w_in)
+    recs = [loop.P_true.copy()]
+    k = 0
+    for _, kin, Phi, Qd, index in covariance.steps(trajectory, layout, spec, n_up, interval,
+                                                   timing.align_s, vertical):
+        Phi_f, Qd_f = Phi[:, idx][:, :, idx], Qd[:, idx][:, :, idx]
+        for j in range(len(kin)):
+            x = strapdown.initial_state(truth[k, truth_cols.LAT], truth[k, truth_cols.LON],
+                                        truth[k, truth_cols.H], v[k], q[k])
+            x[strapdown.DTH_P0:strapdown.DTH_P0 + 3] = w_ib[k] * timing.dt
+            given = [g for g in (m.measure(t_up[k], x, None, None) for m in models) if g is not None]
+            loop.predict(Phi[index[j]], Qd[index[j]], Phi_f[index[j]], Qd_f[index[j]])
+            if given:
+                loop.update(np.vstack([g[1] for g in given]),
+                            _block_diag([g[2] for g in given]))
+            else:
+                loop.update(np.zeros((0, len(idx))), np.zeros((0, 0)))
+            k += 1
+            if k % per_out == 0:
+                recs.append(loop.P_true.copy())
+    P = np.array(recs)
+    t = timing.align_s + timing.output_s * np.arange(len(recs))
+    at = np.concatenate([trajectory.at([timing.align_s]), truth[per_out - 1::per_out]])
+    T = errormodel.position_to_metres(at[:, truth_cols.LAT], at[:, truth_cols.H])
+    P_pos = P[:, errormodel.POS, errormodel.POS]
+    return covariance.CovarianceResult(
+        t=t, P_ne=T @ P_pos @ np.swapaxes(T, -1, -2),
+        var_v=np.einsum("kii->ki", P[:, errormodel.VEL, errormodel.VEL]),
+        var_phi=np.einsum("kii->ki", P[:, errormodel.ATT, errormodel.ATT]),
+        layout=layout, P_full={float(t[-1]): P[-1]})
+
+
+def _block_diag(blocks):
+    import scipy.linalg
+    return scipy.linalg.block_diag(*blocks)
