@@ -18,7 +18,8 @@ import numpy as np
 import scipy.linalg
 
 from insbench import earth
-from insbench.attitude import quat_to_dcm, skew
+from insbench.attitude import skew
+from insbench.earth import OMEGA_IE
 from insbench.estimation import errormodel
 from insbench.ins import strapdown
 from insbench.truth import trajectory as truth_cols
@@ -110,6 +111,16 @@ class ReferencePosition(_WhiteReference):
         return z, H, self.R
 
 
+def _dcm(ins):
+    """C_bn of the INS state (its quaternion, unit by construction), for one state: the
+    closed form of ``attitude.quat_to_dcm`` on plain floats (a measurement model is asked at
+    every update; the vectorised form costs ten times more for one quaternion)."""
+    w, x, y, z = ins[strapdown.Q0], ins[strapdown.Q0 + 1], ins[strapdown.Q0 + 2], ins[strapdown.Q0 + 3]
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+
+
 class _Recorded(MeasurementModel):
     """A model of a simulated aid's record (``sensors.aids``): its measurement at the record's
     epoch t, nothing at a time without one, where the record is invalid, or in ``outages``.
@@ -139,12 +150,14 @@ class _Recorded(MeasurementModel):
     def _point_velocity(self, ins):
         """(C_bn, v_l): the INS's attitude and its velocity of the point at the lever arm,
         v_l = v + C_bn (omega_eb x l), omega_eb^b = dtheta / dt - C_bn^T omega_ie^n."""
-        C = quat_to_dcm(ins[strapdown.Q])
+        C = _dcm(ins)
         v = ins[strapdown.V]
         if not np.any(self.lever_arm):
             return C, v.copy()
         w_ib = ins[strapdown.DTH_P0:strapdown.DTH_P0 + 3] / self.dt
-        w_eb = w_ib - C.T @ earth.omega_ie_n(ins[strapdown.LAT])
+        lat = ins[strapdown.LAT]
+        w_ie = np.array([OMEGA_IE * np.cos(lat), 0.0, -OMEGA_IE * np.sin(lat)])  # earth.omega_ie_n
+        w_eb = w_ib - C.T @ w_ie
         return C, v + C @ np.cross(w_eb, self.lever_arm)
 
 
@@ -167,7 +180,7 @@ class GnssPosition(_Recorded):
     def at(self, k, ins):
         lat, h = ins[strapdown.LAT], ins[strapdown.HGT]
         R_N, R_E = earth.radii(lat)
-        arm = quat_to_dcm(ins[strapdown.Q]) @ self.lever_arm
+        arm = _dcm(ins) @ self.lever_arm
         rec = self.record
         z = np.array([(lat - rec.lat[k]) * (R_N + h) + arm[0],
                       (ins[strapdown.LON] - rec.lon[k]) * (R_E + h) * np.cos(lat) + arm[1],

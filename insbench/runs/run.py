@@ -348,9 +348,10 @@ def _navigate_driven(batch, r, filt, models, Phi_f, Qd_f, index, t_up, step, dth
         strapdown.integrate(x, mt, mv, batch.dt, out_every, nav_out[o:o + n_rec] if n_rec else empty,
                             *batch.vert)
         filt.predict(Phi_f[index[j]], Qd_f[index[j]])
-        got = [m.measure(t_up[j], x, None, None) for m in models]
-        given = [g for g in got if g is not None]
-        if given:
+        given = [g for g in (m.measure(t_up[j], x, None, None) for m in models) if g is not None]
+        if len(given) == 1:
+            filt.update(*given[0])
+        elif given:
             filt.update(np.concatenate([g[0] for g in given]), np.vstack([g[1] for g in given]),
                         scipy.linalg.block_diag(*[g[2] for g in given]))
         _feed_back(batch, r, filt)

@@ -1,0 +1,20 @@
+# Numbers of a source tree, for a bit-identity check between two commits.
+#
+#   bash tools/identity/run.sh SRC OUT     # SRC: a checkout (e.g. a git worktree of the old commit)
+#   python tools/identity/compare.py OLD_OUT NEW_OUT
+#
+# Runs the small scenarios beside this script (row 5 all errors with position aiding, bias
+# feedback and two filter blocks; row 1; the sea-state and FOG examples, each shortened),
+# `insbench table4 --runs 0` and `insbench covariance --alignment filter`, all through the
+# CLI of SRC (so any layout of the package works), with its own numba cache.
+set -e
+HERE=$(cd "$(dirname "$0")" && pwd)
+SRC=$(cd "$1" && pwd); OUT=$2; rm -rf "$OUT"; mkdir -p "$OUT"; OUT=$(cd "$OUT" && pwd)
+export PYTHONPATH=$SRC NUMBA_CACHE_DIR=$OUT/numba
+PY=${PYTHON:-python}
+cli() { $PY -c "import sys; from insbench.cli import main; sys.argv = ['insbench'] + sys.argv[1:]; sys.exit(main())" "$@"; }
+for s in row5 row1 sea fog; do
+  cli run "$HERE/$s.yaml" --out "$OUT/$s" --workers 2 --quiet > "$OUT/$s.log" 2>&1 || { echo "FAIL $s"; cat "$OUT/$s.log"; }
+done
+cli table4 --runs 0 --reports "$OUT/rep" --out "$OUT/t4res" > "$OUT/t4.log" 2>&1 || echo "FAIL table4"
+cli covariance --motion turn90_every_2h --alignment filter --hours 6 --json > "$OUT/cov.json" 2>&1 || echo "FAIL covariance"
