@@ -9,12 +9,12 @@ from insbench.estimation import alignment, errormodel, measurements
 from insbench.estimation.filters import ErrorStateKF, NavigationFilter, fed_back_mask
 from insbench.ins import strapdown
 from insbench.runs import run, study
-from insbench.sensors import imu_errors
+from insbench.sensors import aids, imu_errors
 from insbench.sensors.imu_errors import ImuSpec
 from insbench.timing import Timing, whole
 from insbench.truth import trajectory as truth_cols
 from insbench.truth.motions import after_alignment
-from insbench.truth.trajectory import Trajectory
+from insbench.truth.trajectory import MotionProfile, Trajectory, Turn
 
 from conftest import LAT, table4_motions
 
@@ -238,3 +238,73 @@ def test_vertical_channel_reaches_the_integrator():
     assert np.all(held.nav[0, :, strapdown.O_H] == held.truth[:, truth_cols.H])
     dh = damped.nav[0, -1, strapdown.O_H] - damped.truth[-1, truth_cols.H]
     assert abs(dh) == pytest.approx(b * 30.0**2, rel=0.01)
+
+
+def test_compiled_aided_navigation_is_the_filter_driven_through_the_interface():
+    """Aided navigation on the compiled path (``run._aided_kernel``: ``filters.kf_predict``,
+    ``kf_update`` and ``measurements.measure_into``) against ``ErrorStateKF`` (filterpy)
+    driven through the interface with the Python models, on the same runs: GNSS position
+    and velocity, a speed log and a DVL, each with its lever arm, at different rates and with
+    outages, on a ship turning at 10 kn.  The two differ only in the order of floating-point
+    operations: states within 1e-6 m and 1e-12 rad, variances within 1e-9 relative."""
+    config = alignment.AlignmentConfig(duration=600.0, coarse=300.0, filter_states=("b_g", "b_a"),
+                                       feedback_biases=True)
+    timing = Timing.for_alignment(config, 0.05, 10.0, 1800.0)
+    motion = after_alignment(MotionProfile(lat=LAT, speed=10 * u.KNOT, heading=0.3,
+                                           heading_segments=(Turn(rate=0.2 * u.DEG, duration=900.0),)),
+                             config.duration)
+    traj = Trajectory(motion)
+    t0, t1 = config.duration, config.duration + 1800.0
+    gap = aids.Outages(((t0 + 300.0, t0 + 600.0),))
+    gnss = aids.GnssSpec(rate_hz=1.0, velocity_sigma=0.05, lever_arm=(10.0, 1.0, -20.0), outages=gap)
+    log = aids.SpeedLogSpec(rate_hz=0.5, lever_arm=(30.0, 0.0, 5.0))
+    dvl = aids.DvlSpec(rate_hz=2.0, lever_arm=(-15.0, 0.5, 6.0), outages=aids.Outages(((t0, t0 + 900.0),)))
+    rng = np.random.default_rng(9)
+    recs = [(aids.simulate_gnss(gnss, traj, rng, t0, t1), aids.simulate_speed_log(log, traj, rng, t0, t1),
+             aids.simulate_dvl(dvl, traj, rng, t0, t1)) for _ in range(2)]
+
+    def models(r, lay):
+        g, s, d = recs[r]
+        return [measurements.GnssPosition(lay, g, gnss.lever_arm),
+                measurements.GnssVelocity(lay, g, gnss.lever_arm, timing.dt),
+                measurements.SpeedLog(lay, s, 0.05, log.lever_arm, timing.dt),
+                measurements.DvlVelocity(lay, d, 0.01, dvl.lever_arm, timing.dt)]
+
+    out = []
+    for factory in (None, ErrorStateKF):
+        ss = np.random.SeedSequence(5).spawn(2)
+        imu = [np.random.default_rng(s.spawn(2)[0]) for s in ss]
+        aid = [np.random.default_rng(s.spawn(2)[1]) for s in ss]
+        out.append(run.align_and_navigate(traj, SPEC, imu_errors.draw(SPEC, imu), imu, aid, config,
+                                          timing, workers=1, navigation_aids=models,
+                                          navigation_interval=0.5, filter_factory=factory))
+    compiled, driven = (o.errors() for o in out)
+    for key in ("north", "east"):
+        np.testing.assert_allclose(compiled[key], driven[key], rtol=0, atol=1e-6)
+    np.testing.assert_allclose(compiled["phi"], driven["phi"], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(out[0].nav_var, out[1].nav_var, rtol=1e-9)
+    assert np.max(compiled["radial"]) < 20.0  # aided: metres, not the free-inertial drift
+
+
+def test_compiled_kf_twin_equals_filterpy():
+    """``filters.kf_predict`` / ``kf_update`` against filterpy's KalmanFilter (Joseph form) on
+    random matrices: x and P within 1e-12 relative."""
+    from insbench.estimation import filters
+    rng = np.random.default_rng(2)
+    n, m = 12, 4
+    A = rng.standard_normal((n, n))
+    P0 = A @ A.T + np.eye(n)
+    F = np.eye(n) + 0.1 * rng.standard_normal((n, n))
+    Q = np.diag(rng.uniform(0.1, 1.0, n))
+    H = rng.standard_normal((m, n))
+    r = rng.uniform(0.5, 2.0, m)
+    z = rng.standard_normal(m)
+    kf = ErrorStateKF(errormodel.StateLayout((), n), P0, np.zeros(n, dtype=bool))
+    kf.predict(F, Q)
+    nu_ref = kf.update(z, H, np.diag(r))
+    x, P = np.zeros(n), P0.copy()
+    filters.kf_predict(x, P, F, Q)
+    nu = filters.kf_update(x, P, z, H, r)
+    np.testing.assert_allclose(nu, nu_ref, rtol=1e-12)
+    np.testing.assert_allclose(x, kf.x, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(P, kf.P, rtol=1e-12)

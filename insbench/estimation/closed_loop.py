@@ -130,15 +130,18 @@ def aided_navigation(trajectory, layout, spec, seq, timing, interval, models, ve
     w_ib = w_nb + np.einsum("kji,kj->ki", C, w_in)
     recs = [loop.P_true.copy()]
     k = 0
-    for _, kin, Phi, Qd, index in covariance.steps(trajectory, layout, spec, n_up, interval,
-                                                   timing.align_s, vertical):
-        Phi_f, Qd_f = Phi[:, idx][:, :, idx], Qd[:, idx][:, :, idx]
+    # the truth's steps exactly, the filter's as the run's filter discretises them
+    for (_, kin, Phi, Qd, index), (_, _, Phi_t, Qd_t, index_f) in zip(
+            covariance.steps(trajectory, layout, spec, n_up, interval, timing.align_s, vertical),
+            covariance.steps(trajectory, layout, spec, n_up, interval, timing.align_s, vertical,
+                             method=filters.NAVIGATION_DISCRETISATION)):
+        Phi_f, Qd_f = Phi_t[:, idx][:, :, idx], Qd_t[:, idx][:, :, idx]
         for j in range(len(kin)):
             x = strapdown.initial_state(truth[k, truth_cols.LAT], truth[k, truth_cols.LON],
                                         truth[k, truth_cols.H], v[k], q[k])
             x[strapdown.DTH_P0:strapdown.DTH_P0 + 3] = w_ib[k] * timing.dt
             given = [g for g in (m.measure(t_up[k], x, None, None) for m in models) if g is not None]
-            loop.predict(Phi[index[j]], Qd[index[j]], Phi_f[index[j]], Qd_f[index[j]])
+            loop.predict(Phi[index[j]], Qd[index[j]], Phi_f[index_f[j]], Qd_f[index_f[j]])
             if given:
                 loop.update(np.vstack([g[1] for g in given]),
                             _block_diag([g[2] for g in given]))

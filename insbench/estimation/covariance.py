@@ -63,17 +63,40 @@ def van_loan_blocks(F, Q, dt, driven):
     return Phi, Qd
 
 
-def discretise(layout, kin, spec, vertical=strapdown.HOLD):
-    """Phi and Q_d of every step of ``kin`` (``errormodel.Kinematics``).
+def taylor(F, Q, dt):
+    """A navigation filter's discretisation of x' = F x + w over a short dt [s]:
+    Phi = I + F dt + (F dt)^2 / 2, Q_d = (Phi Q Phi^T + Q) dt / 2 (trapezoid), F, Q
+    (..., n, n).  Against ``van_loan``, for the 1 s steps of aided navigation the neglected
+    (F dt)^3 / 6 is of order (g / R) dt^2 / 6 ~ 3e-7 of the Schuler coupling per step (its
+    eigenvalues off the unit circle by (omega_s dt)^4 / 8 ~ 3e-13 per step): what a real
+    ES-KF does (KF-GINS, PSINS), and far below what aiding corrects."""
+    Fdt = F * dt
+    Phi = np.eye(F.shape[-1]) + Fdt + 0.5 * Fdt @ Fdt
+    Qd = 0.5 * dt * (Phi @ Q @ np.swapaxes(Phi, -1, -2) + Q)
+    return Phi, 0.5 * (Qd + np.swapaxes(Qd, -1, -2))
 
-    Consecutive steps with identical kinematics share one exponential.  Returns
+
+#: how a step is discretised: exactly (the truth, the alignment filter) or as a filter does
+DISCRETISATIONS = ("van_loan", "taylor")
+
+
+def discretise(layout, kin, spec, vertical=strapdown.HOLD, method="van_loan"):
+    """Phi and Q_d of every step of ``kin`` (``errormodel.Kinematics``), by ``method``
+    (``van_loan_blocks`` or ``taylor``).
+
+    Consecutive steps with identical kinematics share one discretisation.  Returns
     (Phi, Qd, index): step k uses Phi[index[k]], Qd[index[k]].
     """
     first, index = kin.distinct()
     u = kin.take(first)
     F = errormodel.system_matrices(layout, u, spec, vertical)
     Q = errormodel.process_noise(layout, u, spec, vertical)
-    Phi, Qd = van_loan_blocks(F, Q, kin.step, layout.driven)
+    if method == "van_loan":
+        Phi, Qd = van_loan_blocks(F, Q, kin.step, layout.driven)
+    elif method == "taylor":
+        Phi, Qd = taylor(F, Q, kin.step)
+    else:
+        raise ValueError(f"discretise: unknown method {method!r} (one of {DISCRETISATIONS})")
     return np.ascontiguousarray(Phi), Qd, index
 
 
@@ -217,13 +240,14 @@ def _n_steps(duration, step):
 
 
 def steps(trajectory, layout, spec, n_steps, step, t_start=0.0, vertical=strapdown.HOLD,
-          sub_dt=0.1, chunk_samples=72_000):
-    """Yield (k, kinematics, Phi, Qd, index) for chunks of steps k .. k + len(kinematics) - 1."""
+          sub_dt=0.1, chunk_samples=72_000, method="van_loan"):
+    """Yield (k, kinematics, Phi, Qd, index) for chunks of steps k .. k + len(kinematics) - 1
+    (``discretise`` by ``method``)."""
     kin_stream = errormodel.KinematicsStream(trajectory, step, t_start, sub_dt)
     k = 0
     while k < n_steps:
         kin = kin_stream.next(min(max(1, chunk_samples // kin_stream.m), n_steps - k))
-        yield (k, kin) + discretise(layout, kin, spec, vertical)
+        yield (k, kin) + discretise(layout, kin, spec, vertical, method)
         k += len(kin)
 
 

@@ -28,10 +28,17 @@ verbs above, epoch by epoch.
 
 from abc import ABC, abstractmethod
 
+from numba import njit
 import numpy as np
 from filterpy.kalman import KalmanFilter
 
 from insbench.estimation.errormodel import N_NAV, StateLayout
+
+
+#: how the built-in filters discretise their model over an aided-navigation interval
+#: (``covariance.taylor``, as a real ES-KF does); the alignment's shared-gain filter keeps
+#: the exact ``van_loan`` of its sequence
+NAVIGATION_DISCRETISATION = "taylor"
 
 
 class NavigationFilter(ABC):
@@ -121,6 +128,36 @@ class ErrorStateKF(NavigationFilter):
     def S(self):
         """(m, m) the innovation covariance of the last update."""
         return self._kf.S
+
+
+# --- the compiled twin of ErrorStateKF's arithmetic (filterpy's predict and Joseph-form
+# update), for the runner's compiled aided loop; tested equal in tests/test_filters.py ---
+
+@njit(cache=True, nogil=True)
+def kf_predict(x, P, F, Q):
+    """x <- F x, P <- F P F^T + Q in place: x (n,), P (n, n), F (n, n), Q (n, n)."""
+    x[:] = F @ x
+    P[:, :] = F @ P @ F.T + Q
+
+
+@njit(cache=True, nogil=True)
+def kf_update(x, P, z, H, r):
+    """One update in place with z (m,), H (m, n) and a diagonal R = diag(r) (m,), as
+    filterpy's ``KalmanFilter.update``: K = P H^T S^-1, S = H P H^T + R, x += K (z - H x),
+    P = (I - K H) P (I - K H)^T + K R K^T.  Returns the innovation (m,)."""
+    nu = z - H @ x
+    PHT = P @ H.T
+    S = H @ PHT
+    for i in range(len(r)):
+        S[i, i] += r[i]
+    K = PHT @ np.linalg.inv(S)
+    x += K @ nu
+    I_KH = np.eye(len(x)) - K @ H
+    KR = K.copy()
+    for i in range(len(r)):
+        KR[:, i] *= r[i]
+    P[:, :] = I_KH @ P @ I_KH.T + KR @ K.T
+    return nu
 
 
 def fed_back_mask(layout: StateLayout, sensor_blocks=()):

@@ -14,11 +14,11 @@ measurements depend on its seed only.
 
 from abc import ABC, abstractmethod
 
+from numba import njit
 import numpy as np
 import scipy.linalg
 
 from insbench import earth
-from insbench.attitude import skew
 from insbench.earth import OMEGA_IE
 from insbench.estimation import errormodel
 from insbench.ins import strapdown
@@ -111,54 +111,127 @@ class ReferencePosition(_WhiteReference):
         return z, H, self.R
 
 
-def _dcm(ins):
-    """C_bn of the INS state (its quaternion, unit by construction), for one state: the
-    closed form of ``attitude.quat_to_dcm`` on plain floats (a measurement model is asked at
-    every update; the vectorised form costs ten times more for one quaternion)."""
+# --- the recorded aids' arithmetic, once, compiled (the Python models and the runner's
+# compiled aided loop both call it) -------------------------------------------------
+#: kinds of recorded aid: the row of ``measure_into`` that computes each
+GNSS_POSITION, GNSS_VELOCITY, SPEED_LOG, DVL_VELOCITY = 0, 1, 2, 3
+#: rows of each kind's measurement
+KIND_SIZE = (3, 3, 1, 3)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _dcm(ins, C):
+    """C (3, 3) <- C_bn of the INS state (its quaternion, unit by construction)."""
     w, x, y, z = ins[strapdown.Q0], ins[strapdown.Q0 + 1], ins[strapdown.Q0 + 2], ins[strapdown.Q0 + 3]
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+    C[0, 0], C[0, 1], C[0, 2] = 1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)
+    C[1, 0], C[1, 1], C[1, 2] = 2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)
+    C[2, 0], C[2, 1], C[2, 2] = 2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _skew_into(H, row, col, a):
+    """H[row:row+3, col:col+3] <- skew(a) (a x b = skew(a) b)."""
+    H[row, col + 1], H[row, col + 2] = -a[2], a[1]
+    H[row + 1, col], H[row + 1, col + 2] = a[2], -a[0]
+    H[row + 2, col], H[row + 2, col + 1] = -a[1], a[0]
+
+
+@njit(cache=True, nogil=True)
+def measure_into(kind, ins, value, lever, dt, z, H):
+    """One recorded aid's measurement against the INS state ``ins``: z[:size] and
+    H[:size] (H zero on entry) in the error-state order of ``errormodel`` (see each model's
+    class for its equation).  value (3,): the record's entry (GNSS: lat, lon, h [rad, rad,
+    m]; GNSS velocity: v_n; speed log: speed, 0, 0; DVL: v_b) [SI]; lever (3,) the lever
+    arm l_b [m]; dt [s]: the IMU interval (the body rate is the last gyro increment / dt)."""
+    C = np.empty((3, 3))
+    _dcm(ins, C)
+    lat, h = ins[strapdown.LAT], ins[strapdown.HGT]
+    if kind == GNSS_POSITION:
+        arm = C @ lever
+        R_N, R_E, _ = earth.radii_gravity(np.sin(lat), 0.0)
+        H[0, errormodel.DLAT] = R_N + h
+        H[1, errormodel.DLON] = (R_E + h) * np.cos(lat)
+        H[2, errormodel.DH] = -1.0
+        z[0] = (lat - value[0]) * H[0, errormodel.DLAT] + arm[0]
+        z[1] = (ins[strapdown.LON] - value[1]) * H[1, errormodel.DLON] + arm[1]
+        z[2] = -(h - value[2]) + arm[2]
+        _skew_into(H, 0, errormodel.PHIN, arm)
+        return
+    # velocities at the lever arm: v_l = v + C (omega_eb x l), omega_eb = dtheta/dt - C^T omega_ie
+    v = ins[strapdown.VN:strapdown.VD + 1]
+    wl = np.zeros(3)  # omega_eb x l, body frame
+    if lever[0] != 0.0 or lever[1] != 0.0 or lever[2] != 0.0:
+        w_ie_n, w_ie_d = OMEGA_IE * np.cos(lat), -OMEGA_IE * np.sin(lat)  # earth.omega_ie_n
+        w = np.empty(3)
+        for i in range(3):
+            w[i] = ins[strapdown.DTH_P0 + i] / dt - (C[0, i] * w_ie_n + C[2, i] * w_ie_d)
+        wl[0] = w[1] * lever[2] - w[2] * lever[1]
+        wl[1] = w[2] * lever[0] - w[0] * lever[2]
+        wl[2] = w[0] * lever[1] - w[1] * lever[0]
+    if kind == GNSS_VELOCITY:
+        arm_v = C @ wl
+        for i in range(3):
+            z[i] = v[i] + arm_v[i] - value[i]
+            H[i, errormodel.DVN + i] = 1.0
+        _skew_into(H, 0, errormodel.PHIN, arm_v)
+        return
+    # body-frame velocities: C_INS^T v = C^T (I + [phi x]) v = C^T v - C^T [v x] phi
+    Sv = np.zeros((3, 3))
+    _skew_into(Sv, 0, 0, v)
+    rows = 1 if kind == SPEED_LOG else 3
+    for i in range(rows):
+        vb = C[0, i] * v[0] + C[1, i] * v[1] + C[2, i] * v[2]
+        z[i] = vb + wl[i] - value[i]
+        for c in range(3):
+            H[i, errormodel.DVN + c] = C[c, i]
+            H[i, errormodel.PHIN + c] = -(C[0, i] * Sv[0, c] + C[1, i] * Sv[1, c] + C[2, i] * Sv[2, c])
 
 
 class _Recorded(MeasurementModel):
     """A model of a simulated aid's record (``sensors.aids``): its measurement at the record's
     epoch t, nothing at a time without one, where the record is invalid, or in ``outages``.
     The lever arm l_b [m] (body) and, for velocities, the IMU interval ``dt`` [s]: the body
-    rate omega_ib^b is the INS's last gyro increment over dt (what a real INS has)."""
+    rate omega_ib^b is the INS's last gyro increment over dt (what a real INS has).
+
+    Subclasses name their ``kind`` (a row of ``measure_into``, which holds the arithmetic)
+    and the record's ``values`` (K, 3) it compares with."""
+
+    kind: int
 
     def __init__(self, layout, record, lever_arm=(0.0, 0.0, 0.0), dt=None, outages=()):
         super().__init__(layout, outages)
         self.record = record
         self.lever_arm = np.asarray(lever_arm, dtype=float)
-        self.dt = dt
+        self.dt = 0.0 if dt is None else float(dt)
+        if np.any(self.lever_arm) and not self.dt and self.kind != GNSS_POSITION:
+            raise ValueError(f"{type(self).__name__}: a lever arm needs the IMU interval dt")
+        self.size = KIND_SIZE[self.kind]
+        self.values = np.ascontiguousarray(self._values(record), dtype=float)
         self._index = {round(float(x) * 1e6): k for k, x in enumerate(record.t)}
 
-    def measure(self, t, ins, truth, rng):
+    def row(self, t):
+        """The record entry measured at t, or -1 (no entry, invalid, or in an outage)."""
         k = self._index.get(round(float(t) * 1e6))
         if k is None or not self.record.valid[k] or not self.available(t):
-            return None
-        return self.at(k, ins)
+            return -1
+        return k
+
+    def measure(self, t, ins, truth, rng):
+        k = self.row(t)
+        return None if k < 0 else self.at(k, ins)
 
     def _measure(self, ins, truth, rng):  # (measure looks the record up itself)
         raise NotImplementedError
 
-    @abstractmethod
     def at(self, k, ins):
         """(z, H, R) of record entry k against the INS state ``ins``."""
+        z, H = np.empty(self.size), np.zeros((self.size, self.layout.n))
+        measure_into(self.kind, ins, self.values[k], self.lever_arm, self.dt, z, H)
+        return z, H, self.R
 
-    def _point_velocity(self, ins):
-        """(C_bn, v_l): the INS's attitude and its velocity of the point at the lever arm,
-        v_l = v + C_bn (omega_eb x l), omega_eb^b = dtheta / dt - C_bn^T omega_ie^n."""
-        C = _dcm(ins)
-        v = ins[strapdown.V]
-        if not np.any(self.lever_arm):
-            return C, v.copy()
-        w_ib = ins[strapdown.DTH_P0:strapdown.DTH_P0 + 3] / self.dt
-        lat = ins[strapdown.LAT]
-        w_ie = np.array([OMEGA_IE * np.cos(lat), 0.0, -OMEGA_IE * np.sin(lat)])  # earth.omega_ie_n
-        w_eb = w_ib - C.T @ w_ie
-        return C, v + C @ np.cross(w_eb, self.lever_arm)
+    @abstractmethod
+    def _values(self, record):
+        """(K, 3) the record's entries that ``measure_into`` compares with."""
 
 
 class GnssPosition(_Recorded):
@@ -171,26 +244,14 @@ class GnssPosition(_Recorded):
     skew(C_bn l_b) on phi] (the phi-angle: C_INS l = (I - [phi x]) C l = C l + (C l) x phi),
     R the sigma the receiver reports."""
 
-    size = 3
+    kind = GNSS_POSITION
 
     @property
     def R(self):
         return np.diag(np.square(self.record.reported_sigma))
 
-    def at(self, k, ins):
-        lat, h = ins[strapdown.LAT], ins[strapdown.HGT]
-        R_N, R_E = earth.radii(lat)
-        arm = _dcm(ins) @ self.lever_arm
-        rec = self.record
-        z = np.array([(lat - rec.lat[k]) * (R_N + h) + arm[0],
-                      (ins[strapdown.LON] - rec.lon[k]) * (R_E + h) * np.cos(lat) + arm[1],
-                      -(h - rec.h[k]) + arm[2]])
-        H = np.zeros((3, self.layout.n))
-        H[0, errormodel.DLAT] = R_N + h
-        H[1, errormodel.DLON] = (R_E + h) * np.cos(lat)
-        H[2, errormodel.DH] = -1.0
-        H[:, errormodel.ATT] = skew(arm)
-        return z, H, self.R
+    def _values(self, record):
+        return np.column_stack([record.lat, record.lon, record.h])
 
 
 class GnssVelocity(_Recorded):
@@ -198,28 +259,24 @@ class GnssVelocity(_Recorded):
     z = v_l,INS - v_GNSS, H = [I on dv; skew(C_bn (omega_eb x l)) on phi] (the gyro errors'
     effect on the lever-arm term, omega errors times l, is below the noise and left out)."""
 
-    size = 3
+    kind = GNSS_VELOCITY
 
     @property
     def R(self):
         return np.diag([self.record.reported_velocity_sigma**2] * 3)
 
-    def at(self, k, ins):
-        C, v_l = self._point_velocity(ins)
-        H = np.zeros((3, self.layout.n))
-        H[:, errormodel.VEL] = np.eye(3)
-        H[:, errormodel.ATT] = skew(v_l - ins[strapdown.V])
-        return v_l - self.record.v_n[k], H, self.R
+    def _values(self, record):
+        return record.v_n
 
 
 class SpeedLog(_Recorded):
     """Speed-log speed against the INS's speed along the fore axis at the log [m/s]:
     z = (C_bn^T v_l)_x - s = (C^T v + omega_eb x l)_x - s; with C_INS^T = C^T (I + [phi x]),
-    H = [C[:, 0] on dv; -(C^T [v x])_x on phi] (the lever-arm term is body-frame: no phi).  The current, scale factor and bias are not modelled (the
-    filter cannot see them: a mismatch, as for a real log); ``sigma`` [m/s] is what the filter
-    is told."""
+    H = [C[:, 0] on dv; -(C^T [v x])_x on phi] (the lever-arm term is body-frame: no phi).
+    The current, scale factor and bias are not modelled (the filter cannot see them: a
+    mismatch, as for a real log); ``sigma`` [m/s] is what the filter is told."""
 
-    size = 1
+    kind = SPEED_LOG
 
     def __init__(self, layout, record, sigma, lever_arm=(0.0, 0.0, 0.0), dt=None, outages=()):
         super().__init__(layout, record, lever_arm, dt, outages)
@@ -229,20 +286,17 @@ class SpeedLog(_Recorded):
     def R(self):
         return np.array([[self.sigma**2]])
 
-    def at(self, k, ins):
-        C, v_l = self._point_velocity(ins)
-        H = np.zeros((1, self.layout.n))
-        H[0, errormodel.VEL] = C[:, 0]
-        H[0, errormodel.ATT] = -(C[:, 0] @ skew(ins[strapdown.V]))
-        return np.array([C[:, 0] @ v_l - self.record.speed[k]]), H, self.R
+    def _values(self, record):
+        return np.column_stack([record.speed, np.zeros((len(record.speed), 2))])
 
 
 class DvlVelocity(_Recorded):
     """DVL bottom-track velocity against the INS's at the DVL, in the body frame [m/s]:
-    z = C_bn^T v_l - v_DVL = C^T v + omega_eb x l - v_DVL, H = [C^T on dv; -C^T [v x] on phi].  Scale factor and
-    misalignment are not modelled; ``sigma`` [m/s] per axis is what the filter is told."""
+    z = C_bn^T v_l - v_DVL = C^T v + omega_eb x l - v_DVL, H = [C^T on dv; -C^T [v x] on phi].
+    Scale factor and misalignment are not modelled; ``sigma`` [m/s] per axis is what the
+    filter is told."""
 
-    size = 3
+    kind = DVL_VELOCITY
 
     def __init__(self, layout, record, sigma, lever_arm=(0.0, 0.0, 0.0), dt=None, outages=()):
         super().__init__(layout, record, lever_arm, dt, outages)
@@ -252,12 +306,8 @@ class DvlVelocity(_Recorded):
     def R(self):
         return np.diag([self.sigma**2] * 3)
 
-    def at(self, k, ins):
-        C, v_l = self._point_velocity(ins)
-        H = np.zeros((3, self.layout.n))
-        H[:, errormodel.VEL] = C.T
-        H[:, errormodel.ATT] = -C.T @ skew(ins[strapdown.V])
-        return C.T @ v_l - self.record.v_b[k], H, self.R
+    def _values(self, record):
+        return record.v_b
 
 
 def stacked(models):

@@ -26,7 +26,7 @@ from numba import njit
 import scipy.linalg
 
 from insbench import attitude
-from insbench.estimation import alignment, covariance, errormodel, filters
+from insbench.estimation import alignment, covariance, errormodel, filters, measurements
 from insbench.ins import coarse as coarse_alignment, pipeline, strapdown
 from insbench.sensors import imu_errors
 from insbench.sensors.imu_errors import ImuErrors, ImuSpec
@@ -78,13 +78,14 @@ def _coarse(batch, dtheta, dv, truth_c, config, aid_rngs, block):
 @njit(cache=True, nogil=True)
 def _fine_alignment(x, dtheta, dv, dt, block, K_err, b_err, coef, err_state, rng, comp,
                     Phi, K, H, ref, noise, sig, fb, vert_mode, h_ref, tau_v,
-                    q_out, x_minus_out, nu_out):
+                    q_out, x_minus_out, nu_out, x_end):
     """Closed-loop fine alignment of one run with shared gains (``filters.ErrorStateKF``'s
     predict, update and feedback on x alone): per update j, corrupt and integrate a block of
     true increments, propagate the filter state, update with z = INS - reference (the
     ``ReferenceVelocity`` and ``ReferencePosition`` models: reference = truth ref[j] =
     (v_N, v_E, lat, lon) plus sig * noise[j]), feed the navigation estimate back into the
-    strapdown state and reset it (sensor estimates too where fb >= 0)."""
+    strapdown state and reset it (sensor estimates too where fb >= 0); x_end (n_f,) <- the
+    filter state at the end (what aided navigation carries on from)."""
     n_f = Phi.shape[1]
     m = H.shape[0]
     mt = np.empty((block, 3))
@@ -121,6 +122,7 @@ def _fine_alignment(x, dtheta, dv, dt, block, K_err, b_err, coef, err_state, rng
                     comp[s, i] += x_hat[fb[s] + i]
                     x_hat[fb[s] + i] = 0.0
         q_out[j] = x[strapdown.Q0:strapdown.Q0 + 4]
+    x_end[:] = x_hat
 
 
 #: the sensor blocks whose fed-back estimate compensates the IMU: Batch.compensation rows
@@ -237,8 +239,6 @@ def align_and_navigate(trajectory, spec: ImuSpec, errors: ImuErrors, imu_rngs, a
     if aids is not None and filter_factory is None:
         raise ValueError("align_and_navigate: aids other than the alignment's references need a "
                          "filter driven through the interface (filter_factory)")
-    if navigation_aids is not None and filter_factory is None:
-        filter_factory = filters.ErrorStateKF  # the filter object carries on after the alignment
     workers = workers or pipeline.default_workers()
     layout = layout or errormodel.StateLayout.from_spec(spec)
     dt, block = timing.dt, timing.block
@@ -257,6 +257,10 @@ def align_and_navigate(trajectory, spec: ImuSpec, errors: ImuErrors, imu_rngs, a
         batch.x[r, strapdown.K_SAMPLE] = timing.coarse
     # fine alignment: truth of the whole phase (one record per update), then one filter per run
     lay_f = seq.layout_f
+    run_models = None if navigation_aids is None else [navigation_aids(r, lay_f) for r in range(runs)]
+    if run_models is not None and filter_factory is None and not all(
+            hasattr(mod, "kind") for models_r in run_models for mod in models_r):
+        filter_factory = filters.ErrorStateKF  # a model of the user's: the filter object is driven
     models = aids if aids is not None else alignment.measurement_models(
         lay_f, config, trajectory.lat0, trajectory.h0)
     J, m = timing.n_updates, sum(model.size for model in models)
@@ -264,9 +268,13 @@ def align_and_navigate(trajectory, spec: ImuSpec, errors: ImuErrors, imu_rngs, a
     rec = AlignmentRecord(phi=np.empty((runs, J, 3)), x_minus=np.empty((runs, J, lay_f.n)),
                           innovation=np.empty((runs, J, m)))
     q_ins = np.empty((runs, J, 4))
+    run_filters = None
     if filter_factory is None:
+        x_end = np.zeros((runs, lay_f.n))
         align_run = _compiled_alignment(batch, seq, config, block, dtheta, dv, truth, aid_rngs,
-                                        q_ins, rec)
+                                        q_ins, rec, x_end)
+        if run_models is not None:  # the compiled ES-KF carries on: its state and covariance
+            run_filters = [(x_end[r], np.array(seq.P_f_end)) for r in range(runs)]
     else:
         P0_f = P0[np.ix_(seq.idx, seq.idx)]
         run_filters = [filter_factory(lay_f, P0_f, seq.fed_back) for _ in range(runs)]
@@ -284,10 +292,10 @@ def align_and_navigate(trajectory, spec: ImuSpec, errors: ImuErrors, imu_rngs, a
     _check_finite(np.concatenate([rec.x_minus.reshape(runs, -1), batch.x], axis=1)[:, None], truth_end[:, truth_cols.T], labels, "alignment")
     nav_end = _record(batch.x, truth_end[0, truth_cols.T])[:, None]
     ts.out_every = timing.out_every
-    if navigation_aids is not None:
+    if run_models is not None:
         return _aided(trajectory, layout, spec, timing, vertical, batch, ts, run_filters,
-                      [navigation_aids(r, lay_f) for r in range(runs)], seq, rec, truth_end,
-                      nav_end, navigation_interval, chunk_s, workers, labels)
+                      run_models, seq, rec, truth_end, nav_end, navigation_interval, chunk_s,
+                      workers, labels)
     # free inertial navigation
     chunks = []
     for c in pipeline.stream(batch, timing.navigate_s, chunk_s, workers, truth_stream=ts):
@@ -302,18 +310,27 @@ def _aided(trajectory, layout, spec, timing, vertical, batch, ts, run_filters, r
            truth_end, nav_end, interval, chunk_s, workers, labels):
     """The aided navigation phase: per update interval, every run integrates its block, its
     filter predicts (Phi, Qd of the interval, shared: along the truth), asks its models and
-    updates, and feeds back; records at the output interval after the feedback."""
+    updates, and feeds back; records at the output interval after the feedback.
+
+    run_filters: per run a ``NavigationFilter`` (driven, ``_navigate_driven``) or the
+    compiled ES-KF's (x, P) (``_aided_kernel``, the same arithmetic)."""
     step = whole(interval, timing.dt, "navigation_interval", "IMU samples")
     if timing.out_every % step:
         raise ValueError("aided navigation: the output interval must be a whole number of "
                          "navigation intervals")
     n_up = whole(timing.navigate_s, interval, "navigation duration", "navigation intervals", zero=True)
     runs, idx = batch.runs, seq.idx
-    var0 = np.array([np.diag(f.P)[:errormodel.N_NAV] for f in run_filters])[:, None]
+    compiled = isinstance(run_filters[0], tuple)
+    var0 = np.array([np.diag(f[1] if compiled else f.P)[:errormodel.N_NAV]
+                     for f in run_filters])[:, None]
+    fb_mask = np.asarray(seq.fed_back, dtype=bool)
+    fb = np.array([seq.layout_f[b].start if b in seq.layout_f and fb_mask[seq.layout_f[b].start]
+                   else -1 for b in COMPENSATED])
     truths, navs, variances = [truth_end], [nav_end], [var0]
     for k, kin, Phi, Qd, index in covariance.steps(
             trajectory, layout, spec, n_up, interval, timing.align_s, vertical,
-            chunk_samples=max(1, int(chunk_s / interval)) * max(1, int(round(interval / 0.1)))):
+            chunk_samples=max(1, int(chunk_s / interval)) * max(1, int(round(interval / 0.1))),
+            method=filters.NAVIGATION_DISCRETISATION):
         n = len(kin)
         Phi_f, Qd_f = Phi[:, idx][:, :, idx], Qd[:, idx][:, :, idx]
         dtheta, dv, truth = ts.next(n * step)
@@ -321,9 +338,19 @@ def _aided(trajectory, layout, spec, timing, vertical, batch, ts, run_filters, r
         nav = np.empty((runs, len(truth), strapdown.N_OUT))
         var = np.empty((runs, len(truth), errormodel.N_NAV))
 
-        def one(r):
-            _navigate_driven(batch, r, run_filters[r], run_models[r], Phi_f, Qd_f, index, t_up, step,
-                             dtheta, dv, nav[r], var[r])
+        if compiled:
+            Phi_c, Qd_c = np.ascontiguousarray(Phi_f), np.ascontiguousarray(Qd_f)
+
+            def one(r):
+                xf, Pf = run_filters[r]
+                _aided_kernel(batch.x[r], dtheta, dv, batch.dt, step, timing.out_every,
+                              *batch._kargs[r], batch.err_state[r], batch.rngs[r],
+                              batch.compensation[r], Phi_c, Qd_c, index, xf, Pf, fb_mask, fb,
+                              *_compiled_aids(run_models[r], t_up), *batch.vert, nav[r], var[r])
+        else:
+            def one(r):
+                _navigate_driven(batch, r, run_filters[r], run_models[r], Phi_f, Qd_f, index, t_up,
+                                 step, dtheta, dv, nav[r], var[r])
         with ThreadPoolExecutor(max_workers=workers) as pool:
             list(pool.map(one, range(runs)))
         _check_finite(nav, truth[:, truth_cols.T], labels, "navigation")
@@ -361,7 +388,93 @@ def _navigate_driven(batch, r, filt, models, Phi_f, Qd_f, index, t_up, step, dth
             o += 1
 
 
-def _compiled_alignment(batch, seq, config, block, dtheta, dv, truth, aid_rngs, q_ins, rec):
+@njit(cache=True, nogil=True)
+def _aided_kernel(x, dtheta, dv, dt, step, out_every, K_err, b_err, coef, err_state, rng, comp,
+                  Phi, Qd, index, xf, Pf, fb_mask, fb, kinds, rows, values, offsets, levers, rdiag,
+                  vert_mode, h_ref, tau_v, nav_out, var_out):
+    """Run r's aided navigation over one chunk of updates on the compiled path: the same
+    steps as ``_navigate_driven`` with ``ErrorStateKF``'s arithmetic (``filters.kf_predict``,
+    ``filters.kf_update``) on the run's own x and P, and the recorded aids' models
+    (``measurements.measure_into``).  Per update j: corrupt, compensate and integrate a
+    block of ``step`` true increments, predict with Phi[index[j]], Qd[index[j]], stack what
+    the aids give (aid a measures its record row rows[a, j] of values[offsets[a]:], none
+    where -1; R diagonal, rdiag[a]), update, feed back (navigation errors into the state;
+    the bias blocks at fb into ``comp``; every fed-back state reset), record after the
+    feedback at the output interval (state and the filter's nine navigation variances)."""
+    n_f = xf.shape[0]
+    n_aids = kinds.shape[0]
+    m_max = 0
+    for a in range(n_aids):
+        m_max += measurements.KIND_SIZE[kinds[a]]
+    z = np.empty(m_max)
+    H = np.zeros((m_max, n_f))
+    r = np.empty(m_max)
+    mt = np.empty((step, 3))
+    mv = np.empty((step, 3))
+    o = 0
+    for j in range(index.shape[0]):
+        k0 = j * step
+        imu_errors.corrupt_chunk(dtheta[k0:k0 + step], dv[k0:k0 + step], dt, K_err, b_err, coef,
+                                 err_state, rng, mt, mv)
+        for i in range(3):
+            for k in range(step):
+                mt[k, i] -= comp[0, i] * dt
+                mv[k, i] -= comp[1, i] * dt
+        ks = int(x[strapdown.K_SAMPLE])
+        n_rec = (ks + step) // out_every - ks // out_every  # strapdown.n_records
+        strapdown.integrate(x, mt, mv, dt, out_every, nav_out[o:o + n_rec], vert_mode, h_ref, tau_v)
+        filters.kf_predict(xf, Pf, Phi[index[j]], Qd[index[j]])
+        m = 0
+        H[:, :] = 0.0
+        for a in range(n_aids):
+            k = rows[a, j]
+            if k >= 0:
+                size = measurements.KIND_SIZE[kinds[a]]
+                measurements.measure_into(kinds[a], x, values[offsets[a] + k], levers[a], dt,
+                                          z[m:m + size], H[m:m + size])
+                r[m:m + size] = rdiag[a, :size]
+                m += size
+        if m > 0:
+            filters.kf_update(xf, Pf, z[:m].copy(), H[:m].copy(), r[:m].copy())
+        strapdown.correct_state(x, xf[errormodel.PHIN:errormodel.PHIN + 3],
+                                xf[errormodel.DVN:errormodel.DVN + 3],
+                                xf[errormodel.DLAT:errormodel.DLAT + 3])
+        for s in range(2):
+            if fb[s] >= 0:
+                for i in range(3):
+                    comp[s, i] += xf[fb[s] + i]
+        for i in range(n_f):
+            if fb_mask[i]:
+                xf[i] = 0.0
+        if n_rec:  # the record at this epoch, after the feedback
+            row = nav_out[o]
+            row[strapdown.O_LAT], row[strapdown.O_LON], row[strapdown.O_H] = (
+                x[strapdown.LAT], x[strapdown.LON], x[strapdown.HGT])
+            for i in range(3):
+                row[strapdown.O_VN + i] = x[strapdown.VN + i]
+            for i in range(4):
+                row[strapdown.O_Q0 + i] = x[strapdown.Q0 + i]
+            for i in range(errormodel.N_NAV):
+                var_out[o, i] = Pf[i, i]
+            o += 1
+
+
+def _compiled_aids(models, t_up):
+    """The arrays of ``_aided_kernel`` for a run's recorded aids at the update times t_up:
+    (kinds, rows, values, offsets, levers, rdiag)."""
+    kinds = np.array([mod.kind for mod in models], dtype=np.int64)
+    rows = np.array([[mod.row(t) for t in t_up] for mod in models], dtype=np.int64).reshape(
+        len(models), len(t_up))
+    values = np.ascontiguousarray(np.concatenate([mod.values for mod in models]))
+    offsets = np.cumsum([0] + [len(mod.values) for mod in models[:-1]]).astype(np.int64)
+    levers = np.array([mod.lever_arm for mod in models], dtype=float).reshape(-1, 3)
+    rdiag = np.zeros((len(models), 3))
+    for a, mod in enumerate(models):
+        rdiag[a, :mod.size] = np.diag(mod.R)
+    return kinds, rows, values, offsets, levers, rdiag
+
+
+def _compiled_alignment(batch, seq, config, block, dtheta, dv, truth, aid_rngs, q_ins, rec, x_end):
     """The per-run task of the shared-gain ErrorStateKF: ``_fine_alignment`` on the
     sequence's Phi and K, against the reference velocity (and position) at every update."""
     J, m = len(seq.t), seq.H.shape[0]
@@ -376,7 +489,8 @@ def _compiled_alignment(batch, seq, config, block, dtheta, dv, truth, aid_rngs, 
         noise = aid_rngs[r].standard_normal((J, m))
         _fine_alignment(batch.x[r], dtheta, dv, batch.dt, block, *batch._kargs[r],
                         batch.err_state[r], batch.rngs[r], batch.compensation[r], Phi, K, H, ref,
-                        noise, sig, fb, *batch.vert, q_ins[r], rec.x_minus[r], rec.innovation[r])
+                        noise, sig, fb, *batch.vert, q_ins[r], rec.x_minus[r], rec.innovation[r],
+                        x_end[r])
     return align_run
 
 
