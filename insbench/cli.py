@@ -270,10 +270,34 @@ def _study_errors(call):
         signal.signal(signal.SIGTERM, old)
 
 
+def _with_filter(sc, name, where):
+    """The scenario with its filter replaced by ``name`` (``--filter``), and checked: the
+    filter resolves to a class (``runs.filter_choice``); else one line and exit 2."""
+    from insbench.runs.filter_choice import factory, FilterChoiceError
+    if name is not None:
+        from pydantic import ValidationError
+        from insbench.scenario.schema import FilterSection
+        try:
+            section = FilterSection(**{**(sc.filter.model_dump() if sc.filter else {}), "type": name})
+        except ValidationError:
+            _say(f"insbench: error: --filter: {name!r}: expected eskf, ekf, module:Class or "
+                 f"file.py:Class")
+            raise SystemExit(2)
+        sc = sc.model_copy(update={"filter": section})
+        where = "--filter"
+    try:
+        factory(sc.filter_name)
+    except FilterChoiceError as e:
+        _say(f"insbench: error: {where}: {e}")
+        raise SystemExit(2)
+    return sc
+
+
 def run_cmd(args):
     """Covariance, Monte-Carlo and index of one scenario."""
     runs = 0 if args.no_mc else args.runs
     sc = _load(args.scenario, args.allow_large, runs, args.workers)
+    sc = _with_filter(sc, args.filter, f"{args.scenario}: filter.type")
     from insbench.runs import study
     from insbench.runs.montecarlo import check_scheduler
     from insbench.runs.storage import check_output_dir, OutputError
@@ -312,6 +336,27 @@ def run_cmd(args):
         if s["outputs"]:
             print(f"  results in {out}/")
     print(json.dumps(s)) if args.json else None
+    return 0
+
+
+def compare_cmd(args):
+    """Several filters on the same runs of one scenario, and their table."""
+    sc = _load(args.scenario, args.allow_large, args.runs, args.workers)
+    names = [n.strip() for n in args.filters.split(",") if n.strip()]
+    if not names:
+        _say("insbench: error: --filters: give at least one filter name")
+        return 2
+    for name in names:
+        _with_filter(sc, name, "--filters")
+    from insbench.runs import compare
+    out = args.out or f"results/{sc.name}_compare"
+    table = _study_errors(lambda: compare.compare(sc, names, out, workers=args.workers,
+                                                  cluster=_cluster(args), progress=not args.quiet,
+                                                  force=args.force))
+    if args.json:
+        print(json.dumps(table))
+    else:
+        print(compare.markdown(table))
     return 0
 
 
@@ -430,6 +475,9 @@ def main(argv=None):
     r.add_argument("scenario")
     r.add_argument("--runs", type=_nonnegative_int, default=None)
     r.add_argument("--no-mc", action="store_true", help="covariance (and index) only")
+    r.add_argument("--filter", default=None, metavar="NAME",
+                   help="the navigation filter instead of the scenario's: eskf, ekf, "
+                        "module:Class or file.py:Class (a NavigationFilter)")
     r.add_argument("--out", default=None, help="results directory (default results/<name>)")
     r.add_argument("--no-recording", action="store_true", help="do not write recording.rrd")
     r.add_argument("--allow-large", action="store_true",
@@ -443,6 +491,15 @@ def main(argv=None):
     t.add_argument("--reports", default="reports")
     _add_mc_args(t)
     t.set_defaults(func=table4_cmd)
+    cp = sub.add_parser("compare", help="several filters on the same runs of a scenario, tabulated")
+    cp.add_argument("scenario")
+    cp.add_argument("--filters", default="eskf,ekf",
+                    help="comma-separated filter names (eskf, ekf, module:Class, file.py:Class)")
+    cp.add_argument("--runs", type=_nonnegative_int, default=None)
+    cp.add_argument("--out", default=None, help="results directory (default results/<name>_compare)")
+    cp.add_argument("--allow-large", action="store_true", help="skip the cost check")
+    _add_mc_args(cp)
+    cp.set_defaults(func=compare_cmd)
     rc = sub.add_parser("record", help="rebuild recording.rrd of a results directory (no simulation)")
     rc.add_argument("results", help="a results directory written by insbench run")
     rc.add_argument("--json", action="store_true", help="print the summary as one JSON object")

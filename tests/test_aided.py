@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from insbench import earth, units as u
-from insbench.estimation import alignment, closed_loop, errormodel, measurements
+from insbench.estimation import alignment, closed_loop, errormodel, filters, measurements
 from insbench.ins import strapdown
 from insbench.runs import run
 from insbench.sensors import aids, imu_errors
@@ -34,7 +34,7 @@ class ToldGnss(measurements.GnssPosition):
 
 
 def _runs(spec, gnss, hours, runs, rate_hz, interval, seed=0, told=None, config=CONFIG,
-          with_covariance=False):
+          with_covariance=False, factory=None, tuning=filters.Tuning()):
     traj = Trajectory(after_alignment(MotionProfile(lat=LAT), config.duration))
     timing = Timing.for_alignment(config, 1.0 / rate_hz, 60.0, hours * 3600.0)
     ss = np.random.SeedSequence(seed).spawn(runs)
@@ -45,12 +45,13 @@ def _runs(spec, gnss, hours, runs, rate_hz, interval, seed=0, told=None, config=
     model = told or measurements.GnssPosition
     res = run.align_and_navigate(traj, spec, imu_errors.draw(spec, imu), imu, aid, config, timing,
                                  navigation_aids=lambda r, lay: [model(lay, recs[r])],
-                                 navigation_interval=interval)
+                                 navigation_interval=interval, filter_factory=factory,
+                                 tuning=tuning)
     if not with_covariance:
         return res
     cres = closed_loop.aided_navigation(traj, errormodel.StateLayout.from_spec(spec), spec, res.seq,
                                         timing, interval, [model(res.seq.layout_f, recs[0])],
-                                        strapdown.HOLD)
+                                        strapdown.HOLD, tuning)
     return res, cres
 
 

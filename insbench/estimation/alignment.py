@@ -64,6 +64,9 @@ class AlignmentConfig:
     moving_tilt_sigma: float = 1e-3  # [rad] P0 of the fine filter after inertial coarse
     moving_heading_sigma: float = 1e-2  # [rad]
     filter_states: tuple = ("b_g",)  # sensor blocks the filter estimates; None: all of the spec's
+    #: [rad] added to every run's coarse heading (a study of a gross initial heading error,
+    #: e.g. a filter comparison); the fine filter's initial heading variance grows by its square
+    heading_offset: float = 0.0
 
     def __post_init__(self):
         if not 0 < self.coarse < self.duration:
@@ -180,7 +183,7 @@ class FilterSequence:
 
 
 def filter_sequence(trajectory, layout, spec, P0, config: AlignmentConfig,
-                    vertical=strapdown.HOLD):
+                    vertical=strapdown.HOLD, tuning=filters.Tuning()):
     """The fine alignment's filter (``filters.ErrorStateKF``) over the whole phase: its gains,
     innovation covariances and covariance, and the closed-loop covariance of the INS's true
     errors alongside.
@@ -195,6 +198,8 @@ def filter_sequence(trajectory, layout, spec, P0, config: AlignmentConfig,
         Covariance of the full error state at the start of fine alignment.
     config : AlignmentConfig
     vertical : ins.strapdown.VerticalChannel
+    tuning : filters.Tuning
+        The filter's Q_d and R scales against the truth's (the true errors keep the truth's).
 
     Returns
     -------
@@ -204,15 +209,17 @@ def filter_sequence(trajectory, layout, spec, P0, config: AlignmentConfig,
     layout_f, idx = filter_layout(layout, config)
     fed_back = filters.fed_back_mask(layout_f, ("b_g", "b_a") if config.feedback_biases else ())
     H, R = measurements.stacked(measurement_models(layout_f, config, trajectory.lat0, trajectory.h0))
+    R_f = tuning.measurement_noise_scale * R
     loop = closed_loop.ClosedLoop(layout_f, idx, fed_back, P0=np.array(P0, dtype=float))
     kf = loop.kf
     out = {k: [] for k in ("Phi", "Qd", "K", "S", "P_f", "P_true")}
     for k, kin, Phi, Qd, index in covariance.steps(trajectory, layout, spec, n_up,
                                                    config.interval, config.coarse, vertical):
-        Phi_f, Qd_f = Phi[:, idx][:, :, idx], Qd[:, idx][:, :, idx]  # the filter's, per distinct step
+        Phi_f = Phi[:, idx][:, :, idx]  # the filter's, per distinct step
+        Qd_f = tuning.process_noise_scale * Qd[:, idx][:, :, idx]
         for j in range(len(kin)):
             loop.predict(Phi[index[j]], Qd[index[j]], Phi_f[index[j]], Qd_f[index[j]])
-            loop.update(H, R)  # the gain sequence does not depend on z
+            loop.update(H, R, R_f)  # the gain sequence does not depend on z
             out["Phi"].append(Phi_f[index[j]])  # views, stacked once at the end
             out["Qd"].append(Qd_f[index[j]])
             for name, value in (("K", kf.K), ("S", kf.S), ("P_f", kf.P), ("P_true", loop.P_true)):
@@ -226,8 +233,11 @@ def filter_sequence(trajectory, layout, spec, P0, config: AlignmentConfig,
 def initial_covariance(layout, spec, trajectory, config: AlignmentConfig):
     """Covariance at the start of fine alignment (after the coarse one)."""
     if config.method == "analytic":
-        return coarse_covariance(layout, spec, trajectory.lat0, trajectory.C_bn0, config.coarse)
+        P = coarse_covariance(layout, spec, trajectory.lat0, trajectory.C_bn0, config.coarse)
+        if config.heading_offset:
+            P[errormodel.PHID, errormodel.PHID] += config.heading_offset**2
+        return P
     P = covariance.initial_covariance(layout, spec)
     P[errormodel.PHIN, errormodel.PHIN] = P[errormodel.PHIE, errormodel.PHIE] = config.moving_tilt_sigma**2
-    P[errormodel.PHID, errormodel.PHID] = config.moving_heading_sigma**2
+    P[errormodel.PHID, errormodel.PHID] = config.moving_heading_sigma**2 + config.heading_offset**2
     return P

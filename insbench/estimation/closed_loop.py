@@ -69,10 +69,11 @@ class ClosedLoop:
         self.Pz = A @ self.Pz @ A.T
         self.Pz[:n, :n] += Q
 
-    def update(self, H_f, R):
-        """A measurement (H_f (m, n_f), R (m, m)), or none (m = 0), then the feedback."""
+    def update(self, H_f, R, R_f=None):
+        """A measurement (H_f (m, n_f), R (m, m) the covariance of its actual noise), or none
+        (m = 0), then the feedback; the filter's gain from its own R_f (default R)."""
         if H_f.shape[0]:
-            self.kf.update(np.zeros(H_f.shape[0]), H_f, R)
+            self.kf.update(np.zeros(H_f.shape[0]), H_f, R if R_f is None else R_f)
             K = self.kf.K
         else:
             K = np.zeros((len(self.idx), 0))
@@ -86,7 +87,8 @@ class ClosedLoop:
         return self.Pz[:self.n, :self.n]
 
 
-def aided_navigation(trajectory, layout, spec, seq, timing, interval, models, vertical):
+def aided_navigation(trajectory, layout, spec, seq, timing, interval, models, vertical,
+                     tuning=filters.Tuning()):
     """The closed-loop covariance of aided navigation, carried on from the alignment's end.
 
     Parameters
@@ -102,7 +104,10 @@ def aided_navigation(trajectory, layout, spec, seq, timing, interval, models, ve
     models : list of estimation.measurements.MeasurementModel
         The aids, in the filter's layout; each is asked at every update time with the INS
         state *on the truth* (its last gyro increment the true omega_ib dt), so H and R are
-        taken along the truth, and whether it measures follows its own schedule.
+        taken along the truth, and whether it measures follows its own schedule; the filter's
+        gain from its told R (times the tuning's scale), the true errors driven by R_true.
+    tuning : filters.Tuning
+        The filter's noise scales (its Q_d and R against the truth's).
 
     Returns
     -------
@@ -135,16 +140,18 @@ def aided_navigation(trajectory, layout, spec, seq, timing, interval, models, ve
             covariance.steps(trajectory, layout, spec, n_up, interval, timing.align_s, vertical),
             covariance.steps(trajectory, layout, spec, n_up, interval, timing.align_s, vertical,
                              method=filters.NAVIGATION_DISCRETISATION)):
-        Phi_f, Qd_f = Phi_t[:, idx][:, :, idx], Qd_t[:, idx][:, :, idx]
+        Phi_f, Qd_f = Phi_t[:, idx][:, :, idx], tuning.process_noise_scale * Qd_t[:, idx][:, :, idx]
         for j in range(len(kin)):
             x = strapdown.initial_state(truth[k, truth_cols.LAT], truth[k, truth_cols.LON],
                                         truth[k, truth_cols.H], v[k], q[k])
             x[strapdown.DTH_P0:strapdown.DTH_P0 + 3] = w_ib[k] * timing.dt
-            given = [g for g in (m.measure(t_up[k], x, None, None) for m in models) if g is not None]
+            given = [(g, m) for g, m in ((m.measure(t_up[k], x, None, None), m) for m in models)
+                     if g is not None]
             loop.predict(Phi[index[j]], Qd[index[j]], Phi_f[index_f[j]], Qd_f[index_f[j]])
             if given:
-                loop.update(np.vstack([g[1] for g in given]),
-                            _block_diag([g[2] for g in given]))
+                loop.update(np.vstack([g[1] for g, _ in given]),
+                            _block_diag([m.R_true for _, m in given]),
+                            tuning.measurement_noise_scale * _block_diag([g[2] for g, _ in given]))
             else:
                 loop.update(np.zeros((0, len(idx))), np.zeros((0, 0)))
             k += 1

@@ -56,7 +56,7 @@ import numpy as np
 from numba import njit
 
 from insbench import earth
-from insbench.attitude import euler_to_dcm, skew
+from insbench.attitude import euler_to_dcm, quat_to_dcm, skew
 from insbench.earth import OMEGA_IE
 from insbench.ins import strapdown
 from insbench.sensors.imu_errors import OFFDIAG, ImuSpec
@@ -167,6 +167,21 @@ class Kinematics:
         return self.lat.shape[0]
 
     _FIELDS = ("lat", "h", "v_n", "C_bn", "f_n", "W_g", "W_a")
+
+    @classmethod
+    def from_ins(cls, ins_start, ins_end, dtheta, dv, dt):
+        """One step's kinematics as an INS knows them: position and velocity the mean of the
+        states at the start and end (``ins.strapdown`` layout), C_bn the end's, the rates and
+        specific force the mean of the measured increments (n, 3) over n dt [s]; for a filter
+        that linearises at its estimate (a total-state EKF) rather than along the truth."""
+        mid = 0.5 * (np.asarray(ins_start) + np.asarray(ins_end))
+        C = quat_to_dcm(ins_end[strapdown.Q])
+        T = dtheta.shape[0] * dt
+        w, f = dtheta.sum(axis=0) / T, dv.sum(axis=0) / T
+        return cls(t0=np.zeros(1), step=T, lat=mid[None, strapdown.LAT], h=mid[None, strapdown.HGT],
+                   v_n=mid[None, strapdown.V], C_bn=C[None], f_n=(C @ f)[None],
+                   W_g=(C[:, :, None] * w[None, None, :])[None],
+                   W_a=(C[:, :, None] * f[None, None, :])[None])
 
     def distinct(self, rtol=1e-12):
         """(first, index): steps that start a run of unchanged kinematics, and each step's run.

@@ -11,6 +11,14 @@ aided INS (KF-GINS's engine verbs):
   zeros elsewhere; those states are reset to zero (closed loop);
 * ``x`` (n,) and ``P`` (n, n): the estimate and its covariance.
 
+A filter that propagates its own state (a total-state EKF, an unscented filter) overrides
+``propagate(interval)`` instead of ``predict``: the runner hands it an :class:`Interval`,
+the interval's measured increments, the INS states at its start and end, Phi and Q_d
+along the truth, and two services: ``interval.propagate(states, bias)`` (the compiled
+strapdown on any number of states, so that a Python filter does not pay Python per IMU
+sample) and ``interval.model_at(ins_start, ins_end)`` (the filter's error model
+linearised at given INS states).  The default ``propagate`` calls ``predict(Phi, Qd)``.
+
 **Error convention** (declared once, for every filter of this interface): the state is
 the error state of ``estimation.errormodel`` in the filter's own ``layout`` (the nine
 navigation errors first, then the sensor blocks it estimates), every error *computed
@@ -27,12 +35,15 @@ verbs above, epoch by epoch.
 """
 
 from abc import ABC, abstractmethod
+from dataclasses import dataclass
 
 from numba import njit
 import numpy as np
 from filterpy.kalman import KalmanFilter
 
-from insbench.estimation.errormodel import N_NAV, StateLayout
+from insbench.estimation import covariance
+from insbench.estimation.errormodel import Kinematics, N_NAV, StateLayout
+from insbench.ins import strapdown
 
 
 #: how the built-in filters discretise their model over an aided-navigation interval
@@ -41,15 +52,78 @@ from insbench.estimation.errormodel import N_NAV, StateLayout
 NAVIGATION_DISCRETISATION = "taylor"
 
 
+@dataclass(frozen=True)
+class Tuning:
+    """A filter's tuning against the truth model: its process noise Q_d and its measurement
+    noise R are the truth's times these scales (the simulated sensors are not changed); the
+    states it leaves out are its layout's business (``AlignmentConfig.filter_states``)."""
+    process_noise_scale: float = 1.0
+    measurement_noise_scale: float = 1.0
+
+    def __post_init__(self):
+        if not (self.process_noise_scale > 0 and self.measurement_noise_scale > 0):
+            raise ValueError(f"Tuning: the scales must be > 0, got {self}")
+
+
+@dataclass
+class Interval:
+    """One predict interval, as the runner hands it to ``NavigationFilter.propagate``.
+
+    t [s from t = 0]: the interval's end; dt [s]: the IMU interval; Phi, Qd (n, n): the
+    filter's model along the truth (``NAVIGATION_DISCRETISATION``); ins_start, ins_end
+    (N_STATE,): the INS state (``ins.strapdown`` layout) after the last feedback and now
+    (read-only); dtheta, dv (k, 3): the interval's measured increments, with the runner's
+    bias compensation already removed (read-only, valid during the call).
+    """
+    t: float
+    dt: float
+    Phi: np.ndarray
+    Qd: np.ndarray
+    ins_start: np.ndarray
+    ins_end: np.ndarray
+    dtheta: np.ndarray
+    dv: np.ndarray
+    layout: StateLayout
+    spec: object  #: the filter's ``ImuSpec`` (its tuning)
+    vertical: strapdown.VerticalChannel
+    h_ref: float  #: [m] the vertical channel's reference height
+    process_noise_scale: float = 1.0  #: the filter's tuning (``Tuning``)
+
+    def propagate(self, states, bias=None):
+        """(k, N_STATE): each of ``states`` (k, N_STATE) integrated over the interval by the
+        compiled strapdown with the interval's increments, less its own sensor offsets
+        ``bias`` (k, 2, 3) [rad/s, m/s^2] (gyro, accel; default zero).  A copy."""
+        X = np.array(states, dtype=float, ndmin=2)
+        b = np.zeros((X.shape[0], 2, 3)) if bias is None else np.asarray(bias, dtype=float)
+        strapdown.integrate_many(X, self.dtheta, self.dv, self.dt, b,
+                                 *self.vertical.kernel_args(self.h_ref))
+        return X
+
+    def model_at(self, ins_start=None, ins_end=None):
+        """(Phi, Qd) (n, n) of the filter's error model over the interval, linearised at the
+        given INS states (default: the runner's INS) instead of along the truth."""
+        kin = Kinematics.from_ins(self.ins_start if ins_start is None else ins_start,
+                                  self.ins_end if ins_end is None else ins_end,
+                                  self.dtheta, self.dv, self.dt)
+        Phi, Qd, _ = covariance.discretise(self.layout, kin, self.spec, self.vertical,
+                                           NAVIGATION_DISCRETISATION)
+        return Phi[0], self.process_noise_scale * Qd[0]
+
+
 class NavigationFilter(ABC):
     """The interface (see the module docstring); ``layout`` is the filter's error-state layout."""
 
     layout: StateLayout
     shares_gains = False
 
-    @abstractmethod
+    def propagate(self, interval: Interval):
+        """Propagate over one interval; by default ``predict(interval.Phi, interval.Qd)``."""
+        self.predict(interval.Phi, interval.Qd)
+
     def predict(self, Phi, Qd):
-        """Propagate x and P over one interval: Phi (n, n), Qd (n, n)."""
+        """Propagate x and P over one interval: Phi (n, n), Qd (n, n) (an error-state filter
+        implements this; a filter that propagates its own state overrides ``propagate``)."""
+        raise NotImplementedError(f"{type(self).__name__}: implement predict or propagate")
 
     @abstractmethod
     def update(self, z, H, R):

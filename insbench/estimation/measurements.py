@@ -56,6 +56,12 @@ class MeasurementModel(ABC):
     def R(self):
         """(m, m) the noise covariance the filter is told."""
 
+    @property
+    def R_true(self):
+        """(m, m) the covariance of the aid's actual noise (what a covariance analysis
+        drives the true errors with); the told R unless the aid says otherwise."""
+        return self.R
+
 
 class _WhiteReference(MeasurementModel):
     """A reference with white noise of one sigma on each of its ``size`` rows."""
@@ -250,6 +256,12 @@ class GnssPosition(_Recorded):
     def R(self):
         return np.diag(np.square(self.record.reported_sigma))
 
+    @property
+    def R_true(self):
+        """The drawn error's variance (white and Gauss-Markov together: a covariance analysis
+        without Gauss-Markov states takes it as white)."""
+        return self.R / self.record.reported_scale**2
+
     def _values(self, record):
         return np.column_stack([record.lat, record.lon, record.h])
 
@@ -264,6 +276,10 @@ class GnssVelocity(_Recorded):
     @property
     def R(self):
         return np.diag([self.record.reported_velocity_sigma**2] * 3)
+
+    @property
+    def R_true(self):
+        return self.R / self.record.reported_scale**2
 
     def _values(self, record):
         return record.v_n

@@ -318,6 +318,25 @@ def integrate(x, dtheta, dv, dt, out_every, out, vert_mode=VERT_HOLD, h_ref=0.0,
     return io
 
 
+@njit(cache=True, nogil=True)
+def integrate_many(X, dtheta, dv, dt, bias, vert_mode=VERT_HOLD, h_ref=0.0, tau_v=100.0):
+    """Integrate the same increments (n, 3) into each state of X (k, N_STATE) in place, each
+    with its own sensor offsets removed first: bias (k, 2, 3) [rad/s, m/s^2] (gyro, accel),
+    subtracted times dt from every sample (a filter's sigma points or hypotheses, each with
+    its bias).  No records are written."""
+    n = dtheta.shape[0]
+    mt = np.empty((n, 3))
+    mv = np.empty((n, 3))
+    none = np.empty((0, N_OUT))
+    big = 1 << 62  # no sample index reaches it: no record
+    for r in range(X.shape[0]):
+        for k in range(n):
+            for i in range(3):
+                mt[k, i] = dtheta[k, i] - bias[r, 0, i] * dt
+                mv[k, i] = dv[k, i] - bias[r, 1, i] * dt
+        integrate(X[r], mt, mv, dt, big, none, vert_mode, h_ref, tau_v)
+
+
 def n_records(ks, n, out_every):
     """Number of records ``integrate`` writes for n samples starting at run sample ks."""
     return (ks + n) // out_every - ks // out_every

@@ -129,29 +129,68 @@ def _fine_alignment(x, dtheta, dv, dt, block, K_err, b_err, coef, err_state, rng
 COMPENSATED = ("b_g", "b_a")
 
 
-def _fine_alignment_driven(batch, r, filt, models, seq, block, dtheta, dv, truth, rng, q_out,
-                           x_minus_out, nu_out):
+class _Driver:
+    """Drives run r's filter through the interface (``filters.NavigationFilter``): one home
+    for the verbs the runner calls, in both phases.  ``propagate`` hands the filter an
+    ``Interval`` only if it overrides ``propagate`` (else ``predict(Phi, Qd)``: nothing else
+    to build); ``update`` stacks what the models gave (R block-diagonal, times the tuning's
+    measurement-noise scale); ``feed_back`` applies ``feedback()`` (``_feed_back``)."""
+
+    def __init__(self, batch, r, filt, spec_f, tuning):
+        self.batch, self.r, self.filt = batch, r, filt
+        self.spec_f, self.tuning = spec_f, tuning
+        self.r_scale = tuning.measurement_noise_scale
+        self.total = type(filt).propagate is not filters.NavigationFilter.propagate
+        mode, h_ref, tau = batch.vert
+        self.vertical, self.h_ref = strapdown.VerticalChannel(mode, tau), h_ref
+        self.x_start = batch.x[r].copy()
+
+    def propagate(self, t, Phi, Qd, mt, mv):
+        x = self.batch.x[self.r]
+        if self.total:
+            self.filt.propagate(filters.Interval(t, self.batch.dt, Phi, Qd, self.x_start, x.copy(),
+                                                 mt, mv, self.filt.layout, self.spec_f,
+                                                 self.vertical, self.h_ref,
+                                                 self.tuning.process_noise_scale))
+        else:
+            self.filt.predict(Phi, Qd)
+
+    def update(self, given):
+        """given: the models' (z, H, R) at this epoch (None left out); returns the innovation."""
+        if len(given) == 1:
+            z, H, R = given[0]
+        else:
+            z, H, R = (np.concatenate([g[0] for g in given]), np.vstack([g[1] for g in given]),
+                       scipy.linalg.block_diag(*[g[2] for g in given]))
+        return self.filt.update(z, H, R * self.r_scale if self.r_scale != 1.0 else R)
+
+    def feed_back(self):
+        _feed_back(self.batch, self.r, self.filt)
+        self.x_start[:] = self.batch.x[self.r]
+
+
+def _fine_alignment_driven(drv, models, seq, block, dtheta, dv, truth, rng, q_out, x_minus_out,
+                           nu_out):
     """The fine alignment of run r driven through the filter interface: per update j,
-    integrate a block, ``predict(Phi, Qd)``, ask every model, ``update(z, H, R)`` with what
-    they gave (nothing inside their outages), ``feedback()`` into the strapdown state and,
-    for the bias blocks, into the IMU compensation."""
+    integrate a block, propagate, ask every model, update with what they gave (nothing
+    inside their outages), feed back into the strapdown state and, for the bias blocks,
+    into the IMU compensation."""
+    batch, r = drv.batch, drv.r
     out = np.empty((1, strapdown.N_OUT))
     x = batch.x[r]
     for j in range(len(seq.t)):
         k0 = j * block
         mt, mv = batch.measure(r, dtheta[k0:k0 + block], dv[k0:k0 + block])
         strapdown.integrate(x, mt, mv, batch.dt, block, out, *batch.vert)
-        filt.predict(seq.Phi[j], seq.Qd[j])
-        x_minus_out[j] = filt.x
+        drv.propagate(seq.t[j], seq.Phi[j], seq.Qd[j], mt, mv)
+        x_minus_out[j] = drv.filt.x
         got = [m.measure(seq.t[j], x, truth[j], rng) for m in models]
         nu_out[j] = np.nan
-        if any(g is not None for g in got):
-            given = [g for g in got if g is not None]
-            z, H, R = (np.concatenate([g[0] for g in given]), np.vstack([g[1] for g in given]),
-                       scipy.linalg.block_diag(*[g[2] for g in given]))
+        given = [g for g in got if g is not None]
+        if given:
             cols = np.concatenate([np.full(m.size, g is not None) for m, g in zip(models, got)])
-            nu_out[j, cols] = filt.update(z, H, R)
-        _feed_back(batch, r, filt)
+            nu_out[j, cols] = drv.update(given)
+        drv.feed_back()
         q_out[j] = x[strapdown.Q]
 
 
@@ -183,7 +222,8 @@ def _record(x, t):
 def align_and_navigate(trajectory, spec: ImuSpec, errors: ImuErrors, imu_rngs, aid_rngs,
                        config: alignment.AlignmentConfig, timing: Timing, vertical=strapdown.HOLD,
                        workers=None, layout=None, chunk_s=600.0, run_ids=None, filter_factory=None,
-                       aids=None, navigation_aids=None, navigation_interval=1.0):
+                       aids=None, navigation_aids=None, navigation_interval=1.0,
+                       tuning=filters.Tuning()):
     """Run the whole align-then-navigate sequence for a batch of runs (one filter per run).
 
     Parameters
@@ -223,6 +263,9 @@ def align_and_navigate(trajectory, spec: ImuSpec, errors: ImuErrors, imu_rngs, a
         navigation is then aided: the alignment's filter (driven; ``ErrorStateKF`` unless
         ``filter_factory``) carries on, predicting every ``navigation_interval`` [s] and
         updating with what the models give; ``RunResult.nav_var`` holds its variances.
+    tuning : estimation.filters.Tuning
+        The filter's process- and measurement-noise scales against the truth's (the truth,
+        the simulated sensors, is not changed), in both phases.
 
     Returns
     -------
@@ -243,7 +286,7 @@ def align_and_navigate(trajectory, spec: ImuSpec, errors: ImuErrors, imu_rngs, a
     layout = layout or errormodel.StateLayout.from_spec(spec)
     dt, block = timing.dt, timing.block
     P0 = alignment.initial_covariance(layout, spec, trajectory, config)
-    seq = alignment.filter_sequence(trajectory, layout, spec, P0, config, vertical)
+    seq = alignment.filter_sequence(trajectory, layout, spec, P0, config, vertical, tuning)
     batch = pipeline.Batch(trajectory, errors, imu_rngs, dt, timing.out_every, vertical)
     runs = batch.runs
     # coarse window: the truth at every interval is the reference of the inertial method
@@ -251,6 +294,8 @@ def align_and_navigate(trajectory, spec: ImuSpec, errors: ImuErrors, imu_rngs, a
     dtheta, dv, truth = ts.next(timing.coarse)
     truth_c = np.vstack([trajectory.at([0.0]), truth])
     q = _coarse(batch, dtheta, dv, truth_c, config, aid_rngs, block)
+    if config.heading_offset:  # C_bn <- Rz(offset) C_bn: the heading grows by the offset
+        q = attitude.quat_mult(attitude.rotvec_to_quat(np.array([0.0, 0.0, config.heading_offset])), q)
     for r in range(runs):
         batch.x[r] = strapdown.initial_state(truth[-1, truth_cols.LAT], truth[-1, truth_cols.LON],
                                              truth[-1, truth_cols.H], truth[-1, truth_cols.VEL], q[r])
@@ -277,10 +322,11 @@ def align_and_navigate(trajectory, spec: ImuSpec, errors: ImuErrors, imu_rngs, a
             run_filters = [(x_end[r], np.array(seq.P_f_end)) for r in range(runs)]
     else:
         P0_f = P0[np.ix_(seq.idx, seq.idx)]
-        run_filters = [filter_factory(lay_f, P0_f, seq.fed_back) for _ in range(runs)]
+        run_filters = [_Driver(batch, r, filter_factory(lay_f, P0_f, seq.fed_back), spec, tuning)
+                       for r in range(runs)]
 
         def align_run(r):
-            _fine_alignment_driven(batch, r, run_filters[r], models, seq, block, dtheta, dv, truth,
+            _fine_alignment_driven(run_filters[r], models, seq, block, dtheta, dv, truth,
                                    aid_rngs[r], q_ins[r], rec.x_minus[r], rec.innovation[r])
     with ThreadPoolExecutor(max_workers=workers) as pool:
         list(pool.map(align_run, range(runs)))
@@ -295,7 +341,7 @@ def align_and_navigate(trajectory, spec: ImuSpec, errors: ImuErrors, imu_rngs, a
     if run_models is not None:
         return _aided(trajectory, layout, spec, timing, vertical, batch, ts, run_filters,
                       run_models, seq, rec, truth_end, nav_end, navigation_interval, chunk_s,
-                      workers, labels)
+                      workers, labels, tuning)
     # free inertial navigation
     chunks = []
     for c in pipeline.stream(batch, timing.navigate_s, chunk_s, workers, truth_stream=ts):
@@ -307,12 +353,12 @@ def align_and_navigate(trajectory, spec: ImuSpec, errors: ImuErrors, imu_rngs, a
 
 
 def _aided(trajectory, layout, spec, timing, vertical, batch, ts, run_filters, run_models, seq, rec,
-           truth_end, nav_end, interval, chunk_s, workers, labels):
+           truth_end, nav_end, interval, chunk_s, workers, labels, tuning):
     """The aided navigation phase: per update interval, every run integrates its block, its
     filter predicts (Phi, Qd of the interval, shared: along the truth), asks its models and
     updates, and feeds back; records at the output interval after the feedback.
 
-    run_filters: per run a ``NavigationFilter`` (driven, ``_navigate_driven``) or the
+    run_filters: per run a ``_Driver`` of its filter (``_navigate_driven``) or the
     compiled ES-KF's (x, P) (``_aided_kernel``, the same arithmetic)."""
     step = whole(interval, timing.dt, "navigation_interval", "IMU samples")
     if timing.out_every % step:
@@ -321,7 +367,7 @@ def _aided(trajectory, layout, spec, timing, vertical, batch, ts, run_filters, r
     n_up = whole(timing.navigate_s, interval, "navigation duration", "navigation intervals", zero=True)
     runs, idx = batch.runs, seq.idx
     compiled = isinstance(run_filters[0], tuple)
-    var0 = np.array([np.diag(f[1] if compiled else f.P)[:errormodel.N_NAV]
+    var0 = np.array([np.diag(f[1] if compiled else f.filt.P)[:errormodel.N_NAV]
                      for f in run_filters])[:, None]
     fb_mask = np.asarray(seq.fed_back, dtype=bool)
     fb = np.array([seq.layout_f[b].start if b in seq.layout_f and fb_mask[seq.layout_f[b].start]
@@ -332,7 +378,7 @@ def _aided(trajectory, layout, spec, timing, vertical, batch, ts, run_filters, r
             chunk_samples=max(1, int(chunk_s / interval)) * max(1, int(round(interval / 0.1))),
             method=filters.NAVIGATION_DISCRETISATION):
         n = len(kin)
-        Phi_f, Qd_f = Phi[:, idx][:, :, idx], Qd[:, idx][:, :, idx]
+        Phi_f, Qd_f = Phi[:, idx][:, :, idx], tuning.process_noise_scale * Qd[:, idx][:, :, idx]
         dtheta, dv, truth = ts.next(n * step)
         t_up = timing.align_s + interval * (k + 1 + np.arange(n))
         nav = np.empty((runs, len(truth), strapdown.N_OUT))
@@ -346,11 +392,12 @@ def _aided(trajectory, layout, spec, timing, vertical, batch, ts, run_filters, r
                 _aided_kernel(batch.x[r], dtheta, dv, batch.dt, step, timing.out_every,
                               *batch._kargs[r], batch.err_state[r], batch.rngs[r],
                               batch.compensation[r], Phi_c, Qd_c, index, xf, Pf, fb_mask, fb,
-                              *_compiled_aids(run_models[r], t_up), *batch.vert, nav[r], var[r])
+                              *_compiled_aids(run_models[r], t_up, tuning), *batch.vert, nav[r],
+                              var[r])
         else:
             def one(r):
-                _navigate_driven(batch, r, run_filters[r], run_models[r], Phi_f, Qd_f, index, t_up,
-                                 step, dtheta, dv, nav[r], var[r])
+                _navigate_driven(run_filters[r], run_models[r], Phi_f, Qd_f, index, t_up, step,
+                                 dtheta, dv, nav[r], var[r])
         with ThreadPoolExecutor(max_workers=workers) as pool:
             list(pool.map(one, range(runs)))
         _check_finite(nav, truth[:, truth_cols.T], labels, "navigation")
@@ -361,9 +408,9 @@ def _aided(trajectory, layout, spec, timing, vertical, batch, ts, run_filters, r
                      align=rec, nav_var=np.concatenate(variances, axis=1))
 
 
-def _navigate_driven(batch, r, filt, models, Phi_f, Qd_f, index, t_up, step, dtheta, dv, nav_out,
-                     var_out):
+def _navigate_driven(drv, models, Phi_f, Qd_f, index, t_up, step, dtheta, dv, nav_out, var_out):
     """Run r's aided navigation over one chunk of updates (see ``_aided``)."""
+    batch, r = drv.batch, drv.r
     x = batch.x[r]
     out_every = batch.out_every
     empty = np.empty((0, strapdown.N_OUT))
@@ -374,17 +421,14 @@ def _navigate_driven(batch, r, filt, models, Phi_f, Qd_f, index, t_up, step, dth
         n_rec = strapdown.n_records(int(x[strapdown.K_SAMPLE]), step, out_every)
         strapdown.integrate(x, mt, mv, batch.dt, out_every, nav_out[o:o + n_rec] if n_rec else empty,
                             *batch.vert)
-        filt.predict(Phi_f[index[j]], Qd_f[index[j]])
+        drv.propagate(t_up[j], Phi_f[index[j]], Qd_f[index[j]], mt, mv)
         given = [g for g in (m.measure(t_up[j], x, None, None) for m in models) if g is not None]
-        if len(given) == 1:
-            filt.update(*given[0])
-        elif given:
-            filt.update(np.concatenate([g[0] for g in given]), np.vstack([g[1] for g in given]),
-                        scipy.linalg.block_diag(*[g[2] for g in given]))
-        _feed_back(batch, r, filt)
+        if given:
+            drv.update(given)
+        drv.feed_back()
         if n_rec:  # the record at this epoch, after the feedback
             nav_out[o] = _record(x[None], nav_out[o, strapdown.O_T])[0]
-            var_out[o] = np.diag(filt.P)[:errormodel.N_NAV]
+            var_out[o] = np.diag(drv.filt.P)[:errormodel.N_NAV]
             o += 1
 
 
@@ -459,9 +503,9 @@ def _aided_kernel(x, dtheta, dv, dt, step, out_every, K_err, b_err, coef, err_st
             o += 1
 
 
-def _compiled_aids(models, t_up):
+def _compiled_aids(models, t_up, tuning):
     """The arrays of ``_aided_kernel`` for a run's recorded aids at the update times t_up:
-    (kinds, rows, values, offsets, levers, rdiag)."""
+    (kinds, rows, values, offsets, levers, rdiag); rdiag the filter's R (the tuning's)."""
     kinds = np.array([mod.kind for mod in models], dtype=np.int64)
     rows = np.array([[mod.row(t) for t in t_up] for mod in models], dtype=np.int64).reshape(
         len(models), len(t_up))
@@ -470,7 +514,7 @@ def _compiled_aids(models, t_up):
     levers = np.array([mod.lever_arm for mod in models], dtype=float).reshape(-1, 3)
     rdiag = np.zeros((len(models), 3))
     for a, mod in enumerate(models):
-        rdiag[a, :mod.size] = np.diag(mod.R)
+        rdiag[a, :mod.size] = np.diag(mod.R) * tuning.measurement_noise_scale
     return kinds, rows, values, offsets, levers, rdiag
 
 
@@ -495,7 +539,8 @@ def _compiled_alignment(batch, seq, config, block, dtheta, dv, truth, aid_rngs, 
 
 
 def covariance_run(trajectory, spec: ImuSpec, config: alignment.AlignmentConfig, navigate,
-                   step=10.0, align="filter", layout=None, full_at=(), vertical=strapdown.HOLD):
+                   step=10.0, align="filter", layout=None, full_at=(), vertical=strapdown.HOLD,
+                   tuning=filters.Tuning()):
     """Covariance analysis of the same phases; TRMS counted from the end of the alignment.
 
     Parameters
@@ -515,6 +560,8 @@ def covariance_run(trajectory, spec: ImuSpec, config: alignment.AlignmentConfig,
     full_at : sequence of float
         Times [s, from t = 0] at which the full covariance is kept.
     vertical : ins.strapdown.VerticalChannel
+    tuning : estimation.filters.Tuning
+        The alignment filter's noise scales ("filter" only).
 
     Returns
     -------
@@ -525,7 +572,7 @@ def covariance_run(trajectory, spec: ImuSpec, config: alignment.AlignmentConfig,
     if align == "filter":
         seq = alignment.filter_sequence(trajectory, layout, spec,
                                         alignment.initial_covariance(layout, spec, trajectory, config),
-                                        config, vertical)
+                                        config, vertical, tuning)
         P0 = seq.P_end
     elif align == "independent":
         P0 = covariance.initial_covariance(layout, spec, covariance.independent_alignment_sigma(

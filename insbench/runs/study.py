@@ -31,23 +31,25 @@ def covariance_trms(sc: Scenario, alignment="filter"):
         return aided_covariance(sc)
     res, seq = run.covariance_run(sc.trajectory(), sc.imu_spec(), sc.alignment_config(),
                                   sc.navigate_s, sc.analysis.covariance_step_s, alignment,
-                                  vertical=sc.vertical())
+                                  vertical=sc.vertical(), tuning=sc.tuning())
     return res.trms, res, seq
 
 
 def aided_covariance(sc: Scenario):
     """(TRMS [m], CovarianceResult, FilterSequence) of an aided scenario: the alignment's
-    closed loop carried on through the aided navigation."""
+    closed loop carried on through the aided navigation.  It is the linear error-state
+    filter's with the scenario's tuning, whatever ``filter.type`` says: the prediction a
+    nonlinear or user's filter is compared with."""
     from insbench.estimation import closed_loop, errormodel
     from insbench.runs.worker import _aid_models
     traj, spec, config = sc.trajectory(), sc.imu_spec(), sc.alignment_config()
     layout = errormodel.StateLayout.from_spec(spec)
     seq = alignment.filter_sequence(traj, layout, spec,
                                     alignment.initial_covariance(layout, spec, traj, config),
-                                    config, sc.vertical())
+                                    config, sc.vertical(), sc.tuning())
     models = _aid_models(sc, traj, [0])(0, seq.layout_f)  # run 0's schedule; H, R along the truth
     res = closed_loop.aided_navigation(traj, layout, spec, seq, sc.timing(), sc.aiding.interval_s,
-                                       models, sc.vertical())
+                                       models, sc.vertical(), sc.tuning())
     return res.trms, res, seq
 
 
@@ -92,8 +94,9 @@ def _summary(sc, cov_m, idx_m, res=None, out=None, cres=None):
         summary["run_ids"] = storage.run_ranges(res.run_ids)
         summary["trms_nmi"]["monte_carlo"] = res.trms_m / u.NMI
         summary["trms_nmi"]["monte_carlo_stderr"] = res.trms_stderr_m / u.NMI
+        if sc.aiding is not None or sc.filter is not None:
+            summary["filter"] = sc.filter_name
         if sc.aiding is not None:
-            summary["filter"] = "eskf"
             summary["errors_at_end"] = {
                 q: {"monte_carlo_rms_m": float(res.envelope(q, "rms")[-1]),
                     "filter_sigma_m": float(res.envelope(f"sigma_{q}", "rms")[-1]),

@@ -13,7 +13,7 @@ from insbench import earth, units as u
 from insbench.analysis import metrics
 from insbench.estimation import errormodel, measurements
 from insbench.ins import strapdown
-from insbench.runs import run as run_mod, storage
+from insbench.runs import filter_choice, run as run_mod, storage
 from insbench.runs.seeding import aid_stream, DVL_STREAM, GNSS_STREAM, run_streams, SPEED_LOG_STREAM
 from insbench.scenario import Scenario
 from insbench.sensors import aids, imu_errors
@@ -41,7 +41,9 @@ def run_batch(scenario_json, run_ids, threads=1, chunk_s=600.0):
         aided = dict(navigation_aids=_aid_models(sc, traj, run_ids),
                      navigation_interval=sc.aiding.interval_s)
     res = run_mod.align_and_navigate(traj, spec, errors, imu, aid, config, timing, sc.vertical(),
-                                     workers=threads, chunk_s=chunk_s, run_ids=run_ids, **aided)
+                                     workers=threads, chunk_s=chunk_s, run_ids=run_ids,
+                                     filter_factory=filter_choice.factory(sc.filter_name),
+                                     tuning=sc.tuning(), **aided)
     e = res.errors()
     every = timing.decimate
     phi = e["phi"]

@@ -118,7 +118,8 @@ NOT_IDENTITY = {"analysis": ("workers", "scheduler", "batch_runs"), "outputs": (
 #: fields added after results were first stored: left out of both identities while at their
 #: default, so that the results of a scenario that does not use them keep their identity
 ADDED_DEFAULTS = {"navigation": {"vertical_channel": "hold", "vertical_tau_s": 100.0},
-                  "": {"aiding": None}}
+                  "alignment": {"heading_offset_deg": 0.0},
+                  "": {"aiding": None, "filter": None}}
 #: and settings that change no run's numbers (run i depends on i and these, not on how many
 #: runs there are or how they are summarised): left out of the run identity, so a study grows
 NOT_RUN_IDENTITY = {"": ("description",), "analysis": NOT_IDENTITY["analysis"] + ("runs", "percentiles"),
@@ -405,6 +406,10 @@ class Alignment(_Model):
                              f"none; else at least {POSITION_SIGMA_M[0]:g} m)", default=0.0)
     feedback_biases: bool = False
     filter_states: list[Literal["b_g", "gm_g", "sf_g", "ma_g", "b_a", "gm_a", "sf_a", "ma_a"]] = ["b_g"]
+    #: added to every run's coarse heading: a gross initial heading error for a filter study
+    #: (the fine filter is told of it: its initial heading variance grows by its square)
+    heading_offset_deg: float = _field(-180.0, 180.0, "heading offset after the coarse "
+                                       "alignment [deg]", default=0.0)
 
     @model_validator(mode="after")
     def _coarse_inside(self):
@@ -560,6 +565,25 @@ class Aiding(_Model):
 AIDS = ("gnss", "speed_log", "dvl")
 
 
+#: the built-in filters a scenario names (``runs.filter_choice``); any other filter is
+#: "module:Class" (a dotted module importable from the working directory) or
+#: "path/to/file.py:Class" (relative to the working directory)
+BUILT_IN_FILTERS = ("eskf", "ekf")
+
+
+class FilterSection(_Model):
+    """The navigation filter of the whole run (fine alignment, then aided navigation) and its
+    tuning against the truth: ``type`` one of ``BUILT_IN_FILTERS`` ("eskf": the closed-loop
+    error-state filter, on the compiled path; "ekf": the total-state EKF) or a user's class
+    by "module:Class" / "file.py:Class" (an ``estimation.filters.NavigationFilter``); the
+    filter's process noise Q_d and measurement noise R are the truth's times the scales.
+    The states it estimates are ``alignment.filter_states``."""
+    type: Annotated[str, Field(pattern=r"^(eskf|ekf|[A-Za-z0-9_./-]+:[A-Za-z_][A-Za-z0-9_]*)$",
+                               max_length=300)] = "eskf"
+    process_noise_scale: float = _field(0.0, 1e6, "the filter's Q_d / the truth's", True, 1.0)
+    measurement_noise_scale: float = _field(0.0, 1e6, "the filter's R / the truth's", True, 1.0)
+
+
 class Navigation(_Model):
     duration_h: DURATION_H = 24.0
     #: the vertical channel: "hold" (marine: height held at the reference, v_D = 0), "damped"
@@ -600,6 +624,7 @@ class Scenario(_Model):
     alignment: Alignment = Alignment()
     navigation: Navigation = Navigation()
     aiding: Optional[Aiding] = None
+    filter: Optional[FilterSection] = None
     analysis: Analysis = Analysis()
     outputs: Outputs = Outputs()
 
@@ -678,13 +703,25 @@ class Scenario(_Model):
                                interval=a.interval_s, velocity_sigma=a.velocity_sigma_mps,
                                position_sigma=a.position_sigma_m, method=a.method,
                                feedback_biases=a.feedback_biases,
-                               filter_states=tuple(a.filter_states))
+                               filter_states=tuple(a.filter_states),
+                               heading_offset=a.heading_offset_deg * u.DEG)
 
     def timing(self):
         """The run's ``insbench.timing.Timing`` (IMU interval, output, alignment, decimation)."""
         a = self.alignment
         return Timing.from_seconds(self.dt, self.imu.output_interval_s, a.coarse_s, a.interval_s,
                                    a.duration_h * u.HOUR, self.navigate_s, self.outputs.decimation_s)
+
+    def tuning(self):
+        """The filter's ``estimation.filters.Tuning``."""
+        from insbench.estimation.filters import Tuning
+        f = self.filter or FilterSection()
+        return Tuning(f.process_noise_scale, f.measurement_noise_scale)
+
+    @property
+    def filter_name(self):
+        """The filter's name as the scenario gives it ("eskf" by default)."""
+        return (self.filter or FilterSection()).type
 
     def vertical(self):
         """The ``ins.strapdown.VerticalChannel`` of ``navigation``."""

@@ -159,6 +159,7 @@ class GnssRecord:
     reported_sigma: np.ndarray
     valid: np.ndarray
     reported_velocity_sigma: float = 0.0
+    reported_scale: float = 1.0  #: the reported sigma / the true one (``GnssSpec.reported_scale``)
 
 
 def simulate_gnss(spec: GnssSpec, trajectory, rng, t_start, t_end):
@@ -179,7 +180,8 @@ def simulate_gnss(spec: GnssSpec, trajectory, rng, t_start, t_end):
     true_sigma = np.sqrt(np.square(spec.sigma_white) + np.square(spec.sigma_gm))
     return GnssRecord(t=t, lat=lat, lon=lon, h=h, v_n=v, error_ned=err,
                       reported_sigma=spec.reported_scale * true_sigma, valid=~spec.outages.inside(t),
-                      reported_velocity_sigma=spec.reported_scale * spec.velocity_sigma)
+                      reported_velocity_sigma=spec.reported_scale * spec.velocity_sigma,
+                      reported_scale=spec.reported_scale)
 
 
 @dataclass

@@ -1,0 +1,68 @@
+"""Which filter a run drives: a scenario's ``filter.type`` (or ``--filter``) to a factory.
+
+"eskf" is the closed-loop error-state filter on the compiled path (factory ``None``); "ekf"
+the total-state EKF (``estimation.ekf.TotalStateEKF``); anything else names a user's
+``estimation.filters.NavigationFilter`` subclass as "package.module:Class" (imported with
+the working directory on the path) or "path/to/file.py:Class" (a file, relative to the
+working directory).  The class is called as ``Class(layout, P0, fed_back)`` once per run.
+Worker processes resolve the name themselves, so a file must be reachable from theirs.
+"""
+
+import importlib
+import importlib.util
+import os
+from pathlib import Path
+import sys
+
+from insbench.estimation import ekf, filters
+
+
+class FilterChoiceError(ValueError):
+    """A filter name that does not resolve to a filter class; the message is one line."""
+
+
+def factory(name):
+    """The filter factory of ``name`` (see the module docstring): None for "eskf"."""
+    if name == "eskf":
+        return None
+    if name == "ekf":
+        return ekf.TotalStateEKF
+    where, _, cls_name = name.rpartition(":")
+    if not where or not cls_name:
+        raise FilterChoiceError(f"{name!r}: expected eskf, ekf, module:Class or file.py:Class")
+    try:
+        module = _module(where)
+    except FilterChoiceError:
+        raise
+    except Exception as e:  # the user's module failed to import: say why, in one line
+        raise FilterChoiceError(f"{name!r}: cannot import {where!r} ({type(e).__name__}: "
+                                f"{str(e).splitlines()[0] if str(e) else ''})") from None
+    cls = getattr(module, cls_name, None)
+    if cls is None:
+        raise FilterChoiceError(f"{name!r}: {where!r} has no {cls_name!r}")
+    if not (isinstance(cls, type) and issubclass(cls, filters.NavigationFilter)):
+        raise FilterChoiceError(f"{name!r}: {cls_name} is not an "
+                                f"insbench.estimation.filters.NavigationFilter subclass")
+    return cls
+
+
+def _module(where):
+    if where.endswith(".py"):
+        path = Path(where)
+        if not path.is_file():
+            raise FilterChoiceError(f"{where!r}: no such file (paths are relative to the working "
+                                    f"directory, {os.getcwd()})")
+        key = "insbench_user_filter_" + str(abs(hash(str(path.resolve()))))
+        if key not in sys.modules:
+            spec = importlib.util.spec_from_file_location(key, path)
+            module = importlib.util.module_from_spec(spec)
+            sys.modules[key] = module
+            try:
+                spec.loader.exec_module(module)
+            except BaseException:
+                del sys.modules[key]
+                raise
+        return sys.modules[key]
+    if "" not in sys.path and os.getcwd() not in sys.path:
+        sys.path.insert(0, os.getcwd())
+    return importlib.import_module(where)
