@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from insbench import attitude, cli, units as u
-from insbench.estimation import alignment, ekf, errormodel, filters
+from insbench import attitude, cli
+from insbench.estimation import ekf, errormodel, filters
 from insbench.ins import strapdown
 from insbench.runs import filter_choice
 from insbench.sensors import aids
