@@ -56,14 +56,14 @@ def _runs(spec, gnss, hours, runs, rate_hz, interval, seed=0, told=None, config=
 
 
 def test_perfect_imu_and_gnss_stay_on_the_truth():
-    """Perfect sensors, a noiseless GNSS: 6 h of aided navigation keep the INS within 1 mm of
+    """Perfect sensors, a noiseless GNSS: 24 h of aided navigation keep the INS within 1 mm of
     the truth (the integrator alone drifts 1e-6 m), the attitude within 1e-9 rad: the filter
     does not pull the INS off."""
-    res = _runs(ImuSpec(), aids.GnssSpec(sigma_white=(0.0, 0.0, 0.0)), 6.0, 1, 10.0, 1.0,
+    res = _runs(ImuSpec(), aids.GnssSpec(sigma_white=(0.0, 0.0, 0.0)), 24.0, 1, 10.0, 1.0,
                 told=ToldGnss)
     e = res.errors()
     assert np.max(e["radial"]) < 1e-3 and np.max(np.abs(e["phi"])) < 1e-9
-    assert res.nav_var.shape == (1, 361, 9)
+    assert res.nav_var.shape == (1, 1441, 9)
 
 
 @pytest.fixture(scope="module")
@@ -167,6 +167,10 @@ def test_an_aided_scenario_runs_from_yaml_through_the_cli(tmp_path, capsys):
         end = s["errors_at_end"][q]
         assert 0.1 < end["filter_sigma_m"] < 10.0 and end["monte_carlo_rms_m"] < 20.0
         assert end["covariance_sigma_m"] == pytest.approx(end["filter_sigma_m"], rel=0.05)
+    for q, unit in (("v_N", "mps"), ("v_E", "mps"), ("phi_N", "rad"), ("phi_E", "rad"), ("phi_D", "rad")):
+        end = s["errors_at_end"][q]  # every navigation error: Monte-Carlo RMS and covariance
+        assert end[f"monte_carlo_rms_{unit}"] > 0 and end[f"covariance_sigma_{unit}"] > 0
+        assert end[f"filter_sigma_{unit}"] is None
     assert (out / "recording.rrd").stat().st_size > 0
     env = pd.read_parquet(out / "envelopes.parquet")
     sig = env[env.series == "sigma_north"].set_index("t_h")["rms"]
@@ -237,3 +241,72 @@ def test_a_dvl_scale_factor_leaves_an_error_proportional_to_the_distance_run():
         assert abs(k) > 1e-3  # a scale factor that shows
         assert e["north"][r, -1] - e["north"][r, 0] == pytest.approx(k * run_m, rel=0.05)
         assert abs(e["east"][r, -1] - e["east"][r, 0]) < 0.1 * abs(k) * run_m
+
+
+def _velocity_aided(aid, runs, seed, hours=40 / 60, window_min=(10, 20)):
+    """The section-4 IMU on a ship at 10 kn on 040 deg, aligned underway (inertial coarse,
+    0.05 m/s reference), then aided by a speed log (0.05 m/s white) or a DVL (0.01 m/s white
+    per axis) at 1 Hz with no measurement inside ``window_min`` [min of navigation]; the filter
+    is told the true noise: a consistent filter.  Returns (RunResult, closed-loop covariance,
+    window [s])."""
+    config = alignment.AlignmentConfig(duration=600.0, coarse=300.0, method="inertial",
+                                       velocity_sigma=0.05, filter_states=None)
+    spec = ImuSpec.from_field_units(gyro_bias_dph=0.0011, arw_dpsh=0.0011, accel_bias_ug=30)
+    traj = Trajectory(after_alignment(MotionProfile(lat=LAT, speed=10 * u.KNOT, heading=40 * u.DEG),
+                                      config.duration))
+    window = (config.duration + 60.0 * window_min[0], config.duration + 60.0 * window_min[1])
+    gap = aids.Outages((window,))
+    timing = Timing.for_alignment(config, 0.05, 60.0, hours * 3600.0)
+    t0, t1 = config.duration, config.duration + hours * 3600.0
+    ss = np.random.SeedSequence(seed).spawn(runs)
+    imu = [np.random.default_rng(s.spawn(3)[0]) for s in ss]
+    aid_rngs = [np.random.default_rng(s.spawn(3)[1]) for s in ss]
+    if aid == "speed_log":
+        spec_a = aids.SpeedLogSpec(sigma=0.05, outages=gap)
+        recs = [aids.simulate_speed_log(spec_a, traj, np.random.default_rng(s.spawn(3)[2]), t0, t1) for s in ss]
+
+        def model(lay, rec):
+            return measurements.SpeedLog(lay, rec, 0.05, dt=timing.dt)
+    else:
+        spec_a = aids.DvlSpec(sigma=0.01, outages=gap)
+        recs = [aids.simulate_dvl(spec_a, traj, np.random.default_rng(s.spawn(3)[2]), t0, t1) for s in ss]
+
+        def model(lay, rec):
+            return measurements.DvlVelocity(lay, rec, 0.01, dt=timing.dt)
+    res = run.align_and_navigate(traj, spec, imu_errors.draw(spec, imu), imu, aid_rngs, config, timing,
+                                 navigation_aids=lambda r, lay: [model(lay, recs[r])])
+    cres = closed_loop.aided_navigation(traj, errormodel.StateLayout.from_spec(spec), spec, res.seq,
+                                        timing, 1.0, [model(res.seq.layout_f, recs[0])],
+                                        strapdown.HOLD)
+    return res, cres, window
+
+
+@pytest.mark.parametrize("aid", ["speed_log", "dvl"])
+def test_a_velocity_aided_filter_is_honest_through_an_outage_and_its_recovery(aid):
+    """Speed log or DVL aiding with a consistent filter (every IMU error estimated, the aid's
+    noise told right), 250 runs: the Monte-Carlo RMS of the horizontal position error equals
+    the filter's own sigma and the closed-loop covariance's within 10 % (3.2 standard errors
+    of an RMS of 2 x 250 squared errors) before the outage, at its end and 10 min after.
+    A velocity aid does not observe position, so the error keeps growing: the check is on
+    a growing error, not on a settled one."""
+    res, cres, (a, b) = _velocity_aided(aid, 250, seed=40 if aid == "dvl" else 41)
+    for t in (a - 60.0, b, b + 600.0):
+        rms, sigma, predicted = _rms_vs_sigma(res, t, cres)
+        assert rms == pytest.approx(sigma, rel=0.10), (t, rms, sigma)
+        assert rms == pytest.approx(predicted, rel=0.10), (t, rms, predicted)
+
+
+def test_the_position_error_after_a_1_h_gnss_outage_that_follows_6_h_of_aiding():
+    """GNSS at 1 Hz (1.5 m) for 6 h of navigation, then none for 1 h (the section-4 IMU at
+    rest, 10 Hz, 250 runs): at the end of the outage the Monte-Carlo RMS of the horizontal
+    position error agrees with the closed-loop covariance's prediction within 10 % (3.2
+    standard errors), and with the filter's own sigma; the outage grows the error more than
+    50 times."""
+    spec = ImuSpec.from_field_units(gyro_bias_dph=0.0011, arw_dpsh=0.0011, accel_bias_ug=30)
+    window = (CONFIG.duration + 6 * 3600.0, CONFIG.duration + 7 * 3600.0)
+    gnss = aids.GnssSpec(rate_hz=1.0, sigma_white=(1.5, 1.5, 1.5), outages=aids.Outages((window,)))
+    res, cres = _runs(spec, gnss, 7.0, 250, 10.0, 1.0, seed=42, with_covariance=True)
+    rms, sigma, predicted = _rms_vs_sigma(res, window[1] - 60.0, cres)  # the last record inside
+    assert rms == pytest.approx(predicted, rel=0.10), (rms, predicted)
+    assert rms == pytest.approx(sigma, rel=0.10), (rms, sigma)
+    assert rms > 50 * _rms_vs_sigma(res, window[0] - 60.0)[0]

@@ -284,6 +284,17 @@ def test_compiled_aided_navigation_is_the_filter_driven_through_the_interface():
     np.testing.assert_allclose(compiled["phi"], driven["phi"], rtol=0, atol=1e-12)
     np.testing.assert_allclose(out[0].nav_var, out[1].nav_var, rtol=1e-9)
     assert np.max(compiled["radial"]) < 20.0  # aided: metres, not the free-inertial drift
+    # the innovations at the records, by aid: equal, and missing exactly in the outages
+    nu = out[0].nav_innovation
+    assert out[0].innovation_names == out[1].innovation_names == (
+        "gnss_N", "gnss_E", "gnss_D", "gnss_vN", "gnss_vE", "gnss_vD", "speed_log", "dvl_x",
+        "dvl_y", "dvl_z")
+    np.testing.assert_allclose(nu, out[1].nav_innovation, rtol=0, atol=1e-9)
+    t = out[0].truth[:, 0]
+    dvl_lost = (t < t0 + 900.0)
+    assert np.all(np.isnan(nu[:, dvl_lost, 7:])) and np.all(np.isfinite(nu[:, ~dvl_lost, 7:]))
+    gnss_out = (t >= t0 + 300.0) & (t < t0 + 600.0)
+    assert np.all(np.isnan(nu[:, gnss_out, :6])) and np.all(np.isfinite(nu[:, 1:][:, ~gnss_out[1:], :6]))
 
 
 def test_compiled_kf_twin_equals_filterpy():

@@ -121,8 +121,17 @@ class ReferencePosition(_WhiteReference):
 # compiled aided loop both call it) -------------------------------------------------
 #: kinds of recorded aid: the row of ``measure_into`` that computes each
 GNSS_POSITION, GNSS_VELOCITY, SPEED_LOG, DVL_VELOCITY = 0, 1, 2, 3
-#: rows of each kind's measurement
+#: rows of each kind's measurement, and their names (the innovation series of a study)
 KIND_SIZE = (3, 3, 1, 3)
+KIND_NAMES = (("gnss_N", "gnss_E", "gnss_D"), ("gnss_vN", "gnss_vE", "gnss_vD"), ("speed_log",),
+              ("dvl_x", "dvl_y", "dvl_z"))
+
+
+def innovation_names(models):
+    """The names of the rows of ``models`` measured together: a recorded aid's by its kind,
+    any other model's as ClassName_i."""
+    return tuple(n for m in models for n in (KIND_NAMES[m.kind] if hasattr(m, "kind") else
+                                             [f"{type(m).__name__}_{i}" for i in range(m.size)]))
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -233,7 +242,10 @@ class _Recorded(MeasurementModel):
         """(z, H, R) of record entry k against the INS state ``ins``."""
         z, H = np.empty(self.size), np.zeros((self.size, self.layout.n))
         measure_into(self.kind, ins, self.values[k], self.lever_arm, self.dt, z, H)
-        return z, H, self.R
+        R = self.__dict__.get("_R")
+        if R is None:  # the told R of a recorded aid is constant: made once
+            R = self._R = self.R
+        return z, H, R
 
     @abstractmethod
     def _values(self, record):

@@ -74,15 +74,34 @@ class Batch:
             self._local.buf = b
         return b[0][:n], b[1][:n]
 
+    def corrupt(self, r, dtheta, dv):
+        """Run r's corrupted increments (n, 3) of true ones, new arrays, *not* compensated (a
+        loop that compensates block by block, ``compensate``, corrupts a chunk at once: the
+        same numbers as ``measure`` block by block, the run's noise drawn in sample order)."""
+        if self._perfect:
+            return dtheta, dv
+        mt, mv = np.empty_like(dtheta), np.empty_like(dv)
+        imu_errors.corrupt_chunk(dtheta, dv, self.dt, *self._kargs[r], self.err_state[r],
+                                self.rngs[r], mt, mv)
+        return mt, mv
+
+    def compensate(self, r, mt, mv):
+        """The corrupted increments less run r's bias compensation times dt (copies; the
+        same arrays where there is none)."""
+        if not self.compensation[r].any():
+            return mt, mv
+        return mt - self.compensation[r, 0] * self.dt, mv - self.compensation[r, 1] * self.dt
+
     def measure(self, r, dtheta, dv):
         """Measured (corrupted, compensated) increments of run r for true increments (views of
         per-thread buffers, valid until the thread's next call)."""
-        if self._perfect and not np.any(self.compensation[r]):
+        compensated = self.compensation[r].any()
+        if self._perfect and not compensated:
             return dtheta, dv
         mt, mv = self._buffers(dtheta.shape[0])
         imu_errors.corrupt_chunk(dtheta, dv, self.dt, *self._kargs[r], self.err_state[r],
                                 self.rngs[r], mt, mv)
-        if np.any(self.compensation[r]):
+        if compensated:
             mt -= self.compensation[r, 0] * self.dt
             mv -= self.compensation[r, 1] * self.dt
         return mt, mv

@@ -5,7 +5,9 @@
 * ``fig5``: position error (1 sigma north, east, RMS radial) and TRMS over 24 h with the
   section-4 spec, after the 1 h alignment, from a covariance result;
 * ``row_figure``: a Table 4 row's radial error: covariance bound, Monte-Carlo envelope and
-  a few runs.
+  a few runs;
+* ``aided_figure``: an aided study's north and east errors: Monte-Carlo RMS, the filter's own
+  sigma and the closed-loop covariance's, the outages shaded.
 
 Every file is written to a temporary name and renamed.
 """
@@ -83,4 +85,29 @@ def row_figure(path, title, cres, mc, p95=True, shown=5):
     ax.set(xlabel="time after alignment [h]", ylabel="radial error [nmi]", title=title)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
+    _save(fig, path)
+
+
+def aided_figure(path, title, cres, mc, availability):
+    """An aided study (module docstring): cres (``CovarianceResult``), mc (``MonteCarloResult``
+    with the filter's sigma), availability (aid -> (n,) 1/0 on mc.t, ``study.aid_availability``).
+    Log scale: the errors span the aided metres and an outage's hundreds."""
+    plt = _plt()
+    fig, axes = plt.subplots(2, 1, figsize=(9, 6.5), sharex=True)
+    t = mc.t / 3600.0
+    tc = (cres.t - cres.t[0]) / 3600.0
+    for ax, q in zip(axes, ("north", "east")):
+        for k, (name, up) in enumerate(availability.items()):
+            out = up < 0.5
+            ax.fill_between(t, 0, 1, where=out, transform=ax.get_xaxis_transform(),
+                            color=f"C{k + 3}", alpha=0.15, step="mid",
+                            label=f"{name} outage" if out.any() else None)
+        ax.plot(t, mc.envelope(q, "rms"), "C1", lw=1.4, label=f"Monte-Carlo RMS ({mc.n} runs)")
+        ax.plot(t, mc.envelope(f"sigma_{q}", "rms"), "C2--", lw=1.2, label="filter's own sigma (RMS over runs)")
+        ax.plot(tc, cres.sigma[q], "C0:", lw=1.6, label="closed-loop covariance sigma")
+        ax.set(ylabel=f"{q} error [m]", yscale="log")
+        ax.grid(alpha=0.3, which="both")
+    axes[0].set_title(title, fontsize=10)
+    axes[0].legend(fontsize=8, loc="upper left")
+    axes[1].set(xlabel="time after alignment [h]")
     _save(fig, path)

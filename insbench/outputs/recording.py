@@ -14,7 +14,11 @@ static).  Entities (series that share a time axis share an entity):
   ``errors/<q>/monte_carlo`` (mean, mean +- 3 std, the scenario's percentiles) beside them;
 * ``trms``: covariance, Monte-Carlo and (where it applies) closed-form index, against T;
 * ``alignment/phi_<axis>``: the shown runs' attitude errors during fine alignment with the
-  filter's +-1 sigma.
+  filter's +-1 sigma;
+* aided scenarios: ``errors/<north|east>/filter`` (the filter's own +-1 sigma, RMS over
+  runs, beside the covariance's), ``innovations/<row>`` (the shown runs' innovations of each
+  aid's rows, with +-RMS over runs; gaps where the aid gave nothing), ``aiding/<aid>`` (1
+  where the aid measures, 0 in its outages), and the outages' starts and ends in ``phase``.
 
 A default blueprint lays out the map, the position errors with their bounds, TRMS, and
 the alignment.  Written to a temporary name and renamed.
@@ -40,7 +44,7 @@ def _series(rec, rr, entity, t, columns, names):
                     columns=rr.Scalars.columns(scalars=np.column_stack(columns)), recording=rec)
 
 
-def blueprint(t_end, t_align):
+def blueprint(t_end, t_align, innovations=(), aids=()):
     """Default layout; plots span the whole run (the alignment plots its phase), not a window
     around the time cursor."""
     import rerun.blueprint as rrb
@@ -60,7 +64,10 @@ def blueprint(t_end, t_align):
             rrb.Vertical(rrb.MapView(origin="map", name="track"),
                          plot("trms", "TRMS")),
             rrb.Vertical(*[plot(f"errors/{q}", f"{q} error") for q in ("north", "east", "radial")]),
-            rrb.Tabs(rrb.Vertical(*[plot(f"alignment/phi_{a}", f"alignment phi_{a}", 0.0, t_align)
+            rrb.Tabs(*([rrb.Vertical(*[plot(f"innovations/{n}", f"innovation {n}") for n in innovations],
+                                     *[plot(f"aiding/{a}", f"{a} available") for a in aids],
+                                     name="aiding")] if innovations else []),  # first: the aided study's own
+                     rrb.Vertical(*[plot(f"alignment/phi_{a}", f"alignment phi_{a}", 0.0, t_align)
                                     for a in "NED"],
                                   name="alignment"),
                      rrb.Vertical(*[plot(f"errors/{q}", q) for q in ("v_N", "v_E", "phi_N", "phi_E", "phi_D")],
@@ -74,13 +81,13 @@ def blueprint(t_end, t_align):
         rrb.BlueprintPanel(state="collapsed"), rrb.SelectionPanel(state="collapsed"))
 
 
-def write(path, sc, summary, mc, cres, seq=None, trms=None, shown=5):
+def write(path, sc, summary, mc, cres, seq=None, trms=None, shown=5, availability=None):
     """Write the recording of a study to ``path``; it draws what it is handed.
 
     mc: the summarised Monte-Carlo (``montecarlo.MonteCarloResult``) or None;
     cres: the covariance result of the navigation phase; seq: the alignment's filter sequence;
     trms: name -> TRMS curve [m] on ``cres.t`` (``runs.study.trms_curves``; default: the
-    covariance's alone).
+    covariance's alone); availability: aid -> (n,) 1/0 on ``mc.t`` (``runs.study.aid_availability``).
     Rerun runs in strict mode, so a call the installed rerun-sdk does not accept raises
     instead of leaving a recording with parts missing; on any failure the temporary file is
     removed and nothing is written at ``path``.  Returns the path.
@@ -103,18 +110,27 @@ def write(path, sc, summary, mc, cres, seq=None, trms=None, shown=5):
                                                 media_type=rr.MediaType.TEXT), static=True)
             rec.log("summary", rr.TextDocument(_summary_md(sc, summary),
                                                media_type=rr.MediaType.MARKDOWN), static=True)
-            rr.send_columns("phase", indexes=[rr.TimeColumn(TIMELINE, duration=[0.0, align.coarse, t0])],
-                            columns=rr.TextLog.columns(text=["coarse alignment",
-                                                             "fine alignment (Kalman filter)",
-                                                             "free inertial navigation"]),
-                            recording=rec)
+            times, texts = [0.0, align.coarse, t0], ["coarse alignment", "fine alignment (Kalman filter)",
+                                                     "free inertial navigation" if sc.aiding is None
+                                                     else f"aided navigation ({sc.filter_name})"]
+            if mc is not None and availability:
+                for name, up in availability.items():
+                    for k in np.flatnonzero(np.diff(up) != 0) + 1:
+                        times.append(float(mc.t[k] + t0))
+                        texts.append(f"{name} {'back' if up[k] else 'outage'}")
+            order = np.argsort(times, kind="stable")
+            rr.send_columns("phase", indexes=[rr.TimeColumn(TIMELINE, duration=np.asarray(times)[order])],
+                            columns=rr.TextLog.columns(text=[texts[i] for i in order]), recording=rec)
             _covariance(rec, rr, cres, t0)
+            innovations = ()
             if mc is not None:
                 _monte_carlo(rec, rr, sc, mc, t0, shown)
+                innovations = _aided(rec, rr, mc, t0, shown, availability or {})
             _trms(rec, rr, cres.t, trms)
             if seq is not None:
                 _alignment(rec, rr, seq, mc, shown)
-            rec.send_blueprint(blueprint(t0 + sc.navigate_s, t0))
+            rec.send_blueprint(blueprint(t0 + sc.navigate_s, t0, innovations,
+                                         tuple(availability or ())))
             rec.flush()
         finally:  # the file is complete (or abandoned) before it is renamed (or removed)
             with contextlib.suppress(Exception):
@@ -173,6 +189,29 @@ def _monte_carlo(rec, rr, sc, mc, t0, shown):
                 static=True)
         n, e = earth.local_ne(lat[i], lon[i], lat0, lon0)
         rec.log(f"local/runs/{i}", rr.LineStrips3D([np.column_stack([e, n, 0 * n])]), static=True)
+
+
+def _aided(rec, rr, mc, t0, shown, availability):
+    """The filter's sigma beside the errors, the innovations, the aids' availability; returns
+    the innovation rows drawn."""
+    t = mc.t + t0
+    names = sorted({s for s in mc.envelopes["series"].unique()})
+    for q in ("north", "east"):
+        if f"sigma_{q}" in names:
+            s = mc.envelope(f"sigma_{q}", "rms")
+            _series(rec, rr, f"errors/{q}/filter", t, [s, -s],
+                    ["+1 sigma (filter, RMS over runs)", "-1 sigma (filter)"])
+    rows = [n[3:] for n in mc.shown if n.startswith("nu_")]
+    for n in rows:
+        x = mc.shown[f"nu_{n}"]
+        k = min(shown, len(x))
+        _series(rec, rr, f"innovations/{n}", t, list(x[:k]), [f"run {i}" for i in range(k)])
+        s = mc.envelope(f"nu_{n}", "rms")
+        _series(rec, rr, f"innovations/{n}/monte_carlo", t, [s, -s],
+                ["+RMS over runs", "-RMS over runs"])
+    for name, up in availability.items():
+        _series(rec, rr, f"aiding/{name}", t, [up], [f"{name} measuring (1) / outage (0)"])
+    return tuple(rows)
 
 
 def _trms(rec, rr, t, curves):

@@ -104,7 +104,7 @@ def markdown(table):
              "| filter | runs | " + " | ".join(f"heading at {t:g} s [deg]" for t in EARLY_S) +
              " | tilt at end of alignment [deg] | heading at end of alignment [deg] | horizontal "
              "RMS [m] | filter's sigma [m] | covariance sigma [m] | TRMS [m] | study [s] |",
-             "|---|---|" + "---|" * (len(EARLY_S) + 8)]
+             "|---|---|" + "---|" * (len(EARLY_S) + 7)]
     for r in table["filters"]:
         early = " | ".join(f(r[f"heading_rms_deg_at_{int(t)}s"], ".3f") for t in EARLY_S)
         lines.append(f"| {r['filter']} | {r['runs']} | {early} | {f(r['alignment_tilt_rms_deg'], '.5f')} | "

@@ -54,6 +54,10 @@ class RunResult:
     #: aided navigation: the filter's variances of the nine navigation error states (runs, m, 9)
     #: at the records (errormodel's order and units), else None
     nav_var: np.ndarray = None
+    #: aided navigation: each aid's innovation (runs, m, k) at the records (the update of that
+    #: epoch; NaN where the aid gave nothing), named by ``innovation_names`` (k,)
+    nav_innovation: np.ndarray = None
+    innovation_names: tuple = ()
 
     def errors(self):
         return pipeline.nav_errors(self.truth, self.nav)
@@ -144,6 +148,7 @@ class _Driver:
         mode, h_ref, tau = batch.vert
         self.vertical, self.h_ref = strapdown.VerticalChannel(mode, tau), h_ref
         self.x_start = batch.x[r].copy()
+        self.slots = _compensated_slots(filt.layout)
 
     def propagate(self, t, Phi, Qd, mt, mv):
         x = self.batch.x[self.r]
@@ -165,8 +170,9 @@ class _Driver:
         return self.filt.update(z, H, R * self.r_scale if self.r_scale != 1.0 else R)
 
     def feed_back(self):
-        _feed_back(self.batch, self.r, self.filt)
-        self.x_start[:] = self.batch.x[self.r]
+        _feed_back(self.batch, self.r, self.filt, self.slots)
+        if self.total:
+            self.x_start[:] = self.batch.x[self.r]
 
 
 def _fine_alignment_driven(drv, models, seq, block, dtheta, dv, truth, rng, q_out, x_minus_out,
@@ -178,9 +184,10 @@ def _fine_alignment_driven(drv, models, seq, block, dtheta, dv, truth, rng, q_ou
     batch, r = drv.batch, drv.r
     out = np.empty((1, strapdown.N_OUT))
     x = batch.x[r]
+    raw_t, raw_v = batch.corrupt(r, dtheta, dv)  # the phase at once (one compiled call)
     for j in range(len(seq.t)):
         k0 = j * block
-        mt, mv = batch.measure(r, dtheta[k0:k0 + block], dv[k0:k0 + block])
+        mt, mv = batch.compensate(r, raw_t[k0:k0 + block], raw_v[k0:k0 + block])
         strapdown.integrate(x, mt, mv, batch.dt, block, out, *batch.vert)
         drv.propagate(seq.t[j], seq.Phi[j], seq.Qd[j], mt, mv)
         x_minus_out[j] = drv.filt.x
@@ -194,14 +201,19 @@ def _fine_alignment_driven(drv, models, seq, block, dtheta, dv, truth, rng, q_ou
         q_out[j] = x[strapdown.Q]
 
 
-def _feed_back(batch, r, filt):
+def _compensated_slots(layout):
+    """[(row of Batch.compensation, the block's slice in ``layout``)] of the bias blocks the
+    layout has (``COMPENSATED``)."""
+    return [(s, layout[name]) for s, name in enumerate(COMPENSATED) if name in layout]
+
+
+def _feed_back(batch, r, filt, slots=None):
     """The filter's ``feedback()`` into run r: navigation errors out of the strapdown state,
-    the bias blocks into the IMU compensation."""
+    the bias blocks into the IMU compensation (slots: ``_compensated_slots`` of its layout)."""
     fb = filt.feedback()
     strapdown.correct_state(batch.x[r], fb[errormodel.ATT], fb[errormodel.VEL], fb[errormodel.POS])
-    for s, name in enumerate(COMPENSATED):
-        if name in filt.layout:
-            batch.compensation[r, s] += fb[filt.layout[name]]
+    for s, block in (_compensated_slots(filt.layout) if slots is None else slots):
+        batch.compensation[r, s] += fb[block]
 
 
 def _check_finite(values, t, labels, phase):
@@ -372,7 +384,8 @@ def _aided(trajectory, layout, spec, timing, vertical, batch, ts, run_filters, r
     fb_mask = np.asarray(seq.fed_back, dtype=bool)
     fb = np.array([seq.layout_f[b].start if b in seq.layout_f and fb_mask[seq.layout_f[b].start]
                    else -1 for b in COMPENSATED])
-    truths, navs, variances = [truth_end], [nav_end], [var0]
+    n_nu = sum(m.size for m in run_models[0])
+    truths, navs, variances, innovations = [truth_end], [nav_end], [var0], [np.full((runs, 1, n_nu), np.nan)]
     for k, kin, Phi, Qd, index in covariance.steps(
             trajectory, layout, spec, n_up, interval, timing.align_s, vertical,
             chunk_samples=max(1, int(chunk_s / interval)) * max(1, int(round(interval / 0.1))),
@@ -383,6 +396,7 @@ def _aided(trajectory, layout, spec, timing, vertical, batch, ts, run_filters, r
         t_up = timing.align_s + interval * (k + 1 + np.arange(n))
         nav = np.empty((runs, len(truth), strapdown.N_OUT))
         var = np.empty((runs, len(truth), errormodel.N_NAV))
+        nu = np.empty((runs, len(truth), n_nu))
 
         if compiled:
             Phi_c, Qd_c = np.ascontiguousarray(Phi_f), np.ascontiguousarray(Qd_f)
@@ -393,49 +407,60 @@ def _aided(trajectory, layout, spec, timing, vertical, batch, ts, run_filters, r
                               *batch._kargs[r], batch.err_state[r], batch.rngs[r],
                               batch.compensation[r], Phi_c, Qd_c, index, xf, Pf, fb_mask, fb,
                               *_compiled_aids(run_models[r], t_up, tuning), *batch.vert, nav[r],
-                              var[r])
+                              var[r], nu[r])
         else:
             def one(r):
                 _navigate_driven(run_filters[r], run_models[r], Phi_f, Qd_f, index, t_up, step,
-                                 dtheta, dv, nav[r], var[r])
+                                 dtheta, dv, nav[r], var[r], nu[r])
         with ThreadPoolExecutor(max_workers=workers) as pool:
             list(pool.map(one, range(runs)))
         _check_finite(nav, truth[:, truth_cols.T], labels, "navigation")
         truths.append(truth)
         navs.append(nav)
         variances.append(var)
+        innovations.append(nu)
     return RunResult(truth=np.concatenate(truths), nav=np.concatenate(navs, axis=1), seq=seq,
-                     align=rec, nav_var=np.concatenate(variances, axis=1))
+                     align=rec, nav_var=np.concatenate(variances, axis=1),
+                     nav_innovation=np.concatenate(innovations, axis=1),
+                     innovation_names=measurements.innovation_names(run_models[0]))
 
 
-def _navigate_driven(drv, models, Phi_f, Qd_f, index, t_up, step, dtheta, dv, nav_out, var_out):
+def _navigate_driven(drv, models, Phi_f, Qd_f, index, t_up, step, dtheta, dv, nav_out, var_out,
+                     nu_out):
     """Run r's aided navigation over one chunk of updates (see ``_aided``)."""
     batch, r = drv.batch, drv.r
     x = batch.x[r]
     out_every = batch.out_every
     empty = np.empty((0, strapdown.N_OUT))
+    cols = np.cumsum([0] + [m.size for m in models])
+    raw_t, raw_v = batch.corrupt(r, dtheta, dv)  # the chunk at once (one compiled call)
     o = 0
     for j in range(len(t_up)):
         k0 = j * step
-        mt, mv = batch.measure(r, dtheta[k0:k0 + step], dv[k0:k0 + step])
+        mt, mv = batch.compensate(r, raw_t[k0:k0 + step], raw_v[k0:k0 + step])
         n_rec = strapdown.n_records(int(x[strapdown.K_SAMPLE]), step, out_every)
         strapdown.integrate(x, mt, mv, batch.dt, out_every, nav_out[o:o + n_rec] if n_rec else empty,
                             *batch.vert)
         drv.propagate(t_up[j], Phi_f[index[j]], Qd_f[index[j]], mt, mv)
-        given = [g for g in (m.measure(t_up[j], x, None, None) for m in models) if g is not None]
-        if given:
-            drv.update(given)
+        got = [m.measure(t_up[j], x, None, None) for m in models]
+        given = [g for g in got if g is not None]
+        nu = drv.update(given) if given else None
         drv.feed_back()
         if n_rec:  # the record at this epoch, after the feedback
             nav_out[o] = _record(x[None], nav_out[o, strapdown.O_T])[0]
             var_out[o] = np.diag(drv.filt.P)[:errormodel.N_NAV]
+            nu_out[o] = np.nan
+            if nu is not None:
+                used = np.concatenate([np.arange(cols[a], cols[a + 1])
+                                       for a, g in enumerate(got) if g is not None])
+                nu_out[o, used] = nu
             o += 1
 
 
 @njit(cache=True, nogil=True)
 def _aided_kernel(x, dtheta, dv, dt, step, out_every, K_err, b_err, coef, err_state, rng, comp,
                   Phi, Qd, index, xf, Pf, fb_mask, fb, kinds, rows, values, offsets, levers, rdiag,
-                  vert_mode, h_ref, tau_v, nav_out, var_out):
+                  cols, vert_mode, h_ref, tau_v, nav_out, var_out, nu_out):
     """Run r's aided navigation over one chunk of updates on the compiled path: the same
     steps as ``_navigate_driven`` with ``ErrorStateKF``'s arithmetic (``filters.kf_predict``,
     ``filters.kf_update``) on the run's own x and P, and the recorded aids' models
@@ -444,7 +469,8 @@ def _aided_kernel(x, dtheta, dv, dt, step, out_every, K_err, b_err, coef, err_st
     the aids give (aid a measures its record row rows[a, j] of values[offsets[a]:], none
     where -1; R diagonal, rdiag[a]), update, feed back (navigation errors into the state;
     the bias blocks at fb into ``comp``; every fed-back state reset), record after the
-    feedback at the output interval (state and the filter's nine navigation variances)."""
+    feedback at the output interval (state, the filter's nine navigation variances, and each
+    aid's innovation of this epoch at its columns cols[a] of nu_out, NaN where it had none)."""
     n_f = xf.shape[0]
     n_aids = kinds.shape[0]
     m_max = 0
@@ -453,6 +479,7 @@ def _aided_kernel(x, dtheta, dv, dt, step, out_every, K_err, b_err, coef, err_st
     z = np.empty(m_max)
     H = np.zeros((m_max, n_f))
     r = np.empty(m_max)
+    nu_fix = np.empty(nu_out.shape[1])
     mt = np.empty((step, 3))
     mv = np.empty((step, 3))
     o = 0
@@ -478,8 +505,15 @@ def _aided_kernel(x, dtheta, dv, dt, step, out_every, K_err, b_err, coef, err_st
                                           z[m:m + size], H[m:m + size])
                 r[m:m + size] = rdiag[a, :size]
                 m += size
+        nu_fix[:] = np.nan
         if m > 0:
-            filters.kf_update(xf, Pf, z[:m].copy(), H[:m].copy(), r[:m].copy())
+            nu = filters.kf_update(xf, Pf, z[:m].copy(), H[:m].copy(), r[:m].copy())
+            m = 0
+            for a in range(n_aids):
+                if rows[a, j] >= 0:
+                    size = measurements.KIND_SIZE[kinds[a]]
+                    nu_fix[cols[a]:cols[a] + size] = nu[m:m + size]
+                    m += size
         strapdown.correct_state(x, xf[errormodel.PHIN:errormodel.PHIN + 3],
                                 xf[errormodel.DVN:errormodel.DVN + 3],
                                 xf[errormodel.DLAT:errormodel.DLAT + 3])
@@ -500,12 +534,14 @@ def _aided_kernel(x, dtheta, dv, dt, step, out_every, K_err, b_err, coef, err_st
                 row[strapdown.O_Q0 + i] = x[strapdown.Q0 + i]
             for i in range(errormodel.N_NAV):
                 var_out[o, i] = Pf[i, i]
+            nu_out[o] = nu_fix
             o += 1
 
 
 def _compiled_aids(models, t_up, tuning):
     """The arrays of ``_aided_kernel`` for a run's recorded aids at the update times t_up:
-    (kinds, rows, values, offsets, levers, rdiag); rdiag the filter's R (the tuning's)."""
+    (kinds, rows, values, offsets, levers, rdiag, cols); rdiag the filter's R (the tuning's),
+    cols each aid's first column in the innovation record."""
     kinds = np.array([mod.kind for mod in models], dtype=np.int64)
     rows = np.array([[mod.row(t) for t in t_up] for mod in models], dtype=np.int64).reshape(
         len(models), len(t_up))
@@ -515,7 +551,8 @@ def _compiled_aids(models, t_up, tuning):
     rdiag = np.zeros((len(models), 3))
     for a, mod in enumerate(models):
         rdiag[a, :mod.size] = np.diag(mod.R) * tuning.measurement_noise_scale
-    return kinds, rows, values, offsets, levers, rdiag
+    cols = np.cumsum([0] + [mod.size for mod in models[:-1]]).astype(np.int64)
+    return kinds, rows, values, offsets, levers, rdiag, cols
 
 
 def _compiled_alignment(batch, seq, config, block, dtheta, dv, truth, aid_rngs, q_ins, rec, x_end):

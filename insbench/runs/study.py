@@ -97,11 +97,15 @@ def _summary(sc, cov_m, idx_m, res=None, out=None, cres=None):
         if sc.aiding is not None or sc.filter is not None:
             summary["filter"] = sc.filter_name
         if sc.aiding is not None:
+            # per navigation error: its unit in the key (m, m/s, rad); the filter's own sigma
+            # is stored for the horizontal position (worker.FILTER_SERIES)
             summary["errors_at_end"] = {
-                q: {"monte_carlo_rms_m": float(res.envelope(q, "rms")[-1]),
-                    "filter_sigma_m": float(res.envelope(f"sigma_{q}", "rms")[-1]),
-                    "covariance_sigma_m": None if cres is None else float(cres.sigma[q][-1])}
-                for q in ("north", "east")}
+                q: {f"monte_carlo_rms_{unit}": float(res.envelope(q, "rms")[-1]),
+                    f"filter_sigma_{unit}": (float(res.envelope(f"sigma_{q}", "rms")[-1])
+                                             if q in ("north", "east") else None),
+                    f"covariance_sigma_{unit}": None if cres is None else float(cres.sigma[q][-1])}
+                for q, unit in (("north", "m"), ("east", "m"), ("v_N", "mps"), ("v_E", "mps"),
+                                ("phi_N", "rad"), ("phi_E", "rad"), ("phi_D", "rad"))}
         summary["outputs"] = {k: str(out / f) for k, f in (
             ("runs", "runs.parquet"), ("envelopes", "envelopes.parquet"),
             ("scenario", "scenario.yaml"), ("summary", "summary.json"))}
@@ -147,12 +151,29 @@ def _record(sc, out, summary, res, cres, seq):
     ``summary.json``."""
     from insbench.outputs import recording
 
+    availability = None if res is None else aid_availability(sc, res.t)
+
     def write():
         path = recording.write(out / "recording.rrd", sc, summary, res, cres, seq,
-                               trms_curves(sc, cres, res))
+                               trms_curves(sc, cres, res), availability=availability)
         summary["outputs"]["recording"] = str(path)
+        if availability is not None:
+            from insbench.outputs import figures
+            figures.aided_figure(out / "aided.png", f"{sc.name} ({sc.filter_name}): horizontal "
+                                 f"errors, aided navigation", cres, res, availability)
+            summary["outputs"]["figure"] = str(out / "aided.png")
         _write_summary(out, summary)
     _finishing("recording", out, f"insbench record {out}", write)
+
+
+def aid_availability(sc: Scenario, t):
+    """{aid: (n,) 1.0 where the aid measures, 0.0 inside its outages} at t [s from the end of
+    the alignment] (the outage schedules of ``sc.aiding``), or None without aids."""
+    if sc.aiding is None:
+        return None
+    t_nav = sc.alignment.duration_h * u.HOUR
+    return {name: (~sec.to_spec(t_nav).outages.inside(np.asarray(t) + t_nav)).astype(float)
+            for name, sec in sc.aiding.present().items()}
 
 
 def cluster_for(sc: Scenario, cluster="processes"):

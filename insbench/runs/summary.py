@@ -15,7 +15,7 @@ from insbench import units as u
 from insbench.analysis import metrics
 from insbench.runs import storage
 from insbench.runs.storage import OutputError
-from insbench.runs.worker import FILTER_SERIES, SERIES
+from insbench.runs.worker import aided_series, SERIES
 from insbench.scenario import Scenario
 
 
@@ -60,7 +60,7 @@ def summarise(sc: Scenario, out: Path, selected, ident, write=False, shown=5):
     ``write``: also ``runs.parquet`` and ``envelopes.parquet`` in ``out``.
     """
     per_run = {k: [] for k in ("run", "trms", "final_radial", "max_radial")}
-    series = SERIES + (FILTER_SERIES if sc.aiding is not None else ())
+    series = SERIES + aided_series(sc)
     keep = {k: [] for k in series + ("lat", "lon", "align_phi")}
     curve = None
     first = None

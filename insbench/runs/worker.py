@@ -54,6 +54,9 @@ def run_batch(scenario_json, run_ids, threads=1, chunk_s=600.0):
         R_N, R_E = earth.radii(lat)
         hist["sigma_north"] = np.sqrt(res.nav_var[..., errormodel.DLAT]) * (R_N + h)
         hist["sigma_east"] = np.sqrt(res.nav_var[..., errormodel.DLON]) * (R_E + h) * np.cos(lat)
+    if res.nav_innovation is not None:
+        for i, name in enumerate(res.innovation_names):
+            hist[f"nu_{name}"] = res.nav_innovation[..., i]
     hist["lat"], hist["lon"] = res.nav[..., strapdown.O_LAT], res.nav[..., strapdown.O_LON]
     out = {k: np.ascontiguousarray(v[:, ::every]) for k, v in hist.items()}
     out["t"] = res.truth[::every, trajectory.T] - config.duration
@@ -69,6 +72,18 @@ def run_batch(scenario_json, run_ids, threads=1, chunk_s=600.0):
     out["b_g"], out["b_a"] = errors.b_g, errors.b_a
     out["K_g"], out["K_a"] = errors.K_g, errors.K_a
     return out
+
+
+def aided_series(sc: Scenario):
+    """The series an aided scenario's batch files hold beside ``SERIES``: the filter's sigma
+    (``FILTER_SERIES``) and each aid's innovation at the records, ``nu_<row>`` (units of
+    the aid's z: m, m/s; NaN where the aid gave nothing), in the order of ``schema.AIDS``."""
+    if sc.aiding is None:
+        return ()
+    kinds = {"gnss": measurements.GNSS_POSITION, "speed_log": measurements.SPEED_LOG,
+             "dvl": measurements.DVL_VELOCITY}
+    return FILTER_SERIES + tuple(f"nu_{n}" for name in sc.aiding.present()
+                                 for n in measurements.KIND_NAMES[kinds[name]])
 
 
 #: per aid of the scenario: its random stream, its simulator and its measurement model
