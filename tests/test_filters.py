@@ -6,7 +6,7 @@ import pytest
 
 from insbench import scenario, units as u
 from insbench.estimation import alignment, errormodel, measurements
-from insbench.estimation.filters import ErrorStateKF, NavigationFilter, fed_back_mask
+from insbench.estimation.filters import ErrorStateKF, fed_back_mask
 from insbench.ins import strapdown
 from insbench.runs import run, study
 from insbench.sensors import aids, imu_errors
@@ -17,6 +17,7 @@ from insbench.truth.motions import after_alignment
 from insbench.truth.trajectory import MotionProfile, Trajectory, Turn
 
 from conftest import LAT, table4_motions
+from user_filters.minimal_filter import MinimalKF
 
 #: biases and noise ten times the paper's spec, every error the filter can be told of
 SPEC = ImuSpec.from_field_units(gyro_bias_dph=0.011, arw_dpsh=0.0011, accel_bias_ug=300,
@@ -38,41 +39,19 @@ def _batch(config=CONFIG, timing=TIMING, runs=3, seed=4, motion="stationary", sp
     return run.align_and_navigate(traj, spec, errors, imu, aid, config, timing, workers=1, **kw)
 
 
-class PlainKF(NavigationFilter):
-    """A third party's error-state filter written against the public interface alone
-    (numpy, Joseph form), with no shared gains: driven epoch by epoch."""
+class PlainKF(MinimalKF):
+    """A third party's error-state filter written against the public interface alone (numpy,
+    Joseph form: ``tests/user_filters/minimal_filter.py``), with no shared gains: driven epoch
+    by epoch; it keeps the diagonal of P at every feedback."""
 
     def __init__(self, layout, P0, fed_back):
-        self.layout, self.fed_back = layout, np.asarray(fed_back)
-        self._x, self._P = np.zeros(layout.n), np.array(P0, dtype=float)
+        super().__init__(layout, P0, fed_back)
         self.trace = []
 
-    def predict(self, Phi, Qd):
-        self._x = Phi @ self._x
-        self._P = Phi @ self._P @ Phi.T + Qd
-
-    def update(self, z, H, R):
-        nu = z - H @ self._x
-        S = H @ self._P @ H.T + R
-        K = np.linalg.solve(S, H @ self._P).T
-        self._x = self._x + K @ nu
-        IKH = np.eye(self.layout.n) - K @ H
-        self._P = IKH @ self._P @ IKH.T + K @ R @ K.T
-        return nu
-
     def feedback(self):
-        out = np.where(self.fed_back, self._x, 0.0)
-        self._x[self.fed_back] = 0.0
+        out = super().feedback()
         self.trace.append(np.diag(self._P).copy())
         return out
-
-    @property
-    def x(self):
-        return self._x
-
-    @property
-    def P(self):
-        return self._P
 
 
 @pytest.fixture(scope="module")

@@ -79,6 +79,18 @@ def _coarse(batch, dtheta, dv, truth_c, config, aid_rngs, block):
     return q
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _measure_block(dtheta, dv, dt, K_err, b_err, coef, err_state, rng, comp, mt, mv):
+    """mt, mv (n, 3) <- one run's measured increments of a block of true ones: corrupted
+    (``imu_errors.corrupt_chunk``), less the bias compensation comp (2, 3) times dt (the
+    compiled twin of ``pipeline.Batch.measure``)."""
+    imu_errors.corrupt_chunk(dtheta, dv, dt, K_err, b_err, coef, err_state, rng, mt, mv)
+    for i in range(3):
+        for k in range(dtheta.shape[0]):
+            mt[k, i] -= comp[0, i] * dt
+            mv[k, i] -= comp[1, i] * dt
+
+
 @njit(cache=True, nogil=True)
 def _fine_alignment(x, dtheta, dv, dt, block, K_err, b_err, coef, err_state, rng, comp,
                     Phi, K, H, ref, noise, sig, fb, vert_mode, h_ref, tau_v,
@@ -99,12 +111,8 @@ def _fine_alignment(x, dtheta, dv, dt, block, K_err, b_err, coef, err_state, rng
     z = np.empty(m)
     for j in range(Phi.shape[0]):
         k0 = j * block
-        imu_errors.corrupt_chunk(dtheta[k0:k0 + block], dv[k0:k0 + block], dt, K_err, b_err, coef,
-                                 err_state, rng, mt, mv)
-        for i in range(3):
-            for k in range(block):
-                mt[k, i] -= comp[0, i] * dt
-                mv[k, i] -= comp[1, i] * dt
+        _measure_block(dtheta[k0:k0 + block], dv[k0:k0 + block], dt, K_err, b_err, coef, err_state,
+                       rng, comp, mt, mv)
         strapdown.integrate(x, mt, mv, dt, block, out, vert_mode, h_ref, tau_v)
         x_hat = Phi[j] @ x_hat
         z[0] = x[strapdown.VN] - ref[j, 0] - sig[0] * noise[j, 0]
@@ -485,12 +493,8 @@ def _aided_kernel(x, dtheta, dv, dt, step, out_every, K_err, b_err, coef, err_st
     o = 0
     for j in range(index.shape[0]):
         k0 = j * step
-        imu_errors.corrupt_chunk(dtheta[k0:k0 + step], dv[k0:k0 + step], dt, K_err, b_err, coef,
-                                 err_state, rng, mt, mv)
-        for i in range(3):
-            for k in range(step):
-                mt[k, i] -= comp[0, i] * dt
-                mv[k, i] -= comp[1, i] * dt
+        _measure_block(dtheta[k0:k0 + step], dv[k0:k0 + step], dt, K_err, b_err, coef, err_state,
+                       rng, comp, mt, mv)
         ks = int(x[strapdown.K_SAMPLE])
         n_rec = (ks + step) // out_every - ks // out_every  # strapdown.n_records
         strapdown.integrate(x, mt, mv, dt, out_every, nav_out[o:o + n_rec], vert_mode, h_ref, tau_v)
