@@ -360,6 +360,40 @@ def compare_cmd(args):
     return 0
 
 
+def check_cmd(args):
+    """Consistency verdicts of studies (scenario x filter x runs); exit 0 all pass, 1 any fails."""
+    from insbench.runs import check
+    if not 0.0 < args.alpha < 0.5:
+        _say(f"insbench: error: --alpha: expected a false-alarm rate between 0 and 0.5, got {args.alpha:g}")
+        return 2
+    studies = []
+    for path in args.scenarios:
+        sc = _load(path, args.allow_large, args.runs, args.workers)
+        if sc.aiding is None:
+            _say(f"insbench: error: {path}: aiding: the checks judge an aided navigation filter; "
+                 f"this scenario has no aiding section")
+            return 2
+        studies.append(_with_filter(sc, args.filter, f"{path}: filter.type"))
+    out = []
+    for sc in studies:
+        from insbench.runs.compare import label
+        o = f"{args.out}/{sc.name}_{label(sc.filter_name)}"
+        try:
+            doc = _study_errors(lambda: check.check(sc, o, args.alpha, workers=args.workers,
+                                                    cluster=_cluster(args), progress=not args.quiet,
+                                                    force=args.force))
+        except check.TooFewRuns as e:
+            _say(f"insbench: error: {sc.name}: analysis.runs (or --runs): {e}")
+            return 2
+        out.append(doc)
+    report = {"pass": all(d["pass"] for d in out), "alpha": args.alpha, "studies": out}
+    if args.json:
+        print(json.dumps(report))
+    else:
+        print(check.table(report))
+    return 0 if report["pass"] else 1
+
+
 def table4_cmd(args):
     """Table 4 of the paper: every row, both error sets."""
     from pathlib import Path
@@ -500,6 +534,17 @@ def main(argv=None):
     cp.add_argument("--allow-large", action="store_true", help="skip the cost check")
     _add_mc_args(cp)
     cp.set_defaults(func=compare_cmd)
+    ck = sub.add_parser("check", help="consistency verdicts (NEES, NIS, whiteness, coverage) of "
+                                      "aided studies; exit 1 if any fails")
+    ck.add_argument("scenarios", nargs="+")
+    ck.add_argument("--filter", default=None, metavar="NAME",
+                    help="the filter instead of each scenario's: eskf, ekf, module:Class, file.py:Class")
+    ck.add_argument("--runs", type=_nonnegative_int, default=None)
+    ck.add_argument("--alpha", type=float, default=0.01, help="each study's false-alarm rate (default 0.01)")
+    ck.add_argument("--out", default="results/check", help="where the studies' results go")
+    ck.add_argument("--allow-large", action="store_true", help="skip the cost check")
+    _add_mc_args(ck)
+    ck.set_defaults(func=check_cmd)
     rc = sub.add_parser("record", help="rebuild recording.rrd of a results directory (no simulation)")
     rc.add_argument("results", help="a results directory written by insbench run")
     rc.add_argument("--json", action="store_true", help="print the summary as one JSON object")

@@ -269,6 +269,16 @@ def test_compiled_aided_navigation_is_the_filter_driven_through_the_interface():
         "gnss_N", "gnss_E", "gnss_D", "gnss_vN", "gnss_vE", "gnss_vD", "speed_log", "dvl_x",
         "dvl_y", "dvl_z")
     np.testing.assert_allclose(nu, out[1].nav_innovation, rtol=0, atol=1e-9)
+    # and what the consistency checks read: P of the judged states, each aid's NIS and
+    # normalised innovation (the driven path takes S from the filter's own P)
+    k = len(errormodel.JUDGED)
+    Pc, Pd = (o.nav_P.reshape(o.nav_P.shape[:2] + (k, k)) for o in out)
+    d = np.sqrt(np.einsum("rmii->rmi", Pd))
+    scale = d[..., :, None] * d[..., None, :]  # as correlations: entries near cancellation too
+    np.testing.assert_allclose(Pc / scale, Pd / scale, rtol=0, atol=1e-8)
+    np.testing.assert_allclose(out[0].nav_nis, out[1].nav_nis, rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(out[0].nav_nun, out[1].nav_nun, rtol=0, atol=1e-7)
+    assert np.isfinite(out[0].nav_nis[:, -1]).all() and np.nanmean(out[0].nav_nis[..., 0]) > 0.5
     t = out[0].truth[:, 0]
     dvl_lost = (t < t0 + 900.0)
     assert np.all(np.isnan(nu[:, dvl_lost, 7:])) and np.all(np.isfinite(nu[:, ~dvl_lost, 7:]))
@@ -294,7 +304,9 @@ def test_compiled_kf_twin_equals_filterpy():
     nu_ref = kf.update(z, H, np.diag(r))
     x, P = np.zeros(n), P0.copy()
     filters.kf_predict(x, P, F, Q)
-    nu = filters.kf_update(x, P, z, H, r)
+    P_prior = P.copy()
+    nu, S = filters.kf_update(x, P, z, H, r)
+    np.testing.assert_allclose(S, H @ P_prior @ H.T + np.diag(r), rtol=1e-12)
     np.testing.assert_allclose(nu, nu_ref, rtol=1e-12)
     np.testing.assert_allclose(x, kf.x, rtol=1e-12, atol=1e-14)
     np.testing.assert_allclose(P, kf.P, rtol=1e-12)

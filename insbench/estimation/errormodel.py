@@ -68,6 +68,10 @@ NAV_STATES = ("dlat", "dlon", "dh", "dv_N", "dv_E", "dv_D", "phi_N", "phi_E", "p
 DLAT, DLON, DH, DVN, DVE, DVD, PHIN, PHIE, PHID = range(9)
 N_NAV = 9
 POS, VEL, ATT = slice(0, 3), slice(3, 6), slice(6, 9)
+#: the navigation errors a filter is judged on (``analysis.consistency``): the horizontal
+#: position and velocity and the attitude (the vertical channel is held or damped to a
+#: reference, not estimated), in this order
+JUDGED = (DLAT, DLON, DVN, DVE, PHIN, PHIE, PHID)
 
 #: sensor blocks in state order: name -> (size, attribute of SensorSpec, triad)
 SENSOR_BLOCKS = (

@@ -218,7 +218,7 @@ def kf_predict(x, P, F, Q):
 def kf_update(x, P, z, H, r):
     """One update in place with z (m,), H (m, n) and a diagonal R = diag(r) (m,), as
     filterpy's ``KalmanFilter.update``: K = P H^T S^-1, S = H P H^T + R, x += K (z - H x),
-    P = (I - K H) P (I - K H)^T + K R K^T.  Returns the innovation (m,)."""
+    P = (I - K H) P (I - K H)^T + K R K^T.  Returns the innovation (m,) and S (m, m)."""
     nu = z - H @ x
     PHT = P @ H.T
     S = H @ PHT
@@ -231,7 +231,7 @@ def kf_update(x, P, z, H, r):
     for i in range(len(r)):
         KR[:, i] *= r[i]
     P[:, :] = I_KH @ P @ I_KH.T + KR @ K.T
-    return nu
+    return nu, S
 
 
 def fed_back_mask(layout: StateLayout, sensor_blocks=()):

@@ -58,6 +58,12 @@ class RunResult:
     #: epoch; NaN where the aid gave nothing), named by ``innovation_names`` (k,)
     nav_innovation: np.ndarray = None
     innovation_names: tuple = ()
+    #: aided navigation, for the consistency checks: the filter's covariance of the
+    #: ``errormodel.JUDGED`` states (runs, m, k * k) at the records, and per aid (in the
+    #: order of the models) its NIS and its first innovation row over sqrt(S) (runs, m, n_aids)
+    nav_P: np.ndarray = None
+    nav_nis: np.ndarray = None
+    nav_nun: np.ndarray = None
 
     def errors(self):
         return pipeline.nav_errors(self.truth, self.nav)
@@ -392,8 +398,11 @@ def _aided(trajectory, layout, spec, timing, vertical, batch, ts, run_filters, r
     fb_mask = np.asarray(seq.fed_back, dtype=bool)
     fb = np.array([seq.layout_f[b].start if b in seq.layout_f and fb_mask[seq.layout_f[b].start]
                    else -1 for b in COMPENSATED])
-    n_nu = sum(m.size for m in run_models[0])
+    n_nu, n_aids, kj = sum(m.size for m in run_models[0]), len(run_models[0]), len(errormodel.JUDGED)
+    judged = np.array(errormodel.JUDGED, dtype=np.int64)
+    P0s = np.array([(f[1] if compiled else f.filt.P)[np.ix_(judged, judged)].ravel() for f in run_filters])
     truths, navs, variances, innovations = [truth_end], [nav_end], [var0], [np.full((runs, 1, n_nu), np.nan)]
+    Ps, nises, nuns = [P0s[:, None]], [np.full((runs, 1, n_aids), np.nan)], [np.full((runs, 1, n_aids), np.nan)]
     for k, kin, Phi, Qd, index in covariance.steps(
             trajectory, layout, spec, n_up, interval, timing.align_s, vertical,
             chunk_samples=max(1, int(chunk_s / interval)) * max(1, int(round(interval / 0.1))),
@@ -405,6 +414,9 @@ def _aided(trajectory, layout, spec, timing, vertical, batch, ts, run_filters, r
         nav = np.empty((runs, len(truth), strapdown.N_OUT))
         var = np.empty((runs, len(truth), errormodel.N_NAV))
         nu = np.empty((runs, len(truth), n_nu))
+        P_rec = np.empty((runs, len(truth), kj * kj))
+        nis = np.empty((runs, len(truth), n_aids))
+        nun = np.empty((runs, len(truth), n_aids))
 
         if compiled:
             Phi_c, Qd_c = np.ascontiguousarray(Phi_f), np.ascontiguousarray(Qd_f)
@@ -414,12 +426,12 @@ def _aided(trajectory, layout, spec, timing, vertical, batch, ts, run_filters, r
                 _aided_kernel(batch.x[r], dtheta, dv, batch.dt, step, timing.out_every,
                               *batch._kargs[r], batch.err_state[r], batch.rngs[r],
                               batch.compensation[r], Phi_c, Qd_c, index, xf, Pf, fb_mask, fb,
-                              *_compiled_aids(run_models[r], t_up, tuning), *batch.vert, nav[r],
-                              var[r], nu[r])
+                              *_compiled_aids(run_models[r], t_up, tuning), judged, *batch.vert,
+                              nav[r], var[r], nu[r], P_rec[r], nis[r], nun[r])
         else:
             def one(r):
                 _navigate_driven(run_filters[r], run_models[r], Phi_f, Qd_f, index, t_up, step,
-                                 dtheta, dv, nav[r], var[r], nu[r])
+                                 dtheta, dv, nav[r], var[r], nu[r], P_rec[r], nis[r], nun[r])
         with ThreadPoolExecutor(max_workers=workers) as pool:
             list(pool.map(one, range(runs)))
         _check_finite(nav, truth[:, truth_cols.T], labels, "navigation")
@@ -427,14 +439,19 @@ def _aided(trajectory, layout, spec, timing, vertical, batch, ts, run_filters, r
         navs.append(nav)
         variances.append(var)
         innovations.append(nu)
+        Ps.append(P_rec)
+        nises.append(nis)
+        nuns.append(nun)
     return RunResult(truth=np.concatenate(truths), nav=np.concatenate(navs, axis=1), seq=seq,
                      align=rec, nav_var=np.concatenate(variances, axis=1),
                      nav_innovation=np.concatenate(innovations, axis=1),
-                     innovation_names=measurements.innovation_names(run_models[0]))
+                     innovation_names=measurements.innovation_names(run_models[0]),
+                     nav_P=np.concatenate(Ps, axis=1), nav_nis=np.concatenate(nises, axis=1),
+                     nav_nun=np.concatenate(nuns, axis=1))
 
 
 def _navigate_driven(drv, models, Phi_f, Qd_f, index, t_up, step, dtheta, dv, nav_out, var_out,
-                     nu_out):
+                     nu_out, P_out, nis_out, nun_out):
     """Run r's aided navigation over one chunk of updates (see ``_aided``)."""
     batch, r = drv.batch, drv.r
     x = batch.x[r]
@@ -452,23 +469,36 @@ def _navigate_driven(drv, models, Phi_f, Qd_f, index, t_up, step, dtheta, dv, na
         drv.propagate(t_up[j], Phi_f[index[j]], Qd_f[index[j]], mt, mv)
         got = [m.measure(t_up[j], x, None, None) for m in models]
         given = [g for g in got if g is not None]
+        if given and n_rec:  # the innovation covariance, from the filter's own P before the update
+            H = np.vstack([g[1] for g in given])
+            S = H @ drv.filt.P @ H.T + drv.r_scale * scipy.linalg.block_diag(*[g[2] for g in given])
         nu = drv.update(given) if given else None
         drv.feed_back()
         if n_rec:  # the record at this epoch, after the feedback
             nav_out[o] = _record(x[None], nav_out[o, strapdown.O_T])[0]
-            var_out[o] = np.diag(drv.filt.P)[:errormodel.N_NAV]
-            nu_out[o] = np.nan
+            P = drv.filt.P
+            var_out[o] = np.diag(P)[:errormodel.N_NAV]
+            P_out[o] = P[np.ix_(errormodel.JUDGED, errormodel.JUDGED)].ravel()
+            nu_out[o] = nis_out[o] = nun_out[o] = np.nan
             if nu is not None:
                 used = np.concatenate([np.arange(cols[a], cols[a + 1])
                                        for a, g in enumerate(got) if g is not None])
                 nu_out[o, used] = nu
+                i = 0
+                for a, g in enumerate(got):
+                    if g is not None:
+                        k = len(g[0])
+                        nis_out[o, a] = nu[i:i + k] @ np.linalg.solve(S[i:i + k, i:i + k], nu[i:i + k])
+                        nun_out[o, a] = nu[i] / np.sqrt(S[i, i])
+                        i += k
             o += 1
 
 
 @njit(cache=True, nogil=True)
 def _aided_kernel(x, dtheta, dv, dt, step, out_every, K_err, b_err, coef, err_state, rng, comp,
                   Phi, Qd, index, xf, Pf, fb_mask, fb, kinds, rows, values, offsets, levers, rdiag,
-                  cols, vert_mode, h_ref, tau_v, nav_out, var_out, nu_out):
+                  cols, judged, vert_mode, h_ref, tau_v, nav_out, var_out, nu_out, P_out, nis_out,
+                  nun_out):
     """Run r's aided navigation over one chunk of updates on the compiled path: the same
     steps as ``_navigate_driven`` with ``ErrorStateKF``'s arithmetic (``filters.kf_predict``,
     ``filters.kf_update``) on the run's own x and P, and the recorded aids' models
@@ -478,7 +508,10 @@ def _aided_kernel(x, dtheta, dv, dt, step, out_every, K_err, b_err, coef, err_st
     where -1; R diagonal, rdiag[a]), update, feed back (navigation errors into the state;
     the bias blocks at fb into ``comp``; every fed-back state reset), record after the
     feedback at the output interval (state, the filter's nine navigation variances, and each
-    aid's innovation of this epoch at its columns cols[a] of nu_out, NaN where it had none)."""
+    aid's innovation of this epoch at its columns cols[a] of nu_out, NaN where it had none;
+    the filter's covariance of the ``judged`` states, P_out (n_rec, k * k); per aid its NIS
+    nu_a^T S_aa^-1 nu_a and its first row normalised, nu / sqrt(S), nis_out and nun_out
+    (n_rec, n_aids))."""
     n_f = xf.shape[0]
     n_aids = kinds.shape[0]
     m_max = 0
@@ -488,6 +521,9 @@ def _aided_kernel(x, dtheta, dv, dt, step, out_every, K_err, b_err, coef, err_st
     H = np.zeros((m_max, n_f))
     r = np.empty(m_max)
     nu_fix = np.empty(nu_out.shape[1])
+    nis = np.empty(n_aids)
+    nun = np.empty(n_aids)
+    kj = judged.shape[0]
     mt = np.empty((step, 3))
     mv = np.empty((step, 3))
     o = 0
@@ -510,13 +546,18 @@ def _aided_kernel(x, dtheta, dv, dt, step, out_every, K_err, b_err, coef, err_st
                 r[m:m + size] = rdiag[a, :size]
                 m += size
         nu_fix[:] = np.nan
+        nis[:] = np.nan
+        nun[:] = np.nan
         if m > 0:
-            nu = filters.kf_update(xf, Pf, z[:m].copy(), H[:m].copy(), r[:m].copy())
+            nu, S = filters.kf_update(xf, Pf, z[:m].copy(), H[:m].copy(), r[:m].copy())
             m = 0
             for a in range(n_aids):
                 if rows[a, j] >= 0:
                     size = measurements.KIND_SIZE[kinds[a]]
                     nu_fix[cols[a]:cols[a] + size] = nu[m:m + size]
+                    nu_a = nu[m:m + size].copy()
+                    nis[a] = nu_a @ np.linalg.solve(S[m:m + size, m:m + size].copy(), nu_a)
+                    nun[a] = nu_a[0] / np.sqrt(S[m, m])
                     m += size
         strapdown.correct_state(x, xf[errormodel.PHIN:errormodel.PHIN + 3],
                                 xf[errormodel.DVN:errormodel.DVN + 3],
@@ -539,6 +580,11 @@ def _aided_kernel(x, dtheta, dv, dt, step, out_every, K_err, b_err, coef, err_st
             for i in range(errormodel.N_NAV):
                 var_out[o, i] = Pf[i, i]
             nu_out[o] = nu_fix
+            nis_out[o] = nis
+            nun_out[o] = nun
+            for a in range(kj):
+                for b in range(kj):
+                    P_out[o, a * kj + b] = Pf[judged[a], judged[b]]
             o += 1
 
 

@@ -57,6 +57,10 @@ def run_batch(scenario_json, run_ids, threads=1, chunk_s=600.0):
     if res.nav_innovation is not None:
         for i, name in enumerate(res.innovation_names):
             hist[f"nu_{name}"] = res.nav_innovation[..., i]
+        for a, name in enumerate(sc.aiding.present()):
+            hist[f"nis_{name}"] = res.nav_nis[..., a]
+            hist[f"nun_{name}"] = res.nav_nun[..., a]
+        hist["P_judged"] = res.nav_P
     hist["lat"], hist["lon"] = res.nav[..., strapdown.O_LAT], res.nav[..., strapdown.O_LON]
     out = {k: np.ascontiguousarray(v[:, ::every]) for k, v in hist.items()}
     out["t"] = res.truth[::every, trajectory.T] - config.duration
@@ -76,14 +80,17 @@ def run_batch(scenario_json, run_ids, threads=1, chunk_s=600.0):
 
 def aided_series(sc: Scenario):
     """The series an aided scenario's batch files hold beside ``SERIES``: the filter's sigma
-    (``FILTER_SERIES``) and each aid's innovation at the records, ``nu_<row>`` (units of
-    the aid's z: m, m/s; NaN where the aid gave nothing), in the order of ``schema.AIDS``."""
+    (``FILTER_SERIES``), each aid's innovation at the records, ``nu_<row>`` (units of the
+    aid's z: m, m/s; NaN where the aid gave nothing), and per aid its NIS ``nis_<aid>`` and
+    first innovation row over sqrt(S) ``nun_<aid>``, in the order of ``schema.AIDS``.  (The
+    batch files also hold ``P_judged``, the filter's covariance of ``errormodel.JUDGED``.)"""
     if sc.aiding is None:
         return ()
     kinds = {"gnss": measurements.GNSS_POSITION, "speed_log": measurements.SPEED_LOG,
              "dvl": measurements.DVL_VELOCITY}
-    return FILTER_SERIES + tuple(f"nu_{n}" for name in sc.aiding.present()
-                                 for n in measurements.KIND_NAMES[kinds[name]])
+    return (FILTER_SERIES + tuple(f"nu_{n}" for name in sc.aiding.present()
+                                  for n in measurements.KIND_NAMES[kinds[name]])
+            + tuple(f"{s}_{name}" for s in ("nis", "nun") for name in sc.aiding.present()))
 
 
 #: per aid of the scenario: its random stream, its simulator and its measurement model

@@ -1,0 +1,128 @@
+"""Consistency of a filter against its own covariance: NEES, NIS, whiteness, coverage, and a
+verdict with a stated false-alarm rate.
+
+For a consistent filter the estimation error e (k,) of N independent runs at one epoch is
+N(0, P) with the filter's own P, so
+
+* NEES: sum over runs of e^T P^-1 e ~ chi^2(N k)  (ANEES = that / N, band from chi^2);
+* NIS: the same for an aid's innovation nu (m,) with its covariance S = H P H^T + R;
+* whiteness: the normalised innovations of two consecutive epochs are independent, so
+  their sample correlation over the runs, r, has sqrt(N - 2) r / sqrt(1 - r^2) ~ t(N - 2);
+* coverage: the whitened components L^-1 e (L L^T = P) are independent N(0, 1), so the
+  count inside +-c of n of them is Binomial(n, erf(c / sqrt 2)).
+
+Each of these is exact at one epoch.  Epochs of one run are correlated, so tests at many
+epochs of the same runs are not independent and a per-epoch Bonferroni is wrong (and
+blind to how wrong).  **The verdict's design:** every test of a study is made on its own
+disjoint group of runs (``groups``), at one epoch; runs are independent, so the tests are,
+and with K tests each at alpha_1 = 1 - (1 - alpha)^(1/K) (Sidak) a consistent filter fails
+the study with probability exactly alpha.  The price is power: each test sees N / K runs.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import special, stats
+
+
+@dataclass
+class Test:
+    """One test's outcome: its phase and statistic, the value and its two-sided band at the
+    test's own level, and the p-value (two-sided)."""
+    phase: str
+    statistic: str
+    value: float
+    low: float
+    high: float
+    p: float
+    runs: int
+
+    @property
+    def passed(self):
+        return bool(self.low <= self.value <= self.high)
+
+    def as_dict(self):
+        return {"phase": self.phase, "statistic": self.statistic, "value": self.value,
+                "low": self.low, "high": self.high, "pass": self.passed, "p": self.p,
+                "runs": self.runs}
+
+
+def sidak(alpha, k):
+    """The level of each of k independent tests for a family-wise level alpha."""
+    return 1.0 - (1.0 - alpha) ** (1.0 / k)
+
+
+def groups(n_runs, k):
+    """k disjoint groups of the run indices 0..n_runs-1 (interleaved: group g = g, g + k, ...),
+    each at least 2 runs; raises ValueError if there are too few runs."""
+    if n_runs < 2 * k:
+        raise ValueError(f"a study of {k} tests needs at least {2 * k} runs (each test its own "
+                         f"runs, at least 2), got {n_runs}")
+    return [np.arange(g, n_runs, k) for g in range(k)]
+
+
+def _two_sided(dist, value, level):
+    """(low, high, p) of a two-sided test of ``value`` at ``level`` under ``dist``."""
+    low, high = dist.ppf(level / 2), dist.isf(level / 2)
+    p = float(min(1.0, 2.0 * min(dist.cdf(value), dist.sf(value))))
+    return float(low), float(high), p
+
+
+def nees(e, P):
+    """e^T P^-1 e per run: e (N, k), P (N, k, k) (or (k, k), shared)."""
+    P = np.broadcast_to(P, e.shape + e.shape[-1:])
+    return np.einsum("ri,ri->r", e, np.linalg.solve(P, e[..., None])[..., 0])
+
+
+def anees_test(e, P, level, phase, statistic="NEES"):
+    """The ANEES of N runs at one epoch against chi^2(N k) / N (module docstring)."""
+    return mean_chi2_test(nees(e, P), e.shape[1], level, phase, statistic)
+
+
+def mean_chi2_test(values, dof, level, phase, statistic):
+    """The mean over N runs of chi^2(dof) values (a NEES or NIS per run) against
+    chi^2(N dof) / N."""
+    N = len(values)
+    value = float(np.mean(values))
+    low, high, p = _two_sided(stats.chi2(N * dof), N * value, level)
+    return Test(phase, statistic, value, low / N, high / N, p, N)
+
+
+def whiteness_test(nu_a, S_a, nu_b, S_b, level, phase, statistic="whiteness"):
+    """Lag-one correlation over runs of an aid's normalised innovations at two consecutive
+    epochs (first component of each, whitened by its S); see ``correlation_test``."""
+    return correlation_test(nu_a[:, 0] / np.sqrt(S_a[:, 0, 0]), nu_b[:, 0] / np.sqrt(S_b[:, 0, 0]),
+                            level, phase, statistic)
+
+
+def correlation_test(a, b, level, phase, statistic="whiteness"):
+    """The sample correlation over N runs of two normalised innovations a, b (N,) of
+    different epochs, about a known zero mean; value r, band from t(N - 1)."""
+    N = len(a)
+    r = float(np.sum(a * b) / np.sqrt(np.sum(a * a) * np.sum(b * b)))  # zero-mean under H0
+    # with known zero means: sqrt(N - 1) r / sqrt(1 - r^2) ~ t(N - 1)
+    t = stats.t(N - 1)
+    low, high, p = _two_sided(t, np.sqrt(N - 1) * r / np.sqrt(max(1e-300, 1 - r * r)), level)
+
+    def back(x):  # the band on t mapped back to r
+        return x / np.sqrt(N - 1 + x * x)
+    return Test(phase, statistic, r, float(back(low)), float(back(high)), p, N)
+
+
+def coverage_test(e, P, c, level, phase):
+    """Share of the whitened components within +-c sigma against erf(c / sqrt 2), binomial."""
+    L = np.linalg.cholesky(np.broadcast_to(P, e.shape + e.shape[-1:]))
+    w = np.linalg.solve(L, e[..., None])[..., 0]
+    n = w.size
+    inside = int(np.sum(np.abs(w) <= c))
+    q = float(special.erf(c / np.sqrt(2.0)))
+    dist = stats.binom(n, q)
+    low, high = dist.ppf(level / 2), dist.isf(level / 2)
+    p = float(min(1.0, 2.0 * min(dist.cdf(inside), dist.sf(inside - 1))))
+    return Test(phase, f"coverage {c:g} sigma", inside / n, float(low) / n, float(high) / n, p, len(e))
+
+
+def verdict(tests, alpha):
+    """{"pass", "alpha", "tests"}: the study passes when every test passes at its Sidak level."""
+    return {"pass": all(t.passed for t in tests), "alpha": alpha,
+            "tests": [t.as_dict() for t in tests]}

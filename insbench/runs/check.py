@@ -1,0 +1,176 @@
+"""A study's consistency verdict: which tests, at which epochs, on which runs.
+
+The statistics and the false-alarm design are ``analysis.consistency``'s (each test on its
+own disjoint group of runs at one epoch, Sidak over the tests: a consistent filter fails a
+study with probability alpha).  This module chooses the tests of an aided study, from its
+outage schedule, at the output records (t from the end of the alignment):
+
+* "alignment": the NEES of the judged navigation errors (``errormodel.JUDGED``: horizontal
+  position and velocity, attitude) at the first record, the end of the fine alignment;
+* "aided": at the last record before the first outage (or the last record): that NEES,
+  each aid's NIS, and each aid's whiteness (its normalised first innovation row at this
+  record and the one before);
+* "outage k": that NEES at the last record inside outage k (the first ``MAX_OUTAGES``);
+* "recovery k": that NEES and each aid's NIS 10 min after outage k (if inside the run);
+* "end": the coverage of the whitened judged errors within +-2 sigma at the last record.
+
+An outage is an interval in which any aid is out.  The errors are in metres (position),
+m/s and rad; the filter's covariance is mapped to the same units at the true latitude.
+"""
+
+import numpy as np
+
+from insbench import earth
+from insbench.analysis import consistency
+from insbench.estimation import errormodel
+
+RECOVERY_S = 600.0  #: [s] after an outage's end, the recovery test's epoch
+MAX_OUTAGES = 2  #: outages judged (the first ones): each adds tests, and each test its runs
+COVERAGE_SIGMA = 2.0
+
+
+def _epochs(t, available):
+    """[(phase, record index)] of the module docstring's phases; available (A, m) bool (the
+    first record, the end of the alignment, has no aided update: not an outage)."""
+    any_out = ~np.all(available, axis=0) if len(available) else np.zeros(len(t), bool)
+    any_out[0] = False
+    starts = np.flatnonzero(any_out & ~np.r_[False, any_out[:-1]])
+    ends = np.flatnonzero(any_out & ~np.r_[any_out[1:], False])
+    out = [("alignment", 0)]
+    aided = starts[0] - 1 if len(starts) else len(t) - 1
+    out.append(("aided", int(aided)))
+    for k, (a, b) in enumerate(list(zip(starts, ends))[:MAX_OUTAGES], 1):
+        out.append((f"outage {k}", int(b)))
+        later = np.flatnonzero(t >= t[b] + RECOVERY_S)
+        if len(later):
+            out.append((f"recovery {k}", int(later[0])))
+    out.append(("end", len(t) - 1))
+    return out
+
+
+class TooFewRuns(ValueError):
+    """A study with fewer runs than its tests need (each test its own, at least 2)."""
+
+
+def plan(t, available, aids):
+    """[(phase, statistic, record index, aid or None)]: the study's tests, in order."""
+    tests = []
+    for phase, k in _epochs(t, available):
+        if phase == "end":
+            tests.append((phase, f"coverage {COVERAGE_SIGMA:g} sigma", k, None))
+            continue
+        tests.append((phase, "NEES", k, None))
+        if phase == "aided" or phase.startswith("recovery"):
+            tests += [(phase, f"NIS {a}", k, a) for a in aids if available[aids.index(a), k]]
+        if phase == "aided":
+            tests += [(phase, f"whiteness {a}", k, a) for a in aids
+                      if k > 0 and available[aids.index(a), k] and available[aids.index(a), k - 1]]
+    return tests
+
+
+def metres(P_judged, lat, h):
+    """(N, m, 7, 7): the filter's covariance of the judged errors (rad for dlat, dlon) in
+    metres, at the true latitude lat (m,) and height h."""
+    k = len(errormodel.JUDGED)
+    P = np.asarray(P_judged).reshape(P_judged.shape[:2] + (k, k))
+    R_N, R_E = earth.radii(lat)
+    d = np.ones((len(lat), k))
+    d[:, 0], d[:, 1] = R_N + h, (R_E + h) * np.cos(lat)
+    return P * d[None, :, :, None] * d[None, :, None, :]
+
+
+def study_tests(e, P, nis, nun, t, available, aids, alpha):
+    """The verdict's tests of one study.
+
+    e (N, m, 7): the judged errors [m, m, m/s, m/s, rad, rad, rad] at the records t (m,)
+    [s]; P (N, m, 7, 7) the filter's covariance of them (``metres``); nis, nun (N, m, A) per
+    aid its NIS and normalised first innovation (NaN where it gave nothing); available
+    (A, m) bool; aids: the A names; alpha: the study's false-alarm rate.  Returns the list
+    of ``consistency.Test``.
+    """
+    todo = plan(t, available, list(aids))
+    try:
+        groups = consistency.groups(e.shape[0], len(todo))
+    except ValueError as err:
+        raise TooFewRuns(str(err)) from None
+    level = consistency.sidak(alpha, len(todo))
+    k = e.shape[2]
+    out = []
+    for (phase, statistic, j, aid), g in zip(todo, groups):
+        if statistic == "NEES":
+            out.append(consistency.anees_test(e[g, j], P[g, j], level, phase, "NEES navigation"))
+        elif statistic.startswith("coverage"):
+            out.append(consistency.coverage_test(e[g, j], P[g, j], COVERAGE_SIGMA, level, phase))
+        elif statistic.startswith("NIS"):
+            a = list(aids).index(aid)
+            out.append(consistency.mean_chi2_test(nis[g, j, a], _dof(aid), level, phase, statistic))
+        else:
+            a = list(aids).index(aid)
+            out.append(consistency.correlation_test(nun[g, j - 1, a], nun[g, j, a], level, phase,
+                                                    statistic))
+    assert k == len(errormodel.JUDGED)
+    return out
+
+
+def _dof(aid):
+    """Rows of an aid's measurement (its NIS's degrees of freedom)."""
+    return {"gnss": 3, "speed_log": 1, "dvl": 3}[aid]
+
+
+def _judged_errors(north, east, v_N, v_E, phi):
+    """(N, m, 7) in the order of ``errormodel.JUDGED``; phi (N, m, 3)."""
+    return np.stack([north, east, v_N, v_E, phi[..., 0], phi[..., 1], phi[..., 2]], axis=-1)
+
+
+def from_result(res, aids, alpha):
+    """The tests of a ``runs.run.RunResult`` of an aided batch (its runs one study)."""
+    e = res.errors()
+    lat, h = res.truth[:, 1], res.truth[:, 3]
+    nis = res.nav_nis
+    return study_tests(_judged_errors(e["north"], e["east"], e["v_N"], e["v_E"], e["phi"]),
+                       metres(res.nav_P, lat, h), nis, res.nav_nun, res.truth[:, 0] - res.truth[0, 0],
+                       np.isfinite(nis[0]).T, aids, alpha)
+
+
+def from_results_dir(sc, out, alpha):
+    """The tests of a finished study in ``out`` (its batch files)."""
+    from pathlib import Path
+    from insbench.runs import storage
+    found = storage.select(storage.scan(Path(out), sc.run_identity()), sc.analysis.runs)[0]
+
+    def read(key):
+        return np.concatenate([np.array(storage.mapped(p, key)[:len(ids)]) for p, ids in found])
+    aids = list(sc.aiding.present())
+    phi = np.stack([read(f"phi_{a}") for a in "NED"], axis=-1)
+    e = _judged_errors(read("north"), read("east"), read("v_N"), read("v_E"), phi)
+    t = np.array(storage.mapped(found[0][0], "t"))
+    lat = np.array(storage.mapped(found[0][0], "truth_lat"))
+    nis = np.stack([read(f"nis_{a}") for a in aids], axis=-1)
+    nun = np.stack([read(f"nun_{a}") for a in aids], axis=-1)
+    return study_tests(e, metres(read("P_judged"), lat, sc.site.height_m),
+                       nis, nun, t, np.isfinite(nis[0]).T, aids, alpha)
+
+
+def check(sc, out, alpha, workers=None, cluster="processes", progress=True, force=False):
+    """Run the study of ``sc`` into ``out`` (resumed where it is there) and judge it: the
+    JSON-able {"scenario", "filter", "runs", "pass", "tests"}."""
+    from insbench.runs import study
+    s = study.run_scenario(sc, out, workers=workers, cluster=cluster, progress=progress,
+                           force=force, recording=False)
+    tests = from_results_dir(sc, out, alpha)
+    v = consistency.verdict(tests, alpha)
+    return {"scenario": sc.name, "filter": sc.filter_name, "runs": s["runs"], "pass": v["pass"],
+            "tests": v["tests"]}
+
+
+def table(report):
+    """The verdicts as text: a table per study (phase, statistic, band, value, pass)."""
+    lines = [f"consistency at alpha = {report['alpha']:g} per study: "
+             f"{'PASS' if report['pass'] else 'FAIL'}"]
+    for s in report["studies"]:
+        lines += ["", f"{s['scenario']} ({s['filter']}, {s['runs']} runs): {'pass' if s['pass'] else 'FAIL'}",
+                  f"  {'phase':<12} {'statistic':<22} {'band':>21} {'value':>10}  verdict"]
+        for t in s["tests"]:
+            lines.append(f"  {t['phase']:<12} {t['statistic']:<22} [{t['low']:9.4g}, {t['high']:9.4g}] "
+                         f"{t['value']:10.4g}  {'pass' if t['pass'] else 'FAIL'} ({t['runs']} runs)")
+    return "\n".join(lines)

@@ -1,0 +1,109 @@
+"""The consistency verdict on insbench's own navigation filter: calibrated on a correct filter,
+and with the power to catch the mistunings of the issue.
+
+The study: the section-4 IMU at rest, a 10 min alignment, 30 min aided by GNSS at 0.2 Hz
+(3 m) with no GNSS from 10 to 20 min, 10 Hz, 40 runs, alpha = 5 %; the verdict's tests
+(``runs.check``) on disjoint run groups (``analysis.consistency``).  Calibration: over 200
+independent studies (disjoint runs) of the correct ES-KF, the false-fail rate must lie in
+the binomial 99 % band around alpha (3 .. 19 of 200).  Power: with the process noise x0.25,
+the measurement noise x4, or the accelerometer bias left out of the filter's model, at
+least 95 % of 40 studies fail.
+"""
+
+import pytest
+from scipy import stats
+
+from insbench.analysis import consistency
+from insbench.estimation import alignment, filters
+from insbench.runs import check
+from insbench.sensors import aids
+from insbench.sensors.imu_errors import ImuSpec
+
+from test_aided import _runs
+
+ALPHA, RUNS, BATCH = 0.05, 40, 20  # studies per simulated batch (800 runs at once)
+SPEC = ImuSpec.from_field_units(gyro_bias_dph=0.0011, arw_dpsh=0.0011, accel_bias_ug=30)
+
+
+def _fails(studies, seed, tuning=filters.Tuning(), states=None):
+    """How many of ``studies`` independent studies fail, and the tests of the last one."""
+    config = alignment.AlignmentConfig(duration=600.0, coarse=300.0, filter_states=states)
+    window = (config.duration + 600.0, config.duration + 1200.0)
+    gnss = aids.GnssSpec(rate_hz=0.2, sigma_white=(3.0, 3.0, 3.0), outages=aids.Outages((window,)))
+    fails, tests = 0, None
+    for b in range(0, studies, BATCH):
+        n = min(BATCH, studies - b)
+        res = _runs(SPEC, gnss, 0.5, n * RUNS, 10.0, 5.0, seed=seed + b, tuning=tuning, config=config)
+        for s in range(n):
+            sl = slice(s * RUNS, (s + 1) * RUNS)
+            sub = type(res)(truth=res.truth, nav=res.nav[sl], seq=res.seq, align=res.align,
+                            nav_nis=res.nav_nis[sl], nav_nun=res.nav_nun[sl], nav_P=res.nav_P[sl])
+            tests = check.from_result(sub, ["gnss"], ALPHA)
+            fails += not consistency.verdict(tests, ALPHA)["pass"]
+    return fails, tests
+
+
+def test_a_correct_filter_fails_at_the_stated_rate():
+    fails, tests = _fails(200, seed=1000)
+    lo, hi = stats.binom(200, ALPHA).ppf(0.005), stats.binom(200, ALPHA).isf(0.005)
+    assert lo <= fails <= hi, (fails, lo, hi)
+    assert [t.phase for t in tests] == ["alignment", "aided", "aided", "aided", "outage 1",
+                                        "recovery 1", "recovery 1", "end"]
+
+
+@pytest.mark.parametrize("case", ["Q x 0.25", "R x 4", "accelerometer bias left out"])
+def test_a_mistuned_filter_fails_nearly_every_study(case):
+    kw = {"Q x 0.25": dict(tuning=filters.Tuning(process_noise_scale=0.25)),
+          "R x 4": dict(tuning=filters.Tuning(measurement_noise_scale=4.0)),
+          "accelerometer bias left out": dict(states=("b_g",))}[case]
+    fails, _ = _fails(40, seed=2000, **kw)
+    assert fails >= 38, (case, fails)
+
+
+def test_insbench_check_through_the_command_line(tmp_path, capsys):
+    """``insbench check`` on scenarios/aided/check_gnss_outage.yaml (40 runs): the JSON
+    document the issue names, exit 0 for the correct ES-KF; told 4 R (a ``filter:`` section)
+    the same study fails, exit 1, and the failing test is named; a scenario without aids,
+    or an alpha out of range, is one line and exit 2."""
+    import json
+    import yaml
+    from pathlib import Path
+    from insbench import cli
+    root = Path(__file__).resolve().parent.parent
+    path = root / "scenarios/aided/check_gnss_outage.yaml"
+    code = cli.main(["check", str(path), "--runs", "40", "--alpha", "0.01", "--json", "--quiet",
+                     "--out", str(tmp_path / "a"), "--workers", "2"])
+    doc = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert code == 0 and doc["pass"] and doc["alpha"] == 0.01
+    (study,) = doc["studies"]
+    assert (study["scenario"], study["filter"], study["runs"], study["pass"]) == (
+        "check_gnss_outage", "eskf", 40, True)
+    assert {"phase", "statistic", "value", "low", "high", "pass"} <= set(study["tests"][0])
+    data = yaml.safe_load(path.read_text())
+    data["filter"] = {"type": "eskf", "measurement_noise_scale": 4.0}
+    bad = tmp_path / "told_4R.yaml"
+    bad.write_text(yaml.safe_dump(data))
+    code = cli.main(["check", str(bad), "--runs", "40", "--quiet", "--out", str(tmp_path / "b"),
+                     "--workers", "2"])
+    text = capsys.readouterr().out
+    assert code == 1 and "FAIL" in text and "NIS gnss" in text
+    for args, says in ((["check", str(root / "scenarios/table4/row1_stationary.yaml")], "no aiding"),
+                       (["check", str(path), "--alpha", "0.7"], "--alpha")):
+        with _exit2() as e:
+            e.code = cli.main(args + ["--out", str(tmp_path / "c")])
+        err = capsys.readouterr().err.strip().splitlines()
+        assert e.code == 2 and len(err) == 1 and says in err[0], err
+
+
+class _exit2:
+    """Collects an exit status given by return or by SystemExit."""
+
+    def __enter__(self):
+        self.code = None
+        return self
+
+    def __exit__(self, kind, value, tb):
+        if kind is SystemExit:
+            self.code = value.code
+            return True
+        return False
