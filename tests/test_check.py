@@ -107,3 +107,21 @@ class _exit2:
             self.code = value.code
             return True
         return False
+
+
+def test_the_pytest_helper_passes_a_correct_filter_and_raises_with_the_table(tmp_path):
+    """``insbench.testing.assert_consistent``: the ES-KF on the check scenario (40 runs)
+    passes and returns the study's document; the same filter told 4 R raises AssertionError
+    whose message is the table, the failing NIS test in it."""
+    from pathlib import Path
+    from insbench import scenario
+    from insbench.scenario.schema import FilterSection
+    from insbench.testing import assert_consistent
+    path = Path(__file__).resolve().parent.parent / "scenarios/aided/check_gnss_outage.yaml"
+    doc = assert_consistent(path, "eskf", runs=40, out=tmp_path)
+    assert doc["pass"] and doc["runs"] == 40
+    sc = scenario.load(path)
+    told_4R = sc.model_copy(update={"filter": FilterSection(measurement_noise_scale=4.0)})
+    with pytest.raises(AssertionError, match="NIS gnss") as e:
+        assert_consistent(told_4R, runs=40, out=tmp_path)
+    assert "FAIL" in str(e.value)

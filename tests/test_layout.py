@@ -22,7 +22,7 @@ LAYERS = [
     {"insbench.analysis"},
     {"insbench.runs"},
     {"insbench.outputs"},
-    {"insbench.cli"},
+    {"insbench.cli", "insbench.testing"},  # the entry points: the command line, the pytest helper
 ]
 #: the exceptions, each with its reason
 ALLOWED_UP = {
