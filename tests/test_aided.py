@@ -108,6 +108,16 @@ def test_the_filter_is_honest_through_an_outage_and_its_recovery(outage):
     assert grown > 3 * before  # the outage matters
 
 
+def test_the_consistency_verdict_passes_the_honest_filter(outage):
+    """The same 250 runs judged by ``insbench check``'s verdict (``runs.check``, alpha = 1 %,
+    each test on its own runs): the filter modelling every error passes."""
+    from insbench.analysis import consistency
+    from insbench.runs import check
+    (res, _), _ = outage
+    tests = check.from_result(res, ["gnss"], 0.01)
+    assert consistency.verdict(tests, 0.01)["pass"], [t.as_dict() for t in tests if not t.passed]
+
+
 def test_a_filter_that_leaves_the_gyro_biases_out_is_caught_by_the_covariance():
     """The same outage, gyro biases of 0.01 deg/h, and a filter that estimates the
     accelerometer biases only: the gyro biases it leaves out grow the error through the
@@ -289,11 +299,16 @@ def test_a_velocity_aided_filter_is_honest_through_an_outage_and_its_recovery(ai
     of an RMS of 2 x 250 squared errors) before the outage, at its end and 10 min after.
     A velocity aid does not observe position, so the error keeps growing: the check is on
     a growing error, not on a settled one."""
+    from insbench.analysis import consistency
+    from insbench.runs import check
     res, cres, (a, b) = _velocity_aided(aid, 250, seed=40 if aid == "dvl" else 41)
     for t in (a - 60.0, b, b + 600.0):
         rms, sigma, predicted = _rms_vs_sigma(res, t, cres)
         assert rms == pytest.approx(sigma, rel=0.10), (t, rms, sigma)
         assert rms == pytest.approx(predicted, rel=0.10), (t, rms, predicted)
+    # and the consistency verdict (alpha = 1 %, each test on its own runs) passes it
+    tests = check.from_result(res, [aid], 0.01)
+    assert consistency.verdict(tests, 0.01)["pass"], [t.as_dict() for t in tests if not t.passed]
 
 
 def test_the_position_error_after_a_1_h_gnss_outage_that_follows_6_h_of_aiding():

@@ -122,6 +122,13 @@ def coverage_test(e, P, c, level, phase):
     return Test(phase, f"coverage {c:g} sigma", inside / n, float(low) / n, float(high) / n, p, len(e))
 
 
+def epoch_band(dof, runs, level=0.01):
+    """(low, high): the two-sided band of a mean over ``runs`` runs of chi^2(dof) values at
+    one epoch (an ANEES or ANIS time series drawn for the eye; the verdict is ``verdict``'s)."""
+    d = stats.chi2(dof * runs)
+    return float(d.ppf(level / 2) / runs), float(d.isf(level / 2) / runs)
+
+
 def verdict(tests, alpha):
     """{"pass", "alpha", "tests"}: the study passes when every test passes at its Sidak level."""
     return {"pass": all(t.passed for t in tests), "alpha": alpha,

@@ -7,7 +7,8 @@
 * ``row_figure``: a Table 4 row's radial error: covariance bound, Monte-Carlo envelope and
   a few runs;
 * ``aided_figure``: an aided study's north and east errors: Monte-Carlo RMS, the filter's own
-  sigma and the closed-loop covariance's, the outages shaded.
+  sigma and the closed-loop covariance's, the outages shaded;
+* ``consistency_figure``: its ANEES and each aid's ANIS against their per-epoch bands.
 
 Every file is written to a temporary name and renamed.
 """
@@ -110,4 +111,27 @@ def aided_figure(path, title, cres, mc, availability):
     axes[0].set_title(title, fontsize=10)
     axes[0].legend(fontsize=8, loc="upper left")
     axes[1].set(xlabel="time after alignment [h]")
+    _save(fig, path)
+
+
+def consistency_figure(path, title, mc, bands, availability):
+    """mc (``MonteCarloResult``), bands (series -> (low, high, dof), ``study.consistency_bands``),
+    availability as for ``aided_figure``: one panel per series, its mean over runs, the band."""
+    plt = _plt()
+    fig, axes = plt.subplots(len(bands), 1, figsize=(9, 2.6 * len(bands) + 0.6), sharex=True,
+                             squeeze=False)
+    t = mc.t / 3600.0
+    for ax, (name, (lo, hi, dof)) in zip(axes[:, 0], bands.items()):
+        for k, (aid, up) in enumerate(availability.items()):
+            ax.fill_between(t, 0, 1, where=up < 0.5, transform=ax.get_xaxis_transform(),
+                            color=f"C{k + 3}", alpha=0.15, step="mid",
+                            label=f"{aid} outage" if (up < 0.5).any() else None)
+        ax.plot(t, mc.envelope(name, "mean"), "C0", lw=1.0, label=f"mean over {mc.n} runs")
+        ax.axhline(dof, color="k", lw=0.8, ls=":", label=f"expected ({dof})")
+        ax.axhspan(lo, hi, color="C2", alpha=0.15, label="99 % band per epoch")
+        ax.set(ylabel=name.replace("nees_", "ANEES ").replace("nis_", "ANIS "))
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="upper right")
+    axes[0, 0].set_title(title, fontsize=10)
+    axes[-1, 0].set(xlabel="time after alignment [h]")
     _save(fig, path)

@@ -15,7 +15,9 @@ static).  Entities (series that share a time axis share an entity):
 * ``trms``: covariance, Monte-Carlo and (where it applies) closed-form index, against T;
 * ``alignment/phi_<axis>``: the shown runs' attitude errors during fine alignment with the
   filter's +-1 sigma;
-* aided scenarios: ``errors/<north|east>/filter`` (the filter's own +-1 sigma, RMS over
+* aided scenarios: ``consistency/<series>`` (the ANEES of the judged navigation errors and
+  each aid's ANIS, mean over runs, with its per-epoch 99 % chi-square band),
+  ``errors/<north|east>/filter`` (the filter's own +-1 sigma, RMS over
   runs, beside the covariance's), ``innovations/<row>`` (the shown runs' innovations of each
   aid's rows, with +-RMS over runs; gaps where the aid gave nothing), ``aiding/<aid>`` (1
   where the aid measures, 0 in its outages), and the outages' starts and ends in ``phase``.
@@ -44,7 +46,7 @@ def _series(rec, rr, entity, t, columns, names):
                     columns=rr.Scalars.columns(scalars=np.column_stack(columns)), recording=rec)
 
 
-def blueprint(t_end, t_align, innovations=(), aids=()):
+def blueprint(t_end, t_align, aided_panels=()):
     """Default layout; plots span the whole run (the alignment plots its phase), not a window
     around the time cursor."""
     import rerun.blueprint as rrb
@@ -64,9 +66,8 @@ def blueprint(t_end, t_align, innovations=(), aids=()):
             rrb.Vertical(rrb.MapView(origin="map", name="track"),
                          plot("trms", "TRMS")),
             rrb.Vertical(*[plot(f"errors/{q}", f"{q} error") for q in ("north", "east", "radial")]),
-            rrb.Tabs(*([rrb.Vertical(*[plot(f"innovations/{n}", f"innovation {n}") for n in innovations],
-                                     *[plot(f"aiding/{a}", f"{a} available") for a in aids],
-                                     name="aiding")] if innovations else []),  # first: the aided study's own
+            rrb.Tabs(*([rrb.Vertical(*[plot(origin, title) for origin, title in aided_panels],
+                                     name="aiding")] if aided_panels else []),  # first: the aided study's own
                      rrb.Vertical(*[plot(f"alignment/phi_{a}", f"alignment phi_{a}", 0.0, t_align)
                                     for a in "NED"],
                                   name="alignment"),
@@ -81,13 +82,14 @@ def blueprint(t_end, t_align, innovations=(), aids=()):
         rrb.BlueprintPanel(state="collapsed"), rrb.SelectionPanel(state="collapsed"))
 
 
-def write(path, sc, summary, mc, cres, seq=None, trms=None, shown=5, availability=None):
+def write(path, sc, summary, mc, cres, seq=None, trms=None, shown=5, availability=None, bands=None):
     """Write the recording of a study to ``path``; it draws what it is handed.
 
     mc: the summarised Monte-Carlo (``montecarlo.MonteCarloResult``) or None;
     cres: the covariance result of the navigation phase; seq: the alignment's filter sequence;
     trms: name -> TRMS curve [m] on ``cres.t`` (``runs.study.trms_curves``; default: the
-    covariance's alone); availability: aid -> (n,) 1/0 on ``mc.t`` (``runs.study.aid_availability``).
+    covariance's alone); availability: aid -> (n,) 1/0 on ``mc.t`` (``runs.study.aid_availability``);
+    bands: series -> (low, high, dof) of the ANEES / ANIS (``runs.study.consistency_bands``).
     Rerun runs in strict mode, so a call the installed rerun-sdk does not accept raises
     instead of leaving a recording with parts missing; on any failure the temporary file is
     removed and nothing is written at ``path``.  Returns the path.
@@ -122,15 +124,16 @@ def write(path, sc, summary, mc, cres, seq=None, trms=None, shown=5, availabilit
             rr.send_columns("phase", indexes=[rr.TimeColumn(TIMELINE, duration=np.asarray(times)[order])],
                             columns=rr.TextLog.columns(text=[texts[i] for i in order]), recording=rec)
             _covariance(rec, rr, cres, t0)
-            innovations = ()
+            panels = ()
             if mc is not None:
                 _monte_carlo(rec, rr, sc, mc, t0, shown)
-                innovations = _aided(rec, rr, mc, t0, shown, availability or {})
+                panels = _aided(rec, rr, mc, t0, shown, availability or {})
+                if bands:
+                    panels = _consistency(rec, rr, mc, t0, bands) + panels
             _trms(rec, rr, cres.t, trms)
             if seq is not None:
                 _alignment(rec, rr, seq, mc, shown)
-            rec.send_blueprint(blueprint(t0 + sc.navigate_s, t0, innovations,
-                                         tuple(availability or ())))
+            rec.send_blueprint(blueprint(t0 + sc.navigate_s, t0, panels))
             rec.flush()
         finally:  # the file is complete (or abandoned) before it is renamed (or removed)
             with contextlib.suppress(Exception):
@@ -193,7 +196,7 @@ def _monte_carlo(rec, rr, sc, mc, t0, shown):
 
 def _aided(rec, rr, mc, t0, shown, availability):
     """The filter's sigma beside the errors, the innovations, the aids' availability; returns
-    the innovation rows drawn."""
+    their panels, (origin, title) each."""
     t = mc.t + t0
     names = sorted({s for s in mc.envelopes["series"].unique()})
     for q in ("north", "east"):
@@ -211,7 +214,19 @@ def _aided(rec, rr, mc, t0, shown, availability):
                 ["+RMS over runs", "-RMS over runs"])
     for name, up in availability.items():
         _series(rec, rr, f"aiding/{name}", t, [up], [f"{name} measuring (1) / outage (0)"])
-    return tuple(rows)
+    return tuple((f"innovations/{n}", f"innovation {n}") for n in rows) + tuple(
+        (f"aiding/{a}", f"{a} available") for a in availability)
+
+
+def _consistency(rec, rr, mc, t0, bands):
+    """``consistency/<series>``: the ANEES / ANIS (mean over runs) with its per-epoch band."""
+    t = mc.t + t0
+    for name, (lo, hi, dof) in bands.items():
+        x = mc.envelope(name, "mean")
+        _series(rec, rr, f"consistency/{name}", t, [x, 0 * x + lo, 0 * x + hi],
+                [f"mean over {mc.n} runs (dof {dof})", "99 % band, low", "99 % band, high"])
+    return tuple((f"consistency/{n}", n.replace("nees_", "ANEES ").replace("nis_", "ANIS "))
+                 for n in bands)
 
 
 def _trms(rec, rr, t, curves):

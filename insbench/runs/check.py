@@ -103,7 +103,7 @@ def study_tests(e, P, nis, nun, t, available, aids, alpha):
             out.append(consistency.coverage_test(e[g, j], P[g, j], COVERAGE_SIGMA, level, phase))
         elif statistic.startswith("NIS"):
             a = list(aids).index(aid)
-            out.append(consistency.mean_chi2_test(nis[g, j, a], _dof(aid), level, phase, statistic))
+            out.append(consistency.mean_chi2_test(nis[g, j, a], dof(aid), level, phase, statistic))
         else:
             a = list(aids).index(aid)
             out.append(consistency.correlation_test(nun[g, j - 1, a], nun[g, j, a], level, phase,
@@ -112,7 +112,7 @@ def study_tests(e, P, nis, nun, t, available, aids, alpha):
     return out
 
 
-def _dof(aid):
+def dof(aid):
     """Rows of an aid's measurement (its NIS's degrees of freedom)."""
     return {"gnss": 3, "speed_log": 1, "dvl": 3}[aid]
 

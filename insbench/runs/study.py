@@ -152,16 +152,20 @@ def _record(sc, out, summary, res, cres, seq):
     from insbench.outputs import recording
 
     availability = None if res is None else aid_availability(sc, res.t)
+    bands = None if availability is None else consistency_bands(sc, res.n)
 
     def write():
         path = recording.write(out / "recording.rrd", sc, summary, res, cres, seq,
-                               trms_curves(sc, cres, res), availability=availability)
+                               trms_curves(sc, cres, res), availability=availability, bands=bands)
         summary["outputs"]["recording"] = str(path)
         if availability is not None:
             from insbench.outputs import figures
             figures.aided_figure(out / "aided.png", f"{sc.name} ({sc.filter_name}): horizontal "
                                  f"errors, aided navigation", cres, res, availability)
+            figures.consistency_figure(out / "consistency.png", f"{sc.name} ({sc.filter_name}): "
+                                       f"ANEES and ANIS over {res.n} runs", res, bands, availability)
             summary["outputs"]["figure"] = str(out / "aided.png")
+            summary["outputs"]["consistency_figure"] = str(out / "consistency.png")
         _write_summary(out, summary)
     _finishing("recording", out, f"insbench record {out}", write)
 
@@ -174,6 +178,18 @@ def aid_availability(sc: Scenario, t):
     t_nav = sc.alignment.duration_h * u.HOUR
     return {name: (~sec.to_spec(t_nav).outages.inside(np.asarray(t) + t_nav)).astype(float)
             for name, sec in sc.aiding.present().items()}
+
+
+def consistency_bands(sc: Scenario, runs):
+    """{series: (low, high, dof)}: the per-epoch 99 % bands of the ANEES of the judged
+    navigation errors and each aid's ANIS over ``runs`` runs (``consistency.epoch_band``)."""
+    from insbench.analysis import consistency
+    from insbench.estimation import errormodel
+    from insbench.runs.check import dof
+    out = {"nees_navigation": consistency.epoch_band(len(errormodel.JUDGED), runs) + (len(errormodel.JUDGED),)}
+    for name in sc.aiding.present():
+        out[f"nis_{name}"] = consistency.epoch_band(dof(name), runs) + (dof(name),)
+    return out
 
 
 def cluster_for(sc: Scenario, cluster="processes"):

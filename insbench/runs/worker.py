@@ -10,10 +10,10 @@ from pathlib import Path
 import numpy as np
 
 from insbench import earth, units as u
-from insbench.analysis import metrics
+from insbench.analysis import consistency, metrics
 from insbench.estimation import errormodel, measurements
 from insbench.ins import strapdown
-from insbench.runs import filter_choice, run as run_mod, storage
+from insbench.runs import check, filter_choice, run as run_mod, storage
 from insbench.runs.seeding import aid_stream, DVL_STREAM, GNSS_STREAM, run_streams, SPEED_LOG_STREAM
 from insbench.scenario import Scenario
 from insbench.sensors import aids, imu_errors
@@ -61,6 +61,12 @@ def run_batch(scenario_json, run_ids, threads=1, chunk_s=600.0):
             hist[f"nis_{name}"] = res.nav_nis[..., a]
             hist[f"nun_{name}"] = res.nav_nun[..., a]
         hist["P_judged"] = res.nav_P
+        lat, h = res.truth[:, trajectory.LAT], res.truth[:, trajectory.H]
+        e_j = np.stack([hist["north"], hist["east"], hist["v_N"], hist["v_E"], phi[..., 0],
+                        phi[..., 1], phi[..., 2]], axis=-1)
+        P_m = check.metres(res.nav_P, lat, h)
+        hist["nees_navigation"] = consistency.nees(e_j.reshape(-1, e_j.shape[-1]),
+                                                   P_m.reshape((-1,) + P_m.shape[-2:])).reshape(e_j.shape[:2])
     hist["lat"], hist["lon"] = res.nav[..., strapdown.O_LAT], res.nav[..., strapdown.O_LON]
     out = {k: np.ascontiguousarray(v[:, ::every]) for k, v in hist.items()}
     out["t"] = res.truth[::every, trajectory.T] - config.duration
@@ -83,14 +89,16 @@ def aided_series(sc: Scenario):
     (``FILTER_SERIES``), each aid's innovation at the records, ``nu_<row>`` (units of the
     aid's z: m, m/s; NaN where the aid gave nothing), and per aid its NIS ``nis_<aid>`` and
     first innovation row over sqrt(S) ``nun_<aid>``, in the order of ``schema.AIDS``.  (The
-    batch files also hold ``P_judged``, the filter's covariance of ``errormodel.JUDGED``.)"""
+    batch files also hold ``P_judged``, the filter's covariance of ``errormodel.JUDGED``), and
+    ``nees_navigation``: each run's NEES of those errors at each record."""
     if sc.aiding is None:
         return ()
     kinds = {"gnss": measurements.GNSS_POSITION, "speed_log": measurements.SPEED_LOG,
              "dvl": measurements.DVL_VELOCITY}
     return (FILTER_SERIES + tuple(f"nu_{n}" for name in sc.aiding.present()
                                   for n in measurements.KIND_NAMES[kinds[name]])
-            + tuple(f"{s}_{name}" for s in ("nis", "nun") for name in sc.aiding.present()))
+            + tuple(f"{s}_{name}" for s in ("nis", "nun") for name in sc.aiding.present())
+            + ("nees_navigation",))
 
 
 #: per aid of the scenario: its random stream, its simulator and its measurement model
