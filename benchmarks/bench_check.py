@@ -12,7 +12,6 @@ scalars), best of 5.  ``check_overhead`` = check_s / study_s (target < 0.01).
 from pathlib import Path
 import sys
 import tempfile
-import time
 
 from _common import emit, timed
 
