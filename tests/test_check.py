@@ -10,6 +10,8 @@ the measurement noise x4, or the accelerometer bias left out of the filter's mod
 least 95 % of 40 studies fail.
 """
 
+from types import SimpleNamespace
+
 import pytest
 from scipy import stats
 
@@ -37,8 +39,11 @@ def _fails(studies, seed, tuning=filters.Tuning(), states=None):
         for s in range(n):
             sl = slice(s * RUNS, (s + 1) * RUNS)
             sub = type(res)(truth=res.truth, nav=res.nav[sl], seq=res.seq, align=res.align,
-                            nav_nis=res.nav_nis[sl], nav_nun=res.nav_nun[sl], nav_P=res.nav_P[sl])
-            tests = check.from_result(sub, ["gnss"], ALPHA)
+                            nav_nis=res.nav_nis[sl], nav_nun=res.nav_nun[sl], nav_P=res.nav_P[sl],
+                            nav_x=res.nav_x[sl], nav_comp=res.nav_comp[sl],
+                            judged_blocks=res.judged_blocks)
+            errors = SimpleNamespace(b_g=res.imu_errors.b_g[sl], b_a=res.imu_errors.b_a[sl])
+            tests = check.from_result(sub, ["gnss"], ALPHA, errors)
             fails += not consistency.verdict(tests, ALPHA)["pass"]
     return fails, tests
 

@@ -271,7 +271,11 @@ def test_compiled_aided_navigation_is_the_filter_driven_through_the_interface():
     np.testing.assert_allclose(nu, out[1].nav_innovation, rtol=0, atol=1e-9)
     # and what the consistency checks read: P of the judged states, each aid's NIS and
     # normalised innovation (the driven path takes S from the filter's own P)
-    k = len(errormodel.JUDGED)
+    k = len(out[0].judged)
+    assert out[0].judged_blocks == ("b_g", "b_a") and k == 13
+    np.testing.assert_allclose(out[0].nav_x, out[1].nav_x, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(out[0].nav_comp, out[1].nav_comp, rtol=1e-9, atol=1e-15)
+    assert np.any(out[0].nav_comp != 0)  # the biases are fed back: the compensation moves
     Pc, Pd = (o.nav_P.reshape(o.nav_P.shape[:2] + (k, k)) for o in out)
     d = np.sqrt(np.einsum("rmii->rmi", Pd))
     scale = d[..., :, None] * d[..., None, :]  # as correlations: entries near cancellation too

@@ -72,6 +72,15 @@ POS, VEL, ATT = slice(0, 3), slice(3, 6), slice(6, 9)
 #: position and velocity and the attitude (the vertical channel is held or damped to a
 #: reference, not estimated), in this order
 JUDGED = (DLAT, DLON, DVN, DVE, PHIN, PHIE, PHID)
+#: the sensor blocks judged beside them, where a filter estimates them: the constant biases
+JUDGED_BLOCKS = ("b_g", "b_a")
+
+
+def judged_states(layout):
+    """(k,) int: the states of ``layout`` a consistency check judges, ``JUDGED`` then the
+    slots of the ``JUDGED_BLOCKS`` it has."""
+    extra = [i for b in JUDGED_BLOCKS if b in layout for i in range(layout[b].start, layout[b].stop)]
+    return np.array(list(JUDGED) + extra, dtype=np.int64)
 
 #: sensor blocks in state order: name -> (size, attribute of SensorSpec, triad)
 SENSOR_BLOCKS = (

@@ -27,6 +27,8 @@ from insbench.estimation import errormodel
 RECOVERY_S = 600.0  #: [s] after an outage's end, the recovery test's epoch
 MAX_OUTAGES = 2  #: outages judged (the first ones): each adds tests, and each test its runs
 COVERAGE_SIGMA = 2.0
+#: the NEES test's name: of the navigation errors alone, or with the bias states the filter has
+NEES_NAME = {False: "NEES navigation", True: "NEES navigation+biases"}
 
 
 def _epochs(t, available):
@@ -69,9 +71,9 @@ def plan(t, available, aids):
 
 
 def metres(P_judged, lat, h):
-    """(N, m, 7, 7): the filter's covariance of the judged errors (rad for dlat, dlon) in
-    metres, at the true latitude lat (m,) and height h."""
-    k = len(errormodel.JUDGED)
+    """(N, m, k, k): the filter's covariance of the judged states (the first two dlat, dlon
+    [rad]) with those two in metres, at the true latitude lat (m,) and height h."""
+    k = int(round(np.sqrt(P_judged.shape[-1])))
     P = np.asarray(P_judged).reshape(P_judged.shape[:2] + (k, k))
     R_N, R_E = earth.radii(lat)
     d = np.ones((len(lat), k))
@@ -79,11 +81,35 @@ def metres(P_judged, lat, h):
     return P * d[None, :, :, None] * d[None, :, None, :]
 
 
+def estimation_errors(nav_errors, x_hat, comp, b_g, b_a, blocks):
+    """(N, m, k): the filter's estimate minus the truth of the judged states.
+
+    nav_errors (N, m, 7): the INS's errors of ``errormodel.JUDGED`` [m, m, m/s, m/s, rad x 3]
+    (the true navigation error state; after feedback the filter's estimate of it is x_hat's
+    first 7, about zero); x_hat (N, m, k) the estimate, its first two in rad (scaled to
+    metres here at the INS's radius, which differs from the truth's by 1e-6); comp (N, m, 6)
+    the IMU compensation [gyro, accel]; b_g, b_a (N, 3) the drawn biases; blocks: the bias
+    blocks judged, in order.  The true bias state is the bias left after compensation,
+    b - comp.
+    """
+    k = x_hat.shape[-1]
+    e = np.empty(x_hat.shape)
+    R = earth.A  # x_hat's position part is zero after feedback; its scale hardly matters
+    e[..., :2] = x_hat[..., :2] * R - nav_errors[..., :2]
+    e[..., 2:7] = x_hat[..., 2:7] - nav_errors[..., 2:]
+    for i, name in enumerate(blocks):
+        s, true = (0, b_g) if name == "b_g" else (1, b_a)
+        sl = slice(7 + 3 * i, 10 + 3 * i)
+        e[..., sl] = x_hat[..., sl] - (true[:, None, :] - comp[..., 3 * s:3 * s + 3])
+    assert k == 7 + 3 * len(blocks)
+    return e
+
+
 def study_tests(e, P, nis, nun, t, available, aids, alpha):
     """The verdict's tests of one study.
 
-    e (N, m, 7): the judged errors [m, m, m/s, m/s, rad, rad, rad] at the records t (m,)
-    [s]; P (N, m, 7, 7) the filter's covariance of them (``metres``); nis, nun (N, m, A) per
+    e (N, m, k): the estimation errors of the judged states (``estimation_errors``) at the
+    records t (m,) [s]; P (N, m, k, k) the filter's covariance of them (``metres``); nis, nun (N, m, A) per
     aid its NIS and normalised first innovation (NaN where it gave nothing); available
     (A, m) bool; aids: the A names; alpha: the study's false-alarm rate.  Returns the list
     of ``consistency.Test``.
@@ -94,11 +120,10 @@ def study_tests(e, P, nis, nun, t, available, aids, alpha):
     except ValueError as err:
         raise TooFewRuns(str(err)) from None
     level = consistency.sidak(alpha, len(todo))
-    k = e.shape[2]
     out = []
     for (phase, statistic, j, aid), g in zip(todo, groups):
         if statistic == "NEES":
-            out.append(consistency.anees_test(e[g, j], P[g, j], level, phase, "NEES navigation"))
+            out.append(consistency.anees_test(e[g, j], P[g, j], level, phase, NEES_NAME[e.shape[2] > 7]))
         elif statistic.startswith("coverage"):
             out.append(consistency.coverage_test(e[g, j], P[g, j], COVERAGE_SIGMA, level, phase))
         elif statistic.startswith("NIS"):
@@ -108,7 +133,6 @@ def study_tests(e, P, nis, nun, t, available, aids, alpha):
             a = list(aids).index(aid)
             out.append(consistency.correlation_test(nun[g, j - 1, a], nun[g, j, a], level, phase,
                                                     statistic))
-    assert k == len(errormodel.JUDGED)
     return out
 
 
@@ -122,18 +146,27 @@ def _judged_errors(north, east, v_N, v_E, phi):
     return np.stack([north, east, v_N, v_E, phi[..., 0], phi[..., 1], phi[..., 2]], axis=-1)
 
 
-def from_result(res, aids, alpha):
-    """The tests of a ``runs.run.RunResult`` of an aided batch (its runs one study)."""
+def from_result(res, aids, alpha, errors="batch"):
+    """The tests of a ``runs.run.RunResult`` of an aided batch (its runs one study); errors:
+    the runs' drawn biases (an object with b_g, b_a (N, 3)) to judge the bias states too,
+    "batch" for the result's own (``res.imu_errors``), None for the navigation errors alone."""
+    if isinstance(errors, str):
+        errors = res.imu_errors
     e = res.errors()
     lat, h = res.truth[:, 1], res.truth[:, 3]
+    nav = _judged_errors(e["north"], e["east"], e["v_N"], e["v_E"], e["phi"])
+    k = 7 if errors is None else res.nav_x.shape[-1]
+    est = estimation_errors(nav, res.nav_x[..., :k], res.nav_comp, None if errors is None else errors.b_g,
+                            None if errors is None else errors.b_a,
+                            () if errors is None else res.judged_blocks)
+    P = metres(res.nav_P, lat, h)[..., :k, :k]
     nis = res.nav_nis
-    return study_tests(_judged_errors(e["north"], e["east"], e["v_N"], e["v_E"], e["phi"]),
-                       metres(res.nav_P, lat, h), nis, res.nav_nun, res.truth[:, 0] - res.truth[0, 0],
+    return study_tests(est, P, nis, res.nav_nun, res.truth[:, 0] - res.truth[0, 0],
                        np.isfinite(nis[0]).T, aids, alpha)
 
 
 def from_results_dir(sc, out, alpha):
-    """The tests of a finished study in ``out`` (its batch files)."""
+    """The tests of a finished study in ``out`` (its batch files), the bias states included."""
     from pathlib import Path
     from insbench.runs import storage
     found = storage.select(storage.scan(Path(out), sc.run_identity()), sc.analysis.runs)[0]
@@ -142,13 +175,15 @@ def from_results_dir(sc, out, alpha):
         return np.concatenate([np.array(storage.mapped(p, key)[:len(ids)]) for p, ids in found])
     aids = list(sc.aiding.present())
     phi = np.stack([read(f"phi_{a}") for a in "NED"], axis=-1)
-    e = _judged_errors(read("north"), read("east"), read("v_N"), read("v_E"), phi)
+    nav = _judged_errors(read("north"), read("east"), read("v_N"), read("v_E"), phi)
+    blocks = tuple(errormodel.JUDGED_BLOCKS[i] for i in np.array(storage.mapped(found[0][0], "judged_blocks")))
+    est = estimation_errors(nav, read("x_judged"), read("comp"), read("b_g"), read("b_a"), blocks)
     t = np.array(storage.mapped(found[0][0], "t"))
     lat = np.array(storage.mapped(found[0][0], "truth_lat"))
     nis = np.stack([read(f"nis_{a}") for a in aids], axis=-1)
     nun = np.stack([read(f"nun_{a}") for a in aids], axis=-1)
-    return study_tests(e, metres(read("P_judged"), lat, sc.site.height_m),
-                       nis, nun, t, np.isfinite(nis[0]).T, aids, alpha)
+    return study_tests(est, metres(read("P_judged"), lat, sc.site.height_m), nis, nun, t,
+                       np.isfinite(nis[0]).T, aids, alpha)
 
 
 def check(sc, out, alpha, workers=None, cluster="processes", progress=True, force=False):

@@ -58,12 +58,20 @@ class RunResult:
     #: epoch; NaN where the aid gave nothing), named by ``innovation_names`` (k,)
     nav_innovation: np.ndarray = None
     innovation_names: tuple = ()
-    #: aided navigation, for the consistency checks: the filter's covariance of the
-    #: ``errormodel.JUDGED`` states (runs, m, k * k) at the records, and per aid (in the
+    #: aided navigation, for the consistency checks: the filter's covariance of the judged
+    #: states (``judged``; runs, m, k * k) at the records, and per aid (in the
     #: order of the models) its NIS and its first innovation row over sqrt(S) (runs, m, n_aids)
     nav_P: np.ndarray = None
     nav_nis: np.ndarray = None
     nav_nun: np.ndarray = None
+    #: the judged states (``errormodel.judged_states`` of the filter's layout), the filter's
+    #: estimate of them (runs, m, k) and the IMU compensation [gyro, accel] (runs, m, 6) at
+    #: the records: with the drawn sensor errors, the estimation error of the bias states
+    judged: np.ndarray = None
+    judged_blocks: tuple = ()  #: the ``errormodel.JUDGED_BLOCKS`` among them, in order
+    imu_errors: ImuErrors = None  #: aided navigation: the batch's drawn IMU errors
+    nav_x: np.ndarray = None
+    nav_comp: np.ndarray = None
 
     def errors(self):
         return pipeline.nav_errors(self.truth, self.nav)
@@ -398,9 +406,12 @@ def _aided(trajectory, layout, spec, timing, vertical, batch, ts, run_filters, r
     fb_mask = np.asarray(seq.fed_back, dtype=bool)
     fb = np.array([seq.layout_f[b].start if b in seq.layout_f and fb_mask[seq.layout_f[b].start]
                    else -1 for b in COMPENSATED])
-    n_nu, n_aids, kj = sum(m.size for m in run_models[0]), len(run_models[0]), len(errormodel.JUDGED)
-    judged = np.array(errormodel.JUDGED, dtype=np.int64)
+    n_nu, n_aids = sum(m.size for m in run_models[0]), len(run_models[0])
+    judged = errormodel.judged_states(seq.layout_f)
+    kj = len(judged)
     P0s = np.array([(f[1] if compiled else f.filt.P)[np.ix_(judged, judged)].ravel() for f in run_filters])
+    x0s = np.array([(f[0] if compiled else f.filt.x)[judged] for f in run_filters])
+    xjs, comps = [x0s[:, None]], [batch.compensation.reshape(runs, 1, 6).copy()]
     truths, navs, variances, innovations = [truth_end], [nav_end], [var0], [np.full((runs, 1, n_nu), np.nan)]
     Ps, nises, nuns = [P0s[:, None]], [np.full((runs, 1, n_aids), np.nan)], [np.full((runs, 1, n_aids), np.nan)]
     for k, kin, Phi, Qd, index in covariance.steps(
@@ -415,6 +426,8 @@ def _aided(trajectory, layout, spec, timing, vertical, batch, ts, run_filters, r
         var = np.empty((runs, len(truth), errormodel.N_NAV))
         nu = np.empty((runs, len(truth), n_nu))
         P_rec = np.empty((runs, len(truth), kj * kj))
+        xj = np.empty((runs, len(truth), kj))
+        cp = np.empty((runs, len(truth), 6))
         nis = np.empty((runs, len(truth), n_aids))
         nun = np.empty((runs, len(truth), n_aids))
 
@@ -427,11 +440,12 @@ def _aided(trajectory, layout, spec, timing, vertical, batch, ts, run_filters, r
                               *batch._kargs[r], batch.err_state[r], batch.rngs[r],
                               batch.compensation[r], Phi_c, Qd_c, index, xf, Pf, fb_mask, fb,
                               *_compiled_aids(run_models[r], t_up, tuning), judged, *batch.vert,
-                              nav[r], var[r], nu[r], P_rec[r], nis[r], nun[r])
+                              nav[r], var[r], nu[r], P_rec[r], nis[r], nun[r], xj[r], cp[r])
         else:
             def one(r):
                 _navigate_driven(run_filters[r], run_models[r], Phi_f, Qd_f, index, t_up, step,
-                                 dtheta, dv, nav[r], var[r], nu[r], P_rec[r], nis[r], nun[r])
+                                 dtheta, dv, nav[r], var[r], nu[r], P_rec[r], nis[r], nun[r], judged,
+                                 xj[r], cp[r])
         with ThreadPoolExecutor(max_workers=workers) as pool:
             list(pool.map(one, range(runs)))
         _check_finite(nav, truth[:, truth_cols.T], labels, "navigation")
@@ -440,18 +454,23 @@ def _aided(trajectory, layout, spec, timing, vertical, batch, ts, run_filters, r
         variances.append(var)
         innovations.append(nu)
         Ps.append(P_rec)
+        xjs.append(xj)
+        comps.append(cp)
         nises.append(nis)
         nuns.append(nun)
     return RunResult(truth=np.concatenate(truths), nav=np.concatenate(navs, axis=1), seq=seq,
+                     imu_errors=batch.errors,
                      align=rec, nav_var=np.concatenate(variances, axis=1),
                      nav_innovation=np.concatenate(innovations, axis=1),
                      innovation_names=measurements.innovation_names(run_models[0]),
                      nav_P=np.concatenate(Ps, axis=1), nav_nis=np.concatenate(nises, axis=1),
-                     nav_nun=np.concatenate(nuns, axis=1))
+                     nav_nun=np.concatenate(nuns, axis=1), judged=judged,
+                     judged_blocks=tuple(b for b in errormodel.JUDGED_BLOCKS if b in seq.layout_f),
+                     nav_x=np.concatenate(xjs, axis=1), nav_comp=np.concatenate(comps, axis=1))
 
 
 def _navigate_driven(drv, models, Phi_f, Qd_f, index, t_up, step, dtheta, dv, nav_out, var_out,
-                     nu_out, P_out, nis_out, nun_out):
+                     nu_out, P_out, nis_out, nun_out, judged, x_out, comp_out):
     """Run r's aided navigation over one chunk of updates (see ``_aided``)."""
     batch, r = drv.batch, drv.r
     x = batch.x[r]
@@ -478,7 +497,9 @@ def _navigate_driven(drv, models, Phi_f, Qd_f, index, t_up, step, dtheta, dv, na
             nav_out[o] = _record(x[None], nav_out[o, strapdown.O_T])[0]
             P = drv.filt.P
             var_out[o] = np.diag(P)[:errormodel.N_NAV]
-            P_out[o] = P[np.ix_(errormodel.JUDGED, errormodel.JUDGED)].ravel()
+            P_out[o] = P[np.ix_(judged, judged)].ravel()
+            x_out[o] = drv.filt.x[judged]
+            comp_out[o] = batch.compensation[r].ravel()
             nu_out[o] = nis_out[o] = nun_out[o] = np.nan
             if nu is not None:
                 used = np.concatenate([np.arange(cols[a], cols[a + 1])
@@ -498,7 +519,7 @@ def _navigate_driven(drv, models, Phi_f, Qd_f, index, t_up, step, dtheta, dv, na
 def _aided_kernel(x, dtheta, dv, dt, step, out_every, K_err, b_err, coef, err_state, rng, comp,
                   Phi, Qd, index, xf, Pf, fb_mask, fb, kinds, rows, values, offsets, levers, rdiag,
                   cols, judged, vert_mode, h_ref, tau_v, nav_out, var_out, nu_out, P_out, nis_out,
-                  nun_out):
+                  nun_out, x_out, comp_out):
     """Run r's aided navigation over one chunk of updates on the compiled path: the same
     steps as ``_navigate_driven`` with ``ErrorStateKF``'s arithmetic (``filters.kf_predict``,
     ``filters.kf_update``) on the run's own x and P, and the recorded aids' models
@@ -509,7 +530,8 @@ def _aided_kernel(x, dtheta, dv, dt, step, out_every, K_err, b_err, coef, err_st
     the bias blocks at fb into ``comp``; every fed-back state reset), record after the
     feedback at the output interval (state, the filter's nine navigation variances, and each
     aid's innovation of this epoch at its columns cols[a] of nu_out, NaN where it had none;
-    the filter's covariance of the ``judged`` states, P_out (n_rec, k * k); per aid its NIS
+    the filter's covariance of the ``judged`` states, P_out (n_rec, k * k), its estimate of
+    them, x_out (n_rec, k), and the compensation, comp_out (n_rec, 6); per aid its NIS
     nu_a^T S_aa^-1 nu_a and its first row normalised, nu / sqrt(S), nis_out and nun_out
     (n_rec, n_aids))."""
     n_f = xf.shape[0]
@@ -583,8 +605,12 @@ def _aided_kernel(x, dtheta, dv, dt, step, out_every, K_err, b_err, coef, err_st
             nis_out[o] = nis
             nun_out[o] = nun
             for a in range(kj):
+                x_out[o, a] = xf[judged[a]]
                 for b in range(kj):
                     P_out[o, a * kj + b] = Pf[judged[a], judged[b]]
+            for s in range(2):
+                for i in range(3):
+                    comp_out[o, 3 * s + i] = comp[s, i]
             o += 1
 
 

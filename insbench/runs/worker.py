@@ -61,10 +61,11 @@ def run_batch(scenario_json, run_ids, threads=1, chunk_s=600.0):
             hist[f"nis_{name}"] = res.nav_nis[..., a]
             hist[f"nun_{name}"] = res.nav_nun[..., a]
         hist["P_judged"] = res.nav_P
+        hist["x_judged"], hist["comp"] = res.nav_x, res.nav_comp
         lat, h = res.truth[:, trajectory.LAT], res.truth[:, trajectory.H]
         e_j = np.stack([hist["north"], hist["east"], hist["v_N"], hist["v_E"], phi[..., 0],
                         phi[..., 1], phi[..., 2]], axis=-1)
-        P_m = check.metres(res.nav_P, lat, h)
+        P_m = check.metres(res.nav_P, lat, h)[..., :7, :7]
         hist["nees_navigation"] = consistency.nees(e_j.reshape(-1, e_j.shape[-1]),
                                                    P_m.reshape((-1,) + P_m.shape[-2:])).reshape(e_j.shape[:2])
     hist["lat"], hist["lon"] = res.nav[..., strapdown.O_LAT], res.nav[..., strapdown.O_LON]
@@ -75,6 +76,9 @@ def run_batch(scenario_json, run_ids, threads=1, chunk_s=600.0):
     out["align_t"] = res.seq.t[ALIGN_EVERY - 1::ALIGN_EVERY]
     out["align_phi"] = np.ascontiguousarray(res.align.phi[:, ALIGN_EVERY - 1::ALIGN_EVERY])
     out["run"] = np.asarray(run_ids, dtype=np.int64)
+    if res.nav_x is not None:  # which bias blocks x_judged holds after the navigation errors
+        out["judged_blocks"] = np.array([errormodel.JUDGED_BLOCKS.index(b) for b in res.judged_blocks],
+                                        dtype=np.int64)
     out["trms"] = metrics.trms(e["north"], e["east"])
     out["final_radial"] = e["radial"][:, -1]
     out["max_radial"] = e["radial"].max(axis=1)
@@ -89,7 +93,8 @@ def aided_series(sc: Scenario):
     (``FILTER_SERIES``), each aid's innovation at the records, ``nu_<row>`` (units of the
     aid's z: m, m/s; NaN where the aid gave nothing), and per aid its NIS ``nis_<aid>`` and
     first innovation row over sqrt(S) ``nun_<aid>``, in the order of ``schema.AIDS``.  (The
-    batch files also hold ``P_judged``, the filter's covariance of ``errormodel.JUDGED``), and
+    batch files also hold ``P_judged``, ``x_judged`` and ``comp``: the filter's covariance and
+    estimate of the judged states, ``errormodel.judged_states``, and the IMU compensation), and
     ``nees_navigation``: each run's NEES of those errors at each record."""
     if sc.aiding is None:
         return ()
