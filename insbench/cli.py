@@ -369,10 +369,6 @@ def check_cmd(args):
     studies = []
     for path in args.scenarios:
         sc = _load(path, args.allow_large, args.runs, args.workers)
-        if sc.aiding is None:
-            _say(f"insbench: error: {path}: aiding: the checks judge an aided navigation filter; "
-                 f"this scenario has no aiding section")
-            return 2
         studies.append(_with_filter(sc, args.filter, f"{path}: filter.type"))
     out = []
     for sc in studies:
@@ -535,7 +531,7 @@ def main(argv=None):
     _add_mc_args(cp)
     cp.set_defaults(func=compare_cmd)
     ck = sub.add_parser("check", help="consistency verdicts (NEES, NIS, whiteness, coverage) of "
-                                      "aided studies; exit 1 if any fails")
+                                      "studies (without aids: the alignment's); exit 1 if any fails")
     ck.add_argument("scenarios", nargs="+")
     ck.add_argument("--filter", default=None, metavar="NAME",
                     help="the filter instead of each scenario's: eskf, ekf, module:Class, file.py:Class")

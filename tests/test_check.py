@@ -92,12 +92,39 @@ def test_insbench_check_through_the_command_line(tmp_path, capsys):
                      "--workers", "2"])
     text = capsys.readouterr().out
     assert code == 1 and "FAIL" in text and "NIS gnss" in text
-    for args, says in ((["check", str(root / "scenarios/table4/row1_stationary.yaml")], "no aiding"),
-                       (["check", str(path), "--alpha", "0.7"], "--alpha")):
-        with _exit2() as e:
-            e.code = cli.main(args + ["--out", str(tmp_path / "c")])
-        err = capsys.readouterr().err.strip().splitlines()
-        assert e.code == 2 and len(err) == 1 and says in err[0], err
+    with _exit2() as e:
+        e.code = cli.main(["check", str(path), "--alpha", "0.7", "--out", str(tmp_path / "c")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert e.code == 2 and len(err) == 1 and "--alpha" in err[0], err
+    with _exit2() as e:
+        e.code = cli.main(["check", str(path), "--runs", "6", "--out", str(tmp_path / "d"), "--quiet"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert e.code == 2 and len(err) == 1 and "needs at least 16 runs" in err[0], err
+
+
+def test_a_study_without_aids_is_judged_on_its_alignment(tmp_path, capsys):
+    """The check scenario without its aids: the fine alignment that models every error (gyro
+    and accelerometer biases) passes its two tests (NEES of navigation and bias errors,
+    coverage) at the end of the alignment; the same alignment with the accelerometer bias
+    left out of its filter (the paper's Table 4 alignment estimates the gyro biases only)
+    fails them: its tilt sigma ignores the -b/g the bias leaves."""
+    import json
+    import yaml
+    from pathlib import Path
+    from insbench import cli
+    root = Path(__file__).resolve().parent.parent
+    data = yaml.safe_load((root / "scenarios/aided/check_gnss_outage.yaml").read_text())
+    del data["aiding"]
+    for states, ok in ((["b_g", "b_a"], True), (["b_g"], False)):
+        data["alignment"]["filter_states"] = states
+        path = tmp_path / f"free_{len(states)}.yaml"
+        path.write_text(yaml.safe_dump(data))
+        code = cli.main(["check", str(path), "--runs", "40", "--json", "--quiet",
+                         "--out", str(tmp_path / f"o{len(states)}"), "--workers", "2"])
+        doc = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+        (study,) = doc["studies"]
+        assert [t["phase"] for t in study["tests"]] == ["alignment", "alignment"]
+        assert code == (0 if ok else 1) and study["pass"] is ok, study
 
 
 class _exit2:

@@ -18,6 +18,8 @@ An outage is an interval in which any aid is out.  The errors are in metres (pos
 m/s and rad; the filter's covariance is mapped to the same units at the true latitude.
 """
 
+import zipfile
+
 import numpy as np
 
 from insbench import earth
@@ -165,18 +167,45 @@ def from_result(res, aids, alpha, errors="batch"):
                        np.isfinite(nis[0]).T, aids, alpha)
 
 
+def alignment_tests(e, P, alpha):
+    """The tests of a study without aids: at the end of the fine alignment, the NEES of the
+    judged states and their coverage within +-2 sigma, each on its own runs.  e (N, k)
+    estimation errors, P (N, k, k)."""
+    groups = consistency.groups(len(e), 2)
+    level = consistency.sidak(alpha, 2)
+    return [consistency.anees_test(e[groups[0]], P[groups[0]], level, "alignment",
+                                   NEES_NAME[e.shape[1] > 7]),
+            consistency.coverage_test(e[groups[1]], P[groups[1]], COVERAGE_SIGMA, level, "alignment")]
+
+
 def from_results_dir(sc, out, alpha):
-    """The tests of a finished study in ``out`` (its batch files), the bias states included."""
+    """The tests of a finished study in ``out`` (its batch files), the bias states included;
+    for a study without aids, those of the fine alignment (``alignment_tests``)."""
     from pathlib import Path
     from insbench.runs import storage
     found = storage.select(storage.scan(Path(out), sc.run_identity()), sc.analysis.runs)[0]
+    if not found:
+        raise storage.OutputError(f"{out}: no finished runs to judge")
+    with zipfile.ZipFile(found[0][0]) as z:
+        if "judged_blocks.npy" not in z.namelist():
+            raise storage.OutputError(f"{out}: its runs were made by an insbench without the "
+                                      f"consistency data; judge a fresh results folder (--out)")
 
     def read(key):
         return np.concatenate([np.array(storage.mapped(p, key)[:len(ids)]) for p, ids in found])
-    aids = list(sc.aiding.present())
     phi = np.stack([read(f"phi_{a}") for a in "NED"], axis=-1)
     nav = _judged_errors(read("north"), read("east"), read("v_N"), read("v_E"), phi)
     blocks = tuple(errormodel.JUDGED_BLOCKS[i] for i in np.array(storage.mapped(found[0][0], "judged_blocks")))
+    lat0 = np.array(storage.mapped(found[0][0], "truth_lat"))[:1]
+    if sc.aiding is None:
+        try:
+            est = estimation_errors(nav[:, :1], read("align_x_judged")[:, None], read("align_comp")[:, None],
+                                    read("b_g"), read("b_a"), blocks)[:, 0]
+            P = metres(read("align_P_judged")[:, None], lat0, sc.site.height_m)[:, 0]
+            return alignment_tests(est, P, alpha)
+        except ValueError as err:
+            raise TooFewRuns(str(err)) from None
+    aids = list(sc.aiding.present())
     est = estimation_errors(nav, read("x_judged"), read("comp"), read("b_g"), read("b_a"), blocks)
     t = np.array(storage.mapped(found[0][0], "t"))
     lat = np.array(storage.mapped(found[0][0], "truth_lat"))

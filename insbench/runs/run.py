@@ -69,7 +69,12 @@ class RunResult:
     #: the records: with the drawn sensor errors, the estimation error of the bias states
     judged: np.ndarray = None
     judged_blocks: tuple = ()  #: the ``errormodel.JUDGED_BLOCKS`` among them, in order
-    imu_errors: ImuErrors = None  #: aided navigation: the batch's drawn IMU errors
+    imu_errors: ImuErrors = None  #: the batch's drawn IMU errors
+    #: the filter at the end of the fine alignment: its estimate (runs, k) and covariance
+    #: (runs, k, k) of the judged states, and the IMU compensation (runs, 6)
+    align_x: np.ndarray = None
+    align_P: np.ndarray = None
+    align_comp: np.ndarray = None
     nav_x: np.ndarray = None
     nav_comp: np.ndarray = None
 
@@ -371,11 +376,25 @@ def align_and_navigate(trajectory, spec: ImuSpec, errors: ImuErrors, imu_rngs, a
     labels = list(range(runs)) if run_ids is None else list(run_ids)
     _check_finite(np.concatenate([rec.x_minus.reshape(runs, -1), batch.x], axis=1)[:, None], truth_end[:, truth_cols.T], labels, "alignment")
     nav_end = _record(batch.x, truth_end[0, truth_cols.T])[:, None]
+    # the filter at the end of the alignment, for the consistency checks
+    judged = errormodel.judged_states(lay_f)
+    if filter_factory is None:
+        align_x = x_end[:, judged]
+        align_P = np.repeat(seq.P_f_end[np.ix_(judged, judged)][None], runs, axis=0)
+    else:
+        align_x = np.array([d.filt.x[judged] for d in run_filters])
+        align_P = np.array([d.filt.P[np.ix_(judged, judged)] for d in run_filters])
+    align_end = dict(align_x=align_x, align_P=align_P, align_comp=batch.compensation.reshape(runs, 6).copy(),
+                     judged=judged, judged_blocks=tuple(b for b in errormodel.JUDGED_BLOCKS if b in lay_f),
+                     imu_errors=batch.errors)
     ts.out_every = timing.out_every
     if run_models is not None:
-        return _aided(trajectory, layout, spec, timing, vertical, batch, ts, run_filters,
-                      run_models, seq, rec, truth_end, nav_end, navigation_interval, chunk_s,
-                      workers, labels, tuning)
+        res = _aided(trajectory, layout, spec, timing, vertical, batch, ts, run_filters,
+                     run_models, seq, rec, truth_end, nav_end, navigation_interval, chunk_s,
+                     workers, labels, tuning)
+        for key in ("align_x", "align_P", "align_comp"):
+            setattr(res, key, align_end[key])
+        return res
     # free inertial navigation
     chunks = []
     for c in pipeline.stream(batch, timing.navigate_s, chunk_s, workers, truth_stream=ts):
@@ -383,7 +402,7 @@ def align_and_navigate(trajectory, spec: ImuSpec, errors: ImuErrors, imu_rngs, a
         chunks.append(c)
     return RunResult(truth=np.concatenate([truth_end] + [c.truth for c in chunks]),
                      nav=np.concatenate([nav_end] + [c.nav for c in chunks], axis=1),
-                     seq=seq, align=rec)
+                     seq=seq, align=rec, **align_end)
 
 
 def _aided(trajectory, layout, spec, timing, vertical, batch, ts, run_filters, run_models, seq, rec,

@@ -76,9 +76,13 @@ def run_batch(scenario_json, run_ids, threads=1, chunk_s=600.0):
     out["align_t"] = res.seq.t[ALIGN_EVERY - 1::ALIGN_EVERY]
     out["align_phi"] = np.ascontiguousarray(res.align.phi[:, ALIGN_EVERY - 1::ALIGN_EVERY])
     out["run"] = np.asarray(run_ids, dtype=np.int64)
-    if res.nav_x is not None:  # which bias blocks x_judged holds after the navigation errors
-        out["judged_blocks"] = np.array([errormodel.JUDGED_BLOCKS.index(b) for b in res.judged_blocks],
-                                        dtype=np.int64)
+    # which bias blocks the judged states hold after the navigation errors, and the filter at
+    # the end of the alignment (the consistency checks')
+    out["judged_blocks"] = np.array([errormodel.JUDGED_BLOCKS.index(b) for b in res.judged_blocks],
+                                    dtype=np.int64)
+    out["align_x_judged"] = res.align_x
+    out["align_P_judged"] = res.align_P.reshape(len(run_ids), -1)
+    out["align_comp"] = res.align_comp
     out["trms"] = metrics.trms(e["north"], e["east"])
     out["final_radial"] = e["radial"][:, -1]
     out["max_radial"] = e["radial"].max(axis=1)
