@@ -24,6 +24,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import special, stats
 
+from insbench import earth
+
 
 @dataclass
 class Test:
@@ -127,6 +129,18 @@ def epoch_band(dof, runs, level=0.01):
     one epoch (an ANEES or ANIS time series drawn for the eye; the verdict is ``verdict``'s)."""
     d = stats.chi2(dof * runs)
     return float(d.ppf(level / 2) / runs), float(d.isf(level / 2) / runs)
+
+
+def to_metres(P_flat, lat, h):
+    """(N, m, k, k): a filter's covariance of the judged states (N, m, k * k), their first two
+    dlat, dlon [rad] (``errormodel.judged_states``), with those two in metres at the true
+    latitude lat (m,) [rad] and height h [m]."""
+    k = int(round(np.sqrt(P_flat.shape[-1])))
+    P = np.asarray(P_flat).reshape(P_flat.shape[:2] + (k, k))
+    R_N, R_E = earth.radii(lat)
+    d = np.ones((len(lat), k))
+    d[:, 0], d[:, 1] = R_N + h, (R_E + h) * np.cos(lat)
+    return P * d[None, :, :, None] * d[None, :, None, :]
 
 
 def verdict(tests, alpha):

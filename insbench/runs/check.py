@@ -25,6 +25,7 @@ import numpy as np
 from insbench import earth
 from insbench.analysis import consistency
 from insbench.estimation import errormodel
+from insbench.runs.worker import aid_rows
 
 RECOVERY_S = 600.0  #: [s] after an outage's end, the recovery test's epoch
 MAX_OUTAGES = 2  #: outages judged (the first ones): each adds tests, and each test its runs
@@ -72,17 +73,6 @@ def plan(t, available, aids):
     return tests
 
 
-def metres(P_judged, lat, h):
-    """(N, m, k, k): the filter's covariance of the judged states (the first two dlat, dlon
-    [rad]) with those two in metres, at the true latitude lat (m,) and height h."""
-    k = int(round(np.sqrt(P_judged.shape[-1])))
-    P = np.asarray(P_judged).reshape(P_judged.shape[:2] + (k, k))
-    R_N, R_E = earth.radii(lat)
-    d = np.ones((len(lat), k))
-    d[:, 0], d[:, 1] = R_N + h, (R_E + h) * np.cos(lat)
-    return P * d[None, :, :, None] * d[None, :, None, :]
-
-
 def estimation_errors(nav_errors, x_hat, comp, b_g, b_a, blocks):
     """(N, m, k): the filter's estimate minus the truth of the judged states.
 
@@ -111,7 +101,7 @@ def study_tests(e, P, nis, nun, t, available, aids, alpha):
     """The verdict's tests of one study.
 
     e (N, m, k): the estimation errors of the judged states (``estimation_errors``) at the
-    records t (m,) [s]; P (N, m, k, k) the filter's covariance of them (``metres``); nis, nun (N, m, A) per
+    records t (m,) [s]; P (N, m, k, k) the filter's covariance of them (``consistency.to_metres``); nis, nun (N, m, A) per
     aid its NIS and normalised first innovation (NaN where it gave nothing); available
     (A, m) bool; aids: the A names; alpha: the study's false-alarm rate.  Returns the list
     of ``consistency.Test``.
@@ -130,7 +120,7 @@ def study_tests(e, P, nis, nun, t, available, aids, alpha):
             out.append(consistency.coverage_test(e[g, j], P[g, j], COVERAGE_SIGMA, level, phase))
         elif statistic.startswith("NIS"):
             a = list(aids).index(aid)
-            out.append(consistency.mean_chi2_test(nis[g, j, a], dof(aid), level, phase, statistic))
+            out.append(consistency.mean_chi2_test(nis[g, j, a], aid_rows(aid), level, phase, statistic))
         else:
             a = list(aids).index(aid)
             out.append(consistency.correlation_test(nun[g, j - 1, a], nun[g, j, a], level, phase,
@@ -138,9 +128,6 @@ def study_tests(e, P, nis, nun, t, available, aids, alpha):
     return out
 
 
-def dof(aid):
-    """Rows of an aid's measurement (its NIS's degrees of freedom)."""
-    return {"gnss": 3, "speed_log": 1, "dvl": 3}[aid]
 
 
 def _judged_errors(north, east, v_N, v_E, phi):
@@ -161,7 +148,7 @@ def from_result(res, aids, alpha, errors="batch"):
     est = estimation_errors(nav, res.nav_x[..., :k], res.nav_comp, None if errors is None else errors.b_g,
                             None if errors is None else errors.b_a,
                             () if errors is None else res.judged_blocks)
-    P = metres(res.nav_P, lat, h)[..., :k, :k]
+    P = consistency.to_metres(res.nav_P, lat, h)[..., :k, :k]
     nis = res.nav_nis
     return study_tests(est, P, nis, res.nav_nun, res.truth[:, 0] - res.truth[0, 0],
                        np.isfinite(nis[0]).T, aids, alpha)
@@ -201,7 +188,7 @@ def from_results_dir(sc, out, alpha):
         try:
             est = estimation_errors(nav[:, :1], read("align_x_judged")[:, None], read("align_comp")[:, None],
                                     read("b_g"), read("b_a"), blocks)[:, 0]
-            P = metres(read("align_P_judged")[:, None], lat0, sc.site.height_m)[:, 0]
+            P = consistency.to_metres(read("align_P_judged")[:, None], lat0, sc.site.height_m)[:, 0]
             return alignment_tests(est, P, alpha)
         except ValueError as err:
             raise TooFewRuns(str(err)) from None
@@ -211,7 +198,7 @@ def from_results_dir(sc, out, alpha):
     lat = np.array(storage.mapped(found[0][0], "truth_lat"))
     nis = np.stack([read(f"nis_{a}") for a in aids], axis=-1)
     nun = np.stack([read(f"nun_{a}") for a in aids], axis=-1)
-    return study_tests(est, metres(read("P_judged"), lat, sc.site.height_m), nis, nun, t,
+    return study_tests(est, consistency.to_metres(read("P_judged"), lat, sc.site.height_m), nis, nun, t,
                        np.isfinite(nis[0]).T, aids, alpha)
 
 

@@ -185,10 +185,10 @@ def consistency_bands(sc: Scenario, runs):
     navigation errors and each aid's ANIS over ``runs`` runs (``consistency.epoch_band``)."""
     from insbench.analysis import consistency
     from insbench.estimation import errormodel
-    from insbench.runs.check import dof
+    from insbench.runs.worker import aid_rows
     out = {"nees_navigation": consistency.epoch_band(len(errormodel.JUDGED), runs) + (len(errormodel.JUDGED),)}
     for name in sc.aiding.present():
-        out[f"nis_{name}"] = consistency.epoch_band(dof(name), runs) + (dof(name),)
+        out[f"nis_{name}"] = consistency.epoch_band(aid_rows(name), runs) + (aid_rows(name),)
     return out
 
 

@@ -13,7 +13,7 @@ from insbench import earth, units as u
 from insbench.analysis import consistency, metrics
 from insbench.estimation import errormodel, measurements
 from insbench.ins import strapdown
-from insbench.runs import check, filter_choice, run as run_mod, storage
+from insbench.runs import filter_choice, run as run_mod, storage
 from insbench.runs.seeding import aid_stream, DVL_STREAM, GNSS_STREAM, run_streams, SPEED_LOG_STREAM
 from insbench.scenario import Scenario
 from insbench.sensors import aids, imu_errors
@@ -65,7 +65,7 @@ def run_batch(scenario_json, run_ids, threads=1, chunk_s=600.0):
         lat, h = res.truth[:, trajectory.LAT], res.truth[:, trajectory.H]
         e_j = np.stack([hist["north"], hist["east"], hist["v_N"], hist["v_E"], phi[..., 0],
                         phi[..., 1], phi[..., 2]], axis=-1)
-        P_m = check.metres(res.nav_P, lat, h)[..., :7, :7]
+        P_m = consistency.to_metres(res.nav_P, lat, h)[..., :7, :7]
         hist["nees_navigation"] = consistency.nees(e_j.reshape(-1, e_j.shape[-1]),
                                                    P_m.reshape((-1,) + P_m.shape[-2:])).reshape(e_j.shape[:2])
     hist["lat"], hist["lon"] = res.nav[..., strapdown.O_LAT], res.nav[..., strapdown.O_LON]
@@ -92,6 +92,16 @@ def run_batch(scenario_json, run_ids, threads=1, chunk_s=600.0):
     return out
 
 
+#: the measurement model's kind of each aid a scenario names (``measurements.measure_into``)
+AID_KINDS = {"gnss": measurements.GNSS_POSITION, "speed_log": measurements.SPEED_LOG,
+             "dvl": measurements.DVL_VELOCITY}
+
+
+def aid_rows(name):
+    """Rows of the aid's measurement (its NIS's degrees of freedom)."""
+    return measurements.KIND_SIZE[AID_KINDS[name]]
+
+
 def aided_series(sc: Scenario):
     """The series an aided scenario's batch files hold beside ``SERIES``: the filter's sigma
     (``FILTER_SERIES``), each aid's innovation at the records, ``nu_<row>`` (units of the
@@ -102,10 +112,8 @@ def aided_series(sc: Scenario):
     ``nees_navigation``: each run's NEES of those errors at each record."""
     if sc.aiding is None:
         return ()
-    kinds = {"gnss": measurements.GNSS_POSITION, "speed_log": measurements.SPEED_LOG,
-             "dvl": measurements.DVL_VELOCITY}
     return (FILTER_SERIES + tuple(f"nu_{n}" for name in sc.aiding.present()
-                                  for n in measurements.KIND_NAMES[kinds[name]])
+                                  for n in measurements.KIND_NAMES[AID_KINDS[name]])
             + tuple(f"{s}_{name}" for s in ("nis", "nun") for name in sc.aiding.present())
             + ("nees_navigation",))
 
