@@ -135,11 +135,12 @@ def aided_navigation(trajectory, layout, spec, seq, timing, interval, models, ve
     w_ib = w_nb + np.einsum("kji,kj->ki", C, w_in)
     recs = [loop.P_true.copy()]
     k = 0
-    # the truth's steps exactly, the filter's as the run's filter discretises them
-    for (_, kin, Phi, Qd, index), (_, _, Phi_t, Qd_t, index_f) in zip(
-            covariance.steps(trajectory, layout, spec, n_up, interval, timing.align_s, vertical),
-            covariance.steps(trajectory, layout, spec, n_up, interval, timing.align_s, vertical,
-                             method=filters.NAVIGATION_DISCRETISATION)):
+    # the truth's steps exactly, the filter's (on the same kinematics) as the run's filter
+    # discretises them
+    for _, kin, Phi, Qd, index in covariance.steps(trajectory, layout, spec, n_up, interval,
+                                                   timing.align_s, vertical):
+        Phi_t, Qd_t, index_f = covariance.discretise(layout, kin, spec, vertical,
+                                                     filters.NAVIGATION_DISCRETISATION)
         Phi_f, Qd_f = Phi_t[:, idx][:, :, idx], tuning.process_noise_scale * Qd_t[:, idx][:, :, idx]
         for j in range(len(kin)):
             x = strapdown.initial_state(truth[k, truth_cols.LAT], truth[k, truth_cols.LON],
