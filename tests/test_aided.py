@@ -114,7 +114,7 @@ def test_the_consistency_verdict_passes_the_honest_filter(outage):
     from insbench.analysis import consistency
     from insbench.runs import check
     (res, _), _ = outage
-    tests = check.from_result(res, ["gnss"], 0.01)
+    tests = check.from_result(res, ["gnss"], 0.01).tests
     assert consistency.verdict(tests, 0.01)["pass"], [t.as_dict() for t in tests if not t.passed]
 
 
@@ -307,7 +307,7 @@ def test_a_velocity_aided_filter_is_honest_through_an_outage_and_its_recovery(ai
         assert rms == pytest.approx(sigma, rel=0.10), (t, rms, sigma)
         assert rms == pytest.approx(predicted, rel=0.10), (t, rms, predicted)
     # and the consistency verdict (alpha = 1 %, each test on its own runs) passes it
-    tests = check.from_result(res, [aid], 0.01)
+    tests = check.from_result(res, [aid], 0.01).tests
     assert consistency.verdict(tests, 0.01)["pass"], [t.as_dict() for t in tests if not t.passed]
 
 

@@ -2,10 +2,9 @@
 
 import numpy as np
 import pytest
-from scipy import stats
 
 from insbench import attitude, units as u
-from insbench.analysis import metrics
+from insbench.analysis import consistency, metrics
 from insbench.earth import gravity, OMEGA_IE
 from insbench.estimation import alignment, errormodel
 from insbench.ins import pipeline
@@ -183,28 +182,26 @@ def consistency_runs():
 
 
 def test_nees_attitude(consistency_runs):
-    """Ensemble NEES of phi at every 5 minutes, and its time average, within the 95 % band of
-    chi2(3 N)/N (the time average of correlated NEES values has a smaller spread than one
-    epoch's, so the per-epoch band is conservative for it)."""
+    """The verdict's own test (``analysis.consistency``): the attitude NEES every 5 minutes,
+    each epoch on its own disjoint group of the 100 runs, Sidak over the epochs for a
+    false-alarm rate of 1 % in all."""
     res = consistency_runs
-    N = res.align.phi.shape[0]
-    Pinv = np.linalg.inv(res.seq.P_f[:, errormodel.ATT, errormodel.ATT])
-    nees = np.einsum("rji,jik,rjk->rj", res.align.phi, Pinv, res.align.phi).mean(axis=0)
-    lo, hi = stats.chi2.ppf([0.025, 0.975], 3 * N) / N
-    epochs = np.arange(299, len(nees), 300)
-    assert np.all((nees[epochs] > lo) & (nees[epochs] < hi)), nees[epochs]
-    assert lo < nees.mean() < hi
+    epochs = np.arange(299, res.align.phi.shape[1], 300)
+    level = consistency.sidak(0.01, len(epochs))
+    runs = consistency.groups(res.align.phi.shape[0], len(epochs))
+    tests = [consistency.anees_test(res.align.phi[g, j], res.seq.P_f[j][errormodel.ATT, errormodel.ATT],
+                                    level, f"{j + 1} s", "NEES attitude") for j, g in zip(epochs, runs)]
+    assert consistency.verdict(tests, 0.01)["pass"], [t.as_dict() for t in tests]
 
 
 def test_normalised_innovations(consistency_runs):
-    """Innovations of an optimal filter are white: sum of nu^T S^-1 nu over all runs and updates
-    ~ chi2(N J m); 95 % band."""
+    """Innovations of an optimal filter are white, so a run's sum of nu^T S^-1 nu over its J
+    updates of m rows is chi2(J m); their mean over the runs against chi2(N J m) / N at 1 %."""
     res = consistency_runs
     nu = res.align.innovation
-    nis = np.einsum("rji,jik,rjk->rj", nu, np.linalg.inv(res.seq.S), nu)
-    dof = nu.size
-    lo, hi = stats.chi2.ppf([0.025, 0.975], dof)
-    assert lo < nis.sum() < hi
+    nis = np.einsum("rji,jik,rjk->r", nu, np.linalg.inv(res.seq.S), nu)
+    test = consistency.mean_chi2_test(nis, nu.shape[1] * nu.shape[2], 0.01, "alignment", "NIS")
+    assert test.passed, test
 
 
 # ------------------------------------------------------------------ Table 4, rows 1 and 2

@@ -10,6 +10,7 @@ the measurement noise x4, or the accelerometer bias left out of the filter's mod
 least 95 % of 40 studies fail.
 """
 
+from collections import Counter
 from types import SimpleNamespace
 
 import pytest
@@ -28,11 +29,12 @@ SPEC = ImuSpec.from_field_units(gyro_bias_dph=0.0011, arw_dpsh=0.0011, accel_bia
 
 
 def _fails(studies, seed, tuning=filters.Tuning(), states=None):
-    """How many of ``studies`` independent studies fail, and the tests of the last one."""
+    """How many of ``studies`` independent studies fail, the tests of the last one, and per
+    diagnostic (phase, statistic) how many studies have it outside its band."""
     config = alignment.AlignmentConfig(duration=600.0, coarse=300.0, filter_states=states)
     window = (config.duration + 600.0, config.duration + 1200.0)
     gnss = aids.GnssSpec(rate_hz=0.2, sigma_white=(3.0, 3.0, 3.0), outages=aids.Outages((window,)))
-    fails, tests = 0, None
+    fails, tests, outside = 0, None, Counter()
     for b in range(0, studies, BATCH):
         n = min(BATCH, studies - b)
         res = _runs(SPEC, gnss, 0.5, n * RUNS, 10.0, 5.0, seed=seed + b, tuning=tuning, config=config)
@@ -43,26 +45,59 @@ def _fails(studies, seed, tuning=filters.Tuning(), states=None):
                             nav_x=res.nav_x[sl], nav_comp=res.nav_comp[sl],
                             judged_blocks=res.judged_blocks)
             errors = SimpleNamespace(b_g=res.imu_errors.b_g[sl], b_a=res.imu_errors.b_a[sl])
-            tests = check.from_result(sub, ["gnss"], ALPHA, errors)
+            judged = check.from_result(sub, ["gnss"], ALPHA, errors)
+            tests = judged.tests
             fails += not consistency.verdict(tests, ALPHA)["pass"]
-    return fails, tests
+            outside.update({(d.phase, d.statistic): not d.passed for d in judged.diagnostics})
+    return fails, tests, outside
 
 
 def test_a_correct_filter_fails_at_the_stated_rate():
-    fails, tests = _fails(200, seed=1000)
+    """The verdict's false-fail rate over 200 studies in the binomial 99 % band around alpha;
+    and each diagnostic (at alpha on its own, on all runs), outside its band in a number of
+    the 200 studies inside Binomial(200, alpha)'s band at 1 % for all D of them (Sidak over D):
+    a diagnostic with a wrong distribution (a dof, a band, a sub-state's marginal) shows."""
+    fails, tests, outside = _fails(200, seed=1000)
     lo, hi = stats.binom(200, ALPHA).ppf(0.005), stats.binom(200, ALPHA).isf(0.005)
     assert lo <= fails <= hi, (fails, lo, hi)
+    level = consistency.sidak(0.01, len(outside))
+    lo, hi = stats.binom(200, ALPHA).ppf(level / 2), stats.binom(200, ALPHA).isf(level / 2)
+    assert len(outside) == 26 and all(lo <= n <= hi for n in outside.values()), (outside, lo, hi)
     assert [t.phase for t in tests] == ["alignment", "aided", "aided", "aided", "outage 1",
                                         "recovery 1", "recovery 1", "end"]
 
 
+#: where each mistuning shows in the diagnostics (all runs, each at alpha): the sub-states
+#: it must put outside their bands in >= 95 % of studies, and those it leaves consistent.
+#: Q x 0.25: the filter's velocity sigma is too small while aided and during the outage;
+#: R x 4: its position (and velocity) sigma too large while aided, the attitude untouched;
+#: b_a left out: its tilt sigma ignores the -b_a / g the bias leaves, at every phase, and
+#: its gyro-bias states are not disturbed.
+LOCATED = {
+    "Q x 0.25": ([("aided", "NEES velocity"), ("outage 1", "NEES velocity"),
+                  ("end", "coverage 1 sigma")], []),
+    "R x 4": ([("alignment", "NEES position"), ("aided", "NEES position")],
+              [(p, "NEES attitude") for p in ("alignment", "aided", "outage 1", "recovery 1")]),
+    "accelerometer bias left out": (
+        [(p, "NEES attitude") for p in ("alignment", "aided", "outage 1", "recovery 1")],
+        [(p, "NEES b_g") for p in ("alignment", "aided", "outage 1", "recovery 1")]),
+}
+
+
 @pytest.mark.parametrize("case", ["Q x 0.25", "R x 4", "accelerometer bias left out"])
 def test_a_mistuned_filter_fails_nearly_every_study(case):
+    """At least 95 % of 40 studies fail; the diagnostics point at the sub-state the mistuning
+    hurts (``LOCATED``): it is outside its band in >= 38 of 40 studies, while the sub-states
+    it leaves alone stay inside the binomial 99 % upper bound of the false-alarm rate."""
     kw = {"Q x 0.25": dict(tuning=filters.Tuning(process_noise_scale=0.25)),
           "R x 4": dict(tuning=filters.Tuning(measurement_noise_scale=4.0)),
           "accelerometer bias left out": dict(states=("b_g",))}[case]
-    fails, _ = _fails(40, seed=2000, **kw)
+    fails, _, outside = _fails(40, seed=2000, **kw)
     assert fails >= 38, (case, fails)
+    hurt, spared = LOCATED[case]
+    chance = stats.binom(40, ALPHA).isf(0.01)
+    assert all(outside[d] >= 38 for d in hurt), (case, {d: outside[d] for d in hurt})
+    assert all(outside[d] <= chance for d in spared), (case, {d: outside[d] for d in spared}, chance)
 
 
 def test_insbench_check_through_the_command_line(tmp_path, capsys):
@@ -84,6 +119,9 @@ def test_insbench_check_through_the_command_line(tmp_path, capsys):
     assert (study["scenario"], study["filter"], study["runs"], study["pass"]) == (
         "check_gnss_outage", "eskf", 40, True)
     assert {"phase", "statistic", "value", "low", "high", "pass"} <= set(study["tests"][0])
+    assert {"NEES position", "NEES b_a", "whiteness gnss lag 3", "coverage 3 sigma"} <= {
+        d["statistic"] for d in study["diagnostics"]}
+    _recorded_nees_is_the_diagnostics(tmp_path / "a" / "check_gnss_outage_eskf", path, study)
     data = yaml.safe_load(path.read_text())
     data["filter"] = {"type": "eskf", "measurement_noise_scale": 4.0}
     bad = tmp_path / "told_4R.yaml"
@@ -92,6 +130,7 @@ def test_insbench_check_through_the_command_line(tmp_path, capsys):
                      "--workers", "2"])
     text = capsys.readouterr().out
     assert code == 1 and "FAIL" in text and "NIS gnss" in text
+    assert "diagnostics" in text and "NEES position" in text  # the told R inflates its sigma
     with _exit2() as e:
         e.code = cli.main(["check", str(path), "--alpha", "0.7", "--out", str(tmp_path / "c")])
     err = capsys.readouterr().err.strip().splitlines()
@@ -125,6 +164,29 @@ def test_a_study_without_aids_is_judged_on_its_alignment(tmp_path, capsys):
         (study,) = doc["studies"]
         assert [t["phase"] for t in study["tests"]] == ["alignment", "alignment"]
         assert code == (0 if ok else 1) and study["pass"] is ok, study
+
+
+def _recorded_nees_is_the_diagnostics(out, path, study):
+    """The ANEES series the batch files hold for the recording and the figure (the INS's
+    navigation errors against the filter's P, per sub-state, ``worker.nees_sub_states``) are,
+    at the phases' records, the check's diagnostics (the filter's estimate minus the truth,
+    ``check.estimation_errors``, the same errors after the ES-KF's feedback): one number
+    reached by two paths through the layout."""
+    import numpy as np
+    from insbench import scenario
+    from insbench.runs import storage
+    sc = scenario.load(path).with_analysis(runs=40)
+    found = storage.select(storage.scan(out, sc.run_identity()), 40)[0]
+
+    def read(key):
+        return np.concatenate([np.array(storage.mapped(p, key)[:len(ids)]) for p, ids in found])
+    t = np.array(storage.mapped(found[0][0], "t"))
+    epochs = dict(check._epochs(t, np.isfinite(read("nis_gnss")[:1])))
+    diag = {(d["phase"], d["statistic"]): d["value"] for d in study["diagnostics"]}
+    for phase in ("alignment", "aided", "outage 1", "recovery 1"):
+        for sub in ("position", "velocity", "attitude"):
+            recorded = read(f"nees_{sub}")[:, epochs[phase]].mean()
+            assert recorded == pytest.approx(diag[(phase, f"NEES {sub}")], rel=1e-9), (phase, sub)
 
 
 class _exit2:

@@ -72,6 +72,9 @@ POS, VEL, ATT = slice(0, 3), slice(3, 6), slice(6, 9)
 #: position and velocity and the attitude (the vertical channel is held or damped to a
 #: reference, not estimated), in this order
 JUDGED = (DLAT, DLON, DVN, DVE, PHIN, PHIE, PHID)
+#: the judged navigation errors' sub-states, each judged on its own too (NEES per sub-state)
+JUDGED_SUB_STATES = (("position", (DLAT, DLON)), ("velocity", (DVN, DVE)),
+                     ("attitude", (PHIN, PHIE, PHID)))
 #: the sensor blocks judged beside them, where a filter estimates them: the constant biases
 JUDGED_BLOCKS = ("b_g", "b_a")
 

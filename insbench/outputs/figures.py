@@ -131,7 +131,7 @@ def consistency_figure(path, title, mc, bands, availability):
         ax.axhspan(lo, hi, color="C2", alpha=0.15, label="99 % band per epoch")
         ax.set(ylabel=name.replace("nees_", "ANEES ").replace("nis_", "ANIS "))
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=7, loc="upper right")
+    axes[0, 0].legend(fontsize=7, loc="upper right")  # the same entries in every panel
     axes[0, 0].set_title(title, fontsize=10)
     axes[-1, 0].set(xlabel="time after alignment [h]")
     _save(fig, path)

@@ -14,11 +14,18 @@ outage schedule, at the output records (t from the end of the alignment):
 * "recovery k": that NEES and each aid's NIS 10 min after outage k (if inside the run);
 * "end": the coverage of the whitened judged errors within +-2 sigma at the last record.
 
+Beside the verdict, **diagnostics** locate a failure: at the same epochs, on all the runs,
+the NEES of each sub-state (position, velocity, attitude, each bias block), each aid's
+whiteness at lags 1 .. ``WHITENESS_LAGS``, and the coverage within +-1, 2, 3 sigma.  Each
+is at level alpha on its own (no Sidak) and they share runs, so they are not part of the
+verdict: a consistent filter has about alpha of them outside their bands by chance.
+
 An outage is an interval in which any aid is out.  The errors are in metres (position),
 m/s and rad; the filter's covariance is mapped to the same units at the true latitude.
 """
 
 import zipfile
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -30,6 +37,8 @@ from insbench.runs.worker import aid_rows
 RECOVERY_S = 600.0  #: [s] after an outage's end, the recovery test's epoch
 MAX_OUTAGES = 2  #: outages judged (the first ones): each adds tests, and each test its runs
 COVERAGE_SIGMA = 2.0
+WHITENESS_LAGS = 3  #: the diagnostics' whiteness lags [records]
+DIAGNOSTIC_SIGMAS = (1.0, 2.0, 3.0)
 #: the NEES test's name: of the navigation errors alone, or with the bias states the filter has
 NEES_NAME = {False: "NEES navigation", True: "NEES navigation+biases"}
 
@@ -128,6 +137,57 @@ def study_tests(e, P, nis, nun, t, available, aids, alpha):
     return out
 
 
+def _sub_states(k, blocks):
+    """[(name, index array)] into the judged states (k of them; ``blocks`` after JUDGED): the
+    sub-states of ``errormodel.JUDGED_SUB_STATES``, then each bias block."""
+    out = [(name, np.array([errormodel.JUDGED.index(i) for i in idx]))
+           for name, idx in errormodel.JUDGED_SUB_STATES]
+    n = len(errormodel.JUDGED)
+    out += [(b, np.arange(n + 3 * i, n + 3 * i + 3)) for i, b in enumerate(blocks)]
+    assert k == n + 3 * len(blocks)
+    return out
+
+
+def _nees_diagnostics(e, P, blocks, alpha, phase):
+    """The NEES of each sub-state of e (N, k), P (N, k, k), all runs, at level alpha."""
+    return [consistency.anees_test(e[:, i], P[:, i][:, :, i], alpha, phase, f"NEES {name}")
+            for name, i in _sub_states(e.shape[1], blocks)]
+
+
+def _coverage_diagnostics(e, P, alpha, phase):
+    return [consistency.coverage_test(e, P, c, alpha, phase) for c in DIAGNOSTIC_SIGMAS]
+
+
+def study_diagnostics(e, P, nun, t, available, aids, alpha, blocks):
+    """The diagnostics of one study (module docstring): arguments as ``study_tests``'s (nun
+    the normalised first innovations), blocks the bias blocks judged.  All runs, each at
+    level alpha."""
+    out = []
+    for phase, j in _epochs(t, available):
+        if phase == "end":
+            out += _coverage_diagnostics(e[:, j], P[:, j], alpha, phase)
+            continue
+        out += _nees_diagnostics(e[:, j], P[:, j], blocks, alpha, phase)
+        if phase != "aided":
+            continue
+        for a, aid in enumerate(aids):
+            for lag in range(1, WHITENESS_LAGS + 1):
+                if j - lag >= 0 and np.all(available[a, j - lag:j + 1]):
+                    out.append(consistency.correlation_test(nun[:, j - lag, a], nun[:, j, a], alpha,
+                                                            phase, f"whiteness {aid} lag {lag}"))
+    return out
+
+
+@dataclass
+class Judgement:
+    """A study's verdict tests (``study_tests``) and its diagnostics (``study_diagnostics``)."""
+    tests: list
+    diagnostics: list
+
+
+def _judge(e, P, nis, nun, t, available, aids, alpha, blocks):
+    return Judgement(study_tests(e, P, nis, nun, t, available, aids, alpha),
+                     study_diagnostics(e, P, nun, t, available, list(aids), alpha, blocks))
 
 
 def _judged_errors(north, east, v_N, v_E, phi):
@@ -150,19 +210,22 @@ def from_result(res, aids, alpha, errors="batch"):
                             () if errors is None else res.judged_blocks)
     P = consistency.to_metres(res.nav_P, lat, h)[..., :k, :k]
     nis = res.nav_nis
-    return study_tests(est, P, nis, res.nav_nun, res.truth[:, 0] - res.truth[0, 0],
-                       np.isfinite(nis[0]).T, aids, alpha)
+    return _judge(est, P, nis, res.nav_nun, res.truth[:, 0] - res.truth[0, 0],
+                  np.isfinite(nis[0]).T, aids, alpha, () if errors is None else res.judged_blocks)
 
 
-def alignment_tests(e, P, alpha):
-    """The tests of a study without aids: at the end of the fine alignment, the NEES of the
-    judged states and their coverage within +-2 sigma, each on its own runs.  e (N, k)
-    estimation errors, P (N, k, k)."""
+def alignment_tests(e, P, alpha, blocks):
+    """The judgement of a study without aids, at the end of the fine alignment: the NEES of
+    the judged states and their coverage within +-2 sigma, each on its own runs; its
+    diagnostics, the sub-states' NEES and the coverage within +-1, 2, 3 sigma.  e (N, k)
+    estimation errors, P (N, k, k), blocks the bias blocks judged."""
     groups = consistency.groups(len(e), 2)
     level = consistency.sidak(alpha, 2)
-    return [consistency.anees_test(e[groups[0]], P[groups[0]], level, "alignment",
-                                   NEES_NAME[e.shape[1] > 7]),
-            consistency.coverage_test(e[groups[1]], P[groups[1]], COVERAGE_SIGMA, level, "alignment")]
+    tests = [consistency.anees_test(e[groups[0]], P[groups[0]], level, "alignment",
+                                    NEES_NAME[e.shape[1] > 7]),
+             consistency.coverage_test(e[groups[1]], P[groups[1]], COVERAGE_SIGMA, level, "alignment")]
+    return Judgement(tests, _nees_diagnostics(e, P, blocks, alpha, "alignment")
+                     + _coverage_diagnostics(e, P, alpha, "alignment"))
 
 
 def from_results_dir(sc, out, alpha):
@@ -189,7 +252,7 @@ def from_results_dir(sc, out, alpha):
             est = estimation_errors(nav[:, :1], read("align_x_judged")[:, None], read("align_comp")[:, None],
                                     read("b_g"), read("b_a"), blocks)[:, 0]
             P = consistency.to_metres(read("align_P_judged")[:, None], lat0, sc.site.height_m)[:, 0]
-            return alignment_tests(est, P, alpha)
+            return alignment_tests(est, P, alpha, blocks)
         except ValueError as err:
             raise TooFewRuns(str(err)) from None
     aids = list(sc.aiding.present())
@@ -198,30 +261,41 @@ def from_results_dir(sc, out, alpha):
     lat = np.array(storage.mapped(found[0][0], "truth_lat"))
     nis = np.stack([read(f"nis_{a}") for a in aids], axis=-1)
     nun = np.stack([read(f"nun_{a}") for a in aids], axis=-1)
-    return study_tests(est, consistency.to_metres(read("P_judged"), lat, sc.site.height_m), nis, nun, t,
-                       np.isfinite(nis[0]).T, aids, alpha)
+    return _judge(est, consistency.to_metres(read("P_judged"), lat, sc.site.height_m), nis, nun, t,
+                  np.isfinite(nis[0]).T, aids, alpha, blocks)
 
 
 def check(sc, out, alpha, workers=None, cluster="processes", progress=True, force=False):
     """Run the study of ``sc`` into ``out`` (resumed where it is there) and judge it: the
-    JSON-able {"scenario", "filter", "runs", "pass", "tests"}."""
+    JSON-able {"scenario", "filter", "runs", "pass", "tests", "diagnostics"}."""
     from insbench.runs import study
     s = study.run_scenario(sc, out, workers=workers, cluster=cluster, progress=progress,
                            force=force, recording=False)
-    tests = from_results_dir(sc, out, alpha)
-    v = consistency.verdict(tests, alpha)
+    judged = from_results_dir(sc, out, alpha)
+    v = consistency.verdict(judged.tests, alpha)
     return {"scenario": sc.name, "filter": sc.filter_name, "runs": s["runs"], "pass": v["pass"],
-            "tests": v["tests"]}
+            "tests": v["tests"], "diagnostics": [d.as_dict() for d in judged.diagnostics]}
 
 
 def table(report):
-    """The verdicts as text: a table per study (phase, statistic, band, value, pass)."""
+    """The verdicts as text: a table per study (phase, statistic, band, value, pass), then
+    its diagnostics outside their bands (all of them are in the JSON document)."""
     lines = [f"consistency at alpha = {report['alpha']:g} per study: "
              f"{'PASS' if report['pass'] else 'FAIL'}"]
     for s in report["studies"]:
         lines += ["", f"{s['scenario']} ({s['filter']}, {s['runs']} runs): {'pass' if s['pass'] else 'FAIL'}",
                   f"  {'phase':<12} {'statistic':<22} {'band':>21} {'value':>10}  verdict"]
-        for t in s["tests"]:
-            lines.append(f"  {t['phase']:<12} {t['statistic']:<22} [{t['low']:9.4g}, {t['high']:9.4g}] "
-                         f"{t['value']:10.4g}  {'pass' if t['pass'] else 'FAIL'} ({t['runs']} runs)")
+        lines += [_row(t, "pass" if t["pass"] else "FAIL") for t in s["tests"]]
+        diagnostics = s.get("diagnostics", [])
+        outside = [d for d in diagnostics if not d["pass"]]
+        if diagnostics:
+            lines.append(f"  diagnostics (each at alpha on all {s['runs']} runs, not in the verdict; "
+                         f"about alpha of them fall outside by chance): {len(outside)} of "
+                         f"{len(diagnostics)} outside")
+            lines += [_row(d, "outside") for d in outside]
     return "\n".join(lines)
+
+
+def _row(t, word):
+    return (f"  {t['phase']:<12} {t['statistic']:<22} [{t['low']:9.4g}, {t['high']:9.4g}] "
+            f"{t['value']:10.4g}  {word} ({t['runs']} runs)")

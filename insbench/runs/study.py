@@ -182,11 +182,11 @@ def aid_availability(sc: Scenario, t):
 
 def consistency_bands(sc: Scenario, runs):
     """{series: (low, high, dof)}: the per-epoch 99 % bands of the ANEES of the judged
-    navigation errors and each aid's ANIS over ``runs`` runs (``consistency.epoch_band``)."""
+    navigation errors and of each of their sub-states (``worker.nees_sub_states``) and each
+    aid's ANIS over ``runs`` runs (``consistency.epoch_band``)."""
     from insbench.analysis import consistency
-    from insbench.estimation import errormodel
-    from insbench.runs.worker import aid_rows
-    out = {"nees_navigation": consistency.epoch_band(len(errormodel.JUDGED), runs) + (len(errormodel.JUDGED),)}
+    from insbench.runs.worker import aid_rows, nees_sub_states
+    out = {f"nees_{name}": consistency.epoch_band(len(i), runs) + (len(i),) for name, i in nees_sub_states()}
     for name in sc.aiding.present():
         out[f"nis_{name}"] = consistency.epoch_band(aid_rows(name), runs) + (aid_rows(name),)
     return out

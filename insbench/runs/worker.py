@@ -66,8 +66,10 @@ def run_batch(scenario_json, run_ids, threads=1, chunk_s=600.0):
         e_j = np.stack([hist["north"], hist["east"], hist["v_N"], hist["v_E"], phi[..., 0],
                         phi[..., 1], phi[..., 2]], axis=-1)
         P_m = consistency.to_metres(res.nav_P, lat, h)[..., :7, :7]
-        hist["nees_navigation"] = consistency.nees(e_j.reshape(-1, e_j.shape[-1]),
-                                                   P_m.reshape((-1,) + P_m.shape[-2:])).reshape(e_j.shape[:2])
+        for name, i in nees_sub_states():
+            hist[f"nees_{name}"] = consistency.nees(
+                e_j[..., i].reshape(-1, len(i)),
+                P_m[..., i[:, None], i].reshape((-1, len(i), len(i)))).reshape(e_j.shape[:2])
     hist["lat"], hist["lon"] = res.nav[..., strapdown.O_LAT], res.nav[..., strapdown.O_LON]
     out = {k: np.ascontiguousarray(v[:, ::every]) for k, v in hist.items()}
     out["t"] = res.truth[::every, trajectory.T] - config.duration
@@ -97,6 +99,15 @@ AID_KINDS = {"gnss": measurements.GNSS_POSITION, "speed_log": measurements.SPEED
              "dvl": measurements.DVL_VELOCITY}
 
 
+def nees_sub_states():
+    """[(name, indices into ``errormodel.JUDGED``)]: the navigation errors whose NEES the
+    batch files hold per run and record, ``nees_<name>``: all of them ("navigation"), then
+    each of ``errormodel.JUDGED_SUB_STATES``."""
+    J = errormodel.JUDGED
+    return [("navigation", np.arange(len(J)))] + [
+        (name, np.array([J.index(i) for i in idx])) for name, idx in errormodel.JUDGED_SUB_STATES]
+
+
 def aid_rows(name):
     """Rows of the aid's measurement (its NIS's degrees of freedom)."""
     return measurements.KIND_SIZE[AID_KINDS[name]]
@@ -109,13 +120,14 @@ def aided_series(sc: Scenario):
     first innovation row over sqrt(S) ``nun_<aid>``, in the order of ``schema.AIDS``.  (The
     batch files also hold ``P_judged``, ``x_judged`` and ``comp``: the filter's covariance and
     estimate of the judged states, ``errormodel.judged_states``, and the IMU compensation), and
-    ``nees_navigation``: each run's NEES of those errors at each record."""
+    ``nees_<name>``: each run's NEES of those errors, and of each sub-state
+    (``nees_sub_states``), at each record."""
     if sc.aiding is None:
         return ()
     return (FILTER_SERIES + tuple(f"nu_{n}" for name in sc.aiding.present()
                                   for n in measurements.KIND_NAMES[AID_KINDS[name]])
             + tuple(f"{s}_{name}" for s in ("nis", "nun") for name in sc.aiding.present())
-            + ("nees_navigation",))
+            + tuple(f"nees_{name}" for name, _ in nees_sub_states()))
 
 
 #: per aid of the scenario: its random stream, its simulator and its measurement model
