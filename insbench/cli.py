@@ -130,12 +130,21 @@ def index(args):
 
 
 def spec(args):
-    """Section 4: gyro bias = random walk that meets a TRMS target."""
+    """The spec that meets a TRMS target: on a scenario by its covariance (``runs.spec``), or
+    without one by the section-4 closed forms (gyro bias = random walk)."""
+    if args.scenario is not None:
+        return _scenario_spec(args)
     from insbench import units as u
     from insbench.analysis import index as closed_forms
+    if args.solve or args.ratio or args.align:
+        _say("insbench spec: error: --solve, --ratio and --align need a SCENARIO (the closed "
+             "form solves the gyro bias = random walk)")
+        return 2
+    lat = 36.0 if args.lat_deg is None else args.lat_deg
+    accel = 30.0 if args.accel_bias_ug is None else args.accel_bias_ug
     try:
-        g, _ = closed_forms.solve_spec(args.target_nmi * u.NMI, args.accel_bias_ug * u.UG,
-                             args.lat_deg * u.DEG, args.hours * u.HOUR, args.method)
+        g, _ = closed_forms.solve_spec(args.target_nmi * u.NMI, accel * u.UG,
+                                       lat * u.DEG, args.hours * u.HOUR, args.method)
     except ValueError as e:
         _say(f"insbench spec: error: {e}")
         return 2
@@ -145,10 +154,135 @@ def spec(args):
     if args.json:
         print(json.dumps(res))
     else:
-        print(f"for {args.target_nmi:g} nmi TRMS in {args.hours:g} h at {args.lat_deg:g} deg with "
-              f"{args.accel_bias_ug:g} ug accelerometer bias (method {args.method}):")
+        print(f"for {args.target_nmi:g} nmi TRMS in {args.hours:g} h at {lat:g} deg with "
+              f"{accel:g} ug accelerometer bias (method {args.method}):")
         print(f"  gyro bias {x:.6f} deg/h and random walk {x:.6f} deg/sqrt(h)"
               f"  (paper's rounding, to 0.00005: {res['gyro_bias_dph_paper_rounding']:.5f})")
+    return 0
+
+
+def _scenario_spec(args):
+    from insbench import units as u
+    from insbench.estimation.covariance import NumericalHealthError
+    from insbench.runs import spec as spec_solver
+    for flag, value in (("--lat-deg", args.lat_deg), ("--accel-bias-ug", args.accel_bias_ug)):
+        if value is not None:
+            _say(f"insbench spec: error: {flag}: the scenario {args.scenario} gives it; "
+                 f"drop {flag} (or the scenario, for the closed form)")
+            return 2
+    sc = _load(args.scenario, allow_large=True)
+    keys = (args.solve or "gyro_bias_dph,arw_dpsh").split(",")
+    try:
+        ratios = None if args.ratio is None else [float(r) for r in args.ratio.split(",")]
+    except ValueError:
+        _say(f"insbench spec: error: --ratio: expected numbers separated by commas, got {args.ratio!r}")
+        return 2
+    try:
+        res = spec_solver.solve(sc, args.target_nmi * u.NMI, args.hours, keys, ratios,
+                                args.align or "filter")
+    except (spec_solver.SpecError, ValueError) as e:
+        _say(f"insbench spec: error: {args.scenario}: {e}")
+        return 2
+    except NumericalHealthError as e:
+        _say(f"insbench spec: error: {args.scenario}: the covariance of a trial spec: {e}")
+        return 3
+    doc = {**res["values"], "scenario": sc.name, "target_nmi": args.target_nmi,
+           "hours": args.hours, "align": args.align or "filter", "trms_nmi": res["trms_nmi"],
+           "covariance_runs": res["runs"]}
+    if args.json:
+        print(json.dumps(doc))
+    else:
+        print(f"{sc.name}: for {args.target_nmi:g} nmi TRMS in {args.hours:g} h (alignment "
+              f"{doc['align']}, the other error terms as the scenario gives them):")
+        for key, value in res["values"].items():
+            print(f"  {key} = {value:.6g}")
+        print(f"  (TRMS {res['trms_nmi']:.5f} nmi, {res['runs']} covariance runs)")
+    return 0
+
+
+def scan(args):
+    """Sensitivity to each source group, latitude and duration scans of a scenario."""
+    from pathlib import Path
+    from insbench.runs import budget as budgets, scan as scans
+    from insbench.runs.storage import check_output_dir, OutputError
+    sc = _load(args.scenario, allow_large=True)
+    out = Path(args.out or f"results/{sc.name}/scan")
+    try:
+        lats = [float(x) for x in args.latitudes.split(",")]
+    except ValueError:
+        _say(f"insbench scan: error: --latitudes: expected numbers [deg] separated by commas, "
+             f"got {args.latitudes!r}")
+        return 2
+    if not all(-89.0 <= x <= 89.0 for x in lats):
+        _say("insbench scan: error: --latitudes: expected latitudes between -89 and 89 deg")
+        return 2
+    try:
+        check_output_dir(str(out))
+        b = budgets.scenario_budget(sc)
+        doc = budgets.document(sc, b, args.at_hours)
+        doc_scan = scans.run(sc, doc, lats, args.workers, out)
+    except (budgets.BudgetError, OutputError) as e:
+        _say(f"insbench scan: error: {args.scenario}: {e}")
+        return 2
+    if args.json:
+        print(json.dumps(doc_scan))
+    else:
+        print(f"{sc.name}: TRMS over [0, {doc['hours']:g} h] {doc['total_trms_nmi']:.4f} nmi; "
+              f"scans in {out}/ (sensitivity.png, latitude.png, duration.png, scan.json)")
+        for lat, t in zip(doc_scan["latitude"]["lat_deg"], doc_scan["latitude"]["trms_nmi"]):
+            print(f"  latitude {lat:6.1f} deg: {t:.4f} nmi")
+    return 0
+
+
+def _table4_budget(args):
+    from pathlib import Path
+    from insbench.runs import budget as budgets
+    from insbench.runs.storage import check_output_dir, OutputError, write_atomic
+    try:
+        check_output_dir(args.reports)
+    except OutputError as e:
+        _say(f"insbench budget: error: --reports: {e}")
+        return 2
+    docs = budgets.table4_budgets(args.at_hours)
+    path = Path(args.reports) / "table4_budget.md"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    write_atomic(path, lambda p: p.write_text(budgets.table4_markdown(docs)))
+    if args.json:
+        print(json.dumps([{"row": r, "errors": w, **d} for r, w, d in docs]))
+    else:
+        for r, w, d in docs:
+            top = d["sources"][0]
+            print(f"row {r} {w:<8} TRMS {d['total_trms_nmi']:.4f} nmi; largest: {top['name']} "
+                  f"({100 * top['share']:.1f} %)")
+        print(f"written: {path}")
+    return 0
+
+
+def budget(args):
+    """The error budget of a scenario: each source's share of the TRMS and of the position error."""
+    from pathlib import Path
+    from insbench.runs import budget as budgets
+    if args.table4 == (args.scenario is not None):
+        _say("insbench budget: error: expected a SCENARIO or --table4 (one of them)")
+        return 2
+    if args.table4:
+        return _table4_budget(args)
+    sc = _load(args.scenario, allow_large=True)
+    try:
+        b = budgets.scenario_budget(sc, args.align)
+        doc = budgets.document(sc, b, args.at_hours)
+    except budgets.BudgetError as e:
+        _say(f"insbench budget: error: {args.scenario}: {e}")
+        return 2
+    if args.out:
+        from insbench.runs.storage import check_output_dir, OutputError
+        try:
+            check_output_dir(args.out)
+            budgets.write(Path(args.out), doc)
+        except OutputError as e:
+            _say(f"insbench budget: error: --out: {e}")
+            return 2
+    print(json.dumps(doc) if args.json else budgets.table(doc))
     return 0
 
 
@@ -473,12 +607,56 @@ def main(argv=None):
     i = sub.add_parser("index", help="the paper's closed-form TRMS indices (eqs 48, 51, 58)")
     _add_sensor_args(i)
     i.set_defaults(func=index)
-    s = sub.add_parser("spec", help="solve the section-4 sensor spec for a TRMS target")
-    s.add_argument("--target-nmi", type=_positive(float), default=1.0)
-    _add_sensor_args(s, gyro=False)
+    s = sub.add_parser("spec", help="the sensor spec that meets a TRMS target: on a scenario "
+                       "(covariance), or the section-4 closed form")
+    s.add_argument("scenario", nargs="?", default=None,
+                   help="a scenario file (default: none, the closed form of eqs 48 + 58)")
+    s.add_argument("--target-nmi", type=_positive(float), default=1.0,
+                   help="TRMS target [nmi] (default 1)")
+    s.add_argument("--hours", type=_positive(float), default=24.0,
+                   help="navigation time the TRMS is taken over [h] (default 24)")
+    s.add_argument("--lat-deg", type=_latitude, default=None, help="closed form: latitude (default 36)")
+    s.add_argument("--accel-bias-ug", type=_nonnegative, default=None,
+                   help="closed form: accelerometer bias [ug] (default 30)")
+    s.add_argument("--solve", default=None, help="scenario: the error keys solved for, comma "
+                   "separated (default gyro_bias_dph,arw_dpsh)")
+    s.add_argument("--ratio", default=None, help="scenario: their ratios to one scale, comma "
+                   "separated (default 1 each: gyro bias = ARW, as the paper)")
+    s.add_argument("--align", choices=("filter", "independent", "none"), default=None,
+                   help="scenario: its alignment filter (default), or the attitude errors taken "
+                   "independent of the biases (the closed form's assumption)")
+    s.add_argument("--json", action="store_true", help="print one JSON object")
     s.add_argument("--method", type=_method, default="48+58",
                    help="indices combined: 48+58 (reproduces the paper), 51+58, 51p+58 (eq 51 as printed)")
     s.set_defaults(func=spec)
+    b = sub.add_parser("budget", help="error budget of a scenario: each source's share of the "
+                       "TRMS and of the position error")
+    b.add_argument("scenario", nargs="?", default=None)
+    b.add_argument("--table4", action="store_true", help="every Table 4 row with both error "
+                   "sets, written to REPORTS/table4_budget.md (instead of a SCENARIO)")
+    b.add_argument("--reports", default="reports", help="with --table4: where table4_budget.md "
+                   "goes (default reports)")
+    b.add_argument("--at-hours", type=_positive(float), default=None,
+                   help="the epoch T [h after the alignment] (default: the end of the navigation)")
+    b.add_argument("--align", choices=("filter", "independent", "none"), default="filter",
+                   help="the scenario's alignment filter (default), or the attitude errors "
+                   "taken independent of the biases, or none")
+    b.add_argument("--out", default=None, help="also write budget.json, budget.md and budget.png here")
+    b.add_argument("--json", action="store_true", help="print one JSON object")
+    b.set_defaults(func=budget)
+    sc_ = sub.add_parser("scan", help="sensitivity of a scenario's TRMS to each source group, "
+                         "and its latitude and duration scans")
+    sc_.add_argument("scenario")
+    sc_.add_argument("--at-hours", type=_positive(float), default=None,
+                     help="the TRMS over [0, T], T [h after the alignment] (default: the end)")
+    sc_.add_argument("--latitudes", default="0,10,20,30,40,50,60,70,80",
+                     help="latitudes of the scan [deg], comma separated (default every 10 deg, 0 to 80)")
+    sc_.add_argument("--workers", type=_positive(int), default=None,
+                     help="worker processes of the latitude scan (default: the cores)")
+    sc_.add_argument("--out", default=None, help="where the figures and scan.json go "
+                     "(default results/<name>/scan)")
+    sc_.add_argument("--json", action="store_true", help="print one JSON object")
+    sc_.set_defaults(func=scan)
     c = sub.add_parser("covariance", help="covariance analysis TRMS of a motion")
     _add_sensor_args(c)
     c.add_argument("--vrw-ug-rthz", type=_nonnegative, default=0.0)

@@ -63,10 +63,11 @@ def groups(n_runs, k):
     return [np.arange(g, n_runs, k) for g in range(k)]
 
 
-def _two_sided(dist, value, level):
-    """(low, high, p) of a two-sided test of ``value`` at ``level`` under ``dist``."""
-    low, high = dist.ppf(level / 2), dist.isf(level / 2)
-    p = float(min(1.0, 2.0 * min(dist.cdf(value), dist.sf(value))))
+def _two_sided(family, df, value, level):
+    """(low, high, p) of a two-sided test of ``value`` at ``level`` under ``family(df)``
+    (scipy.stats chi2 or t; called unfrozen: freezing one costs more than the test)."""
+    low, high = family.ppf(level / 2, df), family.isf(level / 2, df)
+    p = float(min(1.0, 2.0 * min(family.cdf(value, df), family.sf(value, df))))
     return float(low), float(high), p
 
 
@@ -86,7 +87,7 @@ def mean_chi2_test(values, dof, level, phase, statistic):
     chi^2(N dof) / N."""
     N = len(values)
     value = float(np.mean(values))
-    low, high, p = _two_sided(stats.chi2(N * dof), N * value, level)
+    low, high, p = _two_sided(stats.chi2, N * dof, N * value, level)
     return Test(phase, statistic, value, low / N, high / N, p, N)
 
 
@@ -103,8 +104,8 @@ def correlation_test(a, b, level, phase, statistic="whiteness"):
     N = len(a)
     r = float(np.sum(a * b) / np.sqrt(np.sum(a * a) * np.sum(b * b)))  # zero-mean under H0
     # with known zero means: sqrt(N - 1) r / sqrt(1 - r^2) ~ t(N - 1)
-    t = stats.t(N - 1)
-    low, high, p = _two_sided(t, np.sqrt(N - 1) * r / np.sqrt(max(1e-300, 1 - r * r)), level)
+    low, high, p = _two_sided(stats.t, N - 1, np.sqrt(N - 1) * r / np.sqrt(max(1e-300, 1 - r * r)),
+                              level)
 
     def back(x):  # the band on t mapped back to r
         return x / np.sqrt(N - 1 + x * x)
@@ -118,9 +119,9 @@ def coverage_test(e, P, c, level, phase):
     n = w.size
     inside = int(np.sum(np.abs(w) <= c))
     q = float(special.erf(c / np.sqrt(2.0)))
-    dist = stats.binom(n, q)
-    low, high = dist.ppf(level / 2), dist.isf(level / 2)
-    p = float(min(1.0, 2.0 * min(dist.cdf(inside), dist.sf(inside - 1))))
+    b = stats.binom
+    low, high = b.ppf(level / 2, n, q), b.isf(level / 2, n, q)
+    p = float(min(1.0, 2.0 * min(b.cdf(inside, n, q), b.sf(inside - 1, n, q))))
     return Test(phase, f"coverage {c:g} sigma", inside / n, float(low) / n, float(high) / n, p, len(e))
 
 

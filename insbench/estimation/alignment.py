@@ -183,7 +183,7 @@ class FilterSequence:
 
 
 def filter_sequence(trajectory, layout, spec, P0, config: AlignmentConfig,
-                    vertical=strapdown.HOLD, tuning=filters.Tuning()):
+                    vertical=strapdown.HOLD, tuning=filters.Tuning(), shares=None, on_step=None):
     """The fine alignment's filter (``filters.ErrorStateKF``) over the whole phase: its gains,
     innovation covariances and covariance, and the closed-loop covariance of the INS's true
     errors alongside.
@@ -200,6 +200,11 @@ def filter_sequence(trajectory, layout, spec, P0, config: AlignmentConfig,
     vertical : ins.strapdown.VerticalChannel
     tuning : filters.Tuning
         The filter's Q_d and R scales against the truth's (the true errors keep the truth's).
+    shares, on_step : optional
+        For an error budget (``estimation.budget``): ``shares``, specs whose noise adds up to
+        ``spec``'s, are discretised apart (``covariance.discretise``; the truth's Q_d is
+        their sum) and ``on_step(Phi, Qd_shares, K, Phi_f)`` is called after each update
+        with the truth's Phi, the shares' Q_d (S, n, n), the gain and the filter's Phi.
 
     Returns
     -------
@@ -214,12 +219,16 @@ def filter_sequence(trajectory, layout, spec, P0, config: AlignmentConfig,
     kf = loop.kf
     out = {k: [] for k in ("Phi", "Qd", "K", "S", "P_f", "P_true")}
     for k, kin, Phi, Qd, index in covariance.steps(trajectory, layout, spec, n_up,
-                                                   config.interval, config.coarse, vertical):
+                                                   config.interval, config.coarse, vertical,
+                                                   shares=shares):
+        Qd_shares, Qd = (None, Qd) if shares is None else (Qd, Qd.sum(axis=0))
         Phi_f = Phi[:, idx][:, :, idx]  # the filter's, per distinct step
         Qd_f = tuning.process_noise_scale * Qd[:, idx][:, :, idx]
         for j in range(len(kin)):
             loop.predict(Phi[index[j]], Qd[index[j]], Phi_f[index[j]], Qd_f[index[j]])
             loop.update(H, R, R_f)  # the gain sequence does not depend on z
+            if on_step is not None:
+                on_step(Phi[index[j]], Qd_shares[:, index[j]], kf.K, Phi_f[index[j]])
             out["Phi"].append(Phi_f[index[j]])  # views, stacked once at the end
             out["Qd"].append(Qd_f[index[j]])
             for name, value in (("K", kf.K), ("S", kf.S), ("P_f", kf.P), ("P_true", loop.P_true)):

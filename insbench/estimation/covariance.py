@@ -80,16 +80,21 @@ def taylor(F, Q, dt):
 DISCRETISATIONS = ("van_loan", "taylor")
 
 
-def discretise(layout, kin, spec, vertical=strapdown.HOLD, method="van_loan"):
+def discretise(layout, kin, spec, vertical=strapdown.HOLD, method="van_loan", shares=None):
     """Phi and Q_d of every step of ``kin`` (``errormodel.Kinematics``), by ``method``
     (``van_loan_blocks`` or ``taylor``).
 
     Consecutive steps with identical kinematics share one discretisation.  Returns
-    (Phi, Qd, index): step k uses Phi[index[k]], Qd[index[k]].
+    (Phi, Qd, index): step k uses Phi[index[k]], Qd[index[k]].  With ``shares`` (a list of
+    S ImuSpec, parts of ``spec``'s noise; "van_loan" only), Qd is (S, ., n, n): each part's
+    exact discretisation on ``spec``'s F (Q_d is linear in Q: the parts add up to the whole).
     """
     first, index = kin.distinct()
     u = kin.take(first)
     F = errormodel.system_matrices(layout, u, spec, vertical)
+    if shares is not None:
+        return (np.ascontiguousarray(scipy.linalg.expm(F * kin.step)),
+                _shares(layout, u, F, shares, vertical, kin.step), index)
     Q = errormodel.process_noise(layout, u, spec, vertical)
     if method == "van_loan":
         Phi, Qd = van_loan_blocks(F, Q, kin.step, layout.driven)
@@ -98,6 +103,18 @@ def discretise(layout, kin, spec, vertical=strapdown.HOLD, method="van_loan"):
     else:
         raise ValueError(f"discretise: unknown method {method!r} (one of {DISCRETISATIONS})")
     return np.ascontiguousarray(Phi), Qd, index
+
+
+def _shares(layout, u, F, shares, vertical, dt):
+    """(S, N, n, n): the exact Q_d of each spec in ``shares`` on the steps' F (the driven
+    block's Van Loan, as ``van_loan_blocks``; zero for a part without noise)."""
+    ix = (slice(None),) + np.ix_(layout.driven, layout.driven)
+    Qd = np.zeros((len(shares),) + F.shape)
+    for s, part in enumerate(shares):
+        Q = errormodel.process_noise(layout, u, part, vertical)
+        if np.any(Q):
+            Qd[s][ix] = van_loan(F[ix], Q[ix], dt)[1]
+    return Qd
 
 
 #: the per-step record of the propagation: the position block of P (row-major, 9), then the
@@ -240,14 +257,14 @@ def _n_steps(duration, step):
 
 
 def steps(trajectory, layout, spec, n_steps, step, t_start=0.0, vertical=strapdown.HOLD,
-          sub_dt=0.1, chunk_samples=72_000, method="van_loan"):
+          sub_dt=0.1, chunk_samples=72_000, method="van_loan", shares=None):
     """Yield (k, kinematics, Phi, Qd, index) for chunks of steps k .. k + len(kinematics) - 1
-    (``discretise`` by ``method``)."""
+    (``discretise`` by ``method``, with its ``shares``)."""
     kin_stream = errormodel.KinematicsStream(trajectory, step, t_start, sub_dt)
     k = 0
     while k < n_steps:
         kin = kin_stream.next(min(max(1, chunk_samples // kin_stream.m), n_steps - k))
-        yield (k, kin) + discretise(layout, kin, spec, vertical, method)
+        yield (k, kin) + discretise(layout, kin, spec, vertical, method, shares)
         k += len(kin)
 
 

@@ -135,3 +135,63 @@ def consistency_figure(path, title, mc, bands, availability):
     axes[0, 0].set_title(title, fontsize=10)
     axes[-1, 0].set(xlabel="time after alignment [h]")
     _save(fig, path)
+
+
+def budget_figure(path, title, labels, shares, note=None):
+    """A horizontal bar per source, largest at the top: shares (S,) of the TRMS^2 [-]
+    (the caller sorts them and sums the small ones into one label); ``note`` under the title."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(9, 0.32 * len(labels) + 1.6))
+    y = list(range(len(labels)))[::-1]
+    ax.barh(y, [100 * x for x in shares], color="C0")
+    for yi, s in zip(y, shares):
+        ax.text(100 * s, yi, f" {100 * s:.1f} %", va="center", fontsize=8)
+    ax.set_yticks(y, labels, fontsize=8)
+    ax.set_xlim(0, 100 * max(shares) * 1.18)
+    ax.set_xlabel("share of TRMS$^2$ over [0, T] [%]")
+    ax.set_title(title if note is None else f"{title}\n{note}", fontsize=9)
+    ax.grid(alpha=0.3, axis="x")
+    _save(fig, path)
+
+
+def sensitivity_figure(path, title, scales, curves, at_scenario):
+    """A curve per source group: TRMS [nmi] (curves: group -> (len(scales),)) against the
+    group's scale on its sigmas (log axis); ``at_scenario`` the TRMS at scale 1 [nmi]."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(8, 4.8))
+    for k, (name, y) in enumerate(curves.items()):
+        ax.plot(scales, y, color=f"C{k % 10}", ls="-" if k < 10 else "--", label=name)
+    ax.axhline(at_scenario, color="k", lw=0.8, ls=":", label=f"as specified ({at_scenario:.3g} nmi)")
+    ax.set(xscale="log", xlabel="scale on the group's sigmas (the filter's model unchanged) [-]",
+           ylabel="TRMS over [0, T] [nmi]", title=title)
+    ax.title.set_fontsize(9)
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7, ncol=2)
+    _save(fig, path)
+
+
+def latitude_figure(path, title, lats_deg, trms_nmi, lat0_deg):
+    """TRMS [nmi] against latitude [deg], the scenario's own latitude marked."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7, 4))
+    ax.plot(lats_deg, trms_nmi, "o-", color="C0", label="covariance")
+    ax.axvline(lat0_deg, color="k", lw=0.8, ls=":", label=f"the scenario's latitude ({lat0_deg:g} deg)")
+    ax.set(xlabel="latitude [deg]", ylabel="TRMS over [0, T] [nmi]", title=title)
+    ax.title.set_fontsize(9)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    _save(fig, path)
+
+
+def duration_figure(path, title, t_h, curves):
+    """The paper's Fig 5 for any scenario: curves (name -> [nmi] on t_h [h after the
+    alignment]), the TRMS drawn heavier."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for k, (name, y) in enumerate(curves.items()):
+        ax.plot(t_h, y, color="k" if k == 0 else f"C{k - 1}", lw=2 if k == 0 else 1, label=name)
+    ax.set(xlabel="time after alignment T [h]", ylabel="error [nmi]", title=title)
+    ax.title.set_fontsize(9)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    _save(fig, path)

@@ -23,6 +23,7 @@ covers are computed.  A rerun with another worker count or ``batch_runs`` reuses
 finished run; raising ``runs`` computes only the new ones; lowering it uses the first N.
 """
 
+import functools
 import fcntl
 import hashlib
 import json
@@ -251,24 +252,42 @@ def select(found, runs):
     return taken, sorted(wanted - covered)
 
 
+@functools.lru_cache(maxsize=256)
+def _members(path, mtime_ns, size):
+    """{member: (dtype, shape, fortran order, data offset), or None if compressed} of a batch
+    file as it is on disk (keyed by its modification time and size: a batch file is replaced
+    whole, by a rename), each array's header read once."""
+    with zipfile.ZipFile(path) as z:
+        infos = z.infolist()
+    out = {}
+    with open(path, "rb") as f:
+        for info in infos:
+            if info.compress_type != zipfile.ZIP_STORED:
+                out[info.filename] = None
+                continue
+            f.seek(info.header_offset)
+            local = f.read(30)
+            name_len = int.from_bytes(local[26:28], "little")
+            extra_len = int.from_bytes(local[28:30], "little")
+            f.seek(info.header_offset + 30 + name_len + extra_len)
+            fmt = np.lib.format
+            version = fmt.read_magic(f)
+            read = fmt.read_array_header_1_0 if version == (1, 0) else fmt.read_array_header_2_0
+            shape, fortran, dtype = read(f)
+            out[info.filename] = (dtype, shape, fortran, f.tell())
+    return out
+
+
 def mapped(path: Path, key):
     """One array of a batch file, memory-mapped read-only (np.savez stores members
     uncompressed): slicing it reads only the pages it touches."""
-    with zipfile.ZipFile(path) as z:
-        info = z.getinfo(f"{key}.npy")
-        if info.compress_type != zipfile.ZIP_STORED:
-            raise ValueError(f"{path}: {key} is compressed")
-    with open(path, "rb") as f:
-        f.seek(info.header_offset)
-        local = f.read(30)
-        name_len = int.from_bytes(local[26:28], "little")
-        extra_len = int.from_bytes(local[28:30], "little")
-        f.seek(info.header_offset + 30 + name_len + extra_len)
-        fmt = np.lib.format
-        version = fmt.read_magic(f)
-        read = fmt.read_array_header_1_0 if version == (1, 0) else fmt.read_array_header_2_0
-        shape, fortran, dtype = read(f)
-        offset = f.tell()
+    st = os.stat(path)
+    members = _members(str(path), st.st_mtime_ns, st.st_size)
+    if f"{key}.npy" not in members:
+        raise KeyError(f"{path}: no array {key!r}")
+    if members[f"{key}.npy"] is None:
+        raise ValueError(f"{path}: {key} is compressed")
+    dtype, shape, fortran, offset = members[f"{key}.npy"]
     return np.memmap(path, dtype=dtype, mode="r", offset=offset, shape=shape,
                      order="F" if fortran else "C")
 

@@ -1,0 +1,262 @@
+"""Error budget: the navigation errors' covariance split over its independent sources.
+
+The true errors' covariance is linear in the sources' variances.  Each source s (a sensor
+error term on one axis or slot, a white noise on one axis, an initial error the alignment
+settings give, the alignment reference's noise) enters the analysis as
+
+* P0_s, its share of the covariance where the analysis starts (the start of the fine
+  alignment: the coarse alignment's coupling of the biases into the attitude included;
+  or the start of navigation for ``align`` "independent" and "none"),
+* Q_s, its share of the continuous process noise (white noises, Gauss-Markov drives),
+* R_s, its share of the alignment's measurement noise,
+
+while everything else is common to all of them: the transition matrices along the truth,
+the filter's gains (from its own covariance, computed once from the whole spec), and the
+closed-loop maps of its updates and feedback (``closed_loop.maps``).  So
+
+    P(t) = sum over s of P_s(t),   P_s(t_k+1) = A P_s A^T + Q_d,s,   P_s+ = M P_s M^T + N R_s N^T
+
+exactly: the alignment's coupling carries each source into the attitude errors under its
+own name (the alignment error is not a source of its own).  Q_d,s is Q_s's exact
+(Van Loan) discretisation on the common F.  A source with no Q_s and no R_s (a bias, a
+scale factor, a misalignment, an initial error) is carried as the columns L_s of its
+P0_s = L_s L_s^T (``_columns``): all of them together as one n x C matrix, X <- A X,
+X <- M X, so the many constant sources cost one propagation of C columns, not C
+covariance runs.  The TRMS^2 over [0, T] is linear in the horizontal variance, so the
+sources' TRMS^2 add up to the total's too.
+
+Names: a source is named by the scenario's error key and the axis (``gyro_bias_dph x``,
+``accel_misalignment_arcsec xy``, ``arw_dpsh z``), or by what the alignment settings give
+(``alignment reference noise``, ``alignment heading offset``, ``coarse alignment tilt``,
+``coarse alignment heading``).
+"""
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from insbench.analysis import metrics
+from insbench.estimation import alignment, closed_loop, covariance, errormodel, filters, measurements
+from insbench.ins import strapdown
+from insbench.sensors.imu_errors import ImuSpec, SensorSpec
+
+#: the scenario's error key of each sensor block's term, and of each triad's white noise
+BLOCK_KEYS = {"b_g": "gyro_bias_dph", "gm_g": "gyro_gm_dph", "sf_g": "gyro_sf_ppm",
+              "ma_g": "gyro_misalignment_arcsec", "b_a": "accel_bias_ug", "gm_a": "accel_gm_ug",
+              "sf_a": "accel_sf_ppm", "ma_a": "accel_misalignment_arcsec"}
+NOISE_KEYS = {"gyro": "arw_dpsh", "accel": "vrw_ug_rthz"}
+#: the sources the alignment settings give (not the IMU): their names
+REFERENCE_NOISE = "alignment reference noise"
+HEADING_OFFSET = "alignment heading offset"
+COARSE_TILT, COARSE_HEADING = "coarse alignment tilt", "coarse alignment heading"
+_SIGMA_FIELDS = ("bias", "noise", "gm_sigma", "scale_factor", "misalignment")
+
+
+@dataclass(frozen=True)
+class Source:
+    """One independent source: its name and the scenario key it belongs to (``key``: an
+    error key of ``schema.ErrorTerms``, or the name of an alignment source); the truth's
+    IMU spec with this source alone (``spec``); the alignment settings' share (``config``,
+    whose initial-error sigmas are this source's alone); whether it carries the alignment
+    reference's noise (``reference``)."""
+    name: str
+    key: str
+    spec: ImuSpec
+    config: alignment.AlignmentConfig
+    reference: bool = False
+
+
+def _zero(triad: SensorSpec):
+    return replace(triad, **{f: 0.0 for f in _SIGMA_FIELDS}, quantum=0.0)
+
+
+def _alone(spec: ImuSpec, triad, attr, slot):
+    """``spec`` with every sigma zero but ``triad``'s ``attr`` on ``slot`` (time constants kept)."""
+    values = np.zeros_like(getattr(getattr(spec, triad), attr))
+    values[slot] = getattr(getattr(spec, triad), attr)[slot]
+    parts = {"gyro": _zero(spec.gyro), "accel": _zero(spec.accel)}
+    parts[triad] = replace(parts[triad], **{attr: values})
+    return ImuSpec(**parts)
+
+
+def sources(layout: errormodel.StateLayout, spec: ImuSpec, config: alignment.AlignmentConfig,
+            align="filter"):
+    """The independent sources of a covariance analysis (module docstring), in state order:
+    the sensor blocks' slots, the white noises per axis, then the alignment settings'."""
+    quiet = replace(config, heading_offset=0.0, moving_tilt_sigma=0.0, moving_heading_sigma=0.0)
+    none = ImuSpec(gyro=_zero(spec.gyro), accel=_zero(spec.accel))
+    names = layout.names
+    out = []
+    for block, size, attr, triad in errormodel.SENSOR_BLOCKS:
+        if block not in layout:
+            continue
+        for j in range(size):
+            if getattr(getattr(spec, triad), attr)[j] == 0.0:
+                continue
+            axis = names[layout[block].start + j].rsplit("_", 1)[1]
+            out.append(Source(f"{BLOCK_KEYS[block]} {axis}", BLOCK_KEYS[block],
+                              _alone(spec, triad, attr, j), quiet))
+    for triad in ("gyro", "accel"):
+        for j, axis in enumerate("xyz"):
+            if getattr(spec, triad).noise[j] != 0.0:
+                out.append(Source(f"{NOISE_KEYS[triad]} {axis}", NOISE_KEYS[triad],
+                                  _alone(spec, triad, "noise", j), quiet))
+    if align != "filter":
+        return out
+    out.append(Source(REFERENCE_NOISE, REFERENCE_NOISE, none, quiet, reference=True))
+    if config.heading_offset:
+        out.append(Source(HEADING_OFFSET, HEADING_OFFSET, none, replace(quiet, heading_offset=config.heading_offset)))
+    if config.method == "inertial":
+        out.append(Source(COARSE_TILT, COARSE_TILT, none, replace(quiet, moving_tilt_sigma=config.moving_tilt_sigma)))
+        out.append(Source(COARSE_HEADING, COARSE_HEADING, none,
+                          replace(quiet, moving_heading_sigma=config.moving_heading_sigma)))
+    return out
+
+
+def initial_share(layout, source: Source, trajectory, align="filter"):
+    """P0_s (n, n): the source's share of the covariance where the analysis starts (the
+    functions of the whole analysis, on the source's spec and alignment settings alone)."""
+    if align == "filter":
+        return alignment.initial_covariance(layout, source.spec, trajectory, source.config)
+    if align == "independent":
+        return covariance.initial_covariance(layout, source.spec, covariance.independent_alignment_sigma(
+            source.spec, trajectory.lat0, trajectory.C_bn0))
+    if align == "none":
+        return covariance.initial_covariance(layout, source.spec)
+    raise ValueError(f"unknown alignment option {align!r}")
+
+
+def _columns(P, rtol=1e-13):
+    """L (n, r) with L L^T = P for a PSD P of low rank (eigenvalues below rtol of the
+    largest dropped: they are rounding)."""
+    lam, vec = np.linalg.eigh(0.5 * (P + P.T))
+    keep = lam > rtol * max(lam[-1], 0.0)
+    return vec[:, keep] * np.sqrt(lam[keep])
+
+
+@dataclass
+class Budget:
+    """Each source's share of the navigation phase's covariance.
+
+    names, keys: (S,) the sources (``Source``); t (N+1,) [s] the covariance epochs (from
+    t = 0); P_ne (S, N+1, 2, 2) [m^2] each source's covariance of the north and east
+    errors; P_end (S, n, n) its full covariance at the end (the layout's states).
+    """
+    names: list
+    keys: list
+    t: np.ndarray
+    P_ne: np.ndarray
+    P_end: np.ndarray
+    layout: errormodel.StateLayout
+
+    @property
+    def horizontal_ms(self):
+        """(S, N+1) [m^2]: each source's E[dN^2 + dE^2]."""
+        return self.P_ne[:, :, 0, 0] + self.P_ne[:, :, 1, 1]
+
+    @property
+    def trms2(self):
+        """(S,) [m^2]: each source's share of TRMS^2 over the navigation phase (they add up
+        to the total's TRMS^2: the TRMS^2 is a time average of the horizontal variance)."""
+        return np.square(metrics.covariance_trms_curve(self.P_ne[:, :, 0, 0],
+                                                                   self.P_ne[:, :, 1, 1])[:, -1])
+
+    def trms2_at(self, k):
+        """(S,) [m^2]: the shares of TRMS^2 over [t[0], t[k]]."""
+        return np.square(metrics.covariance_trms_curve(
+            self.P_ne[:, :k + 1, 0, 0], self.P_ne[:, :k + 1, 1, 1])[:, -1])
+
+
+def _driven(source: Source):
+    """The source has process or measurement noise (it is carried as a covariance)."""
+    s = source.spec
+    return source.reference or any(np.any(getattr(s, t).noise) or np.any(getattr(s, t).gm_sigma)
+                                   for t in ("gyro", "accel"))
+
+
+def _alignment(trajectory, layout, spec, config, vertical, tuning, X, D, shares, reference, P0):
+    """Carry the constant sources' columns X (n, C) and the driven sources' covariances
+    D (S, n, n) through the fine alignment's closed loop, step by step beside its filter
+    (``alignment.filter_sequence``, from the whole P0; the truth's Q_d the shares' sum).
+    Returns (X, D) of the INS errors at its end."""
+    n = layout.n
+    layout_f, idx = alignment.filter_layout(layout, config)
+    fed_back = filters.fed_back_mask(layout_f, ("b_g", "b_a") if config.feedback_biases else ())
+    H, R = measurements.stacked(alignment.measurement_models(layout_f, config, trajectory.lat0,
+                                                             trajectory.h0))
+    nz = n + len(idx)
+    z = {"X": np.zeros((nz, X.shape[1])), "D": np.zeros((len(D), nz, nz))}
+    z["X"][:n], z["D"][:, :n, :n] = X, D
+    ref = np.asarray(reference, dtype=bool)
+    A = np.zeros((nz, nz))
+
+    def step(Phi, Qd, K, Phi_f):
+        A[:n, :n], A[n:, n:] = Phi, Phi_f
+        M, N = closed_loop.maps(n, idx, K, H, fed_back)
+        z["X"] = M @ (A @ z["X"])
+        Dz = A @ z["D"] @ A.T
+        Dz[:, :n, :n] += Qd
+        Dz = M @ Dz @ M.T
+        Dz[ref] += N @ R @ N.T
+        z["D"] = 0.5 * (Dz + np.swapaxes(Dz, -1, -2))
+    alignment.filter_sequence(trajectory, layout, spec, P0, config, vertical, tuning,
+                              shares=shares, on_step=step)
+    return z["X"][:n], z["D"][:, :n, :n]
+
+
+def analyse(trajectory, spec: ImuSpec, config: alignment.AlignmentConfig, navigate, step=10.0,
+            align="filter", vertical=strapdown.HOLD, tuning=filters.Tuning()):
+    """The budget of ``run.covariance_run`` with the same arguments: each source's share of
+    the navigation phase's covariance (module docstring); the shares add up to that run's.
+
+    Returns
+    -------
+    Budget
+    """
+    layout = errormodel.StateLayout.from_spec(spec)
+    src = sources(layout, spec, config, align)
+    P0 = [initial_share(layout, s, trajectory, align) for s in src]
+    driven = [i for i, s in enumerate(src) if _driven(s)]
+    const = [i for i, s in enumerate(src) if not _driven(s)]
+    cols = [_columns(P0[i]) for i in const]
+    owner = np.concatenate([np.full(c.shape[1], i) for i, c in zip(const, cols)] + [np.zeros(0, int)])
+    X = np.hstack(cols + [np.zeros((layout.n, 0))])
+    D = np.array([P0[i] for i in driven]).reshape(-1, layout.n, layout.n)
+    shares = [src[i].spec for i in driven]
+    if align == "filter":
+        X, D = _alignment(trajectory, layout, spec, config, vertical, tuning, X, D, shares,
+                             [src[i].reference for i in driven], sum(P0))
+    n_steps = covariance._n_steps(navigate, step)
+    pos = slice(errormodel.DLAT, errormodel.DLAT + 3)
+    rec = np.empty((len(driven), n_steps + 1, covariance.N_REC))
+    rec[:, 0] = [covariance._record(P) for P in D]
+    X_pos = np.empty((n_steps + 1, 3, X.shape[1]))
+    X_pos[0] = X[pos]
+    lat, h = np.empty(n_steps + 1), np.empty(n_steps + 1)
+    lat[0], h[0] = trajectory.lat0, trajectory.h0  # as covariance.analyse
+    D = np.ascontiguousarray(D)
+    none_k, none_out = np.zeros(0, np.int64), np.empty((0, layout.n, layout.n))
+    for k, kin, Phi, Qd, index in covariance.steps(trajectory, layout, spec, n_steps, step,
+                                                   config.duration, vertical, shares=shares):
+        m = len(kin)
+        for s in range(len(driven)):
+            covariance._propagate(D[s], Phi, np.ascontiguousarray(Qd[s]), index,
+                                  rec[s, k + 1:k + 1 + m], none_k, none_out, 0)
+        for j in range(m):
+            X = Phi[index[j]] @ X
+            X_pos[k + 1 + j] = X[pos]
+        lat[k + 1:k + 1 + m], h[k + 1:k + 1 + m] = kin.lat, kin.h
+    T = errormodel.position_to_metres(lat, h)[:, :2, :]  # (N+1, 2, 3): north, east [m]
+    P_ne = np.empty((len(src), n_steps + 1, 2, 2))
+    P_end = np.empty((len(src), layout.n, layout.n))
+    for s, i in enumerate(driven):
+        P_ne[i] = T @ rec[s][:, covariance.R_POS].reshape(-1, 3, 3) @ np.swapaxes(T, -1, -2)
+        P_end[i] = D[s]
+    X_ne = T @ X_pos  # (N+1, 2, C)
+    for i in const:
+        c = owner == i
+        P_ne[i] = X_ne[:, :, c] @ np.swapaxes(X_ne[:, :, c], -1, -2)
+        P_end[i] = X[:, c] @ X[:, c].T
+    return Budget(names=[s.name for s in src], keys=[s.key for s in src],
+                  t=config.duration + step * np.arange(n_steps + 1), P_ne=P_ne, P_end=P_end,
+                  layout=layout)

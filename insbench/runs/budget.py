@@ -1,0 +1,188 @@
+"""A scenario's error budget: which source spends how much of the TRMS and of the position
+error, as a table, a JSON document and a bar chart.
+
+The arithmetic is ``estimation.budget``'s (each independent source's share of the
+covariance, exactly additive); this module picks the scenario's settings, the epoch T, and
+turns the shares into what a user reads: per source its TRMS^2 over [0, T] [nmi^2], its
+share of the total TRMS^2, and its share of the horizontal position variance at T.
+"""
+
+import numpy as np
+
+from insbench import units as u
+from insbench.estimation import budget
+from insbench.scenario import Scenario
+from insbench.timing import whole
+
+
+class BudgetError(ValueError):
+    """A scenario or an epoch the budget cannot be made for (one line for the user)."""
+
+
+def scenario_budget(sc: Scenario, align="filter"):
+    """``estimation.budget.analyse`` with the scenario's settings (those of its covariance
+    analysis, ``study.covariance_trms``)."""
+    if sc.aiding is not None:
+        raise BudgetError(f"{sc.name}: aiding: the budget is made for free-inertial navigation "
+                          f"after the alignment; an aided scenario's is not available yet")
+    return budget.analyse(sc.trajectory(), sc.imu_spec(), sc.alignment_config(), sc.navigate_s,
+                          sc.analysis.covariance_step_s, align, sc.vertical(), sc.tuning())
+
+
+def epoch(b: budget.Budget, hours=None):
+    """The index of the budget's epoch T hours after the alignment (default: the end)."""
+    if hours is None:
+        return len(b.t) - 1
+    step = b.t[1] - b.t[0]
+    try:
+        k = whole(hours * u.HOUR, step, "--at-hours", f"the scenario's covariance steps ({step:g} s)")
+    except ValueError as e:
+        raise BudgetError(str(e)) from None
+    if k >= len(b.t):
+        raise BudgetError(f"--at-hours: expected at most the navigation duration, "
+                          f"{(b.t[-1] - b.t[0]) / u.HOUR:g} h, got {hours:g}")
+    return k
+
+
+def document(sc: Scenario, b: budget.Budget, hours=None):
+    """The JSON-able budget at T: {"scenario", "hours", "total_trms_nmi",
+    "total_position_rms_nmi", "sources": [{"name", "key", "trms2_nmi2", "share",
+    "position_ms_nmi2", "position_share"}]} sorted by share; the trms2_nmi2 add up to
+    total_trms_nmi squared, the position_ms_nmi2 to total_position_rms_nmi squared."""
+    k = epoch(b, hours)
+    trms2 = b.trms2_at(k) / u.NMI ** 2
+    pos = b.horizontal_ms[:, k] / u.NMI ** 2
+    total, total_pos = float(trms2.sum()), float(pos.sum())
+    order = np.argsort(-trms2, kind="stable")
+    return {"scenario": sc.name, "hours": float((b.t[k] - b.t[0]) / u.HOUR),
+            "total_trms_nmi": float(np.sqrt(total)), "total_position_rms_nmi": float(np.sqrt(total_pos)),
+            "sources": [{"name": b.names[i], "key": b.keys[i], "trms2_nmi2": float(trms2[i]),
+                         "share": float(trms2[i] / total), "position_ms_nmi2": float(pos[i]),
+                         "position_share": float(pos[i] / total_pos)} for i in order]}
+
+
+def by_key(doc):
+    """{key: share of TRMS^2}: the document's sources summed per scenario key (axes together)."""
+    out = {}
+    for s in doc["sources"]:
+        out[s["key"]] = out.get(s["key"], 0.0) + s["share"]
+    return dict(sorted(out.items(), key=lambda kv: -kv[1]))
+
+
+def table(doc, smallest=1e-4):
+    """The budget as text: one line per source (sources below ``smallest`` of the total
+    summed into one line)."""
+    lines = [f"{doc['scenario']}: error budget at T = {doc['hours']:g} h after the alignment",
+             f"  TRMS over [0, T] {doc['total_trms_nmi']:.4f} nmi, RMS horizontal position error "
+             f"at T {doc['total_position_rms_nmi']:.4f} nmi",
+             f"  {'source':<34} {'TRMS^2 share':>12} {'TRMS^2 [nmi^2]':>15} {'position share':>15}"]
+    rest = [s for s in doc["sources"] if s["share"] < smallest]
+    for s in doc["sources"]:
+        if s["share"] >= smallest:
+            lines.append(f"  {s['name']:<34} {100 * s['share']:11.2f}% {s['trms2_nmi2']:15.4g} "
+                         f"{100 * s['position_share']:14.2f}%")
+    if rest:
+        lines.append(f"  {f'{len(rest)} source(s) below {100 * smallest:g} %':<34} "
+                     f"{100 * sum(s['share'] for s in rest):11.2f}% "
+                     f"{sum(s['trms2_nmi2'] for s in rest):15.4g} "
+                     f"{100 * sum(s['position_share'] for s in rest):14.2f}%")
+    return "\n".join(lines)
+
+
+#: how many sources the bar chart names (the rest summed into one bar)
+FIGURE_SOURCES = 14
+
+
+def figure_bars(doc):
+    """(labels, shares): the chart's bars, the largest ``FIGURE_SOURCES`` sources, then the
+    others summed."""
+    s = doc["sources"]
+    labels = [x["name"] for x in s[:FIGURE_SOURCES]]
+    shares = [x["share"] for x in s[:FIGURE_SOURCES]]
+    if len(s) > FIGURE_SOURCES:
+        labels.append(f"{len(s) - FIGURE_SOURCES} other sources")
+        shares.append(sum(x["share"] for x in s[FIGURE_SOURCES:]))
+    return labels, shares
+
+
+def write(out, doc):
+    """out/budget.json, budget.md (the table) and budget.png (the bar chart), each written
+    whole or not at all."""
+    import json
+    from insbench.outputs import figures
+    from insbench.runs.storage import write_atomic
+    out.mkdir(parents=True, exist_ok=True)
+    write_atomic(out / "budget.json", lambda p: p.write_text(json.dumps(doc, indent=1)))
+    write_atomic(out / "budget.md", lambda p: p.write_text("```\n" + table(doc) + "\n```\n"))
+    labels, shares = figure_bars(doc)
+    figures.budget_figure(out / "budget.png", f"{doc['scenario']}: error budget, T = {doc['hours']:g} h",
+                          labels, shares, f"TRMS {doc['total_trms_nmi']:.4f} nmi; RMS position "
+                          f"error at T {doc['total_position_rms_nmi']:.4f} nmi")
+
+
+def table4_budgets(hours=None):
+    """[(row, error set, budget document)] of every Table 4 row with both error sets."""
+    from insbench.runs.table4 import ERROR_SETS, table4_scenarios
+    out = []
+    for row, base in table4_scenarios():
+        for which in ERROR_SETS:
+            sc = base.with_errors_set(which)
+            out.append((row, which, document(sc, scenario_budget(sc), hours)))
+    return out
+
+
+#: what the rows' differences from row 1 mean (the numbers are in the table this heads)
+AGAINST_ROW1 = """Row 1 aligns and navigates at heading 0. At rest the alignment books each source's
+equilibrium into the attitude: levelling leaves a tilt that cancels the horizontal
+accelerometer bias (and the misalignments that couple g into a horizontal axis),
+gyrocompassing a heading error that cancels the east gyro bias. Those sources have no
+share in row 1. A ship that turns after the alignment keeps the attitude errors but turns
+the sensors' errors with it: after 180 deg (row 2 at once, row 7 over an hour) they add
+instead of cancelling. Row 2's and row 7's excess over row 1 is those lines: the east gyro
+bias (body y), the accelerometer biases and, with every error term, the accelerometer
+misalignments yz and xz. Rows 3, 4 and 6 keep turning: the body-x gyro bias (north at
+the alignment), the largest line of row 1, is modulated and shrinks, while the east bias
+no longer cancels and grows; row 5 only swings by 30 deg and moves little."""
+
+
+def _against_row1(budgets, top=4):
+    """The Markdown section: per row and error set, the change of TRMS^2 against row 1 and
+    the sources that make most of it."""
+    first = {w: doc for r, w, doc in budgets if r == 1}
+    if not first:
+        return []
+    lines = ["## Against row 1: what a manoeuvre after the alignment adds", "", AGAINST_ROW1, "",
+             "| row | errors | TRMS [nmi] | change of TRMS^2 [nmi^2] | the sources that change most [nmi^2] |",
+             "|---|---|---|---|---|"]
+    for r, w, doc in budgets:
+        if r == 1:
+            continue
+        base = {s["name"]: s["trms2_nmi2"] for s in first[w]["sources"]}
+        delta = sorted(((s["trms2_nmi2"] - base.get(s["name"], 0.0), s["name"]) for s in doc["sources"]),
+                       key=lambda x: -abs(x[0]))
+        change = doc["total_trms_nmi"] ** 2 - first[w]["total_trms_nmi"] ** 2
+        lines.append(f"| {r} | {w} | {doc['total_trms_nmi']:.4f} | {change:+.4f} | "
+                     + ", ".join(f"{n} {d:+.4f}" for d, n in delta[:top]) + " |")
+    return lines + [""]
+
+
+def table4_markdown(budgets, top=6):
+    """reports/table4_budget.md: per row and error set, the total and the largest sources
+    (per scenario key, the axes together; then per axis)."""
+    lines = ["# Table 4: the error budget of every row", "",
+             "Made by `insbench budget --table4` (`insbench/runs/budget.py`, the arithmetic in",
+             "`insbench/estimation/budget.py`): each independent source's share of the 24 h TRMS^2",
+             "of the covariance analysis, the alignment filter carrying each source into the",
+             "attitude errors under its own name. Shares add up to 100 % exactly.", ""]
+    lines += _against_row1(budgets)
+    for row, which, doc in budgets:
+        keys = by_key(doc)
+        lines += [f"## Row {row}, {which} errors: TRMS {doc['total_trms_nmi']:.4f} nmi", "",
+                  "| error term (all axes) | share of TRMS^2 |", "|---|---|"]
+        lines += [f"| {k} | {100 * v:.1f} % |" for k, v in list(keys.items())[:top]]
+        lines += ["", "| source | share of TRMS^2 | share of the position variance at 24 h |",
+                  "|---|---|---|"]
+        lines += [f"| {s['name']} | {100 * s['share']:.1f} % | {100 * s['position_share']:.1f} % |"
+                  for s in doc["sources"][:top]]
+        lines.append("")
+    return "\n".join(lines)
