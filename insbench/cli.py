@@ -247,6 +247,7 @@ def _table4_budget(args):
     path = Path(args.reports) / "table4_budget.md"
     path.parent.mkdir(parents=True, exist_ok=True)
     write_atomic(path, lambda p: p.write_text(budgets.table4_markdown(docs)))
+    budgets.table4_figure(Path(args.reports) / "table4_budget.png", docs)
     if args.json:
         print(json.dumps([{"row": r, "errors": w, **d} for r, w, d in docs]))
     else:
@@ -529,6 +530,12 @@ def table4_cmd(args):
     from pathlib import Path
     from insbench.runs import table4
     from insbench.runs.storage import check_output_dir, OutputError
+    args.reports = args.reports or table4.REPORTS
+    try:
+        table4.check_reports(args.reports, args.runs, args.force)
+    except OutputError as e:
+        _say(f"insbench: error: --reports: {e}")
+        return 2
     for path, flag in ((args.out, "--out"), (args.reports, "--reports")):
         try:
             check_output_dir(path)
@@ -550,10 +557,12 @@ def table4_cmd(args):
 def report_cmd(args):
     """Rebuild reports/ (Table 4, figures) from the results on disk."""
     from insbench.runs.study import _finishing
-    from insbench.runs.table4 import table4_report
+    from insbench.runs.table4 import REPORTS, table4_report
+    args.reports = args.reports or REPORTS
     rows = _study_errors(lambda: _finishing(
         "report", args.reports, f"insbench report --results {args.results} --reports {args.reports}",
-        lambda: table4_report(args.results, args.reports), kept="the results are unchanged"))
+        lambda: table4_report(args.results, args.reports, force=args.force),
+        kept="the results are unchanged"))
     if args.json:
         print(json.dumps({"rows": rows}))
     else:
@@ -573,7 +582,8 @@ def record_cmd(args):
 
 
 def _add_mc_args(p):
-    p.add_argument("--workers", type=int, default=None, help="worker processes (default: all cores)")
+    p.add_argument("--workers", type=_positive(int), default=None,
+                   help="worker processes, at least 1 (default: all cores)")
     p.add_argument("--cluster", choices=("processes", "local"), default="processes",
                    help="local worker processes, or a dask LocalCluster on 127.0.0.1")
     p.add_argument("--scheduler", default=None, help="address of a dask scheduler, tcp://host:port")
@@ -696,7 +706,8 @@ def main(argv=None):
     t.add_argument("--runs", type=_nonnegative_int, default=16,
                    help="Monte-Carlo runs per row and error set (0: covariance only)")
     t.add_argument("--out", default="results/table4")
-    t.add_argument("--reports", default="reports")
+    t.add_argument("--reports", default=None, help="where table4.md, table4.csv and the figures "
+                   "go (default results/table4/reports; the committed ones: --reports reports)")
     _add_mc_args(t)
     t.set_defaults(func=table4_cmd)
     cp = sub.add_parser("compare", help="several filters on the same runs of a scenario, tabulated")
@@ -724,8 +735,11 @@ def main(argv=None):
     rc.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     rc.set_defaults(func=record_cmd)
     rp = sub.add_parser("report", help="rebuild reports/ (Table 4, figures) from existing results")
-    rp.add_argument("--results", default="results/table4")
-    rp.add_argument("--reports", default="reports")
+    rp.add_argument("--results", default="results/table4", help="the results of insbench "
+                    "table4 (default results/table4)")
+    rp.add_argument("--reports", default=None, help="where table4.md, table4.csv and the figures "
+                    "go (default results/table4/reports; the committed ones: --reports reports)")
+    rp.add_argument("--force", action="store_true", help="replace a Table 4 made with more runs")
     rp.add_argument("--json", action="store_true")
     rp.set_defaults(func=report_cmd)
     args = p.parse_args(argv)

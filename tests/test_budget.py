@@ -60,6 +60,27 @@ def test_the_shares_add_up_to_the_covariance(name, align):
     assert (budget.REFERENCE_NOISE in keys) == (align == "filter")
 
 
+def test_an_aided_budget_adds_up_to_the_aided_covariance():
+    """scenarios/aided/check_gnss_outage.yaml: the shares of the closed loop through the
+    alignment and the GNSS-aided navigation with its outage (each aid's measurement noise a
+    source) sum to ``study.aided_covariance``'s covariance (1e-9); the GNSS noise has a share,
+    and the largest of the position variance at the end, where the GNSS is back."""
+    from insbench.runs import budget as budgets
+    from insbench.runs.study import aided_covariance
+    sc = scenario.load(SCENARIO_DIR / "aided" / "check_gnss_outage.yaml")
+    trms, res, _ = aided_covariance(sc)
+    b = budgets.scenario_budget(sc)
+    whole = res.P_ne[:, :2, :2]
+    assert np.max(np.abs(b.P_ne.sum(axis=0) - whole)) <= 1e-9 * np.max(np.abs(whole))
+    d = np.sqrt(np.diag(res.P_end))
+    assert np.all(np.abs(b.P_end.sum(axis=0) - res.P_end) <= 1e-9 * np.outer(d, d) + 1e-300)
+    assert np.sqrt(b.trms2.sum()) == pytest.approx(trms, rel=1e-9)
+    doc = budgets.document(sc, b)
+    gnss = next(x for x in doc["sources"] if x["name"] == "gnss noise")
+    assert gnss["share"] > 0.05 and gnss["position_share"] == max(x["position_share"] for x in doc["sources"])
+    assert budget.REFERENCE_NOISE in b.names
+
+
 def test_the_east_gyro_bias_is_cancelled_at_rest_and_doubled_by_the_turn():
     """Row 1: the gyrocompassed heading error -eps_E / (Omega cos L) and the east bias cancel
     in the navigation errors (a share below 1e-3); row 2 turns the bias to the west while
@@ -148,7 +169,8 @@ def test_budget_and_spec_through_the_command_line(tmp_path, capsys):
                         (["budget", path, "--at-hours", "0.001"], "--at-hours"),
                         (["spec", path, "--solve", "gyro_bias"], "--solve"),
                         (["spec", path, "--solve", "gyro_bias_dph,arw_dpsh", "--ratio", "1"], "--ratio"),
-                        (["spec", path, "--lat-deg", "40"], "--lat-deg")):
+                        (["spec", path, "--lat-deg", "40"], "--lat-deg"),
+                        (["spec", path, "--hours", "30"], "--hours")):
         assert cli.main(argv) == 2, argv
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and field in err[0], (argv, err)

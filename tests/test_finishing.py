@@ -144,3 +144,29 @@ def test_failed_report_says_how_to_rebuild(tmp_path):
     lines = r.stderr.strip().splitlines()
     assert r.returncode == 4 and len(lines) == 1 and "Traceback" not in r.stderr, r.stderr
     assert "writing the report failed" in lines[0] and "insbench report" in lines[0]
+
+
+def test_report_without_results_leaves_a_committed_table4_untouched(tmp_path, capsys):
+    """``insbench report`` in a clone with no results: by default it writes to
+    results/table4/reports, and told ``--reports`` a folder holding the committed 100-run
+    Table 4, it refuses in one line (exit 2) and every file there keeps its bytes; so does
+    ``insbench table4 --runs 0`` there.  ``--force`` replaces it."""
+    import shutil
+    from pathlib import Path
+    from insbench import cli
+    root = Path(__file__).resolve().parent.parent
+    committed = tmp_path / "reports"
+    shutil.copytree(root / "reports", committed)
+    before = {p.name: p.read_bytes() for p in committed.iterdir() if p.is_file()}
+    for argv in (["report", "--results", str(tmp_path / "none"), "--reports", str(committed)],
+                 ["table4", "--runs", "0", "--out", str(tmp_path / "t4"), "--reports", str(committed),
+                  "--quiet"]):
+        try:
+            code = cli.main(argv)
+        except SystemExit as e:  # the study commands exit through SystemExit
+            code = e.code
+        err = capsys.readouterr().err.strip().splitlines()
+        assert code == 2 and len(err) == 1 and "--force" in err[0] and "100 runs" in err[0], (argv, err)
+    assert {p.name: p.read_bytes() for p in committed.iterdir() if p.is_file()} == before
+    from insbench.runs import table4
+    assert table4.REPORTS == "results/table4/reports"

@@ -109,6 +109,17 @@ def test_output_directories_that_cannot_be_made(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a_file", "tiny.yaml"]
 
 
+def test_a_worker_count_below_one_is_one_line_and_exit_2(tmp_path):
+    """--workers -3 and --workers 0 (which meant all cores, silently): refused in one line
+    naming the option, exit 2, nothing written."""
+    sc, path = _tiny(tmp_path, runs=1, nav_h=0.5, rate=10.0)
+    for n in ("-3", "0"):
+        r = _cli("run", str(path), "--workers", n, "--out", str(tmp_path / "out"), "--quiet")
+        lines = r.stderr.strip().splitlines()
+        assert r.returncode == 2 and len(lines) == 1 and "--workers" in lines[0], r.stderr
+    assert not (tmp_path / "out").exists()
+
+
 def test_example_scenarios_validate_within_the_bounds():
     """The bounds refuse nothing that the bench ships (and change no identity)."""
     files = sorted((ROOT / "scenarios").glob("*/*.yaml"))

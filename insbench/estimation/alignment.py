@@ -203,8 +203,9 @@ def filter_sequence(trajectory, layout, spec, P0, config: AlignmentConfig,
     shares, on_step : optional
         For an error budget (``estimation.budget``): ``shares``, specs whose noise adds up to
         ``spec``'s, are discretised apart (``covariance.discretise``; the truth's Q_d is
-        their sum) and ``on_step(Phi, Qd_shares, K, Phi_f)`` is called after each update
-        with the truth's Phi, the shares' Q_d (S, n, n), the gain and the filter's Phi.
+        their sum) and ``on_step(A, Qd_shares, M, N)`` is called after each update with the
+        joint transition of the truth and the filter, the shares' Q_d (S, n, n) and the
+        update's map z+ = M z- + N v (``closed_loop.ClosedLoop``).
 
     Returns
     -------
@@ -228,7 +229,7 @@ def filter_sequence(trajectory, layout, spec, P0, config: AlignmentConfig,
             loop.predict(Phi[index[j]], Qd[index[j]], Phi_f[index[j]], Qd_f[index[j]])
             loop.update(H, R, R_f)  # the gain sequence does not depend on z
             if on_step is not None:
-                on_step(Phi[index[j]], Qd_shares[:, index[j]], kf.K, Phi_f[index[j]])
+                on_step(loop.A, Qd_shares[:, index[j]], loop.M, loop.N)
             out["Phi"].append(Phi_f[index[j]])  # views, stacked once at the end
             out["Qd"].append(Qd_f[index[j]])
             for name, value in (("K", kf.K), ("S", kf.S), ("P_f", kf.P), ("P_true", loop.P_true)):

@@ -47,6 +47,7 @@ BLOCK_KEYS = {"b_g": "gyro_bias_dph", "gm_g": "gyro_gm_dph", "sf_g": "gyro_sf_pp
 NOISE_KEYS = {"gyro": "arw_dpsh", "accel": "vrw_ug_rthz"}
 #: the sources the alignment settings give (not the IMU): their names
 REFERENCE_NOISE = "alignment reference noise"
+ALIGNMENT = "alignment"  #: the tag of the alignment reference's measurement noise
 HEADING_OFFSET = "alignment heading offset"
 COARSE_TILT, COARSE_HEADING = "coarse alignment tilt", "coarse alignment heading"
 _SIGMA_FIELDS = ("bias", "noise", "gm_sigma", "scale_factor", "misalignment")
@@ -55,15 +56,16 @@ _SIGMA_FIELDS = ("bias", "noise", "gm_sigma", "scale_factor", "misalignment")
 @dataclass(frozen=True)
 class Source:
     """One independent source: its name and the scenario key it belongs to (``key``: an
-    error key of ``schema.ErrorTerms``, or the name of an alignment source); the truth's
-    IMU spec with this source alone (``spec``); the alignment settings' share (``config``,
-    whose initial-error sigmas are this source's alone); whether it carries the alignment
-    reference's noise (``reference``)."""
+    error key of ``schema.ErrorTerms``, or the name of an alignment or aiding source); the
+    truth's IMU spec with this source alone (``spec``); the alignment settings' share
+    (``config``, whose initial-error sigmas are this source's alone); the measurement noise
+    it carries (``noise_of``: ``ALIGNMENT`` for the alignment reference's, an aid's name, or
+    None)."""
     name: str
     key: str
     spec: ImuSpec
     config: alignment.AlignmentConfig
-    reference: bool = False
+    noise_of: str = None
 
 
 def _zero(triad: SensorSpec):
@@ -80,9 +82,10 @@ def _alone(spec: ImuSpec, triad, attr, slot):
 
 
 def sources(layout: errormodel.StateLayout, spec: ImuSpec, config: alignment.AlignmentConfig,
-            align="filter"):
+            align="filter", aids=()):
     """The independent sources of a covariance analysis (module docstring), in state order:
-    the sensor blocks' slots, the white noises per axis, then the alignment settings'."""
+    the sensor blocks' slots, the white noises per axis, the alignment settings', then each
+    aid's measurement noise (``aids``: their names)."""
     quiet = replace(config, heading_offset=0.0, moving_tilt_sigma=0.0, moving_heading_sigma=0.0)
     none = ImuSpec(gyro=_zero(spec.gyro), accel=_zero(spec.accel))
     names = layout.names
@@ -101,9 +104,10 @@ def sources(layout: errormodel.StateLayout, spec: ImuSpec, config: alignment.Ali
             if getattr(spec, triad).noise[j] != 0.0:
                 out.append(Source(f"{NOISE_KEYS[triad]} {axis}", NOISE_KEYS[triad],
                                   _alone(spec, triad, "noise", j), quiet))
+    out += [Source(f"{aid} noise", f"{aid} noise", none, quiet, noise_of=aid) for aid in aids]
     if align != "filter":
         return out
-    out.append(Source(REFERENCE_NOISE, REFERENCE_NOISE, none, quiet, reference=True))
+    out.append(Source(REFERENCE_NOISE, REFERENCE_NOISE, none, quiet, noise_of=ALIGNMENT))
     if config.heading_offset:
         out.append(Source(HEADING_OFFSET, HEADING_OFFSET, none, replace(quiet, heading_offset=config.heading_offset)))
     if config.method == "inertial":
@@ -170,38 +174,78 @@ class Budget:
 def _driven(source: Source):
     """The source has process or measurement noise (it is carried as a covariance)."""
     s = source.spec
-    return source.reference or any(np.any(getattr(s, t).noise) or np.any(getattr(s, t).gm_sigma)
-                                   for t in ("gyro", "accel"))
+    return source.noise_of is not None or any(
+        np.any(getattr(s, t).noise) or np.any(getattr(s, t).gm_sigma) for t in ("gyro", "accel"))
 
 
-def _alignment(trajectory, layout, spec, config, vertical, tuning, X, D, shares, reference, P0):
-    """Carry the constant sources' columns X (n, C) and the driven sources' covariances
-    D (S, n, n) through the fine alignment's closed loop, step by step beside its filter
-    (``alignment.filter_sequence``, from the whole P0; the truth's Q_d the shares' sum).
-    Returns (X, D) of the INS errors at its end."""
-    n = layout.n
-    layout_f, idx = alignment.filter_layout(layout, config)
-    fed_back = filters.fed_back_mask(layout_f, ("b_g", "b_a") if config.feedback_biases else ())
-    H, R = measurements.stacked(alignment.measurement_models(layout_f, config, trajectory.lat0,
+class _Shares:
+    """The sources' shares of the closed loop's joint state z = [INS errors y (n); filter
+    x_hat (n_f)]: the constant sources' columns X (nz, C) and the driven sources'
+    covariances D (S, nz, nz), each carried through the loop's transition and update maps
+    (``closed_loop.ClosedLoop``: A, M, N) with its own share of the process and measurement
+    noise."""
+
+    def __init__(self, X, D, noise_of, n):
+        self.X, self.D, self.noise_of, self.n = X, D, list(noise_of), n
+
+    def step(self, A, Qd, M, N, noise):
+        """One interval and its update: Qd (S, n, n) the shares' Q_d; noise {tag: (columns
+        of N, R block)} of the measurements made."""
+        n = self.n
+        self.X = M @ (A @ self.X)
+        D = A @ self.D @ A.T
+        D[:, :n, :n] += Qd
+        D = M @ D @ M.T
+        for s, tag in enumerate(self.noise_of):
+            if tag in noise:
+                cols, R = noise[tag]
+                D[s] += N[:, cols] @ R @ N[:, cols].T
+        self.D = 0.5 * (D + np.swapaxes(D, -1, -2))
+
+
+def _alignment(trajectory, layout, spec, config, vertical, tuning, shares, carried, P0):
+    """Step ``carried`` (``_Shares``) through the fine alignment's closed loop, beside its
+    filter (``alignment.filter_sequence`` from the whole P0; the truth's Q_d the shares'
+    sum); returns the filter's sequence."""
+    layout_f, _ = alignment.filter_layout(layout, config)
+    _, R = measurements.stacked(alignment.measurement_models(layout_f, config, trajectory.lat0,
                                                              trajectory.h0))
-    nz = n + len(idx)
-    z = {"X": np.zeros((nz, X.shape[1])), "D": np.zeros((len(D), nz, nz))}
-    z["X"][:n], z["D"][:, :n, :n] = X, D
-    ref = np.asarray(reference, dtype=bool)
-    A = np.zeros((nz, nz))
+    noise = {ALIGNMENT: (slice(0, len(R)), R)}
+    return alignment.filter_sequence(trajectory, layout, spec, P0, config, vertical, tuning,
+                                     shares=shares,
+                                     on_step=lambda A, Qd, M, N: carried.step(A, Qd, M, N, noise))
 
-    def step(Phi, Qd, K, Phi_f):
-        A[:n, :n], A[n:, n:] = Phi, Phi_f
-        M, N = closed_loop.maps(n, idx, K, H, fed_back)
-        z["X"] = M @ (A @ z["X"])
-        Dz = A @ z["D"] @ A.T
-        Dz[:, :n, :n] += Qd
-        Dz = M @ Dz @ M.T
-        Dz[ref] += N @ R @ N.T
-        z["D"] = 0.5 * (Dz + np.swapaxes(Dz, -1, -2))
-    alignment.filter_sequence(trajectory, layout, spec, P0, config, vertical, tuning,
-                              shares=shares, on_step=step)
-    return z["X"][:n], z["D"][:, :n, :n]
+
+def _start(layout, src, trajectory, align, n_f):
+    """(driven indices, constant indices, column owners, ``_Shares`` at the start, the whole P0)."""
+    P0 = [initial_share(layout, s, trajectory, align) for s in src]
+    driven = [i for i, s in enumerate(src) if _driven(s)]
+    const = [i for i, s in enumerate(src) if not _driven(s)]
+    cols = [_columns(P0[i]) for i in const]
+    owner = np.concatenate([np.full(c.shape[1], i) for i, c in zip(const, cols)] + [np.zeros(0, int)])
+    n = layout.n
+    X = np.zeros((n + n_f, len(owner)))
+    X[:n] = np.hstack(cols + [np.zeros((n, 0))])
+    D = np.zeros((len(driven), n + n_f, n + n_f))
+    D[:, :n, :n] = np.array([P0[i] for i in driven]).reshape(-1, n, n)
+    return driven, const, owner, _Shares(X, D, [src[i].noise_of for i in driven], n), sum(P0)
+
+
+def _result(src, driven, const, owner, t, P_pos, X_pos, T, D_end, X_end, layout):
+    """The Budget from the records: P_pos (S_d, m, 3, 3) of the driven sources, X_pos
+    (m, 3, C) the columns' position rows, in rad/rad/m; T (m, 2, 3) to north/east metres."""
+    P_ne = np.empty((len(src), len(t), 2, 2))
+    P_end = np.empty((len(src), layout.n, layout.n))
+    for s, i in enumerate(driven):
+        P_ne[i] = T @ P_pos[s] @ np.swapaxes(T, -1, -2)
+        P_end[i] = D_end[s]
+    X_ne = T @ X_pos
+    for i in const:
+        c = owner == i
+        P_ne[i] = X_ne[:, :, c] @ np.swapaxes(X_ne[:, :, c], -1, -2)
+        P_end[i] = X_end[:, c] @ X_end[:, c].T
+    return Budget(names=[s.name for s in src], keys=[s.key for s in src], t=t, P_ne=P_ne,
+                  P_end=P_end, layout=layout)
 
 
 def analyse(trajectory, spec: ImuSpec, config: alignment.AlignmentConfig, navigate, step=10.0,
@@ -215,17 +259,13 @@ def analyse(trajectory, spec: ImuSpec, config: alignment.AlignmentConfig, naviga
     """
     layout = errormodel.StateLayout.from_spec(spec)
     src = sources(layout, spec, config, align)
-    P0 = [initial_share(layout, s, trajectory, align) for s in src]
-    driven = [i for i, s in enumerate(src) if _driven(s)]
-    const = [i for i, s in enumerate(src) if not _driven(s)]
-    cols = [_columns(P0[i]) for i in const]
-    owner = np.concatenate([np.full(c.shape[1], i) for i, c in zip(const, cols)] + [np.zeros(0, int)])
-    X = np.hstack(cols + [np.zeros((layout.n, 0))])
-    D = np.array([P0[i] for i in driven]).reshape(-1, layout.n, layout.n)
+    n_f = len(alignment.filter_layout(layout, config)[1]) if align == "filter" else 0
+    driven, const, owner, carried, P0 = _start(layout, src, trajectory, align, n_f)
     shares = [src[i].spec for i in driven]
     if align == "filter":
-        X, D = _alignment(trajectory, layout, spec, config, vertical, tuning, X, D, shares,
-                             [src[i].reference for i in driven], sum(P0))
+        _alignment(trajectory, layout, spec, config, vertical, tuning, shares, carried, P0)
+    n = layout.n
+    X, D = carried.X[:n], np.ascontiguousarray(carried.D[:, :n, :n])
     n_steps = covariance._n_steps(navigate, step)
     pos = slice(errormodel.DLAT, errormodel.DLAT + 3)
     rec = np.empty((len(driven), n_steps + 1, covariance.N_REC))
@@ -234,8 +274,7 @@ def analyse(trajectory, spec: ImuSpec, config: alignment.AlignmentConfig, naviga
     X_pos[0] = X[pos]
     lat, h = np.empty(n_steps + 1), np.empty(n_steps + 1)
     lat[0], h[0] = trajectory.lat0, trajectory.h0  # as covariance.analyse
-    D = np.ascontiguousarray(D)
-    none_k, none_out = np.zeros(0, np.int64), np.empty((0, layout.n, layout.n))
+    none_k, none_out = np.zeros(0, np.int64), np.empty((0, n, n))
     for k, kin, Phi, Qd, index in covariance.steps(trajectory, layout, spec, n_steps, step,
                                                    config.duration, vertical, shares=shares):
         m = len(kin)
@@ -246,17 +285,40 @@ def analyse(trajectory, spec: ImuSpec, config: alignment.AlignmentConfig, naviga
             X = Phi[index[j]] @ X
             X_pos[k + 1 + j] = X[pos]
         lat[k + 1:k + 1 + m], h[k + 1:k + 1 + m] = kin.lat, kin.h
-    T = errormodel.position_to_metres(lat, h)[:, :2, :]  # (N+1, 2, 3): north, east [m]
-    P_ne = np.empty((len(src), n_steps + 1, 2, 2))
-    P_end = np.empty((len(src), layout.n, layout.n))
-    for s, i in enumerate(driven):
-        P_ne[i] = T @ rec[s][:, covariance.R_POS].reshape(-1, 3, 3) @ np.swapaxes(T, -1, -2)
-        P_end[i] = D[s]
-    X_ne = T @ X_pos  # (N+1, 2, C)
-    for i in const:
-        c = owner == i
-        P_ne[i] = X_ne[:, :, c] @ np.swapaxes(X_ne[:, :, c], -1, -2)
-        P_end[i] = X[:, c] @ X[:, c].T
-    return Budget(names=[s.name for s in src], keys=[s.key for s in src],
-                  t=config.duration + step * np.arange(n_steps + 1), P_ne=P_ne, P_end=P_end,
-                  layout=layout)
+    T = errormodel.position_to_metres(lat, h)[:, :2, :]
+    return _result(src, driven, const, owner, config.duration + step * np.arange(n_steps + 1),
+                   rec[:, :, covariance.R_POS].reshape(len(driven), -1, 3, 3), X_pos, T, D, X, layout)
+
+
+def analyse_aided(trajectory, spec: ImuSpec, config: alignment.AlignmentConfig, timing, interval,
+                  models, aids, vertical=strapdown.HOLD, tuning=filters.Tuning()):
+    """The budget of ``closed_loop.aided_navigation`` after the alignment filter (the
+    arguments as there and ``study.aided_covariance``'s; ``aids`` the models' names): each
+    source's share, each aid's measurement noise a source of its own."""
+    from insbench.truth import trajectory as truth_cols
+    layout = errormodel.StateLayout.from_spec(spec)
+    src = sources(layout, spec, config, "filter", aids)
+    n_f = len(alignment.filter_layout(layout, config)[1])
+    driven, const, owner, carried, P0 = _start(layout, src, trajectory, "filter", n_f)
+    shares = [src[i].spec for i in driven]
+    seq = _alignment(trajectory, layout, spec, config, vertical, tuning, shares, carried, P0)
+    n, pos = layout.n, slice(errormodel.DLAT, errormodel.DLAT + 3)
+    records = {"P": [carried.D[:, pos, pos].copy()], "X": [carried.X[pos].copy()]}
+
+    def step(A, Qd, M, N, given, recorded):
+        noise, at = {}, 0
+        for i in given:
+            R = models[i].R_true
+            noise[aids[i]] = (slice(at, at + len(R)), R)
+            at += len(R)
+        carried.step(A, Qd, M, N, noise)
+        if recorded:
+            records["P"].append(carried.D[:, pos, pos].copy())
+            records["X"].append(carried.X[pos].copy())
+    closed_loop.aided_navigation(trajectory, layout, spec, seq, timing, interval, models, vertical,
+                                 tuning, shares=shares, on_step=step)
+    t = timing.align_s + timing.output_s * np.arange(len(records["X"]))
+    at = trajectory.at(t)
+    T = errormodel.position_to_metres(at[:, truth_cols.LAT], at[:, truth_cols.H])[:, :2, :]
+    return _result(src, driven, const, owner, t, np.stack(records["P"], axis=1),
+                   np.array(records["X"]), T, carried.D[:, :n, :n], carried.X[:n], layout)

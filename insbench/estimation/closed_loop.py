@@ -66,6 +66,7 @@ class ClosedLoop:
         A = np.zeros_like(self.Pz)
         A[:n, :n] = F
         A[n:, n:] = self.kf.F
+        self.A = A  # the last interval's joint transition (an error budget reads it)
         self.Pz = A @ self.Pz @ A.T
         self.Pz[:n, :n] += Q
 
@@ -78,6 +79,7 @@ class ClosedLoop:
         else:
             K = np.zeros((len(self.idx), 0))
         M, Nv = maps(self.n, self.idx, K, H_f, self.fed_back)
+        self.M, self.N = M, Nv  # the last update's map (an error budget reads it)
         self.Pz = M @ self.Pz @ M.T + Nv @ R @ Nv.T
         self.Pz = 0.5 * (self.Pz + self.Pz.T)
 
@@ -88,7 +90,7 @@ class ClosedLoop:
 
 
 def aided_navigation(trajectory, layout, spec, seq, timing, interval, models, vertical,
-                     tuning=filters.Tuning()):
+                     tuning=filters.Tuning(), shares=None, on_step=None):
     """The closed-loop covariance of aided navigation, carried on from the alignment's end.
 
     Parameters
@@ -108,6 +110,12 @@ def aided_navigation(trajectory, layout, spec, seq, timing, interval, models, ve
         gain from its told R (times the tuning's scale), the true errors driven by R_true.
     tuning : filters.Tuning
         The filter's noise scales (its Q_d and R against the truth's).
+    shares, on_step : optional
+        For an error budget (``estimation.budget``), as ``alignment.filter_sequence``'s:
+        ``on_step(A, Qd_shares, M, N, given, recorded)`` after each update, with the joint
+        transition A, the shares' Q_d (S, n, n), the update's map z+ = M z- + N v, the
+        models that measured (indices into ``models``, in the order of N's columns) and
+        whether this update ends an output record.
 
     Returns
     -------
@@ -138,7 +146,8 @@ def aided_navigation(trajectory, layout, spec, seq, timing, interval, models, ve
     # the truth's steps exactly, the filter's (on the same kinematics) as the run's filter
     # discretises them
     for _, kin, Phi, Qd, index in covariance.steps(trajectory, layout, spec, n_up, interval,
-                                                   timing.align_s, vertical):
+                                                   timing.align_s, vertical, shares=shares):
+        Qd_shares, Qd = (None, Qd) if shares is None else (Qd, Qd.sum(axis=0))
         Phi_t, Qd_t, index_f = covariance.discretise(layout, kin, spec, vertical,
                                                      filters.NAVIGATION_DISCRETISATION)
         Phi_f, Qd_f = Phi_t[:, idx][:, :, idx], tuning.process_noise_scale * Qd_t[:, idx][:, :, idx]
@@ -146,16 +155,19 @@ def aided_navigation(trajectory, layout, spec, seq, timing, interval, models, ve
             x = strapdown.initial_state(truth[k, truth_cols.LAT], truth[k, truth_cols.LON],
                                         truth[k, truth_cols.H], v[k], q[k])
             x[strapdown.DTH_P0:strapdown.DTH_P0 + 3] = w_ib[k] * timing.dt
-            given = [(g, m) for g, m in ((m.measure(t_up[k], x, None, None), m) for m in models)
-                     if g is not None]
+            given = [(g, m, i) for g, m, i in ((m.measure(t_up[k], x, None, None), m, i)
+                                               for i, m in enumerate(models)) if g is not None]
             loop.predict(Phi[index[j]], Qd[index[j]], Phi_f[index_f[j]], Qd_f[index_f[j]])
             if given:
-                loop.update(np.vstack([g[1] for g, _ in given]),
-                            _block_diag([m.R_true for _, m in given]),
-                            tuning.measurement_noise_scale * _block_diag([g[2] for g, _ in given]))
+                loop.update(np.vstack([g[1] for g, _, _ in given]),
+                            _block_diag([m.R_true for _, m, _ in given]),
+                            tuning.measurement_noise_scale * _block_diag([g[2] for g, _, _ in given]))
             else:
                 loop.update(np.zeros((0, len(idx))), np.zeros((0, 0)))
             k += 1
+            if on_step is not None:
+                on_step(loop.A, Qd_shares[:, index[j]], loop.M, loop.N, [i for _, _, i in given],
+                        k % per_out == 0)
             if k % per_out == 0:
                 recs.append(loop.P_true.copy())
     P = np.array(recs)

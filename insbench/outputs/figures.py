@@ -195,3 +195,22 @@ def duration_figure(path, title, t_h, curves):
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     _save(fig, path)
+
+
+def stacked_budget_figure(path, title, labels, groups):
+    """One horizontal bar per study (``labels``, top to bottom), split into its source
+    groups' shares of the TRMS^2 (groups: name -> a share per study [-], in legend order)."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(9, 0.36 * len(labels) + 2.2))
+    y = list(range(len(labels)))[::-1]
+    left = [0.0] * len(labels)
+    for k, (name, shares) in enumerate(groups.items()):
+        ax.barh(y, [100 * x for x in shares], left=left, color=f"C{k % 10}",
+                hatch="//" if k >= 10 else None, label=name)
+        left = [a + 100 * b for a, b in zip(left, shares)]
+    ax.set_yticks(y, labels, fontsize=8)
+    ax.set_xlim(0, 100)
+    ax.set_xlabel("share of the 24 h TRMS$^2$ [%]")
+    ax.set_title(title, fontsize=9)
+    ax.legend(fontsize=7, ncol=4, loc="upper center", bbox_to_anchor=(0.5, -0.18))
+    _save(fig, path)

@@ -19,7 +19,7 @@ def write_table4(rows, summary, reports="reports", figures=None):
     df = pd.DataFrame(rows)
     storage.write_atomic(rep / "table4.csv", lambda p: df.to_csv(p, index=False))
     lines = ["# Table 4 reproduced: 24 h TRMS (nmi), 36 deg N, 1 h alignment at heading 0", "",
-             "Regenerate: `insbench table4 --runs N` (or `insbench report` from existing results).", "",
+             "Regenerate: `insbench table4 --runs N --reports reports` (or `insbench report --reports reports` from existing results).", "",
              "| row | errors | paper | covariance | cov / paper - 1 | Monte-Carlo | MC s.e. | runs |",
              "|---|---|---|---|---|---|---|---|"]
     for r in rows:

@@ -20,13 +20,27 @@ class BudgetError(ValueError):
 
 
 def scenario_budget(sc: Scenario, align="filter"):
-    """``estimation.budget.analyse`` with the scenario's settings (those of its covariance
-    analysis, ``study.covariance_trms``)."""
+    """``estimation.budget.analyse`` (or ``analyse_aided``, ``aided_budget``) with the
+    scenario's settings (those of its covariance analysis, ``study.covariance_trms``)."""
     if sc.aiding is not None:
-        raise BudgetError(f"{sc.name}: aiding: the budget is made for free-inertial navigation "
-                          f"after the alignment; an aided scenario's is not available yet")
+        if align != "filter":
+            raise BudgetError(f"--align {align}: an aided scenario's budget follows its alignment "
+                              f"filter into the aided navigation (--align filter)")
+        return aided_budget(sc)
     return budget.analyse(sc.trajectory(), sc.imu_spec(), sc.alignment_config(), sc.navigate_s,
                           sc.analysis.covariance_step_s, align, sc.vertical(), sc.tuning())
+
+
+def aided_budget(sc: Scenario):
+    """``estimation.budget.analyse_aided`` with the scenario's aids (run 0's schedule, H and R
+    along the truth, as ``study.aided_covariance``)."""
+    from insbench.estimation import alignment, errormodel
+    from insbench.runs.worker import _aid_models
+    traj, spec, config = sc.trajectory(), sc.imu_spec(), sc.alignment_config()
+    layout_f, _ = alignment.filter_layout(errormodel.StateLayout.from_spec(spec), config)
+    models = _aid_models(sc, traj, [0])(0, layout_f)
+    return budget.analyse_aided(traj, spec, config, sc.timing(), sc.aiding.interval_s, models,
+                                list(sc.aiding.present()), sc.vertical(), sc.tuning())
 
 
 def epoch(b: budget.Budget, hours=None):
@@ -166,6 +180,20 @@ def _against_row1(budgets, top=4):
     return lines + [""]
 
 
+def table4_figure(path, budgets):
+    """reports/table4_budget.png: a bar per row and error set, split by error term."""
+    from insbench.outputs import figures
+    keys = {}
+    for _, _, doc in budgets:
+        for k, v in by_key(doc).items():
+            keys[k] = keys.get(k, 0.0) + v
+    order = sorted(keys, key=lambda k: -keys[k])
+    groups = {k: [by_key(doc).get(k, 0.0) for _, _, doc in budgets] for k in order}
+    labels = [f"row {r}, {w} ({doc['total_trms_nmi']:.3f} nmi)" for r, w, doc in budgets]
+    figures.stacked_budget_figure(path, "Table 4: each error term's share of the 24 h TRMS^2 "
+                                  "(covariance, the alignment filter)", labels, groups)
+
+
 def table4_markdown(budgets, top=6):
     """reports/table4_budget.md: per row and error set, the total and the largest sources
     (per scenario key, the axes together; then per axis)."""
@@ -173,7 +201,8 @@ def table4_markdown(budgets, top=6):
              "Made by `insbench budget --table4` (`insbench/runs/budget.py`, the arithmetic in",
              "`insbench/estimation/budget.py`): each independent source's share of the 24 h TRMS^2",
              "of the covariance analysis, the alignment filter carrying each source into the",
-             "attitude errors under its own name. Shares add up to 100 % exactly.", ""]
+             "attitude errors under its own name. Shares add up to 100 % exactly.", "",
+             "![each error term's share per row](table4_budget.png)", ""]
     lines += _against_row1(budgets)
     for row, which, doc in budgets:
         keys = by_key(doc)

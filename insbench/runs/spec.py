@@ -3,8 +3,9 @@
 The solved error terms (the scenario's error keys, e.g. ``gyro_bias_dph``, ``arw_dpsh``)
 are tied to one scale k: term_i = ratio_i k (the paper ties the gyro bias and the random walk,
 ratio 1: the same number in deg/h and deg/sqrt(h)); every other term keeps the scenario's
-value.  TRMS(k) over [0, T] is found by ``run.covariance_run`` (the scenario's alignment, or
-the ``align`` given), and the root of TRMS(k) = target by iteration on the quadratic model
+value.  TRMS(k) over [0, T] is found by the scenario's covariance analysis
+(``study.covariance_trms``: its alignment, or the ``align`` given; an aided scenario's
+closed loop with its aids), and the root of TRMS(k) = target by iteration on the quadratic model
 
     TRMS^2(k) = a + b k^2   (a: the other terms' share, b k^2 the solved terms'),
 
@@ -20,16 +21,24 @@ independent-alignment special case.
 import numpy as np
 
 from insbench import units as u
-from insbench.runs import run
+from insbench.runs.study import covariance_trms
 from insbench.scenario import Scenario
-from insbench.scenario.schema import ErrorTerms
-from insbench.sensors.imu_errors import ImuSpec
+from insbench.scenario.schema import Errors, ErrorTerms
 
 MAX_ITERATIONS = 12
 
 
 class SpecError(ValueError):
     """A spec that cannot be solved for (one line for the user)."""
+
+
+def with_terms(sc: Scenario, terms):
+    """The scenario with its error terms replaced by ``terms`` (the keys of
+    ``schema.ErrorTerms``; a trial value is not held to the schema's bounds)."""
+    errors = Errors.model_construct(set="section4", preset=None,
+                                    section4=ErrorTerms.model_construct(**terms),
+                                    additional=ErrorTerms())
+    return sc.model_copy(update={"errors": errors})
 
 
 def solve(sc: Scenario, target_m, hours, keys, ratios=None, align="filter", rtol=1e-4):
@@ -46,16 +55,20 @@ def solve(sc: Scenario, target_m, hours, keys, ratios=None, align="filter", rtol
     ratios = [1.0] * len(keys) if ratios is None else [float(r) for r in ratios]
     if len(ratios) != len(keys) or min(ratios) <= 0:
         raise SpecError(f"--ratio: expected {len(keys)} positive numbers, one per --solve key")
-    traj, config = sc.trajectory(), sc.alignment_config()
-    navigate = hours * u.HOUR
+    if hours > sc.navigation.duration_h:
+        raise SpecError(f"--hours: expected at most the scenario's navigation duration, "
+                        f"{sc.navigation.duration_h:g} h, got {hours:g}")
+    if sc.aiding is not None and align != "filter":
+        raise SpecError(f"--align {align}: an aided scenario's covariance follows its alignment "
+                        f"filter (--align filter)")
     history = []
 
     def trms(k):
-        spec = ImuSpec.from_field_units(**{**terms, **{key: k * r for key, r in zip(keys, ratios)}})
-        res, _ = run.covariance_run(traj, spec, config, navigate, sc.analysis.covariance_step_s,
-                                    align, vertical=sc.vertical(), tuning=sc.tuning())
-        history.append((float(k), res.trms / u.NMI))
-        return res.trms
+        trial = with_terms(sc, {**terms, **{key: k * r for key, r in zip(keys, ratios)}})
+        _, cres, _ = covariance_trms(trial, align)
+        j = int(round(hours * u.HOUR / (cres.t[1] - cres.t[0])))
+        history.append((float(k), float(cres.trms_curve[j] / u.NMI)))
+        return float(cres.trms_curve[j])
 
     k1 = terms[keys[0]] / ratios[0] if terms[keys[0]] > 0 else 1e-3
     t1 = trms(k1)

@@ -126,11 +126,12 @@ class FinishingError(RuntimeError):
 
 def _finishing(what, out, rebuild, call, kept="the results are complete"):
     """Run ``call()``, a step that only draws finished results.  Any failure becomes a
-    :class:`FinishingError`; its traceback goes to ``out/<what>-error.txt``."""
+    :class:`FinishingError`; its traceback goes to ``out/<what>-error.txt``.  A refusal
+    (``storage.OutputError``: nothing was written) stays what it is."""
     import traceback
     try:
         return call()
-    except (KeyboardInterrupt, FinishingError):
+    except (KeyboardInterrupt, FinishingError, storage.OutputError):
         raise
     except Exception as e:
         log = Path(out) / f"{what}-error.txt"

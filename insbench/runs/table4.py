@@ -26,6 +26,31 @@ from insbench.truth.trajectory import Trajectory
 
 SCENARIO_DIR = Path(__file__).resolve().parent.parent.parent / "scenarios"
 ERROR_SETS = ("section4", "all")
+#: where ``table4`` and ``report`` write unless told (not the committed ``reports/``)
+REPORTS = "results/table4/reports"
+
+
+def held_runs(reports):
+    """The fewest Monte-Carlo runs of a row in ``reports``/table4.csv (0: covariance only),
+    or None where there is no table."""
+    import csv
+    path = Path(reports) / "table4.csv"
+    if not path.is_file():
+        return None
+    with open(path, newline="") as f:
+        runs = [int(r["runs"]) for r in csv.DictReader(f)]
+    return min(runs) if runs else None
+
+
+def check_reports(reports, runs, force=False):
+    """Refuse (``storage.OutputError``, one line) to replace a Table 4 made with more runs
+    than ``runs``, unless ``force``: a report never silently loses its Monte-Carlo."""
+    from insbench.runs.storage import OutputError
+    held = held_runs(reports)
+    if held is not None and runs < held and not force:
+        raise OutputError(f"{Path(reports) / 'table4.md'} holds a Table 4 of {held} runs per row; "
+                          f"this would replace it with {runs} ({'covariance only' if runs == 0 else 'runs'}): "
+                          f"--force to replace it, or --reports DIR for another folder")
 
 
 def table4_scenarios():
@@ -34,10 +59,12 @@ def table4_scenarios():
     return [(int(Path(f).name[3]), load(f)) for f in files]
 
 
-def table4(runs=16, out="results/table4", reports="reports", workers=None, cluster="processes",
+def table4(runs=16, out="results/table4", reports=REPORTS, workers=None, cluster="processes",
            progress=True, force=False, figures=True):
     """Every row and both error sets: the Monte-Carlo (all batches on one executor), then the
-    report (``table4_report``: covariance, table, figures).  Returns the rows."""
+    report (``table4_report``: covariance, table, figures).  Returns the rows.  A Table 4 in
+    ``reports`` made with more runs is not replaced unless ``force`` (``check_reports``)."""
+    check_reports(reports, runs, force)
     workers = workers or os.cpu_count() or 1
     if runs > 0:
         with montecarlo.held() as jobs:
@@ -51,18 +78,21 @@ def table4(runs=16, out="results/table4", reports="reports", workers=None, clust
                 montecarlo.finish_job(job)
     # covariance only: results of an earlier Monte-Carlo must not be mixed in
     if runs == 0:
-        return table4_report(None, reports, figures)
+        return table4_report(None, reports, figures, force)
     return _finishing("report", out, f"insbench report --results {out} --reports {reports}",
-                      lambda: table4_report(out, reports, figures))
+                      lambda: table4_report(out, reports, figures, force))
 
 
-def table4_report(results="results/table4", reports="reports", draw=True):
+def table4_report(results="results/table4", reports=REPORTS, draw=True, force=False):
     """Rows of Table 4 from the results on disk plus the covariance; writes md, csv, PNGs.
 
-    ``results=None``: covariance only."""
+    ``results=None``: covariance only.  Nothing is written where ``reports`` holds a Table 4
+    of more runs than the results have, unless ``force`` (``check_reports``)."""
     rep = Path(reports)
-    rep.mkdir(parents=True, exist_ok=True)
-    rows = []
+    if results is None or not all((Path(results) / f"row{row}_{w}" / "scenario.yaml").exists()
+                                  for row, _ in table4_scenarios() for w in ERROR_SETS):
+        check_reports(rep, 0, force)  # some row has no Monte-Carlo: refuse before the work
+    rows, drawn = [], []
     for row, base in table4_scenarios():
         for which in ERROR_SETS:
             sc, mc = base.with_errors_set(which), None
@@ -79,11 +109,15 @@ def table4_report(results="results/table4", reports="reports", draw=True):
                          "runs": 0 if mc is None else mc.n,
                          "covariance_vs_paper": cov_m / u.NMI / published - 1.0, "scenario": sc.name})
             if draw and which == "section4":
-                figures.row_figure(rep / f"table4_row{row}.png",
-                                   f"Table 4 row {row}: {sc.name.replace('table4_', '')}", cres, mc,
-                                   95.0 in sc.analysis.percentiles)
-                if row == 1:
-                    figures.fig5(rep / "fig5_spec_24h.png", cres)
+                drawn.append((row, sc, cres, mc))
+    check_reports(rep, min(r["runs"] for r in rows), force)
+    rep.mkdir(parents=True, exist_ok=True)
+    for row, sc, cres, mc in drawn:
+        figures.row_figure(rep / f"table4_row{row}.png",
+                           f"Table 4 row {row}: {sc.name.replace('table4_', '')}", cres, mc,
+                           95.0 in sc.analysis.percentiles)
+        if row == 1:
+            figures.fig5(rep / "fig5_spec_24h.png", cres)
     values = None
     if draw:
         values = {}
