@@ -45,6 +45,17 @@ _nonnegative = _number(float, lambda x: x >= 0, "a number >= 0")
 _nonnegative_int = _number(int, lambda x: 0 <= x <= 100_000, "a whole number in 0..100000")
 
 
+def _seed(text):
+    from insbench.scenario.schema import MAX_SEED
+    try:
+        x = int(text)
+    except ValueError:
+        x = -1
+    if not 0 <= x <= MAX_SEED:
+        raise argparse.ArgumentTypeError(f"expected a whole number in 0..{MAX_SEED}, got {text!r}")
+    return x
+
+
 def _latitude(text):
     try:
         x = float(text)
@@ -345,6 +356,10 @@ def validate(args):
     return 2 if bad else 0
 
 
+#: the first bytes of a Rerun recording file (.rrd)
+RRD_MAGIC = b"RRF2"
+
+
 def view(args):
     """Open FILE.rrd in the viewer where a display exists; otherwise say how."""
     import os
@@ -353,6 +368,12 @@ def view(args):
     from pathlib import Path
     if not Path(args.file).is_file():
         _say(f"insbench: error: {args.file}: no such recording")
+        return 2
+    with open(args.file, "rb") as f:
+        magic = f.read(4)
+    if magic != RRD_MAGIC:
+        _say(f"insbench: error: {args.file}: not a Rerun recording (.rrd; it starts with "
+             f"{magic!r}, a recording with {RRD_MAGIC!r})")
         return 2
     viewer = shutil.which("rerun") or str(Path(sys.executable).with_name("rerun"))
     if os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"):
@@ -428,10 +449,17 @@ def _with_filter(sc, name, where):
     return sc
 
 
+#: below this many runs a Monte-Carlo's standard error is not printed (it is itself too
+#: uncertain: with n runs its relative uncertainty is about 1 / sqrt(2 (n - 1)), 24 % at 10)
+MIN_RUNS_FOR_STDERR = 10
+
+
 def run_cmd(args):
     """Covariance, Monte-Carlo and index of one scenario."""
     runs = 0 if args.no_mc else args.runs
     sc = _load(args.scenario, args.allow_large, runs, args.workers)
+    if args.seed is not None:
+        sc = sc.with_analysis(seed=args.seed)
     sc = _with_filter(sc, args.filter, f"{args.scenario}: filter.type")
     from insbench.runs import study
     from insbench.runs.montecarlo import check_scheduler
@@ -458,14 +486,20 @@ def run_cmd(args):
         progress=not args.quiet, force=args.force, recording=not args.no_recording))
     t = s["trms_nmi"]
 
-    def f(x):
-        return "-" if x is None else f"{x:.4f} nmi"
+    def f(x, why):
+        return f"- ({why})" if x is None else f"{x:.4f} nmi"
+
+    def stderr():
+        if t["monte_carlo"] is None:
+            return ""
+        if s["runs"] < MIN_RUNS_FOR_STDERR:
+            return f" ({s['runs']} runs; no standard error below {MIN_RUNS_FOR_STDERR} runs)"
+        return f" +- {t['monte_carlo_stderr']:.4f} (s.e., {s['runs']} runs)"
     if not args.json:
-        rows = [("covariance", f(t["covariance"])),
-                ("Monte-Carlo", f(t["monte_carlo"]) + (
-                    "" if t["monte_carlo"] is None else
-                    f" +- {t['monte_carlo_stderr']:.4f} (s.e., {s['runs']} runs)")),
-                ("index eq48+eq58", f(t["index"]))]
+        rows = [("covariance", f(t["covariance"], "not computed")),
+                ("Monte-Carlo", f(t["monte_carlo"], "--no-mc" if args.no_mc else "no runs") + stderr()),
+                ("index eq48+eq58", f(t["index"], "applies to a stationary ship, no manoeuvre or "
+                                                  "aids, at least 24 h"))]
         _print_table(f"{sc.name}: {sc.navigation.duration_h:g} h TRMS after "
                      f"{sc.alignment.duration_h:g} h alignment", rows)
         if s["outputs"]:
@@ -594,24 +628,31 @@ def _add_mc_args(p):
 
 
 def _add_sensor_args(p, accel_default=30.0, gyro=True):
-    p.add_argument("--lat-deg", type=_latitude, default=36.0)
-    p.add_argument("--hours", type=_positive(float), default=24.0)
-    p.add_argument("--accel-bias-ug", type=_nonnegative, default=accel_default)
+    p.add_argument("--lat-deg", type=_latitude, default=36.0, help="latitude [deg] (default 36)")
+    p.add_argument("--hours", type=_positive(float), default=24.0,
+                   help="navigation time T [h] (default 24)")
+    p.add_argument("--accel-bias-ug", type=_nonnegative, default=accel_default,
+                   help=f"accelerometer bias, 1 sigma per axis [ug] (default {accel_default:g})")
     if gyro:
-        p.add_argument("--gyro-bias-dph", type=_nonnegative, default=0.0011)
-        p.add_argument("--arw-dpsh", type=_nonnegative, default=0.0011)
+        p.add_argument("--gyro-bias-dph", type=_nonnegative, default=0.0011,
+                       help="gyro bias, 1 sigma per axis [deg/h] (default 0.0011)")
+        p.add_argument("--arw-dpsh", type=_nonnegative, default=0.0011,
+                       help="angle random walk [deg/sqrt(h)] (default 0.0011)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
 
 
-def main(argv=None):
+def parser():
+    """The command line: every sub-command and its options (each with its help text)."""
     p = _Parser(prog="insbench", description="test bench for ship's strapdown INS")
     p.add_argument("--version", action="version", version=f"insbench {__version__}")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
     d = sub.add_parser("drift", help="perfect-sensor run: the integrator's own drift")
     d.add_argument("--motion", default="stationary", type=_motion, help=_MOTION_HELP)
-    d.add_argument("--lat-deg", type=_latitude, default=36.0)
-    d.add_argument("--hours", type=_positive(float), default=24.0)
-    d.add_argument("--rate-hz", type=_positive(float), default=100.0)
+    d.add_argument("--lat-deg", type=_latitude, default=36.0, help="latitude [deg] (default 36)")
+    d.add_argument("--hours", type=_positive(float), default=24.0,
+                   help="navigation time [h] (default 24)")
+    d.add_argument("--rate-hz", type=_positive(float), default=100.0,
+                   help="IMU rate [Hz] (default 100)")
     d.add_argument("--json", action="store_true", help="print one JSON object")
     d.set_defaults(func=drift)
     i = sub.add_parser("index", help="the paper's closed-form TRMS indices (eqs 48, 51, 58)")
@@ -641,7 +682,7 @@ def main(argv=None):
     s.set_defaults(func=spec)
     b = sub.add_parser("budget", help="error budget of a scenario: each source's share of the "
                        "TRMS and of the position error")
-    b.add_argument("scenario", nargs="?", default=None)
+    b.add_argument("scenario", nargs="?", default=None, help="a scenario file (YAML)")
     b.add_argument("--table4", action="store_true", help="every Table 4 row with both error "
                    "sets, written to REPORTS/table4_budget.md (instead of a SCENARIO)")
     b.add_argument("--reports", default="reports", help="with --table4: where table4_budget.md "
@@ -656,7 +697,7 @@ def main(argv=None):
     b.set_defaults(func=budget)
     sc_ = sub.add_parser("scan", help="sensitivity of a scenario's TRMS to each source group, "
                          "and its latitude and duration scans")
-    sc_.add_argument("scenario")
+    sc_.add_argument("scenario", help="a scenario file (YAML)")
     sc_.add_argument("--at-hours", type=_positive(float), default=None,
                      help="the TRMS over [0, T], T [h after the alignment] (default: the end)")
     sc_.add_argument("--latitudes", default="0,10,20,30,40,50,60,70,80",
@@ -669,9 +710,11 @@ def main(argv=None):
     sc_.set_defaults(func=scan)
     c = sub.add_parser("covariance", help="covariance analysis TRMS of a motion")
     _add_sensor_args(c)
-    c.add_argument("--vrw-ug-rthz", type=_nonnegative, default=0.0)
+    c.add_argument("--vrw-ug-rthz", type=_nonnegative, default=0.0,
+                   help="velocity random walk [ug/sqrt(Hz)] (default 0)")
     c.add_argument("--motion", default="stationary", type=_motion, help=_MOTION_HELP)
-    c.add_argument("--step-s", type=_positive(float), default=10.0)
+    c.add_argument("--step-s", type=_positive(float), default=10.0,
+                   help="covariance step [s] (default 10)")
     c.add_argument("--alignment", choices=("filter", "independent", "none"), default="none",
                    help="errors when navigation starts: the fine-alignment filter's (correlated with "
                         "the biases), the self-alignment's taken independent of the biases (eq 48), "
@@ -680,18 +723,21 @@ def main(argv=None):
                    help="alignment before navigation (stationary or on the motion's initial course)")
     c.set_defaults(func=covariance)
     w = sub.add_parser("view", help="open a recording in the Rerun viewer")
-    w.add_argument("file")
+    w.add_argument("file", help="a recording, FILE.rrd")
     w.set_defaults(func=view)
     v = sub.add_parser("validate", help="check scenario files")
-    v.add_argument("files", nargs="+")
+    v.add_argument("files", nargs="+", help="scenario files (YAML)")
     v.add_argument("--allow-large", action="store_true",
                    help="accept a scenario beyond the cost limits (samples, memory, steps)")
     v.set_defaults(func=validate)
     sc = sub.add_parser("schema", help="print the scenario JSON Schema")
     sc.set_defaults(func=schema)
     r = sub.add_parser("run", help="covariance, Monte-Carlo and index of a scenario")
-    r.add_argument("scenario")
-    r.add_argument("--runs", type=_nonnegative_int, default=None)
+    r.add_argument("scenario", help="a scenario file (YAML)")
+    r.add_argument("--runs", type=_nonnegative_int, default=None,
+                   help="Monte-Carlo runs (default: the scenario's analysis.runs)")
+    r.add_argument("--seed", type=_seed, default=None,
+                   help="the Monte-Carlo's seed (default: the scenario's analysis.seed)")
     r.add_argument("--no-mc", action="store_true", help="covariance (and index) only")
     r.add_argument("--filter", default=None, metavar="NAME",
                    help="the navigation filter instead of the scenario's: eskf, ekf, "
@@ -705,26 +751,30 @@ def main(argv=None):
     t = sub.add_parser("table4", help="reproduce the paper's Table 4 (both error sets)")
     t.add_argument("--runs", type=_nonnegative_int, default=16,
                    help="Monte-Carlo runs per row and error set (0: covariance only)")
-    t.add_argument("--out", default="results/table4")
+    t.add_argument("--out", default="results/table4",
+                   help="where the rows' Monte-Carlo results go (default results/table4; "
+                        "insbench report --results reads them)")
     t.add_argument("--reports", default=None, help="where table4.md, table4.csv and the figures "
                    "go (default results/table4/reports; the committed ones: --reports reports)")
     _add_mc_args(t)
     t.set_defaults(func=table4_cmd)
     cp = sub.add_parser("compare", help="several filters on the same runs of a scenario, tabulated")
-    cp.add_argument("scenario")
+    cp.add_argument("scenario", help="a scenario file (YAML)")
     cp.add_argument("--filters", default="eskf,ekf",
                     help="comma-separated filter names (eskf, ekf, module:Class, file.py:Class)")
-    cp.add_argument("--runs", type=_nonnegative_int, default=None)
+    cp.add_argument("--runs", type=_nonnegative_int, default=None,
+                    help="Monte-Carlo runs (default: the scenario's analysis.runs)")
     cp.add_argument("--out", default=None, help="results directory (default results/<name>_compare)")
     cp.add_argument("--allow-large", action="store_true", help="skip the cost check")
     _add_mc_args(cp)
     cp.set_defaults(func=compare_cmd)
     ck = sub.add_parser("check", help="consistency verdicts (NEES, NIS, whiteness, coverage) of "
                                       "studies (without aids: the alignment's); exit 1 if any fails")
-    ck.add_argument("scenarios", nargs="+")
+    ck.add_argument("scenarios", nargs="+", help="scenario files (YAML), a study each")
     ck.add_argument("--filter", default=None, metavar="NAME",
                     help="the filter instead of each scenario's: eskf, ekf, module:Class, file.py:Class")
-    ck.add_argument("--runs", type=_nonnegative_int, default=None)
+    ck.add_argument("--runs", type=_nonnegative_int, default=None,
+                    help="runs per study (default: the scenario's analysis.runs)")
     ck.add_argument("--alpha", type=float, default=0.01, help="each study's false-alarm rate (default 0.01)")
     ck.add_argument("--out", default="results/check", help="where the studies' results go")
     ck.add_argument("--allow-large", action="store_true", help="skip the cost check")
@@ -740,9 +790,13 @@ def main(argv=None):
     rp.add_argument("--reports", default=None, help="where table4.md, table4.csv and the figures "
                     "go (default results/table4/reports; the committed ones: --reports reports)")
     rp.add_argument("--force", action="store_true", help="replace a Table 4 made with more runs")
-    rp.add_argument("--json", action="store_true")
+    rp.add_argument("--json", action="store_true", help="print one JSON object")
     rp.set_defaults(func=report_cmd)
-    args = p.parse_args(argv)
+    return p
+
+
+def main(argv=None):
+    args = parser().parse_args(argv)
     return args.func(args)
 
 

@@ -120,6 +120,33 @@ def test_a_worker_count_below_one_is_one_line_and_exit_2(tmp_path):
     assert not (tmp_path / "out").exists()
 
 
+def test_run_says_why_a_number_is_missing_and_takes_a_seed(tmp_path):
+    """``insbench run --runs 2 --seed 5``: the seed is the study's (its scenario.yaml says so,
+    and the runs differ from the scenario's own seed), the index row says why it is empty,
+    and no standard error is printed for 2 runs; --seed -1 and ``view`` on a file that is
+    not a recording are one line and exit 2."""
+    import yaml
+    sc, path = _tiny(tmp_path, runs=2, nav_h=0.5, rate=10.0)
+    outs = {}
+    for seed in (None, 5):
+        out = tmp_path / f"seed_{seed}"
+        r = _cli("run", str(path), "--out", str(out), "--quiet", "--no-recording",
+                 *(() if seed is None else ("--seed", str(seed))))
+        assert r.returncode == 0, r.stderr
+        outs[seed] = pd.read_parquet(out / "runs.parquet")
+    assert yaml.safe_load((out / "scenario.yaml").read_text())["analysis"]["seed"] == 5
+    assert not outs[None]["trms_m"].equals(outs[5]["trms_m"])
+    assert "no standard error below 10 runs" in r.stdout and "s.e." not in r.stdout
+    assert "index eq48+eq58  - (applies to a stationary ship" in r.stdout, r.stdout
+    not_rrd = tmp_path / "x.rrd"
+    not_rrd.write_text("not a recording")
+    for args, field in ((("run", str(path), "--seed", "-1"), "--seed"),
+                        (("view", str(not_rrd)), "not a Rerun recording")):
+        r = _cli(*args)
+        lines = r.stderr.strip().splitlines()
+        assert r.returncode == 2 and len(lines) == 1 and field in lines[0], r.stderr
+
+
 def test_example_scenarios_validate_within_the_bounds():
     """The bounds refuse nothing that the bench ships (and change no identity)."""
     files = sorted((ROOT / "scenarios").glob("*/*.yaml"))
@@ -265,3 +292,15 @@ def test_poles_are_refused_at_validation():
         "lat_deg: 36.0", "lat_deg: 89.9")
     with pytest.raises(scenario.ScenarioError, match="site.lat_deg.*89"):
         scenario.loads(text, "x.yaml")
+
+
+def test_every_option_says_what_it_is():
+    """Each sub-command's every argument has a help text (units and defaults are written in
+    it where they apply)."""
+    import argparse
+    from insbench import cli
+    p = cli.parser()
+    subs = next(a for a in p._actions if isinstance(a, argparse._SubParsersAction))
+    missing = [f"{name} {a.dest}" for name, sp in subs.choices.items() for a in sp._actions
+               if not isinstance(a, argparse._HelpAction) and not a.help]
+    assert not missing, missing
