@@ -26,3 +26,4 @@ UG_PER_RTHZ = UG  #: ug/sqrt(Hz) -> (m/s^2)/sqrt(Hz) = m/s/sqrt(s) (velocity ran
 PPM = 1e-6  #: part per million -> dimensionless
 KNOT = 1852.0 / 3600.0  #: knot -> m/s
 NMI = 1852.0  #: nautical mile -> m
+URAD = 1e-6  #: micro-radian -> rad

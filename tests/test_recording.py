@@ -87,9 +87,14 @@ def test_values_equal_the_computed_results(written):
     allr = np.concatenate([r["radial"] for r in results])
     assert len(allr) == sc.analysis.runs and len(results) == 2  # two batch files
     np.testing.assert_allclose(v[:, 0], allr.mean(axis=0), rtol=1e-12)
-    np.testing.assert_allclose(v[:, 1], allr.mean(axis=0) + 3 * allr.std(axis=0, ddof=1), rtol=1e-12)
-    for i, p in enumerate(sc.analysis.percentiles):
-        np.testing.assert_allclose(v[:, 3 + i], np.percentile(allr, p, axis=0), rtol=1e-12)
+    for i, p in enumerate(sc.analysis.percentiles):  # radial: the mean, then the percentiles
+        np.testing.assert_allclose(v[:, 1 + i], np.percentile(allr, p, axis=0), rtol=1e-12)
+    _, v = _scalars(ch["/errors/north/monte_carlo"])
+    alln = np.concatenate([r["north"] for r in results])
+    np.testing.assert_allclose(v[:, 1], alln.mean(axis=0) + 3 * alln.std(axis=0, ddof=1), rtol=1e-12)
+    # attitude in micro-radians
+    _, v = _scalars(ch["/errors/phi_D"])
+    np.testing.assert_allclose(v[:, 0], results[0]["phi_D"][0] / u.URAD, rtol=1e-12)
     # the ensemble TRMS curve of the Monte-Carlo, on the covariance epochs
     t, v = _scalars(ch["/trms"])
     n = np.concatenate([r["north"] for r in results])
@@ -101,9 +106,13 @@ def test_values_equal_the_computed_results(written):
     t, v = _scalars(ch["/trms"])
     want = metrics.covariance_trms_curve(cres.P_ne[:, 0, 0], cres.P_ne[:, 1, 1]) / u.NMI
     np.testing.assert_allclose(v[:, 0], want, rtol=1e-12)
-    # alignment: the filter's sigma at every update
+    # alignment: the filter's own sigma and the true error's, at every update [µrad]
     t, v = _scalars(ch["/alignment/phi_N/filter"])
-    np.testing.assert_allclose(v[:, 0], np.sqrt(seq.P_f[:, errormodel.PHIN, errormodel.PHIN]), rtol=1e-12)
+    np.testing.assert_allclose(v[:, 0], np.sqrt(seq.P_f[:, errormodel.PHIN, errormodel.PHIN]) / u.URAD,
+                               rtol=1e-12)
+    t, v = _scalars(ch["/alignment/phi_N/true"])
+    np.testing.assert_allclose(v[:, 0], np.sqrt(seq.P_true[:, errormodel.PHIN, errormodel.PHIN]) / u.URAD,
+                               rtol=1e-12)
     # one timeline only, no log time
     for chunks in ch.values():
         for c in chunks:
@@ -116,3 +125,41 @@ def test_rerun_verifies_the_file(written):
     r = subprocess.run([str(exe), "rrd", "verify", str(path)], capture_output=True, text=True,
                        timeout=120)
     assert r.returncode == 0, r.stderr
+
+
+def _lines(chunks):
+    """{field: list} of an entity's static SeriesLines (names, colors, widths)."""
+    out = {}
+    for c in chunks:
+        if c.is_static:
+            rb = c.to_record_batch()
+            for f in ("names", "colors", "widths"):
+                if f"SeriesLines:{f}" in rb.schema.names:
+                    out[f] = rb.column(f"SeriesLines:{f}").to_pylist()[-1]
+    return out
+
+
+def test_every_series_has_its_colour_width_and_name_and_no_radial_bound_is_negative(written):
+    """Each series entity names, colours and widths every one of its series (``STYLE`` by
+    kind: the covariance's bounds are not the runs' colour); the radial error's entities hold
+    no negative value; the alignment draws both sigmas, the filter's own and the true error's,
+    and the true one is the larger where the paper's filter leaves the accelerometer biases
+    out (the tilt)."""
+    path, sc, results, cres, seq = written
+    ch = _chunks(path)
+    series = [e for e, cs in ch.items() if any(not c.is_static for c in cs)
+              and any("SeriesLines:names" in c.to_record_batch().schema.names for c in cs if c.is_static)]
+    assert len(series) > 20
+    for e in series:
+        lines = _lines(ch[e])
+        _, v = _scalars(ch[e])
+        assert {"names", "colors", "widths"} <= set(lines), e
+        assert len(lines["names"]) == len(lines["colors"]) == len(lines["widths"]) == v.shape[1], e
+    assert _lines(ch["/errors/north/covariance"])["colors"][0] != _lines(ch["/errors/north"])["colors"][0]
+    for e in ("/errors/radial/covariance", "/errors/radial/monte_carlo", "/errors/radial"):
+        _, v = _scalars(ch[e])
+        assert np.all(v >= 0.0), e
+    for a in "NE":
+        _, f = _scalars(ch[f"/alignment/phi_{a}/filter"])
+        _, t = _scalars(ch[f"/alignment/phi_{a}/true"])
+        assert t[-1, 0] > 3 * f[-1, 0], (a, t[-1, 0], f[-1, 0])

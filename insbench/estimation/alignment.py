@@ -181,6 +181,12 @@ class FilterSequence:
         """(J, 3) the filter's own 1-sigma phi_N, phi_E, phi_D [rad] after each update."""
         return np.sqrt(np.einsum("jii->ji", self.P_f[:, errormodel.ATT, errormodel.ATT]))
 
+    @property
+    def true_attitude_sigma(self):
+        """(J, 3) the 1-sigma of the INS's true attitude errors [rad] after each update (the
+        closed-loop covariance: what the runs scatter by, where the filter leaves errors out)."""
+        return np.sqrt(np.einsum("jii->ji", self.P_true[:, errormodel.ATT, errormodel.ATT]))
+
 
 def filter_sequence(trajectory, layout, spec, P0, config: AlignmentConfig,
                     vertical=strapdown.HOLD, tuning=filters.Tuning(), shares=None, on_step=None):

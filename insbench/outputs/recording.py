@@ -10,11 +10,15 @@ static).  Entities (series that share a time axis share an entity):
   the navigated tracks of the first runs; ``local/...`` the same as 3-D lines in a local
   east-north-up frame [m] at the start point;
 * ``errors/<q>`` for q in north, east, radial [m], v_N, v_E [m/s], phi_N, phi_E, phi_D
-  [rad]: the shown runs (one series each); ``errors/<q>/covariance`` (+-1 and +-3 sigma) and
-  ``errors/<q>/monte_carlo`` (mean, mean +- 3 std, the scenario's percentiles) beside them;
+  [µrad] (``QUANTITIES``): the shown runs (one series each); ``errors/<q>/covariance``
+  (+-1 and +-3 sigma; the radial error's RMS, it cannot be negative) and
+  ``errors/<q>/monte_carlo`` (mean, mean +- 3 std, the scenario's percentiles; radial:
+  the mean and percentiles) beside them;
 * ``trms``: covariance, Monte-Carlo and (where it applies) closed-form index, against T;
-* ``alignment/phi_<axis>``: the shown runs' attitude errors during fine alignment with the
-  filter's +-1 sigma;
+* ``alignment/phi_<axis>`` [µrad]: the shown runs' attitude errors during fine alignment,
+  with the filter's own +-1 sigma (``/filter``) and the true error's (``/true``, the
+  closed-loop covariance: with the paper's filter, which leaves the accelerometer biases
+  out, the runs scatter by this one, not by the filter's);
 * aided scenarios: ``consistency/<series>`` (the ANEES of the judged navigation errors and
   each aid's ANIS, mean over runs, with its per-epoch 99 % chi-square band),
   ``errors/<north|east>/filter`` (the filter's own +-1 sigma, RMS over
@@ -22,8 +26,10 @@ static).  Entities (series that share a time axis share an entity):
   aid's rows, with +-RMS over runs; gaps where the aid gave nothing), ``aiding/<aid>`` (1
   where the aid measures, 0 in its outages), and the outages' starts and ends in ``phase``.
 
-A default blueprint lays out the map, the position errors with their bounds, TRMS, and
-the alignment.  Written to a temporary name and renamed.
+Every series has its colour and width by kind (``STYLE``: covariance blue, Monte-Carlo
+red/orange, the filter's own sigma green, the true error's purple, runs faint grey) and its
+unit in its name.  A default blueprint lays out the map, the position errors with their
+bounds, TRMS, and the alignment.  Written to a temporary name and renamed.
 """
 
 import contextlib
@@ -35,13 +41,26 @@ from insbench import __version__, earth, units as u
 from insbench.runs.storage import write_atomic
 
 TIMELINE = "sim_time"
-QUANTITIES = (("north", "m"), ("east", "m"), ("radial", "m"), ("v_N", "m/s"), ("v_E", "m/s"),
-              ("phi_N", "rad"), ("phi_E", "rad"), ("phi_D", "rad"))
+#: the errors drawn: name, the unit shown, and the SI value of one shown unit
+QUANTITIES = (("north", "m", 1.0), ("east", "m", 1.0), ("radial", "m", 1.0), ("v_N", "m/s", 1.0),
+              ("v_E", "m/s", 1.0), ("phi_N", "µrad", u.URAD), ("phi_E", "µrad", u.URAD),
+              ("phi_D", "µrad", u.URAD))
+UNIT = {q: (unit, scale) for q, unit, scale in QUANTITIES}
+#: what each kind of series looks like, one home: RGBA colour and line width [ui points].
+#: The covariance is blue (its 3 sigma lighter), the Monte-Carlo statistics red and orange,
+#: the filter's own sigma green, the true error's sigma purple, the runs faint grey.
+STYLE = {"covariance": ([31, 119, 180, 255], 2.0), "covariance 3": ([31, 119, 180, 150], 1.0),
+         "monte_carlo": ([214, 39, 40, 255], 2.0), "percentile": ([255, 127, 14, 255], 1.0),
+         "filter": ([44, 160, 44, 255], 2.0), "true": ([148, 103, 189, 255], 2.0),
+         "index": ([20, 20, 20, 255], 1.5), "band": ([90, 90, 90, 200], 1.0),
+         "run": ([150, 150, 150, 120], 0.5), "signal": ([31, 119, 180, 255], 1.5)}
 
 
-def _series(rec, rr, entity, t, columns, names):
-    """One entity, several series: names are static, values columnar."""
-    rec.log(entity, rr.SeriesLines(names=list(names)), static=True)
+def _series(rec, rr, entity, t, columns, names, kinds):
+    """One entity, several series: names, colours and widths (``STYLE`` of each of
+    ``kinds``) are static, values columnar."""
+    rec.log(entity, rr.SeriesLines(names=list(names), colors=[STYLE[k][0] for k in kinds],
+                                   widths=[STYLE[k][1] for k in kinds]), static=True)
     rr.send_columns(entity, indexes=[rr.TimeColumn(TIMELINE, duration=np.asarray(t, float))],
                     columns=rr.Scalars.columns(scalars=np.column_stack(columns)), recording=rec)
 
@@ -65,13 +84,14 @@ def blueprint(t_end, t_align, aided_panels=()):
         rrb.Horizontal(
             rrb.Vertical(rrb.MapView(origin="map", name="track"),
                          plot("trms", "TRMS")),
-            rrb.Vertical(*[plot(f"errors/{q}", f"{q} error") for q in ("north", "east", "radial")]),
+            rrb.Vertical(*[plot(f"errors/{q}", f"{q} error [{UNIT[q][0]}]") for q in ("north", "east", "radial")]),
             rrb.Tabs(*([rrb.Vertical(*[plot(origin, title) for origin, title in aided_panels],
                                      name="aiding")] if aided_panels else []),  # first: the aided study's own
-                     rrb.Vertical(*[plot(f"alignment/phi_{a}", f"alignment phi_{a}", 0.0, t_align)
+                     rrb.Vertical(*[plot(f"alignment/phi_{a}", f"alignment phi_{a} [µrad]", 0.0, t_align)
                                     for a in "NED"],
                                   name="alignment"),
-                     rrb.Vertical(*[plot(f"errors/{q}", q) for q in ("v_N", "v_E", "phi_N", "phi_E", "phi_D")],
+                     rrb.Vertical(*[plot(f"errors/{q}", f"{q} error [{UNIT[q][0]}]")
+                                    for q in ("v_N", "v_E", "phi_N", "phi_E", "phi_D")],
                                   name="velocity and attitude"),
                      rrb.Spatial3DView(origin="local", name="local track"),
                      rrb.TextDocumentView(origin="scenario", name="scenario"),
@@ -159,26 +179,38 @@ def _summary_md(sc, s):
 
 
 def _covariance(rec, rr, cres, t0):
+    """Each error's covariance bounds; the radial error, which cannot be negative, its RMS."""
     t = cres.t
-    for q, _ in QUANTITIES:
-        s = cres.sigma[q]
-        lo = 0.0 * s if q == "radial" else -s
-        lo3 = 0.0 * s if q == "radial" else -3 * s
-        _series(rec, rr, f"errors/{q}/covariance", t, [s, lo, 3 * s, lo3],
-                ["+1 sigma (covariance)", "-1 sigma", "+3 sigma", "-3 sigma"])
+    for q, unit, scale in QUANTITIES:
+        s = cres.sigma[q] / scale
+        if q == "radial":
+            _series(rec, rr, f"errors/{q}/covariance", t, [s], [f"RMS radial (covariance) [{unit}]"],
+                    ["covariance"])
+            continue
+        _series(rec, rr, f"errors/{q}/covariance", t, [s, -s, 3 * s, -3 * s],
+                [f"+1 sigma (covariance) [{unit}]", "-1 sigma (covariance)", "+3 sigma (covariance)",
+                 "-3 sigma (covariance)"], ["covariance", "covariance", "covariance 3", "covariance 3"])
 
 
 def _monte_carlo(rec, rr, sc, mc, t0, shown):
+    """The shown runs and the Monte-Carlo statistics of each error; the radial error's
+    mean and percentiles (no mean - 3 std below zero)."""
     t = mc.t + t0
     pct = sc.analysis.percentiles
-    for q, _ in QUANTITIES:
+    for q, unit, scale in QUANTITIES:
         x = mc.shown[q]
         k = min(shown, len(x))
-        _series(rec, rr, f"errors/{q}", t, list(x[:k]), [f"run {i}" for i in range(k)])
-        mean, std = mc.envelope(q, "mean"), mc.envelope(q, "std")
-        cols = [mean, mean + 3 * std, mean - 3 * std] + [mc.envelope(q, f"p{p:g}") for p in pct]
-        _series(rec, rr, f"errors/{q}/monte_carlo", t, cols,
-                ["mean (Monte-Carlo)", "mean + 3 std", "mean - 3 std"] + [f"p{p:g}" for p in pct])
+        _series(rec, rr, f"errors/{q}", t, [r / scale for r in x[:k]],
+                [f"run {i} [{unit}]" for i in range(k)], ["run"] * k)
+        mean, std = mc.envelope(q, "mean") / scale, mc.envelope(q, "std") / scale
+        cols = [mean] if q == "radial" else [mean, mean + 3 * std, mean - 3 * std]
+        names = [f"mean over {mc.n} runs [{unit}]"] + ([] if q == "radial" else
+                                                      ["mean + 3 std", "mean - 3 std"])
+        kinds = ["monte_carlo"] * len(cols)
+        cols += [mc.envelope(q, f"p{p:g}") / scale for p in pct]
+        names += [f"p{p:g} over {mc.n} runs" for p in pct]
+        kinds += ["percentile"] * len(pct)
+        _series(rec, rr, f"errors/{q}/monte_carlo", t, cols, names, kinds)
     lat0, lon0 = mc.truth_lat[0], mc.truth_lon[0]
     truth = np.degrees(np.column_stack([mc.truth_lat, mc.truth_lon]))
     rec.log("map/truth", rr.GeoLineStrings(lat_lon=[truth], colors=[[255, 255, 255]]), static=True)
@@ -203,17 +235,19 @@ def _aided(rec, rr, mc, t0, shown, availability):
         if f"sigma_{q}" in names:
             s = mc.envelope(f"sigma_{q}", "rms")
             _series(rec, rr, f"errors/{q}/filter", t, [s, -s],
-                    ["+1 sigma (filter, RMS over runs)", "-1 sigma (filter)"])
+                    ["+1 sigma, the filter's own (RMS over runs) [m]", "-1 sigma, the filter's own"],
+                    ["filter", "filter"])
     rows = [n[3:] for n in mc.shown if n.startswith("nu_")]
     for n in rows:
         x = mc.shown[f"nu_{n}"]
         k = min(shown, len(x))
-        _series(rec, rr, f"innovations/{n}", t, list(x[:k]), [f"run {i}" for i in range(k)])
+        _series(rec, rr, f"innovations/{n}", t, list(x[:k]), [f"run {i}" for i in range(k)],
+                ["run"] * k)
         s = mc.envelope(f"nu_{n}", "rms")
         _series(rec, rr, f"innovations/{n}/monte_carlo", t, [s, -s],
-                ["+RMS over runs", "-RMS over runs"])
+                ["+RMS over runs", "-RMS over runs"], ["monte_carlo", "monte_carlo"])
     for name, up in availability.items():
-        _series(rec, rr, f"aiding/{name}", t, [up], [f"{name} measuring (1) / outage (0)"])
+        _series(rec, rr, f"aiding/{name}", t, [up], [f"{name} measuring (1) / outage (0)"], ["signal"])
     return tuple((f"innovations/{n}", f"innovation {n}") for n in rows) + tuple(
         (f"aiding/{a}", f"{a} available") for a in availability)
 
@@ -224,23 +258,32 @@ def _consistency(rec, rr, mc, t0, bands):
     for name, (lo, hi, dof) in bands.items():
         x = mc.envelope(name, "mean")
         _series(rec, rr, f"consistency/{name}", t, [x, 0 * x + lo, 0 * x + hi],
-                [f"mean over {mc.n} runs (dof {dof})", "99 % band, low", "99 % band, high"])
+                [f"mean over {mc.n} runs (dof {dof})", "99 % band, low", "99 % band, high"],
+                ["monte_carlo", "band", "band"])
     return tuple((f"consistency/{n}", n.replace("nees_", "ANEES ").replace("nis_", "ANIS "))
                  for n in bands)
 
 
 def _trms(rec, rr, t, curves):
     names = list(curves)
-    _series(rec, rr, "trms", t, [curves[k] / u.NMI for k in names], [f"{k} [nmi]" for k in names])
+    kinds = {"covariance": "covariance", "Monte-Carlo": "monte_carlo"}
+    _series(rec, rr, "trms", t, [curves[k] / u.NMI for k in names], [f"{k} [nmi]" for k in names],
+            [kinds.get(k, "index") for k in names])
 
 
 def _alignment(rec, rr, seq, mc, shown):
-    sig = seq.attitude_sigma
-    phi = None if mc is None else mc.shown["align_phi"][:shown]
+    """The fine alignment's attitude errors [µrad]: the shown runs, the filter's own +-1
+    sigma and the true error's +-1 sigma (the closed-loop covariance; the runs scatter by
+    it, and it differs from the filter's where the filter leaves errors out)."""
+    sig, true = seq.attitude_sigma / u.URAD, seq.true_attitude_sigma / u.URAD
+    phi = None if mc is None else mc.shown["align_phi"][:shown] / u.URAD
     ta = None if mc is None else mc.align_t
     for i, a in enumerate("NED"):
         _series(rec, rr, f"alignment/phi_{a}/filter", seq.t, [sig[:, i], -sig[:, i]],
-                ["+1 sigma (filter)", "-1 sigma"])
+                ["+1 sigma, the filter's own [µrad]", "-1 sigma, the filter's own"], ["filter", "filter"])
+        _series(rec, rr, f"alignment/phi_{a}/true", seq.t, [true[:, i], -true[:, i]],
+                ["+1 sigma of the true error (closed-loop covariance) [µrad]", "-1 sigma of the true error"],
+                ["true", "true"])
         if phi is not None:
             _series(rec, rr, f"alignment/phi_{a}", ta, list(phi[:, :, i]),
-                    [f"run {k}" for k in range(len(phi))])
+                    [f"run {k} [µrad]" for k in range(len(phi))], ["run"] * len(phi))
