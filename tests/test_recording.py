@@ -72,12 +72,15 @@ def test_entities_present(written):
 def test_values_equal_the_computed_results(written):
     path, sc, results, cres, seq = written
     ch = _chunks(path)
-    # covariance bounds: +1 sigma north at every covariance epoch
+    # covariance bounds: +1 sigma north every outputs.decimation_s (and at the end), not at
+    # every covariance step
     t, v = _scalars(ch["/errors/north/covariance"])
-    assert len(t) == len(cres.t)
-    np.testing.assert_allclose(t, cres.t, atol=1e-6)
-    np.testing.assert_allclose(v[:, 0], cres.sigma["north"], rtol=1e-12)
-    np.testing.assert_allclose(v[:, 3], -3 * cres.sigma["north"], rtol=1e-12)
+    keep = recording.logged_epochs(cres.t, sc.outputs.decimation_s)
+    assert sc.outputs.decimation_s > sc.analysis.covariance_step_s and len(t) < len(cres.t)
+    np.testing.assert_allclose(np.diff(t)[:-1], sc.outputs.decimation_s, atol=1e-6)
+    np.testing.assert_allclose(t, cres.t[keep], atol=1e-6)
+    np.testing.assert_allclose(v[:, 0], cres.sigma["north"][keep], rtol=1e-12)
+    np.testing.assert_allclose(v[:, 3], -3 * cres.sigma["north"][keep], rtol=1e-12)
     # shown runs: exactly the Monte-Carlo records
     t, v = _scalars(ch["/errors/east"])
     assert v.shape == (len(results[0]["t"]), 3)
@@ -100,11 +103,11 @@ def test_values_equal_the_computed_results(written):
     n = np.concatenate([r["north"] for r in results])
     e = np.concatenate([r["east"] for r in results])
     want = np.sqrt(np.mean(metrics.trms_curve(n, e) ** 2, axis=0))
-    np.testing.assert_allclose(v[:, 1], np.interp(cres.t, results[0]["t"] + sc.alignment_config().duration,
+    np.testing.assert_allclose(v[:, 1], np.interp(cres.t[keep], results[0]["t"] + sc.alignment_config().duration,
                                                   want) / u.NMI, rtol=1e-12)
     # TRMS curve of the covariance, in nmi
     t, v = _scalars(ch["/trms"])
-    want = metrics.covariance_trms_curve(cres.P_ne[:, 0, 0], cres.P_ne[:, 1, 1]) / u.NMI
+    want = metrics.covariance_trms_curve(cres.P_ne[:, 0, 0], cres.P_ne[:, 1, 1])[keep] / u.NMI
     np.testing.assert_allclose(v[:, 0], want, rtol=1e-12)
     # alignment: the filter's own sigma and the true error's, at every update [µrad]
     t, v = _scalars(ch["/alignment/phi_N/filter"])

@@ -15,6 +15,7 @@ static).  Entities (series that share a time axis share an entity):
   ``errors/<q>/monte_carlo`` (mean, mean +- 3 std, the scenario's percentiles; radial:
   the mean and percentiles) beside them;
 * ``trms``: covariance, Monte-Carlo and (where it applies) closed-form index, against T;
+  the covariance (and TRMS) logged every ``outputs.decimation_s`` (``logged_epochs``);
 * ``alignment/phi_<axis>`` [µrad]: the shown runs' attitude errors during fine alignment,
   with the filter's own +-1 sigma (``/filter``) and the true error's (``/true``, the
   closed-loop covariance: with the paper's filter, which leaves the accelerometer biases
@@ -143,14 +144,15 @@ def write(path, sc, summary, mc, cres, seq=None, trms=None, shown=5, availabilit
             order = np.argsort(times, kind="stable")
             rr.send_columns("phase", indexes=[rr.TimeColumn(TIMELINE, duration=np.asarray(times)[order])],
                             columns=rr.TextLog.columns(text=[texts[i] for i in order]), recording=rec)
-            _covariance(rec, rr, cres, t0)
+            keep = logged_epochs(cres.t, sc.outputs.decimation_s)
+            _covariance(rec, rr, cres, keep)
             panels = ()
             if mc is not None:
                 _monte_carlo(rec, rr, sc, mc, t0, shown)
                 panels = _aided(rec, rr, mc, t0, shown, availability or {})
                 if bands:
                     panels = _consistency(rec, rr, mc, t0, bands) + panels
-            _trms(rec, rr, cres.t, trms)
+            _trms(rec, rr, cres.t[keep], {k: v[keep] for k, v in trms.items()})
             if seq is not None:
                 _alignment(rec, rr, seq, mc, shown)
             rec.send_blueprint(blueprint(t0 + sc.navigate_s, t0, panels))
@@ -178,11 +180,21 @@ def _summary_md(sc, s):
     ])
 
 
-def _covariance(rec, rr, cres, t0):
-    """Each error's covariance bounds; the radial error, which cannot be negative, its RMS."""
-    t = cres.t
+def logged_epochs(t, every):
+    """Indices of the covariance epochs t (N,) [s] a recording logs: one per ``every`` seconds
+    (the Monte-Carlo's own record interval, ``outputs.decimation_s``) and the last; a covariance
+    at a 1 s step (a sea state) would otherwise be most of the file."""
+    step = t[1] - t[0] if len(t) > 1 else every
+    stride = max(1, int(round(every / step)))
+    return np.unique(np.r_[np.arange(0, len(t), stride), len(t) - 1])
+
+
+def _covariance(rec, rr, cres, keep):
+    """Each error's covariance bounds at the epochs ``keep``; the radial error, which cannot
+    be negative, its RMS."""
+    t = cres.t[keep]
     for q, unit, scale in QUANTITIES:
-        s = cres.sigma[q] / scale
+        s = cres.sigma[q][keep] / scale
         if q == "radial":
             _series(rec, rr, f"errors/{q}/covariance", t, [s], [f"RMS radial (covariance) [{unit}]"],
                     ["covariance"])
