@@ -209,6 +209,7 @@ def test_the_scans_through_the_command_line(tmp_path, capsys):
     own = covariance_trms(sc)[0] / u.NMI
     at60 = covariance_trms(scan.with_latitude(sc, 60.0))[0] / u.NMI
     assert doc["latitude"]["trms_nmi"] == pytest.approx([own, at60], rel=1e-12)
+    assert abs(at60 - own) > 0.01 * own  # the scan did move the scenario (the Earth rate's share)
     assert doc["duration"]["TRMS over [0, T]"][-1] == pytest.approx(doc["total_trms_nmi"], rel=1e-9)
     assert sorted(p.name for p in out.iterdir()) == ["duration.png", "latitude.png", "scan.json",
                                                      "sensitivity.png"]

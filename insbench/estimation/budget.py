@@ -162,8 +162,7 @@ class Budget:
     def trms2(self):
         """(S,) [m^2]: each source's share of TRMS^2 over the navigation phase (they add up
         to the total's TRMS^2: the TRMS^2 is a time average of the horizontal variance)."""
-        return np.square(metrics.covariance_trms_curve(self.P_ne[:, :, 0, 0],
-                                                                   self.P_ne[:, :, 1, 1])[:, -1])
+        return self.trms2_at(len(self.t) - 1)
 
     def trms2_at(self, k):
         """(S,) [m^2]: the shares of TRMS^2 over [t[0], t[k]]."""
