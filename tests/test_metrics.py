@@ -74,3 +74,30 @@ def test_cep50_elliptic_against_samples():
 
 def test_cep50_degenerate_line():
     assert metrics.cep50(np.diag([0.0, 4.0])) == pytest.approx(2 * 0.6744897501960817)
+
+
+@pytest.mark.parametrize("p", [0.5, 0.95, 0.99])
+def test_radial_bound_circular_is_rayleigh(p):
+    """A circular error: P(r < c) = 1 - exp(-c^2 / 2 sigma^2), so c = sigma sqrt(-2 ln(1 - p))."""
+    assert metrics.radial_bound(np.eye(2) * 4.0, p) == pytest.approx(2 * np.sqrt(-2 * np.log(1 - p)), rel=1e-10)
+
+
+def test_radial_bound_tends_to_the_line_bound():
+    """s1 -> 0: the two-sided normal quantile 1.959964 s2 (the 95 % bound of |x|), reached
+    continuously from a thin ellipse."""
+    line = metrics.radial_bound(np.diag([0.0, 1.0]), 0.95)
+    assert line == pytest.approx(1.959963984540054)
+    assert metrics.radial_bound(np.diag([1e-5, 1.0]), 0.95) == pytest.approx(line, rel=1e-4)
+
+
+def test_radial_bound_95_elliptic_against_samples():
+    """Fraction of 200 000 draws inside the 95 % bound: binomial standard error
+    sqrt(p (1 - p) / n) = 4.9e-4; 5 standard errors allowed.  The bound is not 2 x the RMS
+    radial (a 2-D error): for this ellipse that would hold a different fraction."""
+    P = np.array([[4.0e4, 1.5e4], [1.5e4, 1.0e4]])
+    c = metrics.radial_bound(P, 0.95)
+    x = np.random.default_rng(7).multivariate_normal([0, 0], P, size=200_000)
+    inside = np.mean(np.hypot(x[:, 0], x[:, 1]) < c)
+    assert abs(inside - 0.95) < 5 * np.sqrt(0.95 * 0.05 / len(x))
+    hist = metrics.radial_bound_history(np.stack([P, 4 * P]), 0.95)
+    np.testing.assert_allclose(hist, [c, 2 * c], rtol=1e-9)

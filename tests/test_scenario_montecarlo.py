@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from insbench import cli, scenario, units as u
+from insbench import cli, paper, scenario, units as u
 from insbench.estimation import errormodel
 from insbench.runs import montecarlo, run, storage, table4
 from insbench.truth.motions import after_alignment
@@ -233,3 +233,21 @@ def test_monte_carlo_conditioned_on_the_drawn_biases_ci(ci_runs):
         r = np.column_stack([d["north"][:, i], d["east"][:, i]]) - s @ gain.T
         m2 = np.einsum("ri,ij,rj->", r, np.linalg.inv(Sigma), r)
         assert lo < m2 < hi, (row, hour, m2 / (2 * n))
+
+
+def test_row_figure_case_two_ways_to_the_trms(ci_runs, tmp_path):
+    """The row figure's Monte-Carlo TRMS curve (the root of the runs' mean squared TRMS
+    curve) ends on the ensemble TRMS the table prints (per-run TRMS, root mean square): two
+    summaries of the same batch files.  Its covariance curve ends on the covariance TRMS.
+    The 95 % radial bound of a 2-D Gaussian lies between the circular case's
+    sqrt(-2 ln 0.05)/sqrt(2) = 1.731 x RMS radial and the line's 1.960 x RMS radial."""
+    from insbench.outputs import figures
+    row, sc, res, d, t, c, hours, _ = ci_runs
+    case = table4.row_figure_case(row, sc, c, res)
+    assert case["mc"]["trms"][-1] == pytest.approx(res.trms_m, rel=1e-9)
+    assert case["cov"]["trms"][-1] == pytest.approx(c.trms, rel=1e-12)
+    ratio = case["cov"]["bound"][1:] / case["cov"]["rms"][1:]
+    assert np.all(ratio > np.sqrt(-2 * np.log(0.05)) / np.sqrt(2) - 1e-9) and np.all(ratio < 1.959964 + 1e-9)
+    assert case["paper"] == pytest.approx(paper.TABLE4_NMI[row][sc.errors.set == "all"] * u.NMI)
+    figures.row_figure(tmp_path / "row.png", case)
+    assert (tmp_path / "row.png").stat().st_size > 0

@@ -201,6 +201,11 @@ class CovarianceResult:
         """E[dN^2 + dE^2] [m^2] at each epoch (the quantity TRMS averages)."""
         return self.P_ne[:, 0, 0] + self.P_ne[:, 1, 1]
 
+    def radial_bound(self, p=0.95):
+        """Radius [m] holding probability ``p`` of the horizontal error at each epoch
+        (``metrics.radial_bound`` of the north-east covariance: a 2-D bound, not k x RMS)."""
+        return metrics.radial_bound_history(self.P_ne, p)
+
     @property
     def trms_curve(self):
         """TRMS [m] over [t[0], t[k]] at every epoch k (the paper's eq 32 of the covariance)."""

@@ -1,16 +1,16 @@
 """Figures as PNG (matplotlib, Agg): they draw what they are handed and compute nothing.
 
-* ``index_figure``: one of the paper's Figs 2-4, TRMS against T (curves from
-  ``runs.table4.index_figure_cases``);
+* ``index_figure``: one of the paper's Figs 2-4, TRMS against T: the covariance and the
+  closed-form indices, each marked where it holds exactly (``runs.table4.index_figure_cases``);
 * ``fig5``: position error (1 sigma north, east, RMS radial) and TRMS over 24 h with the
   section-4 spec, after the 1 h alignment, from a covariance result;
-* ``row_figure``: a Table 4 row's radial error: covariance bound, Monte-Carlo envelope and
-  a few runs;
+* ``row_figure``: a Table 4 row's radial error (covariance RMS and 95 % radial bound,
+  Monte-Carlo RMS and 95th percentile, a few runs) and its TRMS against the paper's value;
 * ``aided_figure``: an aided study's north and east errors: Monte-Carlo RMS, the filter's own
   sigma and the closed-loop covariance's, the outages shaded;
 * ``consistency_figure``: its ANEES and each aid's ANIS against their per-epoch bands.
 
-Every file is written to a temporary name and renamed.
+Every file is written at ``DPI`` to a temporary name and renamed.
 """
 
 from pathlib import Path
@@ -18,6 +18,8 @@ from pathlib import Path
 from insbench import units as u
 
 LINE_STYLES = ("-", "--", ":")
+#: resolution of every PNG: fit for a design review
+DPI = 150
 
 
 def _plt():
@@ -31,61 +33,83 @@ def _save(fig, path):
     path = Path(path)
     fig.tight_layout()
     tmp = path.with_name(f".{path.name}.tmp.png")
-    fig.savefig(tmp, dpi=90)
+    fig.savefig(tmp, dpi=DPI)
     _plt().close(fig)
     tmp.replace(path)
 
 
 def index_figure(path, case):
-    """case: ``title``, ``t_h`` (N,) [h] and ``curves`` (label -> TRMS [m] on t_h)."""
+    """One of Figs 2-4 (``runs.table4.index_figure_cases``): ``title``, ``t_h`` (N,) [h],
+    ``covariance`` (N,) the covariance TRMS [m]; ``indices``: dicts with ``label``, ``t_h``,
+    ``trms`` [m] (drawn over the T where it is read) and ``at`` (T [h], TRMS [m]), the
+    point where it holds exactly (marked)."""
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(7, 4))
-    for style, (label, curve) in zip(LINE_STYLES, case["curves"].items()):
-        ax.plot(case["t_h"], curve / u.NMI, style, label=label)
-    ax.set(xlabel="T [h]", ylabel="TRMS [nmi]", title=case["title"])
+    fig, ax = plt.subplots(figsize=(8, 4.6))
+    cov = case["covariance"] / u.NMI
+    ax.plot(case["t_h"], cov, "C0", lw=1.6,
+            label=f"covariance analysis: {cov[-1]:.3f} nmi at {case['t_h'][-1]:g} h")
+    for k, ix in enumerate(case["indices"]):
+        colour = f"C{k + 1}"
+        T, v = ix["at"]
+        ax.plot(ix["t_h"], ix["trms"] / u.NMI, color=colour, ls=LINE_STYLES[k + 1], lw=1.2,
+                label=f"{ix['label']}: {v / u.NMI:.3f} nmi at {T:g} h")
+        ax.plot([T], [v / u.NMI], "o", color=colour, ms=6)
+    ax.set(xlabel="TRMS horizon T [h]", ylabel="TRMS over [0, T] [nmi]", ylim=(0, None))
+    ax.set_title(case["title"], fontsize=9)
     ax.grid(alpha=0.3)
-    ax.legend()
+    ax.legend(fontsize=8, loc="lower right")
     _save(fig, path)
 
 
-def fig5(path, cres):
-    """cres: the covariance result of the navigation phase (``CovarianceResult``)."""
+def fig5(path, title, cres):
+    """cres: the covariance result of the navigation phase (``CovarianceResult``); title
+    names the spec, the site and the alignment it starts from."""
     plt = _plt()
     th = (cres.t - cres.t[0]) / 3600.0
     s = cres.sigma
-    fig, ax = plt.subplots(figsize=(7, 4))
+    fig, ax = plt.subplots(figsize=(8, 4.6))
     ax.plot(th, s["north"] / u.NMI, label="1 sigma north")
     ax.plot(th, s["east"] / u.NMI, label="1 sigma east")
     ax.plot(th, s["radial"] / u.NMI, label="RMS radial")
-    ax.plot(th, cres.trms_curve / u.NMI, "k", lw=2, label="TRMS")
-    ax.axhline(1.0, color="r", ls=":", label="1 nmi")
-    ax.set(xlabel="time after alignment [h]", ylabel="[nmi]",
-           title="Fig 5: section-4 spec (30 ug, 0.0011 deg/h, 0.0011 deg/sqrt(h)), 36 deg N")
+    ax.plot(th, cres.trms_curve / u.NMI, "k", lw=2, label="TRMS over [0, t]")
+    ax.axhline(1.0, color="r", ls=":", label="1 nmi (the system spec, as TRMS at 24 h)")
+    ax.set(xlabel="time after alignment [h]", ylabel="position error [nmi]", ylim=(0, None))
+    ax.set_title(title, fontsize=9)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="upper left")
     _save(fig, path)
 
 
-def row_figure(path, title, cres, mc, p95=True, shown=5):
-    """The radial error of one study: cres (``CovarianceResult``), mc (``MonteCarloResult``
-    or None); ``p95``: the envelopes hold a 95th percentile."""
+def row_figure(path, case):
+    """One study's radial error (top) and TRMS (bottom) against time after alignment.
+
+    case (``runs.table4.row_figure_case``): ``title``; ``cov`` with ``t_h``, ``rms``,
+    ``bound`` (the covariance's 95 % radial bound), ``trms`` [m]; ``mc`` (or None) with
+    ``t_h``, ``n``, ``rms``, ``p95`` (or None), ``trms``, ``runs`` (a few runs' radial) [m];
+    ``paper`` (the published TRMS at ``hours``) [m] or None."""
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(7, 4))
-    th = (cres.t - cres.t[0]) / 3600.0
-    sig = cres.sigma["radial"]
-    ax.fill_between(th, 0, 3 * sig / u.NMI, color="C0", alpha=0.15, label="covariance: 3 x RMS radial")
-    ax.plot(th, sig / u.NMI, "C0", label="covariance: RMS radial")
+    fig, (ax, bx) = plt.subplots(2, 1, figsize=(8, 6.4), sharex=True, height_ratios=(3, 2))
+    c, mc = case["cov"], case["mc"]
+    ax.fill_between(c["t_h"], 0, c["bound"] / u.NMI, color="C0", alpha=0.12,
+                    label="covariance: 95 % radial bound (2-D)")
+    ax.plot(c["t_h"], c["rms"] / u.NMI, "C0", lw=1.6, label="covariance: RMS radial")
+    bx.plot(c["t_h"], c["trms"] / u.NMI, "C0", lw=1.6, label="covariance TRMS")
     if mc is not None:
-        t = mc.t / 3600.0
-        ax.plot(t, mc.envelope("radial", "rms") / u.NMI, "C1--", label=f"Monte-Carlo RMS ({mc.n} runs)")
-        if p95:
-            ax.plot(t, mc.envelope("radial", "p95") / u.NMI, "C1:", label="Monte-Carlo 95th percentile")
-        r = mc.shown["radial"]
-        for k in range(min(shown, len(r))):
-            ax.plot(t, r[k] / u.NMI, color="grey", lw=0.6, alpha=0.7, label="runs" if k == 0 else None)
-    ax.set(xlabel="time after alignment [h]", ylabel="radial error [nmi]", title=title)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+        for k, r in enumerate(mc["runs"]):
+            ax.plot(mc["t_h"], r / u.NMI, color="0.55", lw=0.6, alpha=0.6, label="runs" if k == 0 else None)
+        ax.plot(mc["t_h"], mc["rms"] / u.NMI, "C1--", lw=1.4, label=f"Monte-Carlo RMS ({mc['n']} runs)")
+        if mc["p95"] is not None:
+            ax.plot(mc["t_h"], mc["p95"] / u.NMI, "C1:", lw=1.4, label="Monte-Carlo 95th percentile")
+        bx.plot(mc["t_h"], mc["trms"] / u.NMI, "C1--", lw=1.4, label=f"Monte-Carlo TRMS ({mc['n']} runs)")
+    if case["paper"] is not None:
+        bx.plot([case["hours"]], [case["paper"] / u.NMI], "k*", ms=11,
+                label=f"paper, Table 4: {case['paper'] / u.NMI:.2f} nmi at {case['hours']:g} h")
+    ax.set(ylabel="radial error [nmi]", ylim=(0, None))
+    ax.set_title(case["title"], fontsize=10)
+    bx.set(xlabel="time after alignment [h]", ylabel="TRMS over [0, t] [nmi]", ylim=(0, None))
+    for a in (ax, bx):
+        a.grid(alpha=0.3)
+        a.legend(fontsize=8, loc="upper left")
     _save(fig, path)
 
 

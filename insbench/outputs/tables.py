@@ -42,6 +42,9 @@ def write_table4(rows, summary, reports="reports", figures=None):
                   "![Fig 2](fig2_eq51.png) ![Fig 3](fig3_eq48.png) ![Fig 4](fig4_eq58.png)", "",
                   "![Fig 5](fig5_spec_24h.png)", "",
                   " ".join(f"![row {r}](table4_row{r}.png)" for r in range(1, 8)), "",
+                  "Each row figure (section-4 errors): the radial error, as the covariance's RMS and "
+                  "95 % radial bound (the 2-D Gaussian's, not a multiple of the RMS) and the runs' "
+                  "RMS and 95th percentile; below, the TRMS over [0, t] of both, with the paper's value.", "",
                   "## Where the paper's misprints change a number", "",
                   f"- Fig 2 (biases only, 0.001 deg/h, 50 ug, 24 h): eq (51) as printed gives "
                   f"{f2['printed']:.3f} nmi, corrected {f2['index']:.3f} nmi, covariance "

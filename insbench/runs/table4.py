@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from insbench import paper, units as u
+from insbench import earth, paper, units as u
 from insbench.analysis import index
 from insbench.estimation import covariance, errormodel
 from insbench.outputs import figures, tables
@@ -113,11 +113,9 @@ def table4_report(results="results/table4", reports=REPORTS, draw=True, force=Fa
     check_reports(rep, min(r["runs"] for r in rows), force)
     rep.mkdir(parents=True, exist_ok=True)
     for row, sc, cres, mc in drawn:
-        figures.row_figure(rep / f"table4_row{row}.png",
-                           f"Table 4 row {row}: {sc.name.replace('table4_', '')}", cres, mc,
-                           95.0 in sc.analysis.percentiles)
+        figures.row_figure(rep / f"table4_row{row}.png", row_figure_case(row, sc, cres, mc))
         if row == 1:
-            figures.fig5(rep / "fig5_spec_24h.png", cres)
+            figures.fig5(rep / "fig5_spec_24h.png", fig5_title(sc), cres)
     values = None
     if draw:
         values = {}
@@ -126,6 +124,34 @@ def table4_report(results="results/table4", reports=REPORTS, draw=True, force=Fa
             values[case["name"]] = case["at_end"]
     tables.write_table4(rows, summary_rows(rows), rep, values)
     return rows
+
+
+def row_figure_case(row, sc, cres, mc, shown=5):
+    """What ``figures.row_figure`` draws for one row: the covariance's RMS radial, 95 %
+    radial bound (``CovarianceResult.radial_bound``) and TRMS curve; the Monte-Carlo's RMS,
+    95th percentile (where the scenario keeps it), TRMS curve (root of the runs' mean
+    squared TRMS, ``MonteCarloResult.trms_curve_ms``) and ``shown`` runs; the paper's value."""
+    t0 = cres.t[0]
+    case = {"title": f"Table 4 row {row}: {sc.name.replace('table4_', '')} ({sc.errors.set} errors, "
+                     f"{sc.site.lat_deg:g} deg N)",
+            "cov": {"t_h": (cres.t - t0) / 3600.0, "rms": cres.sigma["radial"],
+                    "bound": cres.radial_bound(0.95), "trms": cres.trms_curve},
+            "mc": None, "hours": sc.navigation.duration_h,
+            "paper": paper.TABLE4_NMI[row][sc.errors.set == "all"] * u.NMI}
+    if mc is not None:
+        case["mc"] = {"t_h": mc.t / 3600.0, "n": mc.n, "rms": mc.envelope("radial", "rms"),
+                      "p95": mc.envelope("radial", "p95") if 95.0 in sc.analysis.percentiles else None,
+                      "trms": np.sqrt(mc.trms_curve_ms), "runs": mc.shown["radial"][:shown]}
+    return case
+
+
+def fig5_title(sc):
+    """Fig 5's title: the spec, the site, and the alignment the navigation starts from."""
+    a, e = sc.alignment, sc.errors.terms()
+    return (f"Fig 5: section-4 spec ({e.accel_bias_ug:g} ug, {e.gyro_bias_dph:g} deg/h, "
+            f"{e.arw_dpsh:g} deg/sqrt(h)), {sc.site.lat_deg:g} deg N, stationary\n"
+            f"covariance analysis after the {a.duration_h:g} h {a.method} alignment ({a.coarse_s:g} s coarse; "
+            f"fine: zero-velocity Kalman filter of {', '.join(a.filter_states)})")
 
 
 def _rms(x):
@@ -150,35 +176,46 @@ def index_figure_cases(lat_deg=paper.LAT_DEG, hours=paper.HOURS, step=60.0):
     """Figs 2-4: per figure the covariance TRMS against T and the closed-form indices
     (corrected, and as printed where it differs), stationary, with the paper's Figs 2-4 spec.
 
-    Returns a list of dicts: ``name`` (file), ``title``, ``t_h`` (N,) [h], ``curves``
-    (label -> TRMS [m] on t_h) and ``at_end`` (the values at T [nmi]: covariance, index,
-    printed or None)."""
+    Returns a list of dicts: ``name`` (file), ``title``, ``t_h`` (N,) [h], ``covariance``
+    (N,) [m], ``indices`` (for ``figures.index_figure``) and ``at_end`` (the values at T
+    [nmi]: covariance, index, printed or None)."""
     lat, T = lat_deg * u.DEG, hours * u.HOUR
     traj = Trajectory(table4_motions(lat)["stationary"])
-    spec_text = "0.001 deg/h, 0.001 deg/sqrt(h), 50 ug"
     fs = paper.FIG_SPEC
     dw, q, df = fs["gyro_bias_dph"] * u.DPH, fs["arw_dpsh"] * u.DPSH, fs["accel_bias_ug"] * u.UG
+    bias_text = f"{fs['gyro_bias_dph']:g} deg/h, {fs['accel_bias_ug']:g} ug"
+    walk_text = f"{fs['arw_dpsh']:g} deg/sqrt(h)"
     bias = ImuSpec.from_field_units(gyro_bias_dph=fs["gyro_bias_dph"], accel_bias_ug=fs["accel_bias_ug"])
     walk = ImuSpec.from_field_units(arw_dpsh=fs["arw_dpsh"])
     layout = errormodel.StateLayout.from_spec(bias)
     aligned = covariance.initial_covariance(layout, bias, covariance.independent_alignment_sigma(bias, lat))
     cases = [
-        ("fig2_eq51.png", "Fig 2: sensor biases only", bias, None,
-         lambda t: index.eq51(dw, df, lat, t), lambda t: index.eq51(dw, df, lat, t, printed=True)),
-        ("fig3_eq48.png", "Fig 3: biases and (independent) alignment errors", bias, aligned,
-         lambda t: index.eq48(dw, df, lat, t), None),
-        ("fig4_eq58.png", "Fig 4: gyro random walk only", walk, None,
-         lambda t: index.eq58(q, lat, t), None),
+        ("fig2_eq51.png", "Fig 2: sensor biases only", bias_text, "zero initial errors", bias, None,
+         "eq (51)", lambda t: index.eq51(dw, df, lat, t), lambda t: index.eq51(dw, df, lat, t, printed=True)),
+        ("fig3_eq48.png", "Fig 3: sensor biases and the self-alignment's attitude errors", bias_text,
+         "initial tilt b_a/g, heading b_g/(Omega cos L), independent", bias, aligned,
+         "eq (48)", lambda t: index.eq48(dw, df, lat, t), None),
+        ("fig4_eq58.png", "Fig 4: gyro angle random walk only", walk_text, "zero initial errors", walk, None,
+         "eq (58)", lambda t: index.eq58(q, lat, t), None),
     ]
     out = []
-    for name, title, spec, P0, corrected, printed in cases:
+    # eqs (48) and (51) are time means over whole Earth periods with the Schuler terms
+    # averaged: exact at T = 24 h (marked), read from one Schuler period on; eq (58) holds
+    # for every T beyond the first Schuler period
+    t_read = 2 * np.pi / earth.schuler_omega(lat)
+    for name, title, spec_text, initial, spec, P0, eq, corrected, printed in cases:
         res = covariance.analyse(traj, spec, T, step, P0=P0)
-        tt = np.maximum(res.t, step)
-        curves = {"covariance analysis": res.trms_curve,
-                  "performance index (corrected)": corrected(tt)}
+        t_h = res.t / 3600.0
+        keep = res.t >= t_read
+        exact = "for T beyond a Schuler period" if eq == "eq (58)" else "exact at T = 24 h"
+        indices = [dict(label=f"performance index {eq}, corrected ({exact})", t_h=t_h[keep],
+                        trms=corrected(res.t[keep]), at=(hours, float(corrected(T))))]
         if printed is not None:
-            curves["performance index as printed"] = printed(tt)
-        out.append(dict(name=name, title=f"{title} ({spec_text})", t_h=res.t / 3600.0, curves=curves,
+            indices.append(dict(label=f"performance index {eq} as printed", t_h=t_h[keep],
+                                trms=printed(res.t[keep]), at=(hours, float(printed(T)))))
+        out.append(dict(name=name, title=f"{title}\n({spec_text}; {lat_deg:g} deg N, stationary; "
+                                         f"{initial})", t_h=t_h, covariance=res.trms_curve,
+                        indices=indices,
                         at_end=dict(covariance=res.trms / u.NMI, index=float(corrected(T)) / u.NMI,
                                     printed=None if printed is None else float(printed(T)) / u.NMI)))
     return out
