@@ -94,9 +94,19 @@ _MOTION_HELP = "a Table 4 manoeuvre (default stationary; a wrong name lists them
 
 
 def drift(args):
-    """24 h perfect-sensor run: how much the integrator itself drifts."""
-    from insbench.runs.drift import perfect_sensor_drift
-    res = perfect_sensor_drift(args.motion, args.lat_deg, args.hours, args.rate_hz)
+    """24 h perfect-sensor run: how much the integrator itself drifts (a Table 4 motion, or a
+    scenario's own truth)."""
+    if not _options(args, "drift"):
+        return 2
+    from insbench.runs.drift import perfect_sensor_drift, scenario_drift
+    from insbench.runs.progress import step
+    if args.scenario is not None:
+        sc = _load(args.scenario, args.allow_large)
+        with step(f"perfect-sensor run of {sc.name}"):
+            res = scenario_drift(sc)
+    else:
+        with step(f"perfect-sensor run, {args.motion}"):
+            res = perfect_sensor_drift(args.motion, args.lat_deg, args.hours, args.rate_hz)
     if args.json:
         print(json.dumps(res))
     else:
@@ -108,6 +118,32 @@ def drift(args):
         print(f"  max velocity error             {res['max_velocity_error_mps']:.3e} m/s")
         print(f"  wall time {res['wall_s']:.2f} s")
     return 0
+
+
+def _scenario_or_options(p, names):
+    """The options ``names`` of sub-command ``p`` are what a SCENARIO says when one is given:
+    their defaults move to ``_fallback`` (filled in by ``_options``), so that one given beside
+    a scenario is seen and refused rather than silently ignored."""
+    fallback = {}
+    for a in p._actions:
+        if a.dest in names:
+            fallback[a.dest], a.default = a.default, None
+    p.set_defaults(_fallback=fallback)
+
+
+def _options(args, command):
+    """False (after one line on stderr) if an option the scenario gives was given beside it;
+    else fill in the defaults of those not given."""
+    given = [k for k in args._fallback if getattr(args, k) is not None]
+    if args.scenario is not None and given:
+        flag = "--" + given[0].replace("_", "-")
+        _say(f"insbench {command}: error: {flag}: the scenario {args.scenario} gives it; drop "
+             f"{flag} (or the scenario)")
+        return False
+    for k, v in args._fallback.items():
+        if getattr(args, k) is None:
+            setattr(args, k, v)
+    return True
 
 
 def _print_table(title, rows):
@@ -299,18 +335,40 @@ def budget(args):
 
 
 def covariance(args):
-    """Covariance TRMS of a motion with the given sensor specs."""
-    from insbench import units as u
-    from insbench.runs.study import motion_covariance
-    from insbench.sensors.imu_errors import ImuSpec
-    spec_ = ImuSpec.from_field_units(gyro_bias_dph=args.gyro_bias_dph, arw_dpsh=args.arw_dpsh,
-                                     accel_bias_ug=args.accel_bias_ug, vrw_ug_rthz=args.vrw_ug_rthz)
-    try:
-        out = motion_covariance(args.motion, args.lat_deg * u.DEG, spec_, args.hours * u.HOUR,
-                                args.step_s, args.alignment, args.align_hours * u.HOUR)
-    except ValueError as e:
-        _say(f"insbench covariance: error: {e}")
+    """Covariance TRMS of a Table 4 motion with the given sensor specs, or of a scenario."""
+    if not _options(args, "covariance"):
         return 2
+    from insbench import units as u
+    from insbench.runs.progress import step
+    from insbench.runs import study
+    from insbench.sensors.imu_errors import ImuSpec
+    if args.scenario is not None:
+        sc = _load(args.scenario, args.allow_large)
+        with step(f"covariance analysis of {sc.name}"):
+            out, cres = _study_errors(lambda: study.scenario_covariance(sc))
+        if args.out:
+            from pathlib import Path
+            from insbench.runs.storage import check_output_dir
+            _study_errors(lambda: check_output_dir(args.out))
+            Path(args.out).mkdir(parents=True, exist_ok=True)
+            _study_errors(lambda: study.write_covariance(Path(args.out), sc, cres))
+            out["outputs"] = {"covariance": str(Path(args.out) / "covariance.parquet")}
+        title = (f"covariance analysis, {sc.name}, {out['hours']:g} h, {out['states']} states, "
+                 f"after its {sc.alignment.duration_h:g} h alignment")
+    else:
+        if args.out:
+            _say("insbench covariance: error: --out: needs a SCENARIO (the table is a scenario's)")
+            return 2
+        spec_ = ImuSpec.from_field_units(gyro_bias_dph=args.gyro_bias_dph, arw_dpsh=args.arw_dpsh,
+                                         accel_bias_ug=args.accel_bias_ug, vrw_ug_rthz=args.vrw_ug_rthz)
+        try:
+            out = study.motion_covariance(args.motion, args.lat_deg * u.DEG, spec_, args.hours * u.HOUR,
+                                          args.step_s, args.alignment, args.align_hours * u.HOUR)
+        except ValueError as e:
+            _say(f"insbench covariance: error: {e}")
+            return 2
+        title = (f"covariance analysis, {args.motion}, {args.hours:g} h, {out['states']} states, "
+                 f"alignment errors: {args.alignment}")
     trms = out["trms_m"]
     if args.json:
         print(json.dumps(out))
@@ -321,9 +379,11 @@ def covariance(args):
                      f"{out['index_nmi']:7.4f} nmi"))
     rows += [("sigma north at end", f"{out['sigma_north_end_m']:9.1f} m"),
              ("sigma east at end", f"{out['sigma_east_end_m']:9.1f} m"),
-             ("CEP50 at end", f"{out['cep50_end_m']:9.1f} m")]
-    _print_table(f"covariance analysis, {args.motion}, {args.hours:g} h, {out['states']} states, "
-                 f"alignment errors: {args.alignment}", rows)
+             ("CEP50 at end", f"{out['cep50_end_m']:9.1f} m"),
+             ("95 % radial bound at end", f"{out['radial_95_end_m']:9.1f} m")]
+    _print_table(title, rows)
+    if out.get("outputs"):
+        print(f"  written {out['outputs']['covariance']}")
     return 0
 
 
@@ -350,7 +410,7 @@ def validate(args):
     for f in args.files:
         try:
             sc = _load(f, args.allow_large)
-            print(f"{f}: ok ({sc.name}, sha256 {sc.sha256()[:12]})")
+            print(f"{f}: ok ({sc.name}, sha256 {sc.sha256()})")
         except SystemExit:
             bad += 1
     return 2 if bad else 0
@@ -502,6 +562,10 @@ def run_cmd(args):
                                                   "aids, at least 24 h"))]
         _print_table(f"{sc.name}: {sc.navigation.duration_h:g} h TRMS after "
                      f"{sc.alignment.duration_h:g} h alignment", rows)
+        from insbench import scenario
+        file_sha = scenario.load(args.scenario).sha256()
+        print(f"  scenario sha256 {s['sha256']}" + ("" if file_sha == s["sha256"] else
+              f" (as run; the file's is {file_sha}: --runs, --no-mc, --seed or --filter change it)"))
         if s["outputs"]:
             print(f"  results in {out}/")
     print(json.dumps(s)) if args.json else None
@@ -570,7 +634,7 @@ def table4_cmd(args):
     except OutputError as e:
         _say(f"insbench: error: --reports: {e}")
         return 2
-    for path, flag in ((args.out, "--out"), (args.reports, "--reports")):
+    for path, flag in ((args.out, "--results"), (args.reports, "--reports")):
         try:
             check_output_dir(path)
         except OutputError as e:
@@ -615,13 +679,24 @@ def record_cmd(args):
     return 0
 
 
+def export_cmd(args):
+    """Every run's histories as series.parquet (``runs.summary.export``)."""
+    from insbench.runs.summary import export
+    path, runs, epochs = _study_errors(lambda: export(args.results, args.out))
+    if args.json:
+        print(json.dumps({"series": str(path), "runs": runs, "epochs": epochs}))
+    else:
+        print(f"written {path} ({runs} runs x {epochs} epochs)")
+    return 0
+
+
 def _add_mc_args(p):
     p.add_argument("--workers", type=_positive(int), default=None,
                    help="worker processes, at least 1 (default: all cores)")
     p.add_argument("--cluster", choices=("processes", "local"), default="processes",
                    help="local worker processes, or a dask LocalCluster on 127.0.0.1")
     p.add_argument("--scheduler", default=None, help="address of a dask scheduler, tcp://host:port")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--quiet", action="store_true", help="no progress bar or progress lines")
     p.add_argument("--force", action="store_true",
                    help="reuse an output directory that holds another scenario's results")
     p.add_argument("--json", action="store_true", help="last line: one JSON object")
@@ -647,6 +722,8 @@ def parser():
     p.add_argument("--version", action="version", version=f"insbench {__version__}")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
     d = sub.add_parser("drift", help="perfect-sensor run: the integrator's own drift")
+    d.add_argument("scenario", nargs="?", default=None, help="a scenario file: its own truth, "
+                   "IMU rate and durations (default: none, a Table 4 motion by the options)")
     d.add_argument("--motion", default="stationary", type=_motion, help=_MOTION_HELP)
     d.add_argument("--lat-deg", type=_latitude, default=36.0, help="latitude [deg] (default 36)")
     d.add_argument("--hours", type=_positive(float), default=24.0,
@@ -654,6 +731,9 @@ def parser():
     d.add_argument("--rate-hz", type=_positive(float), default=100.0,
                    help="IMU rate [Hz] (default 100)")
     d.add_argument("--json", action="store_true", help="print one JSON object")
+    d.add_argument("--allow-large", action="store_true", help="with a SCENARIO: skip the cost check")
+    d.add_argument("--quiet", action="store_true", help="no progress lines")
+    _scenario_or_options(d, ("motion", "lat_deg", "hours", "rate_hz"))
     d.set_defaults(func=drift)
     i = sub.add_parser("index", help="the paper's closed-form TRMS indices (eqs 48, 51, 58)")
     _add_sensor_args(i)
@@ -708,7 +788,9 @@ def parser():
                      "(default results/<name>/scan)")
     sc_.add_argument("--json", action="store_true", help="print one JSON object")
     sc_.set_defaults(func=scan)
-    c = sub.add_parser("covariance", help="covariance analysis TRMS of a motion")
+    c = sub.add_parser("covariance", help="covariance analysis TRMS of a Table 4 motion, or of a scenario")
+    c.add_argument("scenario", nargs="?", default=None, help="a scenario file: its motion, errors, "
+                   "alignment and aids (default: none, a Table 4 motion by the options)")
     _add_sensor_args(c)
     c.add_argument("--vrw-ug-rthz", type=_nonnegative, default=0.0,
                    help="velocity random walk [ug/sqrt(Hz)] (default 0)")
@@ -720,7 +802,13 @@ def parser():
                         "the biases), the self-alignment's taken independent of the biases (eq 48), "
                         "or none (eq 51)")
     c.add_argument("--align-hours", type=_positive(float), default=1.0,
-                   help="alignment before navigation (stationary or on the motion's initial course)")
+                   help="alignment before navigation [h] (stationary or on the motion's initial course; default 1)")
+    c.add_argument("--out", default=None, help="with a SCENARIO: write covariance.parquet (1 sigma "
+                   "of each error, RMS radial, 95 %% radial bound, TRMS; units in the names) here")
+    c.add_argument("--allow-large", action="store_true", help="with a SCENARIO: skip the cost check")
+    c.add_argument("--quiet", action="store_true", help="no progress lines")
+    _scenario_or_options(c, ("lat_deg", "hours", "accel_bias_ug", "gyro_bias_dph", "arw_dpsh",
+                             "vrw_ug_rthz", "motion", "step_s", "alignment", "align_hours"))
     c.set_defaults(func=covariance)
     w = sub.add_parser("view", help="open a recording in the Rerun viewer")
     w.add_argument("file", help="a recording, FILE.rrd")
@@ -751,9 +839,9 @@ def parser():
     t = sub.add_parser("table4", help="reproduce the paper's Table 4 (both error sets)")
     t.add_argument("--runs", type=_nonnegative_int, default=16,
                    help="Monte-Carlo runs per row and error set (0: covariance only)")
-    t.add_argument("--out", default="results/table4",
-                   help="where the rows' Monte-Carlo results go (default results/table4; "
-                        "insbench report --results reads them)")
+    t.add_argument("--results", "--out", dest="out", default="results/table4",
+                   help="where the rows' Monte-Carlo results go, as insbench report --results "
+                        "(default results/table4; --out is the old name)")
     t.add_argument("--reports", default=None, help="where table4.md, table4.csv and the figures "
                    "go (default results/table4/reports; the committed ones: --reports reports)")
     _add_mc_args(t)
@@ -791,13 +879,33 @@ def parser():
                     "go (default results/table4/reports; the committed ones: --reports reports)")
     rp.add_argument("--force", action="store_true", help="replace a Table 4 made with more runs")
     rp.add_argument("--json", action="store_true", help="print one JSON object")
+    rp.add_argument("--quiet", action="store_true", help="no progress lines")
     rp.set_defaults(func=report_cmd)
+    ex = sub.add_parser("export", help="every run's time series of a results directory as one "
+                        "parquet table, units in the column names")
+    ex.add_argument("results", help="a results directory written by insbench run")
+    ex.add_argument("--out", default=None, help="the parquet file (default RESULTS/series.parquet)")
+    ex.add_argument("--json", action="store_true", help="print one JSON object")
+    ex.set_defaults(func=export_cmd)
     return p
+
+
+def _notice(message, category, filename, lineno, file=None, line=None):
+    """A warning as one line on stderr (a deprecated scenario key, say), no source line."""
+    print(f"warning: {message}", file=sys.stderr)
 
 
 def main(argv=None):
     args = parser().parse_args(argv)
-    return args.func(args)
+    import warnings
+    from insbench.runs import progress
+    shown, warnings.showwarning = warnings.showwarning, _notice
+    progress.enable(not getattr(args, "quiet", False))
+    try:
+        return args.func(args)
+    finally:
+        warnings.showwarning = shown
+        progress.enable(False)
 
 
 if __name__ == "__main__":

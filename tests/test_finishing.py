@@ -16,6 +16,7 @@ import pandas as pd
 import pytest
 
 from conftest import tiny_scenario
+from insbench.outputs import recording
 
 ROOT = Path(__file__).resolve().parent.parent
 CLI = [sys.executable, "-m", "insbench.cli"]
@@ -47,7 +48,7 @@ def _series(path, entity):
         if ch.entity_path != entity or ch.is_static:
             continue
         rb = ch.to_record_batch()
-        t.append(np.asarray(rb.column("sim_time").to_numpy(zero_copy_only=False),
+        t.append(np.asarray(rb.column(recording.TIMELINE).to_numpy(zero_copy_only=False),
                             dtype="timedelta64[ns]").astype(np.int64))
         v.append(np.array(rb.column("Scalars:scalars").to_pylist()))
     order = np.argsort(np.concatenate(t), kind="stable")
@@ -140,10 +141,16 @@ def test_record_refuses_incomplete_results(tmp_path):
 def test_failed_report_says_how_to_rebuild(tmp_path):
     blocked = tmp_path / "reports"
     blocked.write_text("a file where the reports directory should be")
-    r = _cli("report", "--results", str(tmp_path / "results"), "--reports", str(blocked))
+    r = _cli("report", "--results", str(tmp_path / "results"), "--reports", str(blocked), "--quiet")
     lines = r.stderr.strip().splitlines()
     assert r.returncode == 4 and len(lines) == 1 and "Traceback" not in r.stderr, r.stderr
     assert "writing the report failed" in lines[0] and "insbench report" in lines[0]
+    # without --quiet the steps done before say so, and the failure is still one line, the last
+    r = _cli("report", "--results", str(tmp_path / "results"), "--reports", str(blocked))
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 4 and "Traceback" not in r.stderr
+    assert all(line.startswith("insbench: covariance analysis of Table 4 row") for line in lines[:-1])
+    assert lines[-1].startswith("insbench: error: writing the report failed"), lines[-1]
 
 
 def test_report_without_results_leaves_a_committed_table4_untouched(tmp_path, capsys):

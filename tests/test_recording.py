@@ -52,7 +52,7 @@ def _scalars(chunks):
         if ch.is_static:
             continue
         rb = ch.to_record_batch()
-        t.append(np.asarray(rb.column("sim_time").to_numpy(zero_copy_only=False), dtype="timedelta64[ns]")
+        t.append(np.asarray(rb.column(recording.TIMELINE).to_numpy(zero_copy_only=False), dtype="timedelta64[ns]")
                  .astype(np.int64) / 1e9)
         v.append(np.array(rb.column("Scalars:scalars").to_pylist()))
     order = np.argsort(np.concatenate(t), kind="stable")
@@ -63,7 +63,7 @@ def test_entities_present(written):
     path, *_ = written
     paths = set(_chunks(path))
     for p in ["/scenario", "/summary", "/phase", "/map/truth", "/map/ship", "/map/runs/0",
-              "/local/truth", "/trms", "/errors/north", "/errors/north/covariance",
+              "/error_plane/covariance", "/error_plane/runs", "/trms", "/errors/north", "/errors/north/covariance",
               "/errors/north/monte_carlo", "/errors/phi_D", "/alignment/phi_D",
               "/alignment/phi_D/filter"]:
         assert p in paths, p
@@ -78,7 +78,8 @@ def test_values_equal_the_computed_results(written):
     keep = recording.logged_epochs(cres.t, sc.outputs.decimation_s)
     assert sc.outputs.decimation_s > sc.analysis.covariance_step_s and len(t) < len(cres.t)
     np.testing.assert_allclose(np.diff(t)[:-1], sc.outputs.decimation_s, atol=1e-6)
-    np.testing.assert_allclose(t, cres.t[keep], atol=1e-6)
+    t0 = sc.alignment_config().duration  # the timeline counts from the end of the alignment
+    np.testing.assert_allclose(t, cres.t[keep] - t0, atol=1e-6)
     np.testing.assert_allclose(v[:, 0], cres.sigma["north"][keep], rtol=1e-12)
     np.testing.assert_allclose(v[:, 3], -3 * cres.sigma["north"][keep], rtol=1e-12)
     # shown runs: exactly the Monte-Carlo records
@@ -119,7 +120,7 @@ def test_values_equal_the_computed_results(written):
     # one timeline only, no log time
     for chunks in ch.values():
         for c in chunks:
-            assert set(c.timeline_names) <= {"sim_time"}
+            assert set(c.timeline_names) <= {recording.TIMELINE}
 
 
 def test_rerun_verifies_the_file(written):
@@ -166,3 +167,56 @@ def test_every_series_has_its_colour_width_and_name_and_no_radial_bound_is_negat
         _, f = _scalars(ch[f"/alignment/phi_{a}/filter"])
         _, t = _scalars(ch[f"/alignment/phi_{a}/true"])
         assert t[-1, 0] > 3 * f[-1, 0], (a, t[-1, 0], f[-1, 0])
+
+
+def test_one_time_origin_and_the_error_plane(written, tmp_path):
+    """The recording's timeline, envelopes.parquet and the covariance all count from the end
+    of the alignment (the alignment at negative times).  The error plane's ellipses are the
+    covariance's: every 1-sigma point x = (east, north) has x' P^-1 x = 1 (3 sigma: 9), at
+    the epochs of ``PLANE_EVERY_S``; its run points are the shown runs' errors there.
+    envelopes.parquet says each series' unit."""
+    import pandas as pd
+    path, sc, results, cres, seq = written
+    ch = _chunks(path)
+    t0 = sc.alignment_config().duration
+    t, _ = _scalars(ch["/errors/north/monte_carlo"])
+    env = pd.read_parquet(Path(path).parent / "out" / "envelopes.parquet")
+    np.testing.assert_allclose(t, env.loc[env["series"] == "north", "t_h"].to_numpy() * 3600.0, atol=1e-6)
+    assert set(env["unit"]) >= {"m", "mps", "rad"}
+    assert env.loc[env["series"] == "phi_N", "unit"].unique().tolist() == ["rad"]
+    ta, _ = _scalars(ch["/alignment/phi_N/filter"])
+    assert ta[0] < 0 and ta[-1] == pytest.approx(0.0, abs=1e-6) and ta[0] >= -t0
+    # the ellipses, read back
+    rows = [c.to_record_batch() for c in ch["/error_plane/covariance"] if not c.is_static]
+    times = np.concatenate([np.asarray(rb.column(recording.TIMELINE).to_numpy(zero_copy_only=False),
+                                       dtype="timedelta64[ns]").astype(np.int64) / 1e9 for rb in rows])
+    strips = [s for rb in rows for s in rb.column("LineStrips2D:strips").to_pylist()]
+    want = np.unique(np.r_[np.arange(0.0, sc.navigate_s, recording.PLANE_EVERY_S), sc.navigate_s])
+    np.testing.assert_allclose(np.sort(times), want, atol=1e-6)
+    for ti, pair in zip(times, strips):
+        P = cres.P_ne[np.argmin(np.abs(cres.t - t0 - ti)), :2, :2]
+        if ti == 0.0:
+            continue  # the covariance starts at the alignment's: fine
+        for k, strip in zip((1.0, 3.0), pair):
+            x = np.array(strip)
+            ne = np.column_stack([-x[:, 1], x[:, 0]])
+            # Rerun stores 2-D positions as float32 (relative 6e-8 each): 1e-6 on the quadratic form
+            np.testing.assert_allclose(np.einsum("ij,jk,ik->i", ne, np.linalg.inv(P), ne), k * k, rtol=1e-6)
+    rows = [c.to_record_batch() for c in ch["/error_plane/runs"] if not c.is_static]
+    pts = [np.array(p) for rb in rows for p in rb.column("Points2D:positions").to_pylist()]
+    last = pts[-1]  # at the end: the shown runs' (east, -north)
+    np.testing.assert_allclose(last[:, 0], results[0]["east"][:3, -1], rtol=1e-6)  # float32
+    np.testing.assert_allclose(last[:, 1], -results[0]["north"][:3, -1], rtol=1e-6)
+
+
+def test_map_zoom_holds_the_track():
+    """At zoom z a 256-pixel tile spans 360 / 2^z deg: the track's span (1.3 x, for a margin)
+    fills about the 400 pixels of the view."""
+    lat = np.radians([36.0, 36.0 + 4.0])  # 4 deg of latitude
+    z = recording.map_zoom(lat, np.radians([127.0, 127.0]))
+    assert 360.0 / 2 ** z * 400.0 / 256.0 == pytest.approx(1.3 * 4.0, rel=1e-9)
+
+
+@pytest.mark.parametrize("half, bar", [(4400.0, 1000.0), (900.0, 200.0), (21.0, 5.0), (1.0, 0.2)])
+def test_scale_bar_is_a_round_length_of_about_a_quarter(half, bar):
+    assert recording.scale_bar(half) == pytest.approx(bar)

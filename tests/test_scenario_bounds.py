@@ -9,6 +9,7 @@ the arrays a run really keeps.
 
 import re
 
+import numpy as np
 import pytest
 
 from pathlib import Path
@@ -141,3 +142,68 @@ def test_table4_rows_share_their_base():
     assert {r.alignment.method for k, r in rows.items() if k in ("row1", "row2", "row3")} == {"analytic"}
     assert {r.alignment.method for k, r in rows.items() if k >= "row4"} == {"inertial"}
     assert len({r.errors for r in rows.values()}) == 1 and len(rows) == 7
+
+
+# ------------------------------------------------------------------ schema: descriptions, renames, speed
+
+def test_every_field_of_the_json_schema_has_a_description():
+    s = scenario.json_schema()
+    missing = [f"{name}.{k}" for name, d in list(s["$defs"].items()) + [("Scenario", s)]
+               for k, v in d.get("properties", {}).items() if not v.get("description")]
+    assert missing == []
+
+
+BASE = "name: x\nsite: {lat_deg: 36.0}\nerrors: {preset: paper_section4}\nalignment: {duration_h: 0.5}\n"
+
+
+def test_renamed_turn_rates_read_with_a_deprecation_notice(capsys, tmp_path):
+    """turn.rate_dph and swing.drift_dph (deg/h) are read as rate_dps and drift_dps (deg/s),
+    with one notice each; the trajectory is the one the new names give."""
+    from insbench import cli, units as u
+    from insbench.scenario.schema import ScenarioDeprecation
+    from insbench.truth.trajectory import YAW
+    old = BASE + ("motion: {speed_kn: 10, heading_segments: [{type: turn, rate_dph: -15, duration_h: 2},"
+                  " {type: repeat, count: 2, segments: [{type: swing, amplitude_deg: 10, period_h: 1,"
+                  " duration_h: 1, drift_dph: 7.5}]}]}\n")
+    new = BASE + ("motion: {speed_kn: 10, heading_segments: [{type: turn, rate_dps: -0.004166666666666667, "
+                  "duration_h: 2}, {type: repeat, count: 2, segments: [{type: swing, amplitude_deg: 10, "
+                  "period_h: 1, duration_h: 1, drift_dps: 0.0020833333333333333}]}]}\n")
+    with pytest.warns(ScenarioDeprecation) as notes:
+        a = scenario.loads(old, "old.yaml")
+    assert len(notes) == 2
+    assert "motion.heading_segments.0.rate_dph is deprecated" in str(notes[0].message)
+    assert "motion.heading_segments.1.segments.0.drift_dph" in str(notes[1].message)
+    b = scenario.loads(new, "new.yaml")
+    t = np.array([0.0, 1800.0, 2.5 * 3600.0, 4.5 * 3600.0])
+    np.testing.assert_allclose(a.trajectory().at(t)[:, YAW], b.trajectory().at(t)[:, YAW], atol=1e-12)
+    assert a.trajectory().at(t)[2, YAW] == pytest.approx(-30 * u.DEG, abs=1e-9)  # -15 deg/h for 2 h
+    with pytest.raises(ScenarioError, match="give rate_dps or the old rate_dph, not both"):
+        scenario.loads(BASE + "motion: {heading_segments: [{type: turn, rate_dph: 1, rate_dps: 1, "
+                       "duration_h: 1}]}\n", "both.yaml")
+    path = tmp_path / "old.yaml"
+    path.write_text(old)
+    capsys.readouterr()
+    assert cli.main(["validate", str(path)]) == 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 2 and all(line.startswith("warning: ") and "deprecated" in line for line in err)
+
+
+def test_speed_segments_from_yaml():
+    """Held while aligning, then 0 -> 10 kn in 1 h (linear), held: the speed over ground of
+    the truth, and the distance run, 0.5 x 10 kn x 1 h + 10 kn x 1 h, along the meridian."""
+    from insbench import units as u
+    from insbench.truth.trajectory import LAT, VN
+    sc = scenario.loads(BASE + "motion: {speed_kn: 0, speed_segments: [{type: hold, duration_h: 0.5},"
+                        " {type: accelerate, speed_kn: 10, duration_h: 1}]}\nnavigation: {duration_h: 3}\n")
+    a = 0.5 * 3600.0  # the alignment
+    t = np.array([0.0, a, a + 1800.0, a + 3600.0, a + 5400.0, a + 9000.0])
+    x = sc.trajectory().at(t)
+    np.testing.assert_allclose(x[:, VN] / u.KNOT, [0, 0, 0, 5, 10, 10], atol=1e-9)
+    from insbench import earth
+    R_N, _ = earth.radii(36.0 * u.DEG)
+    run = (0.5 * 10 + 10 * 1.0) * u.KNOT * 3600.0
+    assert (x[-1, LAT] - x[0, LAT]) * R_N == pytest.approx(run, rel=1e-4)  # R_N varies along 28 km
+    assert not scenario.loads(BASE).motion.moves and sc.motion.moves
+    with pytest.raises(ScenarioError, match=r"motion: speed_segments.0: 0 kn to 30 kn "
+                                            r"in 0.001 h accelerates at 4.29 m/s\^2"):
+        scenario.loads(BASE + "motion: {speed_segments: [{type: accelerate, speed_kn: 30, duration_h: 0.001}]}\n")

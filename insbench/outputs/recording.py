@@ -1,14 +1,20 @@
 """Rerun recordings (.rrd) of a study, for offline review in the Rerun viewer.
 
-One timeline, ``sim_time`` (a duration from the start of the alignment); log time is
-not used (everything that varies is sent with ``send_columns``, everything else is
-static).  Entities (series that share a time axis share an entity):
+One timeline, ``time_after_alignment`` (``TIMELINE``): a duration from the end of the
+alignment, the start of navigation, the origin of ``envelopes.parquet``,
+``covariance.parquet``, ``series.parquet`` and the reports; the alignment runs at negative
+times.  Log time is not used (everything that varies is sent with ``send_columns``,
+everything else is static).  Entities (series that share a time axis share an entity):
 
 * ``scenario`` (the YAML), ``summary`` (TRMS values, seeds, versions): text documents;
 * ``phase``: a text log marking coarse alignment, fine alignment, free navigation;
-* ``map/truth`` (GeoLineStrings) and ``map/ship`` (GeoPoints over time); ``map/runs/<i>``
-  the navigated tracks of the first runs; ``local/...`` the same as 3-D lines in a local
-  east-north-up frame [m] at the start point;
+* ``map/truth`` (GeoLineStrings, dark) and ``map/ship`` (GeoPoints over time);
+  ``map/runs/<i>`` the navigated tracks of the first runs (grey); the map view zoomed to
+  them (``map_zoom``);
+* ``error_plane``: the horizontal error plane, east right and north up (the view's y
+  axis is south: Rerun's 2-D y points down), every ``PLANE_EVERY_S``: the covariance's 1
+  and 3 sigma ellipses (``/covariance``) and the shown runs' errors (``/runs``), so the view
+  at the time cursor shows that epoch's; ``/scale`` a scale bar of a round length;
 * ``errors/<q>`` for q in north, east, radial [m], v_N, v_E [m/s], phi_N, phi_E, phi_D
   [µrad] (``QUANTITIES``): the shown runs (one series each); ``errors/<q>/covariance``
   (+-1 and +-3 sigma; the radial error's RMS, it cannot be negative) and
@@ -30,7 +36,11 @@ static).  Entities (series that share a time axis share an entity):
 Every series has its colour and width by kind (``STYLE``: covariance blue, Monte-Carlo
 red/orange, the filter's own sigma green, the true error's purple, runs faint grey) and its
 unit in its name.  A default blueprint lays out the map, the position errors with their
-bounds, TRMS, and the alignment.  Written to a temporary name and renamed.
+bounds, TRMS, the error plane and the alignment; the error panels hide their legends (they
+would cover a third of the plot) and say the colours in their titles (``key``); a series'
+name shows on hover.  The alignment panels' vertical range leaves out the first quarter of
+the fine alignment, where a moving coarse alignment's errors are 100x the rest (zoom out to
+see them).  Written to a temporary name and renamed.
 """
 
 import contextlib
@@ -38,10 +48,12 @@ from pathlib import Path
 
 import numpy as np
 
-from insbench import __version__, earth, units as u
+from insbench import __version__, units as u
 from insbench.runs.storage import write_atomic
 
-TIMELINE = "sim_time"
+TIMELINE = "time_after_alignment"
+#: interval of the error plane's ellipses and run points [s] (at least the decimation)
+PLANE_EVERY_S = 3600.0
 #: the errors drawn: name, the unit shown, and the SI value of one shown unit
 QUANTITIES = (("north", "m", 1.0), ("east", "m", 1.0), ("radial", "m", 1.0), ("v_N", "m/s", 1.0),
               ("v_E", "m/s", 1.0), ("phi_N", "µrad", u.URAD), ("phi_E", "µrad", u.URAD),
@@ -54,7 +66,20 @@ STYLE = {"covariance": ([31, 119, 180, 255], 2.0), "covariance 3": ([31, 119, 18
          "monte_carlo": ([214, 39, 40, 255], 2.0), "percentile": ([255, 127, 14, 255], 1.0),
          "filter": ([44, 160, 44, 255], 2.0), "true": ([148, 103, 189, 255], 2.0),
          "index": ([20, 20, 20, 255], 1.5), "band": ([90, 90, 90, 200], 1.0),
-         "run": ([150, 150, 150, 120], 0.5), "signal": ([31, 119, 180, 255], 1.5)}
+         "run": ([150, 150, 150, 120], 0.5), "signal": ([31, 119, 180, 255], 1.5),
+         "truth": ([20, 20, 20, 255], 2.5)}
+#: the colours said in words, for the panel titles (``key``)
+#: (MC: Monte-Carlo; short, so the titles fit their panels)
+WORDS = {"covariance": "blue: covariance ±1σ, ±3σ", "covariance rms": "blue: covariance RMS",
+         "monte_carlo": "red: MC mean, ±3 std", "mean": "red: MC mean",
+         "innovation rms": "red: ±RMS over runs", "nees": "red: mean over runs", "percentile":
+         "orange: percentiles", "filter": "green: filter σ", "true": "purple: true σ",
+         "run": "grey: runs", "band": "grey: 99 % band", "signal": "blue: 1 measuring, 0 outage"}
+
+
+def key(title, kinds):
+    """A panel title with its colours said (``WORDS``), the panel's legend being hidden."""
+    return f"{title} · " + " · ".join(WORDS[k] for k in kinds)
 
 
 def _series(rec, rr, entity, t, columns, names, kinds):
@@ -66,41 +91,73 @@ def _series(rec, rr, entity, t, columns, names, kinds):
                     columns=rr.Scalars.columns(scalars=np.column_stack(columns)), recording=rec)
 
 
-def blueprint(t_end, t_align, aided_panels=()):
-    """Default layout; plots span the whole run (the alignment plots its phase), not a window
-    around the time cursor."""
+def blueprint(t_end, t_align, aided_panels=(), zoom=None, plane=None, align_y=None, kinds=None):
+    """Default layout on the ``TIMELINE`` (0: the end of the alignment); plots span the
+    whole navigation (the alignment plots [-t_align, 0]), not a window around the time
+    cursor.  zoom: the map's (``map_zoom``); plane: the error plane's half-width [m];
+    align_y: axis -> (low, high) of the alignment panels [µrad]; kinds: panel origin -> the
+    series kinds it draws (for its title, ``key``)."""
     import rerun.blueprint as rrb
     from rerun.blueprint.archetypes import TimeAxis
     from rerun.blueprint.components import TimeRange
     whole = rrb.VisibleTimeRange(TIMELINE, start=rrb.TimeRangeBoundary.infinite(),
                                  end=rrb.TimeRangeBoundary.infinite())
+    kinds = kinds or {}
+    hidden = rrb.PlotLegend(visible=False)
 
     def axis(a, b):
         return TimeAxis(view_range=TimeRange(start=rrb.TimeRangeBoundary.absolute(seconds=a),
                                              end=rrb.TimeRangeBoundary.absolute(seconds=b)))
 
-    def plot(origin, name, a=t_align, b=t_end):
-        return rrb.TimeSeriesView(origin=origin, name=name, time_ranges=whole, axis_x=axis(a, b))
+    def plot(origin, name, a=0.0, b=t_end, y=None, legend=hidden):
+        title = key(name, kinds[origin]) if origin in kinds else name
+        return rrb.TimeSeriesView(origin=origin, name=title, time_ranges=whole, axis_x=axis(a, b),
+                                  plot_legend=legend,
+                                  axis_y=None if y is None else rrb.ScalarAxis(range=y))
+    align_y = align_y or {}
+    half = plane or 1.0
+    error_plane = rrb.Spatial2DView(
+        origin="error_plane", name="error plane · blue: covariance 1σ, 3σ · grey: runs",
+        visual_bounds=rrb.VisualBounds2D(x_range=[-half, half], y_range=[-half, half]),
+        rulers=rrb.archetypes.Rulers(visible=True, name_x="east error [m]",
+                                     name_y="south [m]"))
     return rrb.Blueprint(
         rrb.Horizontal(
-            rrb.Vertical(rrb.MapView(origin="map", name="track"),
-                         plot("trms", "TRMS")),
+            rrb.Vertical(rrb.MapView(origin="map", name="track · dark: truth · grey: runs", zoom=zoom),
+                         error_plane,
+                         plot("trms", "TRMS over [0, t] [nmi]", legend=rrb.PlotLegend(corner="RightBottom"))),
             rrb.Vertical(*[plot(f"errors/{q}", f"{q} error [{UNIT[q][0]}]") for q in ("north", "east", "radial")]),
             rrb.Tabs(*([rrb.Vertical(*[plot(origin, title) for origin, title in aided_panels],
                                      name="aiding")] if aided_panels else []),  # first: the aided study's own
-                     rrb.Vertical(*[plot(f"alignment/phi_{a}", f"alignment phi_{a} [µrad]", 0.0, t_align)
-                                    for a in "NED"],
+                     rrb.Vertical(*[plot(f"alignment/phi_{a}", f"phi_{a} [µrad]", -t_align, 0.0,
+                                         y=align_y.get(a)) for a in "NED"],
                                   name="alignment"),
                      rrb.Vertical(*[plot(f"errors/{q}", f"{q} error [{UNIT[q][0]}]")
                                     for q in ("v_N", "v_E", "phi_N", "phi_E", "phi_D")],
                                   name="velocity and attitude"),
-                     rrb.Spatial3DView(origin="local", name="local track"),
                      rrb.TextDocumentView(origin="scenario", name="scenario"),
                      rrb.TextDocumentView(origin="summary", name="summary"),
                      rrb.TextLogView(origin="phase", name="phases")),
-            column_shares=[2, 3, 2]),
+            column_shares=[2, 4, 2]),
         rrb.TimePanel(timeline=TIMELINE, state="collapsed"),
         rrb.BlueprintPanel(state="collapsed"), rrb.SelectionPanel(state="collapsed"))
+
+
+def map_zoom(lat, lon, pixels=400.0):
+    """A web-map zoom level that holds the tracks ``lat``, ``lon`` [rad] (any shapes) in a
+    view of about ``pixels``: at zoom z a 256-pixel tile spans 360 / 2^z deg of longitude."""
+    lat, lon = np.degrees(np.ravel(lat)), np.degrees(np.ravel(lon))
+    span = max(np.ptp(lat), np.ptp(lon) * np.cos(np.radians(np.mean(lat))), 1e-5)
+    return float(np.clip(np.log2(360.0 * pixels / 256.0 / (1.3 * span)), 1.0, 19.0))
+
+
+def ellipse(P, k=1.0, n=73):
+    """(n, 2) points of the k-sigma ellipse of a north-east covariance P (2, 2) [m^2], as
+    (east, -north): the error plane's x right = east, y down = south."""
+    lam, V = np.linalg.eigh(np.asarray(P, float)[:2, :2])
+    a = np.linspace(0.0, 2.0 * np.pi, n)
+    ne = (V * (k * np.sqrt(np.clip(lam, 0.0, None)))) @ np.vstack([np.cos(a), np.sin(a)])
+    return np.column_stack([ne[1], -ne[0]])
 
 
 def write(path, sc, summary, mc, cres, seq=None, trms=None, shown=5, availability=None, bands=None):
@@ -133,29 +190,40 @@ def write(path, sc, summary, mc, cres, seq=None, trms=None, shown=5, availabilit
                                                 media_type=rr.MediaType.TEXT), static=True)
             rec.log("summary", rr.TextDocument(_summary_md(sc, summary),
                                                media_type=rr.MediaType.MARKDOWN), static=True)
-            times, texts = [0.0, align.coarse, t0], ["coarse alignment", "fine alignment (Kalman filter)",
-                                                     "free inertial navigation" if sc.aiding is None
-                                                     else f"aided navigation ({sc.filter_name})"]
+            times, texts = [-t0, align.coarse - t0, 0.0], ["coarse alignment", "fine alignment (Kalman filter)",
+                                                           "free inertial navigation" if sc.aiding is None
+                                                           else f"aided navigation ({sc.filter_name})"]
             if mc is not None and availability:
                 for name, up in availability.items():
                     for k in np.flatnonzero(np.diff(up) != 0) + 1:
-                        times.append(float(mc.t[k] + t0))
+                        times.append(float(mc.t[k]))
                         texts.append(f"{name} {'back' if up[k] else 'outage'}")
             order = np.argsort(times, kind="stable")
             rr.send_columns("phase", indexes=[rr.TimeColumn(TIMELINE, duration=np.asarray(times)[order])],
                             columns=rr.TextLog.columns(text=[texts[i] for i in order]), recording=rec)
             keep = logged_epochs(cres.t, sc.outputs.decimation_s)
-            _covariance(rec, rr, cres, keep)
-            panels = ()
+            _covariance(rec, rr, cres, keep, t0)
+            panels, zoom = (), None
+            error_kinds = ["covariance", "monte_carlo", "percentile", "run"]
+            kinds = {f"errors/{q}": error_kinds for q, _, _ in QUANTITIES}
+            kinds["errors/radial"] = ["covariance rms", "mean", "percentile", "run"]
+            kinds |= {f"alignment/phi_{a}": ["filter", "true", "run"] for a in "NED"}
             if mc is not None:
-                _monte_carlo(rec, rr, sc, mc, t0, shown)
-                panels = _aided(rec, rr, mc, t0, shown, availability or {})
+                zoom = _monte_carlo(rec, rr, sc, mc, shown)
+                panels = _aided(rec, rr, mc, shown, availability or {})
                 if bands:
-                    panels = _consistency(rec, rr, mc, t0, bands) + panels
-            _trms(rec, rr, cres.t[keep], {k: v[keep] for k, v in trms.items()})
+                    panels = _consistency(rec, rr, mc, bands) + panels
+                kinds |= {o: ["nees", "band"] if o.startswith("consistency") else
+                          ["innovation rms", "run"] if o.startswith("innovations") else ["signal"]
+                          for o, _ in panels}
+                kinds |= {f"errors/{q}": ["covariance", "filter"] + error_kinds[1:] for q in ("north", "east")
+                          if f"sigma_{q}" in set(mc.envelopes["series"])}
+            half = _error_plane(rec, rr, cres, mc, t0, shown)
+            _trms(rec, rr, cres.t[keep] - t0, {k: v[keep] for k, v in trms.items()})
+            align_y = None
             if seq is not None:
-                _alignment(rec, rr, seq, mc, shown)
-            rec.send_blueprint(blueprint(t0 + sc.navigate_s, t0, panels))
+                align_y = _alignment(rec, rr, seq, mc, shown, t0, align.coarse)
+            rec.send_blueprint(blueprint(sc.navigate_s, t0, panels, zoom, half, align_y, kinds))
             rec.flush()
         finally:  # the file is complete (or abandoned) before it is renamed (or removed)
             with contextlib.suppress(Exception):
@@ -176,7 +244,7 @@ def _summary_md(sc, s):
         f"| Monte-Carlo ({s['runs']} runs) | {f(t['monte_carlo'])} "
         + ("" if t["monte_carlo_stderr"] is None else f"+- {t['monte_carlo_stderr']:.4f} (s.e.)") + " |",
         f"| index eq48 + eq58 | {f(t['index'])} |", "",
-        f"seed {sc.analysis.seed}, scenario sha256 {sc.sha256()[:16]}, insbench {__version__}",
+        f"seed {sc.analysis.seed}, scenario sha256 {sc.sha256()}, insbench {__version__}",
     ])
 
 
@@ -189,10 +257,10 @@ def logged_epochs(t, every):
     return np.unique(np.r_[np.arange(0, len(t), stride), len(t) - 1])
 
 
-def _covariance(rec, rr, cres, keep):
+def _covariance(rec, rr, cres, keep, t0):
     """Each error's covariance bounds at the epochs ``keep``; the radial error, which cannot
-    be negative, its RMS."""
-    t = cres.t[keep]
+    be negative, its RMS.  t0: the end of the alignment on ``cres.t``."""
+    t = cres.t[keep] - t0
     for q, unit, scale in QUANTITIES:
         s = cres.sigma[q][keep] / scale
         if q == "radial":
@@ -204,10 +272,10 @@ def _covariance(rec, rr, cres, keep):
                  "-3 sigma (covariance)"], ["covariance", "covariance", "covariance 3", "covariance 3"])
 
 
-def _monte_carlo(rec, rr, sc, mc, t0, shown):
+def _monte_carlo(rec, rr, sc, mc, shown):
     """The shown runs and the Monte-Carlo statistics of each error; the radial error's
-    mean and percentiles (no mean - 3 std below zero)."""
-    t = mc.t + t0
+    mean and percentiles (no mean - 3 std below zero); the map.  Returns the map's zoom."""
+    t = mc.t
     pct = sc.analysis.percentiles
     for q, unit, scale in QUANTITIES:
         x = mc.shown[q]
@@ -223,25 +291,66 @@ def _monte_carlo(rec, rr, sc, mc, t0, shown):
         names += [f"p{p:g} over {mc.n} runs" for p in pct]
         kinds += ["percentile"] * len(pct)
         _series(rec, rr, f"errors/{q}/monte_carlo", t, cols, names, kinds)
-    lat0, lon0 = mc.truth_lat[0], mc.truth_lon[0]
     truth = np.degrees(np.column_stack([mc.truth_lat, mc.truth_lon]))
-    rec.log("map/truth", rr.GeoLineStrings(lat_lon=[truth], colors=[[255, 255, 255]]), static=True)
+    lat, lon = mc.shown["lat"][:shown], mc.shown["lon"][:shown]
+    for i in range(len(lat)):  # first, so the truth is drawn over them
+        rec.log(f"map/runs/{i}", rr.GeoLineStrings(lat_lon=[np.degrees(np.column_stack([lat[i], lon[i]]))],
+                                                   colors=[STYLE["run"][0][:3] + [200]], radii=rr.Radius.ui_points(1.0)),
+                static=True)
+    rec.log("map/truth", rr.GeoLineStrings(lat_lon=[truth], colors=[STYLE["truth"][0]],
+                                           radii=rr.Radius.ui_points(STYLE["truth"][1])), static=True)
     rr.send_columns("map/ship", indexes=[rr.TimeColumn(TIMELINE, duration=t)],
                     columns=rr.GeoPoints.columns(positions=truth), recording=rec)
-    n, e = earth.local_ne(mc.truth_lat, mc.truth_lon, lat0, lon0)
-    rec.log("local/truth", rr.LineStrips3D([np.column_stack([e, n, 0 * n])]), static=True)
-    lat, lon = mc.shown["lat"][:shown], mc.shown["lon"][:shown]
-    for i in range(len(lat)):
-        rec.log(f"map/runs/{i}", rr.GeoLineStrings(lat_lon=[np.degrees(np.column_stack([lat[i], lon[i]]))]),
-                static=True)
-        n, e = earth.local_ne(lat[i], lon[i], lat0, lon0)
-        rec.log(f"local/runs/{i}", rr.LineStrips3D([np.column_stack([e, n, 0 * n])]), static=True)
+    rec.log("map/ship", rr.GeoPoints.from_fields(colors=[STYLE["truth"][0]], radii=rr.Radius.ui_points(5.0)),
+            static=True)
+    return map_zoom(np.concatenate([mc.truth_lat, np.ravel(lat)]), np.concatenate([mc.truth_lon, np.ravel(lon)]))
 
 
-def _aided(rec, rr, mc, t0, shown, availability):
+def _error_plane(rec, rr, cres, mc, t0, shown):
+    """Every ``PLANE_EVERY_S`` of the navigation: the covariance's 1 and 3 sigma ellipses and
+    the shown runs' horizontal errors, as (east, -north) [m].  Returns the half-width that
+    holds the largest 3 sigma ellipse and every shown run."""
+    t = cres.t - t0
+    every = max(PLANE_EVERY_S, t[1] - t[0] if len(t) > 1 else PLANE_EVERY_S)
+    at = np.unique(np.r_[np.arange(0.0, t[-1], every), t[-1]])
+    k = np.clip(np.searchsorted(t, at - 1e-6), 0, len(t) - 1)
+    strips = [[ellipse(cres.P_ne[i], 1.0), ellipse(cres.P_ne[i], 3.0)] for i in k]
+    rr.send_columns("error_plane/covariance", indexes=[rr.TimeColumn(TIMELINE, duration=t[k])],
+                    columns=rr.LineStrips2D.columns(strips=[x for pair in strips for x in pair])
+                    .partition([2] * len(k)), recording=rec)
+    c1, c3 = STYLE["covariance"], STYLE["covariance 3"]
+    rec.log("error_plane/covariance", rr.LineStrips2D.from_fields(
+        colors=[c1[0], c3[0]], radii=[rr.Radius.ui_points(c1[1]), rr.Radius.ui_points(c3[1])]), static=True)
+    half = 3.0 * float(np.sqrt(np.max(np.linalg.eigvalsh(cres.P_ne[k, :2, :2]))))
+    if mc is not None:
+        j = np.clip(np.searchsorted(mc.t, t[k] - 1e-6), 0, len(mc.t) - 1)
+        n, e = mc.shown["north"][:shown][:, j], mc.shown["east"][:shown][:, j]
+        pts = np.stack([e.T, -n.T], axis=-1)  # (epochs, runs, 2)
+        rr.send_columns("error_plane/runs", indexes=[rr.TimeColumn(TIMELINE, duration=mc.t[j])],
+                        columns=rr.Points2D.columns(positions=pts.reshape(-1, 2)).partition([n.shape[0]] * len(j)),
+                        recording=rec)
+        rec.log("error_plane/runs", rr.Points2D.from_fields(colors=[[90, 90, 90, 255]],
+                                                            radii=rr.Radius.ui_points(4.0)), static=True)
+        half = max(half, float(np.max(np.abs(pts), initial=0.0)))
+    half = 1.1 * max(half, 1.0)
+    bar = scale_bar(half)  # a round length, bottom left (y down)
+    rec.log("error_plane/scale", rr.LineStrips2D([[[-0.95 * half, 0.8 * half], [-0.95 * half + bar, 0.8 * half]]],
+                                                 colors=[STYLE["truth"][0]], radii=rr.Radius.ui_points(2.0),
+                                                 labels=[f"{bar:g} m"]), static=True)
+    return half
+
+
+def scale_bar(half):
+    """A round length (1, 2 or 5 x 10^k) [m] of about a quarter of the half-width ``half``."""
+    x = 0.25 * half
+    k = 10.0 ** np.floor(np.log10(x))
+    return float(max(m * k for m in (1.0, 2.0, 5.0) if m * k <= x))
+
+
+def _aided(rec, rr, mc, shown, availability):
     """The filter's sigma beside the errors, the innovations, the aids' availability; returns
     their panels, (origin, title) each."""
-    t = mc.t + t0
+    t = mc.t
     names = sorted({s for s in mc.envelopes["series"].unique()})
     for q in ("north", "east"):
         if f"sigma_{q}" in names:
@@ -264,9 +373,9 @@ def _aided(rec, rr, mc, t0, shown, availability):
         (f"aiding/{a}", f"{a} available") for a in availability)
 
 
-def _consistency(rec, rr, mc, t0, bands):
+def _consistency(rec, rr, mc, bands):
     """``consistency/<series>``: the ANEES / ANIS (mean over runs) with its per-epoch band."""
-    t = mc.t + t0
+    t = mc.t
     for name, (lo, hi, dof) in bands.items():
         x = mc.envelope(name, "mean")
         _series(rec, rr, f"consistency/{name}", t, [x, 0 * x + lo, 0 * x + hi],
@@ -283,19 +392,27 @@ def _trms(rec, rr, t, curves):
             [kinds.get(k, "index") for k in names])
 
 
-def _alignment(rec, rr, seq, mc, shown):
+def _alignment(rec, rr, seq, mc, shown, t0, coarse):
     """The fine alignment's attitude errors [µrad]: the shown runs, the filter's own +-1
     sigma and the true error's +-1 sigma (the closed-loop covariance; the runs scatter by
-    it, and it differs from the filter's where the filter leaves errors out)."""
+    it, and it differs from the filter's where the filter leaves errors out).  Returns each
+    axis' vertical range (low, high) [µrad]: what the runs and 3 true sigmas reach after the
+    first quarter of the fine alignment."""
     sig, true = seq.attitude_sigma / u.URAD, seq.true_attitude_sigma / u.URAD
     phi = None if mc is None else mc.shown["align_phi"][:shown] / u.URAD
     ta = None if mc is None else mc.align_t
+    late = seq.t >= coarse + 0.25 * (t0 - coarse)
+    ranges = {}
     for i, a in enumerate("NED"):
-        _series(rec, rr, f"alignment/phi_{a}/filter", seq.t, [sig[:, i], -sig[:, i]],
+        _series(rec, rr, f"alignment/phi_{a}/filter", seq.t - t0, [sig[:, i], -sig[:, i]],
                 ["+1 sigma, the filter's own [µrad]", "-1 sigma, the filter's own"], ["filter", "filter"])
-        _series(rec, rr, f"alignment/phi_{a}/true", seq.t, [true[:, i], -true[:, i]],
+        _series(rec, rr, f"alignment/phi_{a}/true", seq.t - t0, [true[:, i], -true[:, i]],
                 ["+1 sigma of the true error (closed-loop covariance) [µrad]", "-1 sigma of the true error"],
                 ["true", "true"])
+        reach = 3.0 * float(np.max(np.r_[true[late, i], sig[late, i]], initial=0.0))
         if phi is not None:
-            _series(rec, rr, f"alignment/phi_{a}", ta, list(phi[:, :, i]),
+            _series(rec, rr, f"alignment/phi_{a}", ta - t0, list(phi[:, :, i]),
                     [f"run {k} [µrad]" for k in range(len(phi))], ["run"] * len(phi))
+            reach = max(reach, float(np.max(np.abs(phi[:, ta >= coarse + 0.25 * (t0 - coarse), i]), initial=0.0)))
+        ranges[a] = (-1.15 * reach, 1.15 * reach) if reach > 0 else None
+    return ranges

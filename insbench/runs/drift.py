@@ -13,10 +13,24 @@ from insbench.truth.trajectory import Trajectory
 
 def perfect_sensor_drift(motion="stationary", lat_deg=36.0, hours=24.0, rate_hz=100.0,
                          out_interval_s=60.0):
-    """Integrate exact increments of a named motion; return the largest errors (dict, SI)."""
+    """Integrate exact increments of a named Table 4 motion; the largest errors (dict, SI)."""
+    traj = Trajectory(table4_motions(lat_deg * units.DEG)[motion])
+    return dict(motion=motion, **trajectory_drift(traj, lat_deg, hours, rate_hz, out_interval_s))
+
+
+def scenario_drift(sc):
+    """The same for a scenario's own truth (its site, motion and sea state, the alignment in
+    front), over the alignment and the navigation, at its IMU rate and output interval."""
+    hours = sc.alignment.duration_h + sc.navigation.duration_h
+    return dict(motion=sc.name, **trajectory_drift(sc.trajectory(), sc.site.lat_deg, hours,
+                                                   sc.imu.rate_hz, sc.imu.output_interval_s))
+
+
+def trajectory_drift(traj, lat_deg, hours, rate_hz, out_interval_s):
+    """Perfect sensors on ``traj`` for ``hours`` at ``rate_hz``, the strapdown started on the
+    truth: the largest errors (dict, SI) and the wall time."""
     dt = 1.0 / rate_hz
     out_every = max(1, int(round(out_interval_s / dt)))
-    traj = Trajectory(table4_motions(lat_deg * units.DEG)[motion])
     batch = pipeline.Batch(traj, imu_errors.ImuErrors.fixed(1), [np.random.default_rng(0)], dt,
                            out_every=out_every)
     duration = round(hours * 3600.0 * rate_hz) * dt
@@ -25,7 +39,7 @@ def perfect_sensor_drift(motion="stationary", lat_deg=36.0, hours=24.0, rate_hz=
     wall = time.perf_counter() - t0
     e = pipeline.nav_errors(truth, nav)
     return dict(
-        motion=motion, lat_deg=lat_deg, hours=hours, rate_hz=rate_hz,
+        lat_deg=lat_deg, hours=hours, rate_hz=rate_hz,
         samples=int(round(duration / dt)),
         max_horizontal_error_m=float(np.max(e["radial"], initial=0.0)),
         final_horizontal_error_m=float(e["radial"][0, -1]) if e["radial"].size else 0.0,

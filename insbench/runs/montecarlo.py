@@ -15,9 +15,9 @@ from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 import os
 from pathlib import Path
-import sys
 
 from insbench.runs import executors, storage
+from insbench.runs.progress import runs as runs_progress
 from insbench.runs.executors import check_scheduler
 from insbench.runs.storage import OutputError
 from insbench.runs.summary import MonteCarloResult, summarise
@@ -104,7 +104,7 @@ def execute(jobs, workers, cluster="processes", progress=True):
     """Run every job's missing batches on one executor, saving each batch as it finishes
     (the main process keeps none of them)."""
     tasks = [(job, ids) for job in jobs for ids in job.todo]
-    bar = _progress(len(tasks), sum(len(ids) for _, ids in tasks), progress)
+    bar = runs_progress(sum(len(ids) for _, ids in tasks), "Monte-Carlo", progress)
 
     def finish(job, ids, res=None):  # res None: the worker saved the batch itself
         if res is not None:
@@ -160,7 +160,7 @@ def simulate(sc: Scenario, out: Path, workers=None, cluster="processes", batch_s
     batch_size : int, optional
         Runs per batch (default: the scenario's ``batch_runs``, else runs / workers, <= 64).
     progress : bool
-        A progress bar on a terminal.
+        The runs done: a bar on a terminal, a line per tenth of the runs elsewhere.
     force : bool
         Replace a folder that holds another scenario's runs.
 
@@ -197,16 +197,3 @@ def finish_job(job: Job, shown=5):
     return summarise(job.sc, job.out, job.done, job.ident, write=True, shown=shown)
 
 
-class _NoBar:
-    def update(self, n):
-        pass
-
-    def close(self):
-        pass
-
-
-def _progress(n_batches, runs, enabled):
-    if not enabled or not n_batches or not sys.stderr.isatty():
-        return _NoBar()
-    from tqdm import tqdm
-    return tqdm(total=runs, unit="run", desc="Monte-Carlo", file=sys.stderr)

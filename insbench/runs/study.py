@@ -16,6 +16,7 @@ from insbench import units as u
 from insbench.analysis import index, metrics
 from insbench.estimation import alignment
 from insbench.runs import montecarlo, run, storage
+from insbench.runs.progress import step as timed_step
 from insbench.scenario import Scenario
 from insbench.timing import whole
 from insbench.truth.motions import after_alignment, table4_motions
@@ -57,7 +58,7 @@ def index_applies(sc: Scenario):
     """The closed-form index applies: stationary, no manoeuvre, T >= 24 h (the indices
     average the Earth-period terms over whole periods)."""
     m = sc.motion
-    return sc.aiding is None and not (m.speed_kn or m.heading_segments or m.sea_state.roll_deg or m.sea_state.pitch_deg
+    return sc.aiding is None and not (m.moves or m.heading_segments or m.sea_state.roll_deg or m.sea_state.pitch_deg
                 or sc.navigation.duration_h < 24.0)
 
 
@@ -106,9 +107,10 @@ def _summary(sc, cov_m, idx_m, res=None, out=None, cres=None):
                     f"covariance_sigma_{unit}": None if cres is None else float(cres.sigma[q][-1])}
                 for q, unit in (("north", "m"), ("east", "m"), ("v_N", "mps"), ("v_E", "mps"),
                                 ("phi_N", "rad"), ("phi_E", "rad"), ("phi_D", "rad"))}
-        summary["outputs"] = {k: str(out / f) for k, f in (
-            ("runs", "runs.parquet"), ("envelopes", "envelopes.parquet"),
-            ("scenario", "scenario.yaml"), ("summary", "summary.json"))}
+    if out is not None:
+        files = ((("runs", "runs.parquet"), ("envelopes", "envelopes.parquet")) if res is not None else ())
+        summary["outputs"] = {k: str(out / f) for k, f in files + (
+            ("covariance", "covariance.parquet"), ("scenario", "scenario.yaml"), ("summary", "summary.json"))}
         _write_summary(out, summary)
     return summary
 
@@ -156,6 +158,10 @@ def _record(sc, out, summary, res, cres, seq):
     bands = None if availability is None else consistency_bands(sc, res.n)
 
     def write():
+        with timed_step(f"writing {out / 'recording.rrd'}"):
+            _write()
+
+    def _write():
         path = recording.write(out / "recording.rrd", sc, summary, res, cres, seq,
                                trms_curves(sc, cres, res), availability=availability, bands=bands)
         summary["outputs"]["recording"] = str(path)
@@ -215,18 +221,23 @@ def run_scenarios(scenarios, outs, mc=True, workers=None, cluster="processes", p
     if mc and cluster not in ("processes", "local"):  # before anything is written
         montecarlo.check_scheduler(cluster)
     with montecarlo.held() as jobs:
-        for sc, o in zip(scenarios, outs):
-            jobs.append(montecarlo.prepare_job(sc, o, sc.analysis.workers or workers, force=force)
-                        if mc and sc.analysis.runs > 0 else None)
-        live = [j for j in jobs if j is not None]
+        for sc, o in zip(scenarios, outs):  # every folder owned and its scenario recorded
+            jobs.append(montecarlo.prepare_job(sc if mc else sc.with_analysis(runs=0), o,
+                                               sc.analysis.workers or workers, force=force))
+        live = [j for j in jobs if j.todo]
         if live:
             montecarlo.execute(live, workers, cluster, progress)
         summaries, failed = [], []
         for sc, out, job in zip(scenarios, outs, jobs):
-            cov_m, cres, seq = covariance_trms(sc)
-            res = montecarlo.finish_job(job) if job is not None else None
+            with timed_step(f"covariance analysis of {sc.name}"):
+                cov_m, cres, seq = covariance_trms(sc)
+            write_covariance(out, sc, cres)
+            res = None
+            if job.sc.analysis.runs > 0:
+                with timed_step(f"summarising the {job.sc.analysis.runs} runs of {sc.name}"):
+                    res = montecarlo.finish_job(job)
             s = _summary(sc, cov_m, index_trms(sc), res, out, cres)
-            if recording and sc.outputs.recording and job is not None:
+            if recording and sc.outputs.recording and res is not None:
                 try:
                     _record(sc, out, s, res, cres, seq)
                 except FinishingError as e:
@@ -255,9 +266,58 @@ def record(out):
     with storage.FolderLock(out):
         sc, res = montecarlo.load_result(out)
         cov_m, cres, seq = covariance_trms(sc)
+        write_covariance(out, sc, cres)
         s = _summary(sc, cov_m, index_trms(sc), res, out, cres)
         _record(sc, out, s, res, cres, seq)
     return s
+
+
+def covariance_summary(cres):
+    """The end of a navigation covariance (``CovarianceResult``) as ``insbench covariance``
+    prints it: TRMS, 1 sigma north and east, CEP50 and the 95 % radial bound at the end."""
+    return {"hours": float(cres.t[-1] - cres.t[0]) / u.HOUR,
+            "trms_m": cres.trms, "trms_nmi": cres.trms / u.NMI,
+            "sigma_north_end_m": float(cres.sigma["north"][-1]),
+            "sigma_east_end_m": float(cres.sigma["east"][-1]),
+            "cep50_end_m": float(metrics.cep50(cres.P_ne[-1])),
+            "radial_95_end_m": float(metrics.radial_bound(cres.P_ne[-1], 0.95)), "states": cres.layout.n}
+
+
+def scenario_covariance(sc: Scenario):
+    """``insbench covariance SCENARIO``: the scenario's own covariance (its motion, errors,
+    alignment filter, aids), a summary dict (``covariance_summary``, the index where it
+    applies), and the CovarianceResult."""
+    _, cres, _ = covariance_trms(sc)
+    out = {"scenario": sc.name, "sha256": sc.sha256(), "alignment": "filter", **covariance_summary(cres)}
+    idx = index_trms(sc)
+    if idx is not None:
+        out["index_nmi"], out["index"] = idx / u.NMI, "eq48+eq58"
+    return out, cres
+
+
+def covariance_table(sc: Scenario, cres):
+    """The covariance history as a table at the recording's epochs (``outputs.decimation_s``,
+    ``recording.logged_epochs``), the unit in every column name: ``t_h`` (from the end of the
+    alignment, as ``envelopes.parquet``), the 1 sigma of each navigation error, the RMS
+    radial, the 95 % radial bound and the TRMS over [0, t]."""
+    import pandas as pd
+    from insbench.outputs.recording import logged_epochs
+    keep = logged_epochs(cres.t, sc.outputs.decimation_s)
+    s = cres.sigma
+    cols = {"t_h": (cres.t[keep] - cres.t[0]) / u.HOUR}
+    for q, unit in (("north", "m"), ("east", "m"), ("down", "m"), ("v_N", "mps"), ("v_E", "mps"),
+                    ("v_D", "mps"), ("phi_N", "rad"), ("phi_E", "rad"), ("phi_D", "rad")):
+        cols[f"sigma_{q}_{unit}"] = s[q][keep]
+    cols["rms_radial_m"] = s["radial"][keep]
+    cols["radial_95_m"] = metrics.radial_bound_history(cres.P_ne[keep], 0.95)
+    cols["trms_m"] = cres.trms_curve[keep]
+    return pd.DataFrame(cols)
+
+
+def write_covariance(out, sc, cres):
+    """``out/covariance.parquet``: the covariance history (``covariance_table``)."""
+    table = covariance_table(sc, cres)
+    storage.write_atomic(Path(out) / "covariance.parquet", lambda p: table.to_parquet(p, index=False))
 
 
 def motion_covariance(motion, lat, spec, navigate, step, align="none", align_s=3600.0):
@@ -273,12 +333,9 @@ def motion_covariance(motion, lat, spec, navigate, step, align="none", align_s=3
         whole(x, step, label, f"covariance steps (--step-s {step:g} s)")
     config = alignment.AlignmentConfig(duration=align_s, coarse=min(300.0, align_s / 2))
     traj = Trajectory(after_alignment(table4_motions(lat)[motion], align_s))
-    res, _ = run.covariance_run(traj, spec, config, navigate, step, align)
-    out = {"motion": motion, "alignment": align, "hours": navigate / u.HOUR,
-           "trms_m": res.trms, "trms_nmi": res.trms / u.NMI,
-           "sigma_north_end_m": float(res.sigma["north"][-1]),
-           "sigma_east_end_m": float(res.sigma["east"][-1]),
-           "cep50_end_m": float(metrics.cep50(res.P_ne[-1])), "states": res.layout.n}
+    with timed_step(f"covariance analysis, {motion}"):  # after the checks: their error is one line
+        res, _ = run.covariance_run(traj, spec, config, navigate, step, align)
+    out = {"motion": motion, "alignment": align, **covariance_summary(res)}
     if motion == "stationary" and align != "filter":
         method = "51+58" if align == "none" else "48+58"
         out["index_nmi"] = float(index.combined_trms(spec, lat, navigate, method) / u.NMI)

@@ -1,7 +1,9 @@
 """The Monte-Carlo summarised from its batch files, in memory that does not grow with the runs.
 
 ``runs.parquet`` (per run: TRMS, final and maximum radial error), ``envelopes.parquet``
-(per epoch and series: mean, std, RMS and the scenario's percentiles), and the
+(per epoch and series: mean, std, RMS and the scenario's percentiles, in the series' SI
+``unit``: m, mps, rad or 1; ``t_h`` from the end of the alignment), ``series.parquet``
+(``export``: every run's histories, the unit in each column name), and the
 :class:`MonteCarloResult` a recording or a report draws.
 """
 
@@ -15,7 +17,7 @@ from insbench import units as u
 from insbench.analysis import metrics
 from insbench.runs import storage
 from insbench.runs.storage import OutputError
-from insbench.runs.worker import aided_series, SERIES
+from insbench.runs.worker import aided_series, series_unit, SERIES
 from insbench.scenario import Scenario
 
 
@@ -121,6 +123,50 @@ def _envelope(name, t, selected, n, pct):
         cols["rms"].append(np.sqrt(np.mean(np.square(x), axis=0)))
         for p, v in zip(pct, np.percentile(x, pct, axis=0)):
             cols[f"p{p:g}"].append(v)
-    env = {"t_h": t / 3600.0, "series": name}
+    env = {"t_h": t / 3600.0, "series": name, "unit": series_unit(name) or "1"}
     env.update({k: np.concatenate(v) for k, v in cols.items()})
     return pd.DataFrame(env)
+
+
+def export(out: Path, dest=None):
+    """Every run's histories of a results folder as one parquet table, ``series.parquet``:
+    a row per run and epoch, ``run``, ``t_h`` (hours from the end of the alignment, as
+    ``envelopes.parquet``), then a column per stored series with its SI unit in the name
+    (``north_m``, ``v_N_mps``, ``phi_N_rad``; NEES and NIS without: ``nees_navigation``);
+    the units also in the file's metadata (``units``: column -> unit).  Read from the batch
+    files a batch at a time.  Returns (path, runs, epochs)."""
+    import json
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+    out = Path(out)
+    sc = storage.load_scenario(out)
+    selected, _ = storage.select(storage.scan(out, sc.run_identity()), sc.analysis.runs)
+    if not selected:
+        raise OutputError(f"{out}: no finished runs to export")
+    series = SERIES + aided_series(sc)
+    columns = [f"{n}_{series_unit(n)}" if series_unit(n) else n for n in series]
+    units = {"run": "", "t_h": "h"} | {c: series_unit(n) or "1" for n, c in zip(series, columns)}
+    meta = {"units": json.dumps(units), "t_h": "hours from the end of the alignment",
+            "scenario": sc.name, "sha256": sc.sha256()}
+    dest = Path(dest) if dest is not None else out / "series.parquet"
+    shape = {}
+
+    def write(tmp):
+        writer = None
+        try:
+            for path, ids in selected:
+                t = np.asarray(storage.mapped(path, "t"))
+                n_b = len(ids)
+                data = {"run": np.repeat(np.asarray(ids, dtype=np.int64), len(t)),
+                        "t_h": np.tile(t / u.HOUR, n_b)}
+                for name, col in zip(series, columns):
+                    data[col] = np.asarray(storage.mapped(path, name)[:n_b], dtype=float).reshape(-1)
+                table = pa.table(data).replace_schema_metadata(meta)
+                writer = writer or pq.ParquetWriter(tmp, table.schema)
+                writer.write_table(table)
+                shape["runs"], shape["epochs"] = shape.get("runs", 0) + n_b, len(t)
+        finally:
+            if writer is not None:
+                writer.close()
+    storage.write_atomic(dest, write)
+    return dest, shape["runs"], shape["epochs"]

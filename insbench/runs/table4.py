@@ -18,6 +18,7 @@ from insbench.analysis import index
 from insbench.estimation import covariance, errormodel
 from insbench.outputs import figures, tables
 from insbench.runs import montecarlo
+from insbench.runs.progress import step
 from insbench.runs.study import _finishing, covariance_trms
 from insbench.scenario import load
 from insbench.sensors.imu_errors import ImuSpec
@@ -100,7 +101,8 @@ def table4_report(results="results/table4", reports=REPORTS, draw=True, force=Fa
             if out is not None and (out / "scenario.yaml").exists():
                 # each run id counted once, whatever the splits on disk; runs = those found
                 sc, mc = montecarlo.load_result(out, complete=False)
-            cov_m, cres, _ = covariance_trms(sc)
+            with step(f"covariance analysis of Table 4 row {row}, {which} errors"):
+                cov_m, cres, _ = covariance_trms(sc)
             published = paper.TABLE4_NMI[row][which == "all"]
             rows.append({"row": row, "errors": which, "paper_nmi": published,
                          "covariance_nmi": cov_m / u.NMI,
@@ -112,6 +114,12 @@ def table4_report(results="results/table4", reports=REPORTS, draw=True, force=Fa
                 drawn.append((row, sc, cres, mc))
     check_reports(rep, min(r["runs"] for r in rows), force)
     rep.mkdir(parents=True, exist_ok=True)
+    with step(f"figures and table in {rep}"):
+        _draw(rep, drawn, rows, draw)
+    return rows
+
+
+def _draw(rep, drawn, rows, draw):
     for row, sc, cres, mc in drawn:
         figures.row_figure(rep / f"table4_row{row}.png", row_figure_case(row, sc, cres, mc))
         if row == 1:
@@ -123,7 +131,6 @@ def table4_report(results="results/table4", reports=REPORTS, draw=True, force=Fa
             figures.index_figure(rep / case["name"], case)
             values[case["name"]] = case["at_end"]
     tables.write_table4(rows, summary_rows(rows), rep, values)
-    return rows
 
 
 def row_figure_case(row, sc, cres, mc, shown=5):
@@ -132,7 +139,7 @@ def row_figure_case(row, sc, cres, mc, shown=5):
     95th percentile (where the scenario keeps it), TRMS curve (root of the runs' mean
     squared TRMS, ``MonteCarloResult.trms_curve_ms``) and ``shown`` runs; the paper's value."""
     t0 = cres.t[0]
-    case = {"title": f"Table 4 row {row}: {sc.name.replace('table4_', '')} ({sc.errors.set} errors, "
+    case = {"title": f"Table 4 row {row}: {sc.name.replace('table4_', '')} ({sc.errors.set.replace('section4', 'section-4')} errors, "
                      f"{sc.site.lat_deg:g} deg N)",
             "cov": {"t_h": (cres.t - t0) / 3600.0, "rms": cres.sigma["radial"],
                     "bound": cres.radial_bound(0.95), "trms": cres.trms_curve},

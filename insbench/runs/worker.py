@@ -22,6 +22,24 @@ from insbench.truth import trajectory
 SERIES = ("north", "east", "radial", "v_N", "v_E", "phi_N", "phi_E", "phi_D")
 #: and, for an aided scenario, the filter's own 1-sigma of the north and east errors [m]
 FILTER_SERIES = ("sigma_north", "sigma_east")
+
+
+def series_unit(name):
+    """The SI unit of a stored series, as it goes into a column name (``north_m``):
+    "m" (position errors, the filter's sigma, GNSS position innovations), "mps" (velocity
+    errors and velocity innovations), "rad" (attitude errors), "" (NEES, NIS and
+    normalised innovations: no unit)."""
+    if name.startswith(("nees_", "nis_", "nun_")):
+        return ""
+    if name in ("north", "east", "radial") or name in FILTER_SERIES:
+        return "m"
+    if name.startswith("phi_"):
+        return "rad"
+    if name.startswith("v_") or name.startswith(("nu_gnss_v", "nu_speed_log", "nu_dvl")):
+        return "mps"
+    if name.startswith("nu_gnss_"):
+        return "m"
+    raise KeyError(f"no unit for the series {name!r}")
 ALIGN_EVERY = 10  # alignment updates between stored attitude errors
 
 

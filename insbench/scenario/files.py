@@ -14,14 +14,14 @@ import yaml
 from pydantic import ValidationError
 
 from insbench import units as u
-from insbench.scenario.schema import MAX_LAT_DEG, Scenario, ScenarioError
+from insbench.scenario.schema import MAX_LAT_DEG, RENAMED, Scenario, ScenarioDeprecation, ScenarioError
 
 def _describe(value):
     text = repr(value)
     return text if len(text) <= 60 else text[:57] + "..."
 
 
-_TAGS = ("hold", "turn", "turn_by", "swing", "repeat")
+_TAGS = ("hold", "turn", "turn_by", "swing", "repeat", "accelerate")
 
 
 def _loc(e):
@@ -130,13 +130,49 @@ def loads(text, path="<string>"):
     """Parse (``yaml_reader``: bounded, duplicate keys refused), resolve ``extends:``,
     validate, and check the track stays inside the latitude limit; raise ScenarioError
     (one line) on any problem."""
-    data = _extended(_parse(text, path), path)
+    data = renamed(_extended(_parse(text, path), path), path)
     try:
         sc = Scenario.model_validate(data)
     except ValidationError as e:
         raise ScenarioError(_one_line(path, e)) from None
     _check_track(sc, path)
     return sc
+
+
+def renamed(data, path):
+    """The scenario mapping with the keys of ``schema.RENAMED`` under their new names and
+    units, each old one announced by a ``ScenarioDeprecation`` (one line: file, field, the
+    value as read); both names at once is a ScenarioError."""
+    import warnings
+
+    def walk(segments, loc):
+        if not isinstance(segments, list):
+            return segments
+        out = []
+        for i, seg in enumerate(segments):
+            if isinstance(seg, dict):
+                seg = dict(seg)
+                for (kind, old), (new, factor) in RENAMED.items():
+                    if seg.get("type") == kind and old in seg:
+                        where = f"{loc}.{i}"
+                        if new in seg:
+                            raise ScenarioError(f"{path}: {where}: give {new} or the old {old}, not both")
+                        value = seg.pop(old)
+                        number = isinstance(value, (int, float)) and not isinstance(value, bool)
+                        seg[new] = value * factor if number else value
+                        warnings.warn(ScenarioDeprecation(
+                            f"{path}: {where}.{old} is deprecated, read as {new} = "
+                            f"{seg[new]!r} (x {factor:.6g}); rename it"), stacklevel=2)
+                if seg.get("type") == "repeat":
+                    seg["segments"] = walk(seg.get("segments"), f"{loc}.{i}.segments")
+            out.append(seg)
+        return out
+
+    motion = data.get("motion")
+    if not isinstance(motion, dict) or "heading_segments" not in motion:
+        return data
+    return {**data, "motion": {**motion, "heading_segments": walk(motion["heading_segments"],
+                                                                  "motion.heading_segments")}}
 
 
 #: spacing [s] of the latitude check along the track; at 60 kn the ship moves 0.017 deg in it
@@ -146,7 +182,7 @@ TRACK_CHECK_S = 60.0
 def _check_track(sc, path):
     """|lat| <= MAX_LAT_DEG along the whole track (alignment and navigation), not only at
     the start: the NED mechanization fails near the poles."""
-    if sc.motion.speed_kn == 0.0:
+    if not sc.motion.moves:
         return
     import numpy as np
     from insbench.truth.trajectory import LAT

@@ -89,6 +89,10 @@ MAX_LEVER_ARM_M = 300.0
 AID_RATE_HZ = (1.0 / 3600.0, 100.0)
 #: GNSS position sigma: up to a coarse, degraded fix
 MAX_GNSS_SIGMA_M = 1.0e3
+#: ship speed [kn]: the fastest craft; and acceleration [m/s^2]: a planing craft reaches
+#: about 1 m/s^2, a ship far less
+MAX_SPEED_KN = 60.0
+MAX_SHIP_ACCEL = 2.0
 #: sea currents: the strongest tidal streams are about 10 kn
 MAX_CURRENT_KN = 12.0
 MAX_PIECES = 100_000
@@ -107,8 +111,13 @@ def _range(lo, hi, description, lo_open=False):
 
 
 DURATION_H = _range(0.0, MAX_NAV_H, "duration [h]", lo_open=True)
-TURN_RATE_DPH = _range(-MAX_RATE_DPS * 3600, MAX_RATE_DPS * 3600, "turn rate [deg/h], "
-                       f"|rate| <= {MAX_RATE_DPS:g} deg/s")
+TURN_RATE_DPS = _range(-MAX_RATE_DPS, MAX_RATE_DPS, "turn rate [deg/s], positive clockwise "
+                       "seen from above")
+#: keys renamed for one unit per kind (turn rates in deg/s): (segment type, old key) ->
+#: (new key, factor from the old unit to the new); the old names are read with a
+#: deprecation notice (``files.renamed``)
+RENAMED = {("turn", "rate_dph"): ("rate_dps", 1.0 / 3600.0),
+           ("swing", "drift_dph"): ("drift_dps", 1.0 / 3600.0)}
 ANGLE_DEG = _range(-360.0, 360.0, "angle [deg]")
 PERCENT = _range(0.0, 100.0, "percentile [%]")
 
@@ -119,6 +128,7 @@ NOT_IDENTITY = {"analysis": ("workers", "scheduler", "batch_runs"), "outputs": (
 #: default, so that the results of a scenario that does not use them keep their identity
 ADDED_DEFAULTS = {"navigation": {"vertical_channel": "hold", "vertical_tau_s": 100.0},
                   "alignment": {"heading_offset_deg": 0.0},
+                  "motion": {"speed_segments": []},
                   "": {"aiding": None, "filter": None}}
 #: and settings that change no run's numbers (run i depends on i and these, not on how many
 #: runs there are or how they are summarised): left out of the run identity, so a study grows
@@ -128,6 +138,10 @@ NOT_RUN_IDENTITY = {"": ("description",), "analysis": NOT_IDENTITY["analysis"] +
 
 class ScenarioError(ValueError):
     """A scenario file that cannot be used; the message is one line."""
+
+
+class ScenarioDeprecation(FutureWarning):
+    """A scenario file that says something in an old way (a renamed key); one line."""
 
 
 class _Model(BaseModel):
@@ -159,7 +173,7 @@ class Imu(_Model):
 # ------------------------------------------------------------------ motion
 
 class HoldSegment(_Model):
-    type: Literal["hold"]
+    type: Literal["hold"] = Field(description="hold the heading (or speed) for duration_h")
     duration_h: DURATION_H
 
     def to_segment(self):
@@ -169,18 +183,18 @@ class HoldSegment(_Model):
 
 class TurnSegment(_Model):
     """Constant-rate turn; positive rate turns clockwise seen from above (to starboard)."""
-    type: Literal["turn"]
-    rate_dph: TURN_RATE_DPH
+    type: Literal["turn"] = Field(description="turn at rate_dps for duration_h")
+    rate_dps: TURN_RATE_DPS
     duration_h: DURATION_H
 
     def to_segment(self):
         from insbench.truth import trajectory
-        return trajectory.Turn(self.rate_dph * u.DPH, self.duration_h * u.HOUR)
+        return trajectory.Turn(self.rate_dps * u.DPS, self.duration_h * u.HOUR)
 
 
 class TurnBySegment(_Model):
     """TurnSegment by angle_deg (positive: clockwise) at rate_dps [deg/s]."""
-    type: Literal["turn_by"]
+    type: Literal["turn_by"] = Field(description="turn by angle_deg at rate_dps")
     angle_deg: float = _field(-3600.0, 3600.0, "turn angle [deg], up to ten full turns")
     rate_dps: float = _field(0.0, MAX_RATE_DPS, "turn rate [deg/s]", lo_open=True)
 
@@ -190,25 +204,26 @@ class TurnBySegment(_Model):
 
 
 class SwingSegment(_Model):
-    """Heading swing of +-amplitude about the base course, optionally drifting at drift_dph."""
-    type: Literal["swing"]
+    """Heading swing of +-amplitude about the base course, optionally drifting at drift_dps."""
+    type: Literal["swing"] = Field(description="swing the heading about the base course")
     amplitude_deg: float = _field(0.0, 180.0, "swing amplitude [deg]", lo_open=True)
     period_h: DURATION_H
     duration_h: DURATION_H
-    wave: Literal["triangle", "sine"] = "triangle"
-    drift_dph: TURN_RATE_DPH = 0.0
+    wave: Literal["triangle", "sine"] = Field("triangle", description="the heading's wave form: "
+                                              "triangle (constant-rate legs) or sine")
+    drift_dps: TURN_RATE_DPS = 0.0
 
     @property
     def peak_rate_dps(self):
         """Fastest heading rate of the swing [deg/s]."""
         k = 4.0 if self.wave == "triangle" else 2.0 * math.pi
-        return k * self.amplitude_deg / (self.period_h * 3600.0) + abs(self.drift_dph) / 3600.0
+        return k * self.amplitude_deg / (self.period_h * 3600.0) + abs(self.drift_dps)
 
     def to_segment(self):
         from insbench.truth import trajectory
         return trajectory.Swing(self.amplitude_deg * u.DEG, self.period_h * u.HOUR,
                                 self.duration_h * u.HOUR, wave=self.wave,
-                                drift_rate=self.drift_dph * u.DPH)
+                                drift_rate=self.drift_dps * u.DPS)
 
     @model_validator(mode="after")
     def _rate(self):
@@ -219,9 +234,9 @@ class SwingSegment(_Model):
 
 
 class RepeatSegment(_Model):
-    type: Literal["repeat"]
-    count: Annotated[int, Field(ge=1, le=100_000)]
-    segments: list["Segment"]
+    type: Literal["repeat"] = Field(description="repeat the segments count times")
+    count: Annotated[int, Field(ge=1, le=100_000, description="repetitions")]
+    segments: list["Segment"] = Field(description="the heading segments repeated")
 
     def to_segment(self):
         from insbench.truth import trajectory
@@ -230,6 +245,20 @@ class RepeatSegment(_Model):
 
 Segment = Annotated[Union[HoldSegment, TurnSegment, TurnBySegment, SwingSegment, RepeatSegment], Field(discriminator="type")]
 RepeatSegment.model_rebuild()
+
+
+class AccelerateSegment(_Model):
+    """Change the speed over ground linearly to speed_kn over duration_h (speed segments only)."""
+    type: Literal["accelerate"] = Field(description="change speed linearly to speed_kn over duration_h")
+    speed_kn: float = _field(0.0, MAX_SPEED_KN, "speed over ground at the end [kn]")
+    duration_h: DURATION_H
+
+    def to_segment(self):
+        from insbench.truth import trajectory
+        return trajectory.Accelerate(self.speed_kn * u.KNOT, self.duration_h * u.HOUR)
+
+
+SpeedSegment = Annotated[Union[HoldSegment, AccelerateSegment], Field(discriminator="type")]
 
 
 def _pieces(segments):
@@ -255,7 +284,7 @@ def _peak_rate_dps(segments):
         if isinstance(s, RepeatSegment):
             rates.append(_peak_rate_dps(s.segments))
         elif isinstance(s, TurnSegment):
-            rates.append(abs(s.rate_dph) / 3600.0)
+            rates.append(abs(s.rate_dps))
         elif isinstance(s, TurnBySegment):
             rates.append(s.rate_dps)
         elif isinstance(s, SwingSegment):
@@ -314,10 +343,18 @@ class SeaStateSection(_Model):
 
 
 class Motion(_Model):
+    """The ship's motion: initial heading and speed, held through the alignment; then the
+    heading segments and the speed segments, both starting when navigation starts; the sea
+    state throughout."""
     heading_deg: ANGLE_DEG = 0.0
-    speed_kn: float = _field(0.0, 60.0, "speed over ground [kn]", default=0.0)
-    heading_segments: list[Segment] = []
-    sea_state: SeaStateSection = SeaStateSection()
+    speed_kn: float = _field(0.0, MAX_SPEED_KN, "speed over ground [kn], held while aligning",
+                             default=0.0)
+    heading_segments: list[Segment] = Field([], description="heading profile from the start of "
+                                            "navigation: hold, turn, turn_by, swing, repeat")
+    speed_segments: list[SpeedSegment] = Field([], description="speed profile from the start of "
+                                               "navigation: hold, accelerate")
+    sea_state: SeaStateSection = Field(SeaStateSection(), description="roll, pitch and heave "
+                                       "sinusoids about the ship's course")
 
     @model_validator(mode="after")
     def _bounded(self):
@@ -325,7 +362,24 @@ class Motion(_Model):
         if n > MAX_PIECES:
             raise ValueError(f"heading_segments expand to more than {MAX_PIECES} pieces "
                              f"(repeats multiplied out)")
+        if len(self.speed_segments) > MAX_PIECES:
+            raise ValueError(f"speed_segments: more than {MAX_PIECES} segments")
+        v = self.speed_kn
+        for i, s in enumerate(self.speed_segments):
+            if isinstance(s, AccelerateSegment):
+                a = abs(s.speed_kn - v) * u.KNOT / (s.duration_h * u.HOUR)
+                if a > MAX_SHIP_ACCEL:
+                    raise ValueError(f"speed_segments.{i}: {v:g} kn to {s.speed_kn:g} kn in "
+                                     f"{s.duration_h:g} h accelerates at {a:.3g} m/s^2, more than "
+                                     f"{MAX_SHIP_ACCEL:g} m/s^2 (a longer duration_h)")
+                v = s.speed_kn
         return self
+
+    @property
+    def moves(self):
+        """Whether the ship ever has a speed over ground."""
+        return self.speed_kn > 0.0 or any(isinstance(s, AccelerateSegment) and s.speed_kn > 0.0
+                                          for s in self.speed_segments)
 
     @property
     def peak_rate_dps(self):
@@ -369,10 +423,10 @@ PRESETS = {
 class Errors(_Model):
     """``set``: "section4" uses the ``section4`` terms (or the preset); "all" adds the terms
     given in ``additional`` (scale factors, misalignments, ...)."""
-    set: Literal["section4", "all"] = "section4"
-    preset: Optional[Literal["paper_section4"]] = None
-    section4: Optional[ErrorTerms] = None
-    additional: ErrorTerms = ErrorTerms()
+    set: Literal["section4", "all"] = Field("section4", description="section4: the section-4 terms alone; all: with the additional terms")
+    preset: Optional[Literal["paper_section4"]] = Field(None, description="named section-4 terms (paper_section4: 30 ug, 0.0011 deg/h, 0.0011 deg/sqrt(h)); or give section4")
+    section4: Optional[ErrorTerms] = Field(None, description="the section-4 error terms; or give preset")
+    additional: ErrorTerms = Field(ErrorTerms(), description="terms added for set: all (scale factors, misalignments, ...)")
 
     @model_validator(mode="after")
     def _one_source(self):
@@ -396,7 +450,7 @@ class Errors(_Model):
 # ------------------------------------------------------------------ alignment, analysis, outputs
 
 class Alignment(_Model):
-    method: Literal["analytic", "inertial"] = "analytic"
+    method: Literal["analytic", "inertial"] = Field("analytic", description="coarse alignment: analytic (levelling and gyrocompassing at rest) or inertial (inertial-frame, on a moving ship)")
     duration_h: float = _field(0.0, MAX_ALIGN_H, "alignment duration [h]", True, 1.0)
     coarse_s: float = _field(0.0, MAX_ALIGN_H * 3600, "coarse window [s]", True, 300.0)
     interval_s: float = _field(0.0, 600.0, "fine-alignment update interval [s]", True, 1.0)
@@ -404,8 +458,9 @@ class Alignment(_Model):
                                        default=0.01)
     position_sigma_m: float = _field(0.0, POSITION_SIGMA_M[1], "reference position noise [m] (0: "
                              f"none; else at least {POSITION_SIGMA_M[0]:g} m)", default=0.0)
-    feedback_biases: bool = False
-    filter_states: list[Literal["b_g", "gm_g", "sf_g", "ma_g", "b_a", "gm_a", "sf_a", "ma_a"]] = ["b_g"]
+    feedback_biases: bool = Field(False, description="feed the estimated biases back into the IMU compensation at the end of the alignment")
+    filter_states: list[Literal["b_g", "gm_g", "sf_g", "ma_g", "b_a", "gm_a", "sf_a", "ma_a"]] = Field(
+        ["b_g"], description="sensor-error states the fine filter estimates besides the navigation errors")
     #: added to every run's coarse heading: a gross initial heading error for a filter study
     #: (the fine filter is told of it: its initial heading variance grows by its square)
     heading_offset_deg: float = _field(-180.0, 180.0, "heading offset after the coarse "
@@ -435,7 +490,8 @@ class OutagesSection(_Model):
     alignment), as the motion's segments count: windows [start, end), and a periodic gap of
     length_h every period_h from start_h (period_h 0: none)."""
     windows_h: list[Annotated[list[Annotated[float, Field(ge=0.0, le=MAX_NAV_H)]],
-                              Field(min_length=2, max_length=2)]] = Field([], max_length=1000)
+                              Field(min_length=2, max_length=2)]] = Field(
+        [], max_length=1000, description="outage windows [start, end) [h] from the start of navigation")
     period_h: float = _field(0.0, MAX_NAV_H, "period of the periodic gaps [h] (0: none)", default=0.0)
     length_h: float = _field(0.0, MAX_NAV_H, "length of each periodic gap [h]", default=0.0)
     start_h: float = _field(0.0, MAX_NAV_H, "start of the first periodic gap [h]", default=0.0)
@@ -464,16 +520,18 @@ _AID_RATE = _range(*AID_RATE_HZ, "measurement rate [Hz]")
 class GnssSection(_Model):
     rate_hz: _AID_RATE = 1.0
     position_sigma_m: Annotated[list[Annotated[float, Field(ge=0.0, le=MAX_GNSS_SIGMA_M)]],
-                                Field(min_length=3, max_length=3)] = [1.5, 1.5, 3.0]
+                                Field(min_length=3, max_length=3)] = Field(
+        [1.5, 1.5, 3.0], description="white position noise (north, east, down) [m]")
     position_gm_sigma_m: Annotated[list[Annotated[float, Field(ge=0.0, le=MAX_GNSS_SIGMA_M)]],
-                                   Field(min_length=3, max_length=3)] = [0.0, 0.0, 0.0]
+                                   Field(min_length=3, max_length=3)] = Field(
+        [0.0, 0.0, 0.0], description="Gauss-Markov position error (north, east, down) [m]")
     position_gm_tau_s: float = _field(*GM_TAU_S, "Gauss-Markov correlation time [s]", default=300.0)
     lever_arm_m: _LEVER = [0.0, 0.0, 0.0]
     outlier_probability: float = _field(0.0, 0.5, "probability of an outlier epoch", default=0.0)
     outlier_sigma_m: float = _field(0.0, 1.0e4, "outlier sigma [m]", default=0.0)
     reported_sigma_scale: float = _field(0.01, 100.0, "the sigma the receiver reports / the true "
                                          "sigma (1: honest)", default=1.0)
-    outages: OutagesSection = OutagesSection()
+    outages: OutagesSection = Field(OutagesSection(), description="when the aid has nothing")
 
     def to_spec(self, t_nav):
         from insbench.sensors.aids import GnssSpec
@@ -491,7 +549,7 @@ class _VelocityAid(_Model):
     lever_arm_m: _LEVER = [0.0, 0.0, 0.0]
     filter_sigma_mps: Optional[float] = _field(1.0e-4, 10.0, "the sigma the filter is told "
                                                "[m/s] (default: sigma_mps)", default=None)
-    outages: OutagesSection = OutagesSection()
+    outages: OutagesSection = Field(OutagesSection(), description="when the aid has nothing")
 
     @model_validator(mode="after")
     def _told(self):
@@ -508,7 +566,8 @@ class SpeedLogSection(_VelocityAid):
     scale_factor_sigma_ppm: float = _field(0.0, 1.0e5, "scale-factor error, drawn once per run "
                                            "[ppm]", default=0.0)
     current_kn: Annotated[list[Annotated[float, Field(ge=-MAX_CURRENT_KN, le=MAX_CURRENT_KN)]],
-                          Field(min_length=2, max_length=2)] = [0.0, 0.0]
+                          Field(min_length=2, max_length=2)] = Field(
+        [0.0, 0.0], description="constant sea current (north, east) [kn], which the log cannot see")
     current_gm_sigma_kn: float = _field(0.0, MAX_CURRENT_KN, "current Gauss-Markov sigma per "
                                         "axis [kn]", default=0.0)
     current_gm_tau_s: float = _field(*GM_TAU_S, "current correlation time [s]", default=3600.0)
@@ -544,9 +603,9 @@ class Aiding(_Model):
     the speed log, the DVL.  The error-state Kalman filter of the alignment
     (``estimation.filters.ErrorStateKF``) carries on and updates every ``interval_s`` with
     what the aids have then."""
-    gnss: Optional[GnssSection] = None
-    speed_log: Optional[SpeedLogSection] = None
-    dvl: Optional[DvlSection] = None
+    gnss: Optional[GnssSection] = Field(None, description="GNSS position fixes")
+    speed_log: Optional[SpeedLogSection] = Field(None, description="EM speed log (speed through water)")
+    dvl: Optional[DvlSection] = Field(None, description="Doppler velocity log (velocity over ground, body axes)")
     interval_s: float = _field(0.0, 600.0, "the filter's predict/update interval [s] (a whole "
                                "number of IMU samples; the aids' epochs fall on it)", True, 1.0)
 
@@ -579,7 +638,8 @@ class FilterSection(_Model):
     filter's process noise Q_d and measurement noise R are the truth's times the scales.
     The states it estimates are ``alignment.filter_states``."""
     type: Annotated[str, Field(pattern=r"^(eskf|ekf|[A-Za-z0-9_./-]+:[A-Za-z_][A-Za-z0-9_]*)$",
-                               max_length=300)] = "eskf"
+                               max_length=300)] = Field("eskf", description="eskf, ekf, module:Class "
+                                                        "or file.py:Class")
     process_noise_scale: float = _field(0.0, 1e6, "the filter's Q_d / the truth's", True, 1.0)
     measurement_noise_scale: float = _field(0.0, 1e6, "the filter's R / the truth's", True, 1.0)
 
@@ -589,44 +649,52 @@ class Navigation(_Model):
     #: the vertical channel: "hold" (marine: height held at the reference, v_D = 0), "damped"
     #: (a critically damped loop to the reference height, time constant vertical_tau_s) or
     #: "free" (pure inertial, unstable: only for short runs)
-    vertical_channel: Literal["hold", "damped", "free"] = "hold"
+    vertical_channel: Literal["hold", "damped", "free"] = Field(
+        "hold", description="hold (height held, v_D = 0), damped (a loop to the reference height) or free")
     vertical_tau_s: float = _field(*VERTICAL_TAU_S, "damped vertical loop time constant [s]",
                                    default=100.0)
 
 
 class Analysis(_Model):
     covariance_step_s: float = _field(0.1, 3600.0, "covariance analysis step [s]", default=10.0)
-    runs: Annotated[int, Field(ge=0, le=100_000)] = 100
-    seed: Annotated[int, Field(ge=0, le=MAX_SEED)] = 0
-    workers: Optional[Annotated[int, Field(ge=1, le=1024)]] = None
+    runs: Annotated[int, Field(ge=0, le=100_000)] = Field(100, description="Monte-Carlo runs (0: covariance only)")
+    seed: Annotated[int, Field(ge=0, le=MAX_SEED)] = Field(0, description="the study's seed: run i "
+                                                            "depends on it and i only")
+    workers: Optional[Annotated[int, Field(ge=1, le=1024)]] = Field(
+        None, description="local worker processes (default: every core)")
     scheduler: Optional[Annotated[str, Field(pattern=r"^(tcp|tls)://[A-Za-z0-9_.\[\]:-]+$",
-                                             max_length=300)]] = None
-    batch_runs: Optional[Annotated[int, Field(ge=1, le=1024)]] = None  # default: runs/workers, <= 64
-    percentiles: list[PERCENT] = Field([5.0, 50.0, 95.0], max_length=20)
+                                             max_length=300)]] = Field(
+        None, description="a dask.distributed scheduler address (tcp://host:port) instead of local processes")
+    batch_runs: Optional[Annotated[int, Field(ge=1, le=1024)]] = Field(
+        None, description="runs per batch file (default: runs / workers, at most 64)")
+    percentiles: list[PERCENT] = Field([5.0, 50.0, 95.0], max_length=20,
+                                       description="percentiles of the envelopes over runs [%]")
 
 
 class Outputs(_Model):
     #: default: results/<scenario name>; no control characters
-    dir: Optional[Annotated[str, Field(pattern=r"^[^\x00-\x1f\x7f]+$", max_length=1024)]] = None
-    recording: bool = True
+    dir: Optional[Annotated[str, Field(pattern=r"^[^\x00-\x1f\x7f]+$", max_length=1024)]] = Field(
+        None, description="results folder (default: results/<name>)")
+    recording: bool = Field(True, description="write recording.rrd (Rerun)")
     decimation_s: float = _field(0.0, 86_400.0, "decimation of the stored histories [s]",
                                  lo_open=True, default=60.0)
 
 
 class Scenario(_Model):
     #: a safe identifier: the default output directory is results/<name>
-    name: Annotated[str, Field(pattern=r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$", max_length=100)]
-    description: Annotated[str, Field(max_length=10_000)] = ""
-    site: Site
-    imu: Imu = Imu()
-    motion: Motion = Motion()
-    errors: Errors
-    alignment: Alignment = Alignment()
-    navigation: Navigation = Navigation()
-    aiding: Optional[Aiding] = None
-    filter: Optional[FilterSection] = None
-    analysis: Analysis = Analysis()
-    outputs: Outputs = Outputs()
+    name: Annotated[str, Field(pattern=r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$", max_length=100)] = Field(
+        description="a safe identifier: the default output folder is results/<name>")
+    description: Annotated[str, Field(max_length=10_000)] = Field("", description="free text")
+    site: Site = Field(description="where the ship starts (latitude, longitude, height)")
+    imu: Imu = Field(Imu(), description="IMU sample rate and the navigation output interval")
+    motion: Motion = Field(Motion(), description="the ship's heading, speed and sea state")
+    errors: Errors = Field(description="the IMU error specification")
+    alignment: Alignment = Field(Alignment(), description="coarse and fine alignment")
+    navigation: Navigation = Field(Navigation(), description="duration and vertical channel")
+    aiding: Optional[Aiding] = Field(None, description="aids of the navigation phase (none: free inertial)")
+    filter: Optional[FilterSection] = Field(None, description="the navigation filter and its tuning")
+    analysis: Analysis = Field(Analysis(), description="covariance step, Monte-Carlo runs, seed, workers")
+    outputs: Outputs = Field(Outputs(), description="results folder, recording, decimation")
 
     @model_validator(mode="after")
     def _consistent(self):
@@ -685,6 +753,7 @@ class Scenario(_Model):
             lat=self.site.lat_deg * u.DEG, lon=self.site.lon_deg * u.DEG, height=self.site.height_m,
             heading=m.heading_deg * u.DEG, speed=m.speed_kn * u.KNOT,
             heading_segments=tuple(s.to_segment() for s in m.heading_segments),
+            speed_segments=tuple(s.to_segment() for s in m.speed_segments),
             sea=m.sea_state.to_sea_state())
         return after_alignment(prof, self.alignment.duration_h * u.HOUR)
 
@@ -754,7 +823,10 @@ class Scenario(_Model):
 
     def sha256(self):
         """Identity of the scenario's results: its content without formatting, comments, or the
-        settings that only say where and how fast to compute (workers, scheduler, ...)."""
+        settings that only say where and how fast to compute (workers, scheduler, ...).  The
+        one sha256 insbench shows, always in full (``validate``, ``run``, ``scenario.sha256``
+        of a results folder, the recording's description), of the scenario as run: a
+        command-line ``--runs`` or ``--seed`` makes another scenario, and ``run`` says so."""
         return self._digest(NOT_IDENTITY)
 
     def run_identity(self):

@@ -11,4 +11,4 @@ motion:
   speed_kn: 10
   heading_deg: 0
   heading_segments:
-    - {type: turn, rate_dph: -15, duration_h: 24}
+    - {type: turn, rate_dps: -0.004166666666666667, duration_h: 24}   # -15 deg/h: 360 deg in 24 h

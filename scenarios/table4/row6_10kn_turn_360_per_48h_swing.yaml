@@ -11,4 +11,4 @@ motion:
   speed_kn: 10
   heading_deg: 0
   heading_segments:
-    - {type: swing, amplitude_deg: 30, period_h: 8, duration_h: 24, wave: triangle, drift_dph: -7.5}
+    - {type: swing, amplitude_deg: 30, period_h: 8, duration_h: 24, wave: triangle, drift_dps: -0.0020833333333333333}   # drift -7.5 deg/h: 180 deg in 24 h
