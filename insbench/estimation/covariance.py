@@ -262,10 +262,11 @@ def _n_steps(duration, step):
 
 
 def steps(trajectory, layout, spec, n_steps, step, t_start=0.0, vertical=strapdown.HOLD,
-          sub_dt=0.1, chunk_samples=72_000, method="van_loan", shares=None):
+          sub_dt=0.1, chunk_samples=72_000, method="van_loan", shares=None, table=None):
     """Yield (k, kinematics, Phi, Qd, index) for chunks of steps k .. k + len(kinematics) - 1
-    (``discretise`` by ``method``, with its ``shares``)."""
-    kin_stream = errormodel.KinematicsStream(trajectory, step, t_start, sub_dt)
+    (``discretise`` by ``method``, with its ``shares``); ``table``: the IMU's turntable
+    schedule (``errormodel.KinematicsStream``)."""
+    kin_stream = errormodel.KinematicsStream(trajectory, step, t_start, sub_dt, table)
     k = 0
     while k < n_steps:
         kin = kin_stream.next(min(max(1, chunk_samples // kin_stream.m), n_steps - k))
@@ -274,19 +275,20 @@ def steps(trajectory, layout, spec, n_steps, step, t_start=0.0, vertical=strapdo
 
 
 def propagate_errors(trajectory, layout, spec, x0, duration, step=1.0, inputs=None,
-                     vertical=strapdown.HOLD, sub_dt=0.1):
+                     vertical=strapdown.HOLD, sub_dt=0.1, table=None):
     """Deterministic linear prediction of the error state: x_k+1 = Phi_k (x_k + u_k/2) + u_k/2.
 
     x0: (n,) or (n, r) for r cases at once; ``inputs`` (N, n[, r]) optional state
     increments injected during each step (a driving-noise realisation, e.g.
-    -C_bn times the gyro noise increments for phi).  Returns (t (N+1,), x (N+1, n[, r])).
+    -C_bn times the gyro noise increments for phi); ``table`` the IMU's turntable schedule.
+    Returns (t (N+1,), x (N+1, n[, r])).
     """
     n_steps = _n_steps(duration, step)
     x = np.array(x0, dtype=float)
     out = np.empty((n_steps + 1,) + x.shape)
     out[0] = x
     for k, kin, Phi, _, index in steps(trajectory, layout, spec, n_steps, step, 0.0,
-                                       vertical, sub_dt):
+                                       vertical, sub_dt, table=table):
         for j in range(len(kin)):
             if inputs is None:
                 x = Phi[index[j]] @ x
@@ -299,7 +301,7 @@ def propagate_errors(trajectory, layout, spec, x0, duration, step=1.0, inputs=No
 
 def analyse(trajectory, spec: ImuSpec, duration, step=10.0, P0=None, layout=None,
             vertical=strapdown.HOLD, t_start=0.0, full_at=(),
-            chunk_samples=72_000, sub_dt=0.1, check_every=3600.0):
+            chunk_samples=72_000, sub_dt=0.1, check_every=3600.0, table=None):
     """Propagate the error covariance over ``duration`` from ``t_start`` in steps of ``step``.
 
     Parameters
@@ -319,6 +321,8 @@ def analyse(trajectory, spec: ImuSpec, duration, step=10.0, P0=None, layout=None
     full_at : sequence of float
         Times [s] at which the full P is kept (also at every health check, every
         ``check_every`` seconds, and at the end).
+    table : truth.turntable.Schedule, optional
+        The IMU on a turntable: the sensor errors resolved through its angles.
 
     Returns
     -------
@@ -345,7 +349,7 @@ def analyse(trajectory, spec: ImuSpec, duration, step=10.0, P0=None, layout=None
     lat[0], h[0] = trajectory.lat0, trajectory.h0
     k_full = 0
     for k, kin, Phi, Qd, index in steps(trajectory, layout, spec, n_steps, step, t_start,
-                                        vertical, sub_dt, chunk_samples):
+                                        vertical, sub_dt, chunk_samples, table=table):
         m = len(kin)
         k_full = _propagate(P, Phi, Qd, index, rec[k + 1:k + 1 + m],
                             full_k - k, full_out, k_full)

@@ -227,9 +227,16 @@ class KinematicsStream:
     The trajectory is sampled with exact increments every ``sub_dt`` (rounded so a
     whole number fits in a step), starting at ``t_start``; the attitude of a
     sub-sample is taken at its midpoint, C_bn(end) (I - [dtheta/2 x]).
+
+    ``table`` (a ``truth.turntable.Schedule``): the IMU turns on a table, so the sensor
+    errors are the IMU frame's.  C_bn, W_g and W_a are then those of the IMU, at each
+    sub-sample's midpoint: C_in = C_bn C_bi, omega_ib_i = C_bi^T omega_ib_b + omega_bi_i,
+    f_i = C_bi^T f_b, with C_bi taken at the midpoint (an error of (turn per sub-sample)^2 / 24
+    relative, 1.5e-4 at 6 deg per sub-sample).  The table's time is the trajectory's.
     """
 
-    def __init__(self, trajectory, step, t_start=0.0, sub_dt=0.1):
+    def __init__(self, trajectory, step, t_start=0.0, sub_dt=0.1, table=None):
+        self.table = table
         self.step = float(step)
         self.m = max(1, int(np.ceil(step / sub_dt - 1e-9)))
         self.sub = self.step / self.m
@@ -246,6 +253,12 @@ class KinematicsStream:
         C = C_end - 0.5 * C_end @ skew(dtheta)
         w = dtheta / sub
         f = dv / sub
+        if self.table is not None:  # the IMU's frame: C_in = C_bn C_bi, rates and forces in i
+            mid = self.t + sub * (np.arange(n_steps * m) + 0.5)
+            C_bi = self.table.C_bi(mid)
+            C = C @ C_bi
+            w = np.einsum("kji,kj->ki", C_bi, w) + self.table.omega_bi_i(mid)
+            f = np.einsum("kji,kj->ki", C_bi, f)
 
         def mean(x):
             return x.reshape((n_steps, m) + x.shape[1:]).mean(axis=1)
