@@ -281,20 +281,52 @@ def scan(args):
     return 0
 
 
-def _table4_budget(args):
+def _budget_report(args, name, compute, markdown):
+    """A budget report of several scenarios: REPORTS/name written from ``markdown(items)``
+    of ``items = compute()``, the folder checked first.  Returns (path, items), or None
+    after a one-line refusal."""
     from pathlib import Path
-    from insbench.runs import budget as budgets
     from insbench.runs.storage import check_output_dir, OutputError, write_atomic
     try:
         check_output_dir(args.reports)
     except OutputError as e:
         _say(f"insbench budget: error: --reports: {e}")
-        return 2
-    docs = budgets.table4_budgets(args.at_hours)
-    path = Path(args.reports) / "table4_budget.md"
+        return None
+    items = compute()
+    path = Path(args.reports) / name
     path.parent.mkdir(parents=True, exist_ok=True)
-    write_atomic(path, lambda p: p.write_text(budgets.table4_markdown(docs)))
-    budgets.table4_figure(Path(args.reports) / "table4_budget.png", docs)
+    write_atomic(path, lambda p: p.write_text(markdown(items)))
+    return path, items
+
+
+def _rotation_budget(args):
+    from insbench.runs import budget as budgets
+    from insbench.runs.progress import step
+
+    def compute():
+        with step("budgets of scenarios/rotation, with and without the table"):
+            return budgets.rotation_budgets(args.at_hours)
+    done = _budget_report(args, "rotation.md", compute, budgets.rotation_markdown)
+    if done is None:
+        return 2
+    path, items = done
+    if args.json:
+        print(json.dumps([{"scenario": n, "with": a, "without": b} for n, a, b in items]))
+    else:
+        for n, a, b in items:
+            print(f"{n:<32} TRMS {b['total_trms_nmi']:.4f} -> {a['total_trms_nmi']:.4f} nmi")
+        print(f"written: {path}")
+    return 0
+
+
+def _table4_budget(args):
+    from insbench.runs import budget as budgets
+    done = _budget_report(args, "table4_budget.md", lambda: budgets.table4_budgets(args.at_hours),
+                          budgets.table4_markdown)
+    if done is None:
+        return 2
+    path, docs = done
+    budgets.table4_figure(path.with_name("table4_budget.png"), docs)
     if args.json:
         print(json.dumps([{"row": r, "errors": w, **d} for r, w, d in docs]))
     else:
@@ -310,11 +342,13 @@ def budget(args):
     """The error budget of a scenario: each source's share of the TRMS and of the position error."""
     from pathlib import Path
     from insbench.runs import budget as budgets
-    if args.table4 == (args.scenario is not None):
-        _say("insbench budget: error: expected a SCENARIO or --table4 (one of them)")
+    if args.table4 + args.rotation + (args.scenario is not None) != 1:
+        _say("insbench budget: error: expected a SCENARIO, --table4 or --rotation (one of them)")
         return 2
     if args.table4:
         return _table4_budget(args)
+    if args.rotation:
+        return _rotation_budget(args)
     sc = _load(args.scenario, allow_large=True)
     try:
         b = budgets.scenario_budget(sc, args.align)
@@ -765,7 +799,10 @@ def parser():
     b.add_argument("scenario", nargs="?", default=None, help="a scenario file (YAML)")
     b.add_argument("--table4", action="store_true", help="every Table 4 row with both error "
                    "sets, written to REPORTS/table4_budget.md (instead of a SCENARIO)")
-    b.add_argument("--reports", default="reports", help="with --table4: where table4_budget.md "
+    b.add_argument("--rotation", action="store_true", help="every scenario of scenarios/rotation "
+                   "with and without its turntable, written to REPORTS/rotation.md")
+    b.add_argument("--quiet", action="store_true", help="no progress lines")
+    b.add_argument("--reports", default="reports", help="with --table4 or --rotation: where the report "
                    "goes (default reports)")
     b.add_argument("--at-hours", type=_positive(float), default=None,
                    help="the epoch T [h after the alignment] (default: the end of the navigation)")

@@ -2,6 +2,7 @@
 analysis with the IMU on it: the modulation of the gyro biases (issue 17, first part)."""
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -147,3 +148,60 @@ def test_vertical_gyro_scale_factor_under_one_way_rotation():
     assert np.max(np.abs(phi - still)) <= dk * 2 * math.pi * (1 + 1e-3)
     whole = np.isclose(np.mod(t, s.period), 0.0) & (t > 0)
     assert whole.any() and np.all(np.abs(phi[whole] - still[whole]) < 1e-3 * dk * 2 * math.pi)
+
+
+# ------------------------------------------------------------------ scenarios on a turntable
+
+ROOT = __import__("pathlib").Path(__file__).resolve().parent.parent
+
+
+def _gyro_part(doc, axis):
+    return sum(s["trms2_nmi2"] for s in doc["sources"] if s["name"] == f"gyro_bias_dph {axis}")
+
+
+def test_a_rotation_scenario_cuts_the_horizontal_gyro_biases_by_its_budget():
+    """scenarios/rotation/row1_continuous.yaml (Table 4 row 1, 6 deg/s about the vertical
+    from the fine alignment on) against itself without the table, by the error budget: the
+    horizontal gyro biases' part of the 24 h TRMS^2 drops by more than 10^2 (the issue asks
+    10x of the TRMS, i.e. 100x of TRMS^2); the vertical gyro bias's part stays within 1 %
+    (measured 3e-4: the fine filter's estimates of the other biases move its coupling
+    through the tilt a little)."""
+    from insbench import scenario
+    from insbench.runs import budget
+    sc = scenario.load(ROOT / "scenarios/rotation/row1_continuous.yaml")
+    on = budget.document(sc, budget.scenario_budget(sc))
+    off = budget.document(sc.model_copy(update={"turntable": None}),
+                          budget.scenario_budget(sc.model_copy(update={"turntable": None})))
+    horizontal = [_gyro_part(d, "x") + _gyro_part(d, "y") for d in (off, on)]
+    assert horizontal[1] < 1e-2 * horizontal[0], horizontal
+    assert _gyro_part(on, "z") == pytest.approx(_gyro_part(off, "z"), rel=1e-2)
+    assert on["total_trms_nmi"] < off["total_trms_nmi"]
+
+
+@pytest.mark.parametrize("section, says", [
+    ("{scheme: indexed}", "give positions or positions_deg"),
+    ("{scheme: continuous}", "needs rate_dps"),
+    ("{scheme: alternating, rate_dps: -6}", "is a magnitude"),
+    ("{scheme: indexed, positions_deg: [0, [90, 0]]}", "all angles (single axis) or all pairs"),
+    ("{scheme: continuous, rate_dps: 59}\nmotion: {heading_segments: [{type: turn_by, angle_deg: 90, rate_dps: 13}]}",
+     "turns at up to 72 deg/s (ship and table)"),
+    ("{scheme: continuous, rate_dps: 6}\naiding: {gnss: {}}", "turntable with aiding"),
+])
+def test_bad_turntable_sections_are_one_line(section, says):
+    from insbench import scenario
+    text = ("name: x\nsite: {lat_deg: 36.0}\nerrors: {preset: paper_section4}\nimu: {rate_hz: 100}\n"
+            f"turntable: {section}\n")
+    with pytest.raises(scenario.ScenarioError, match=re.escape(says)) as e:
+        scenario.loads(text, "t.yaml")
+    assert "\n" not in str(e.value) and str(e.value).startswith("t.yaml: ")
+
+
+def test_the_monte_carlo_on_a_turntable_is_refused_before_anything_is_written(tmp_path, capsys):
+    from insbench import cli
+    path = ROOT / "scenarios/rotation/row1_indexed_4pos.yaml"
+    out = tmp_path / "o"
+    with pytest.raises(SystemExit) as e:
+        cli.main(["run", str(path), "--out", str(out), "--quiet"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert e.value.code == 2 and len(err) == 1 and "turntable" in err[0] and "--no-mc" in err[0], err
+    assert not out.exists()

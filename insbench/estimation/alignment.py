@@ -189,7 +189,8 @@ class FilterSequence:
 
 
 def filter_sequence(trajectory, layout, spec, P0, config: AlignmentConfig,
-                    vertical=strapdown.HOLD, tuning=filters.Tuning(), shares=None, on_step=None):
+                    vertical=strapdown.HOLD, tuning=filters.Tuning(), shares=None, on_step=None,
+                    table=None):
     """The fine alignment's filter (``filters.ErrorStateKF``) over the whole phase: its gains,
     innovation covariances and covariance, and the closed-loop covariance of the INS's true
     errors alongside.
@@ -212,6 +213,8 @@ def filter_sequence(trajectory, layout, spec, P0, config: AlignmentConfig,
         their sum) and ``on_step(A, Qd_shares, M, N)`` is called after each update with the
         joint transition of the truth and the filter, the shares' Q_d (S, n, n) and the
         update's map z+ = M z- + N v (``closed_loop.ClosedLoop``).
+    table : truth.turntable.Schedule, optional
+        The IMU's turntable (its errors resolved through it, ``errormodel.KinematicsStream``).
 
     Returns
     -------
@@ -227,7 +230,7 @@ def filter_sequence(trajectory, layout, spec, P0, config: AlignmentConfig,
     out = {k: [] for k in ("Phi", "Qd", "K", "S", "P_f", "P_true")}
     for k, kin, Phi, Qd, index in covariance.steps(trajectory, layout, spec, n_up,
                                                    config.interval, config.coarse, vertical,
-                                                   shares=shares):
+                                                   shares=shares, table=table):
         Qd_shares, Qd = (None, Qd) if shares is None else (Qd, Qd.sum(axis=0))
         Phi_f = Phi[:, idx][:, :, idx]  # the filter's, per distinct step
         Qd_f = tuning.process_noise_scale * Qd[:, idx][:, :, idx]

@@ -202,7 +202,7 @@ class _Shares:
         self.D = 0.5 * (D + np.swapaxes(D, -1, -2))
 
 
-def _alignment(trajectory, layout, spec, config, vertical, tuning, shares, carried, P0):
+def _alignment(trajectory, layout, spec, config, vertical, tuning, shares, carried, P0, table=None):
     """Step ``carried`` (``_Shares``) through the fine alignment's closed loop, beside its
     filter (``alignment.filter_sequence`` from the whole P0; the truth's Q_d the shares'
     sum); returns the filter's sequence."""
@@ -212,7 +212,8 @@ def _alignment(trajectory, layout, spec, config, vertical, tuning, shares, carri
     noise = {ALIGNMENT: (slice(0, len(R)), R)}
     return alignment.filter_sequence(trajectory, layout, spec, P0, config, vertical, tuning,
                                      shares=shares,
-                                     on_step=lambda A, Qd, M, N: carried.step(A, Qd, M, N, noise))
+                                     on_step=lambda A, Qd, M, N: carried.step(A, Qd, M, N, noise),
+                                     table=table)
 
 
 def _start(layout, src, trajectory, align, n_f):
@@ -248,9 +249,10 @@ def _result(src, driven, const, owner, t, P_pos, X_pos, T, D_end, X_end, layout)
 
 
 def analyse(trajectory, spec: ImuSpec, config: alignment.AlignmentConfig, navigate, step=10.0,
-            align="filter", vertical=strapdown.HOLD, tuning=filters.Tuning()):
-    """The budget of ``run.covariance_run`` with the same arguments: each source's share of
-    the navigation phase's covariance (module docstring); the shares add up to that run's.
+            align="filter", vertical=strapdown.HOLD, tuning=filters.Tuning(), table=None):
+    """The budget of ``run.covariance_run`` with the same arguments (``table``: the IMU's
+    turntable): each source's share of the navigation phase's covariance (module
+    docstring); the shares add up to that run's.
 
     Returns
     -------
@@ -262,7 +264,7 @@ def analyse(trajectory, spec: ImuSpec, config: alignment.AlignmentConfig, naviga
     driven, const, owner, carried, P0 = _start(layout, src, trajectory, align, n_f)
     shares = [src[i].spec for i in driven]
     if align == "filter":
-        _alignment(trajectory, layout, spec, config, vertical, tuning, shares, carried, P0)
+        _alignment(trajectory, layout, spec, config, vertical, tuning, shares, carried, P0, table)
     n = layout.n
     X, D = carried.X[:n], np.ascontiguousarray(carried.D[:, :n, :n])
     n_steps = covariance._n_steps(navigate, step)
@@ -275,7 +277,8 @@ def analyse(trajectory, spec: ImuSpec, config: alignment.AlignmentConfig, naviga
     lat[0], h[0] = trajectory.lat0, trajectory.h0  # as covariance.analyse
     none_k, none_out = np.zeros(0, np.int64), np.empty((0, n, n))
     for k, kin, Phi, Qd, index in covariance.steps(trajectory, layout, spec, n_steps, step,
-                                                   config.duration, vertical, shares=shares):
+                                                   config.duration, vertical, shares=shares,
+                                                   table=table):
         m = len(kin)
         for s in range(len(driven)):
             covariance._propagate(D[s], Phi, np.ascontiguousarray(Qd[s]), index,

@@ -28,7 +28,8 @@ def scenario_budget(sc: Scenario, align="filter"):
                               f"filter into the aided navigation (--align filter)")
         return aided_budget(sc)
     return budget.analyse(sc.trajectory(), sc.imu_spec(), sc.alignment_config(), sc.navigate_s,
-                          sc.analysis.covariance_step_s, align, sc.vertical(), sc.tuning())
+                          sc.analysis.covariance_step_s, align, sc.vertical(), sc.tuning(),
+                          sc.table_schedule())
 
 
 def aided_budget(sc: Scenario):
@@ -215,3 +216,57 @@ def table4_markdown(budgets, top=6):
                   for s in doc["sources"][:top]]
         lines.append("")
     return "\n".join(lines)
+
+
+def rotation_budgets(hours=None):
+    """[(file name, budget document with the table, the same without it)] of every scenario
+    in scenarios/rotation (issue 17: rotation modulation, by the covariance)."""
+    from insbench.runs.table4 import SCENARIO_DIR
+    from insbench.scenario import load
+    out = []
+    for path in sorted((SCENARIO_DIR / "rotation").glob("*.yaml")):
+        sc = load(path)
+        still = sc.model_copy(update={"turntable": None})
+        out.append((path.name, document(sc, scenario_budget(sc), hours),
+                    document(still, scenario_budget(still), hours)))
+    return out
+
+
+#: what the rotation report's numbers show (written beside them)
+ROTATION_NOTES = """The table is stopped at its zero position for the coarse alignment (levelling and
+gyrocompassing take fixed biases) and turns from the start of the fine alignment on; the
+fine filter estimates the gyro and the accelerometer biases, which the turning makes
+observable (`filter_states: [b_g, b_a]` in each file, also in its "without" case).
+Turning modulates the sensor errors it turns: about the vertical the horizontal gyro and
+accelerometer biases average out over each table period (their part of TRMS^2 below drops
+by 100x and more), and the vertical gyro's bias, along the rotation axis, is left as it
+was; the dual-axis sequence modulates every axis. What stays is the vertical gyro bias
+(single axis) and the angle random walk (white noise is white in any frame). Had the table
+been stopped through the whole alignment, its tilt (-b_a/g) and heading (-b_E/(Omega cos L))
+errors, which cancel the biases at rest, would no longer match them once the table turns
+(this is why a rotating INS aligns turning). A one-way rotation also reads the table's
+rate through the vertical gyro's scale factor (a heading error growing as the scale factor
+times the table angle); the section-4 errors have no scale factors, and the alternating
+scheme undoes it each period (tested in tests/test_turntable.py)."""
+
+
+def rotation_markdown(items, top=4):
+    """reports/rotation.md: per rotation scenario, the TRMS with and without the table and the
+    sources left; the gyro biases' shares with and without."""
+    lines = ["# Rotation modulation: TRMS with and without the turntable (covariance)", "",
+             "Made by `insbench budget --rotation` from `scenarios/rotation/` (the covariance analysis",
+             "with the sensor errors resolved through the table, `truth/turntable.py`; the Monte-Carlo",
+             "on a turntable is not implemented yet).", "", ROTATION_NOTES, "",
+             "| scenario | without [nmi] | with [nmi] | ratio | largest sources left (share of TRMS^2) |",
+             "|---|---|---|---|---|"]
+    for name, on, off in items:
+        left = ", ".join(f"{s['name']} {100 * s['share']:.0f} %" for s in on["sources"][:top])
+        lines.append(f"| {name} | {off['total_trms_nmi']:.4f} | {on['total_trms_nmi']:.4f} | "
+                     f"{on['total_trms_nmi'] / off['total_trms_nmi']:.3f} | {left} |")
+    lines += ["", "## The gyro biases' part of TRMS^2 [nmi^2], without / with the table", "",
+              "| scenario | x | y | z |", "|---|---|---|---|"]
+    for name, on, off in items:
+        def part(doc, axis):
+            return sum(s["trms2_nmi2"] for s in doc["sources"] if s["name"] == f"gyro_bias_dph {axis}")
+        lines.append(f"| {name} | " + " | ".join(f"{part(off, a):.4f} / {part(on, a):.4f}" for a in "xyz") + " |")
+    return "\n".join(lines) + "\n"

@@ -672,7 +672,7 @@ def _compiled_alignment(batch, seq, config, block, dtheta, dv, truth, aid_rngs, 
 
 def covariance_run(trajectory, spec: ImuSpec, config: alignment.AlignmentConfig, navigate,
                    step=10.0, align="filter", layout=None, full_at=(), vertical=strapdown.HOLD,
-                   tuning=filters.Tuning()):
+                   tuning=filters.Tuning(), table=None):
     """Covariance analysis of the same phases; TRMS counted from the end of the alignment.
 
     Parameters
@@ -694,6 +694,10 @@ def covariance_run(trajectory, spec: ImuSpec, config: alignment.AlignmentConfig,
     vertical : ins.strapdown.VerticalChannel
     tuning : estimation.filters.Tuning
         The alignment filter's noise scales ("filter" only).
+    table : truth.turntable.Schedule, optional
+        The IMU's turntable, on the trajectory's time: the fine alignment's filter
+        ("filter") and the navigation see the sensor errors through it (a scenario's table
+        turns from the end of the coarse alignment, ``Scenario.table_schedule``).
 
     Returns
     -------
@@ -704,7 +708,7 @@ def covariance_run(trajectory, spec: ImuSpec, config: alignment.AlignmentConfig,
     if align == "filter":
         seq = alignment.filter_sequence(trajectory, layout, spec,
                                         alignment.initial_covariance(layout, spec, trajectory, config),
-                                        config, vertical, tuning)
+                                        config, vertical, tuning, table=table)
         P0 = seq.P_end
     elif align == "independent":
         P0 = covariance.initial_covariance(layout, spec, covariance.independent_alignment_sigma(
@@ -714,5 +718,5 @@ def covariance_run(trajectory, spec: ImuSpec, config: alignment.AlignmentConfig,
     else:
         raise ValueError(f"unknown alignment option {align!r}")
     res = covariance.analyse(trajectory, spec, navigate, step, P0=P0, layout=layout,
-                             t_start=config.duration, full_at=full_at, vertical=vertical)
+                             t_start=config.duration, full_at=full_at, vertical=vertical, table=table)
     return res, seq

@@ -32,7 +32,7 @@ def covariance_trms(sc: Scenario, alignment="filter"):
         return aided_covariance(sc)
     res, seq = run.covariance_run(sc.trajectory(), sc.imu_spec(), sc.alignment_config(),
                                   sc.navigate_s, sc.analysis.covariance_step_s, alignment,
-                                  vertical=sc.vertical(), tuning=sc.tuning())
+                                  vertical=sc.vertical(), tuning=sc.tuning(), table=sc.table_schedule())
     return res.trms, res, seq
 
 

@@ -215,7 +215,10 @@ def index_figure_cases(lat_deg=paper.LAT_DEG, hours=paper.HOURS, step=60.0):
         t_h = res.t / 3600.0
         keep = res.t >= t_read
         exact = "for T beyond a Schuler period" if eq == "eq (58)" else "exact at T = 24 h"
-        indices = [dict(label=f"performance index {eq}, corrected ({exact})", t_h=t_h[keep],
+        # eq (51) is misprinted (its corrected form drawn beside the printed one); eqs (48) and
+        # (58) are right as printed (``analysis.index``)
+        fixed = ", corrected" if printed is not None else ""
+        indices = [dict(label=f"performance index {eq}{fixed} ({exact})", t_h=t_h[keep],
                         trms=corrected(res.t[keep]), at=(hours, float(corrected(T))))]
         if printed is not None:
             indices.append(dict(label=f"performance index {eq} as printed", t_h=t_h[keep],

@@ -129,7 +129,7 @@ NOT_IDENTITY = {"analysis": ("workers", "scheduler", "batch_runs"), "outputs": (
 ADDED_DEFAULTS = {"navigation": {"vertical_channel": "hold", "vertical_tau_s": 100.0},
                   "alignment": {"heading_offset_deg": 0.0},
                   "motion": {"speed_segments": []},
-                  "": {"aiding": None, "filter": None}}
+                  "": {"aiding": None, "filter": None, "turntable": None}}
 #: and settings that change no run's numbers (run i depends on i and these, not on how many
 #: runs there are or how they are summarised): left out of the run identity, so a study grows
 NOT_RUN_IDENTITY = {"": ("description",), "analysis": NOT_IDENTITY["analysis"] + ("runs", "percentiles"),
@@ -644,6 +644,64 @@ class FilterSection(_Model):
     measurement_noise_scale: float = _field(0.0, 1e6, "the filter's R / the truth's", True, 1.0)
 
 
+class TurntableSection(_Model):
+    """The IMU on a turntable (rotation modulation), stopped at its zero position for the
+    coarse alignment (levelling and gyrocompassing take fixed biases) and turning from the
+    start of the fine alignment on, so that the fine filter's heading and tilt see the
+    biases modulated, as a rotating INS aligns.  ``scheme``: "continuous" (one way
+    at ``rate_dps``, signed), "alternating" (forth and back through ``angle_deg`` at
+    ``rate_dps``) or "indexed" (stops at ``positions`` or ``positions_deg`` for ``dwell_s``
+    each, slewing at ``slew_rate_dps``).  Single axis: about the ship's down axis;
+    ``positions: dual_8pos | dual_16pos`` or pairs in ``positions_deg``: outer (down) and
+    inner (forward) axes (``truth.turntable``).  The covariance analyses (covariance,
+    budget, spec, scan) use it; the Monte-Carlo does not yet (``run`` needs --no-mc)."""
+    scheme: Literal["continuous", "alternating", "indexed"] = Field(description="continuous, alternating or indexed")
+    rate_dps: float = _field(-MAX_RATE_DPS, MAX_RATE_DPS, "table rate [deg/s] (continuous: "
+                             "signed; alternating: its magnitude)", default=0.0)
+    angle_deg: float = _field(0.0, 3600.0, "alternating: the angle of each leg [deg]", True, 360.0)
+    positions: Optional[Literal["4pos", "dual_8pos", "dual_16pos"]] = Field(
+        None, description="indexed: a named sequence (4pos: 0, 180, 90, 270 deg; dual_8pos, "
+                          "dual_16pos: outer and inner axes)")
+    positions_deg: Optional[list[Union[float, Annotated[list[float], Field(min_length=2, max_length=2)]]]] = Field(
+        None, min_length=2, max_length=64, description="indexed: the stops [deg], angles (single "
+        "axis) or (outer, inner) pairs (dual axis)")
+    dwell_s: float = _field(0.0, 86_400.0, "indexed: dwell at each stop [s]", default=300.0)
+    slew_rate_dps: float = _field(0.0, MAX_RATE_DPS, "indexed: slew rate of each axis [deg/s]",
+                                  True, 10.0)
+
+    @model_validator(mode="after")
+    def _complete(self):
+        if self.scheme in ("continuous", "alternating") and self.rate_dps == 0.0:
+            raise ValueError(f"a {self.scheme} rotation needs rate_dps")
+        if self.scheme == "alternating" and self.rate_dps < 0.0:
+            raise ValueError("alternating: rate_dps is a magnitude (> 0)")
+        if self.scheme == "indexed":
+            if (self.positions is None) == (self.positions_deg is None):
+                raise ValueError("indexed: give positions or positions_deg, one of them")
+            if self.positions_deg is not None and len({isinstance(p, list) for p in self.positions_deg}) > 1:
+                raise ValueError("positions_deg: all angles (single axis) or all pairs (dual axis)")
+        return self
+
+    @property
+    def peak_rate_dps(self):
+        return abs(self.rate_dps) if self.scheme != "indexed" else self.slew_rate_dps
+
+    def schedule(self, start):
+        """The ``truth.turntable.Schedule``, turning from ``start`` [s]."""
+        from insbench.truth import turntable as tt
+        if self.scheme == "continuous":
+            s = tt.continuous(self.rate_dps * u.DEG)
+        elif self.scheme == "alternating":
+            s = tt.alternating(self.rate_dps * u.DEG, self.angle_deg * u.DEG)
+        else:
+            named = {"4pos": tt.FOUR_POSITION, "dual_8pos": tt.dual_axis_positions(8),
+                     "dual_16pos": tt.dual_axis_positions(16)}
+            p = named[self.positions] if self.positions else [
+                [x * u.DEG for x in q] if isinstance(q, list) else q * u.DEG for q in self.positions_deg]
+            s = tt.indexed(p, self.dwell_s, self.slew_rate_dps * u.DEG)
+        return s.starting_at(start)
+
+
 class Navigation(_Model):
     duration_h: DURATION_H = 24.0
     #: the vertical channel: "hold" (marine: height held at the reference, v_D = 0), "damped"
@@ -692,6 +750,8 @@ class Scenario(_Model):
     alignment: Alignment = Field(Alignment(), description="coarse and fine alignment")
     navigation: Navigation = Field(Navigation(), description="duration and vertical channel")
     aiding: Optional[Aiding] = Field(None, description="aids of the navigation phase (none: free inertial)")
+    turntable: Optional[TurntableSection] = Field(None, description="the IMU on a turntable (rotation "
+                                                  "modulation), from the start of navigation")
     filter: Optional[FilterSection] = Field(None, description="the navigation filter and its tuning")
     analysis: Analysis = Field(Analysis(), description="covariance step, Monte-Carlo runs, seed, workers")
     outputs: Outputs = Field(Outputs(), description="results folder, recording, decimation")
@@ -735,11 +795,19 @@ class Scenario(_Model):
                     raise ValueError(f"motion.sea_state.{axis}.{i}.period_s = {s.period_s:g} s is "
                                      f"shorter than {MIN_SAMPLES_PER_PERIOD} IMU samples "
                                      f"({MIN_SAMPLES_PER_PERIOD * dt:g} s): aliased")
-        rot = self.motion.peak_rate_dps * u.DPS * dt
+        # the IMU turns with the ship and on its table: both rates add (at most)
+        peak = self.motion.peak_rate_dps + (self.turntable.peak_rate_dps if self.turntable else 0.0)
+        rot = peak * u.DPS * dt
         if rot > MAX_ROTATION_PER_SAMPLE:
-            raise ValueError(f"the ship turns by up to {rot:.3g} rad per IMU sample, more than "
-                             f"{MAX_ROTATION_PER_SAMPLE:g} rad (raise imu.rate_hz to at least "
-                             f"{math.ceil(self.motion.peak_rate_dps * u.DPS / MAX_ROTATION_PER_SAMPLE):d} Hz)")
+            raise ValueError(f"the IMU turns by up to {rot:.3g} rad per IMU sample (ship and table), more "
+                             f"than {MAX_ROTATION_PER_SAMPLE:g} rad (raise imu.rate_hz to at least "
+                             f"{math.ceil(peak * u.DPS / MAX_ROTATION_PER_SAMPLE):d} Hz)")
+        if peak > MAX_RATE_DPS:
+            raise ValueError(f"the IMU turns at up to {peak:.3g} deg/s (ship and table), more than "
+                             f"{MAX_RATE_DPS:g} deg/s")
+        if self.turntable is not None and self.aiding is not None:
+            raise ValueError("turntable with aiding: not implemented yet (the aided covariance "
+                             "does not take the table); drop one")
         return self
 
     # -------------------------------------------------------------- to the library
@@ -780,6 +848,13 @@ class Scenario(_Model):
         a = self.alignment
         return Timing.from_seconds(self.dt, self.imu.output_interval_s, a.coarse_s, a.interval_s,
                                    a.duration_h * u.HOUR, self.navigate_s, self.outputs.decimation_s)
+
+    def table_schedule(self):
+        """The turntable's ``truth.turntable.Schedule`` on the trajectory's time (turning from
+        the end of the coarse alignment, ``TurntableSection``), or None."""
+        if self.turntable is None:
+            return None
+        return self.turntable.schedule(self.alignment.coarse_s)
 
     def tuning(self):
         """The filter's ``estimation.filters.Tuning``."""

@@ -19,10 +19,14 @@ them at a rate; ``FOUR_POSITION`` single-axis, ``dual_axis_positions`` for 8 or 
 positions of a dual-axis table, or the user's own).  All inputs SI (rad, rad/s, s).
 
 This module is the table's kinematics only: the covariance analysis resolves the sensor
-errors through it (``estimation.errormodel.KinematicsStream``, ``table=``).  The truth's
-exact IMU increments on a turning table and the Monte-Carlo are not here yet (issue 17).
+errors through it (``estimation.errormodel.KinematicsStream``, ``table=``); a scenario's
+``turntable:`` section builds one (``scenario.schema.TurntableSection``), started at the end
+of the coarse alignment (stopped for levelling and gyrocompassing, turning through the fine
+alignment and the navigation).  The truth's exact IMU increments
+on a turning table and the Monte-Carlo are not here yet (issue 17).
 """
 
+import dataclasses
 from dataclasses import dataclass
 import math
 
@@ -45,17 +49,25 @@ class Schedule:
     period: float
     net: np.ndarray
     axes: int = 1
+    #: the time [s] the table starts turning (before: stopped at its zero position)
+    start: float = 0.0
+
+    def starting_at(self, start):
+        """The same schedule started at ``start`` [s] (stopped at zero before it)."""
+        return dataclasses.replace(self, start=float(start))
 
     def angles(self, t):
         """(A, B) [rad] and their rates (A_dot, B_dot) [rad/s] at the times t (any shape),
         each of shape t.shape + (2,)."""
-        t = np.asarray(t, dtype=float)
+        t = np.asarray(t, dtype=float) - self.start
+        before = t < 0.0
+        t = np.where(before, 0.0, t)
         cycles = np.floor(t / self.period)
         tau = t - cycles * self.period
         k = np.clip(np.searchsorted(self.t0, tau, side="right") - 1, 0, len(self.t0) - 1)
-        rate = self.rate[k]
+        rate = np.where(before[..., None], 0.0, self.rate[k])
         angle = self.angle0[k] + rate * (tau - self.t0[k])[..., None] + cycles[..., None] * self.net
-        return angle, rate
+        return np.where(before[..., None], 0.0, angle), rate
 
     def C_bi(self, t):
         """IMU-to-ship rotation matrices at t: shape t.shape + (3, 3)."""
@@ -75,9 +87,14 @@ class Schedule:
     def breakpoints(self, t_end):
         """The times in [0, t_end] at which a rate changes (piece starts), for the truth's
         quadrature to split its pieces at."""
-        n = int(np.ceil(t_end / self.period)) + 1
-        t = (self.t0[None, :] + self.period * np.arange(n)[:, None]).ravel()
+        n = int(np.ceil(max(t_end - self.start, 0.0) / self.period)) + 1
+        t = self.start + (self.t0[None, :] + self.period * np.arange(n)[:, None]).ravel()
         return t[(t > 0.0) & (t < t_end)]
+
+    @property
+    def peak_rate(self):
+        """The fastest axis rate [rad/s]."""
+        return float(np.max(np.abs(self.rate)))
 
 
 def table_dcm(A, B):
