@@ -751,7 +751,7 @@ class Scenario(_Model):
     navigation: Navigation = Field(Navigation(), description="duration and vertical channel")
     aiding: Optional[Aiding] = Field(None, description="aids of the navigation phase (none: free inertial)")
     turntable: Optional[TurntableSection] = Field(None, description="the IMU on a turntable (rotation "
-                                                  "modulation), from the start of navigation")
+                                                  "modulation), turning from the fine alignment on")
     filter: Optional[FilterSection] = Field(None, description="the navigation filter and its tuning")
     analysis: Analysis = Field(Analysis(), description="covariance step, Monte-Carlo runs, seed, workers")
     outputs: Outputs = Field(Outputs(), description="results folder, recording, decimation")
