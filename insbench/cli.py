@@ -179,6 +179,8 @@ def index(args):
 def spec(args):
     """The spec that meets a TRMS target: on a scenario by its covariance (``runs.spec``), or
     without one by the section-4 closed forms (gyro bias = random walk)."""
+    if not _options(args, "spec"):
+        return 2
     if args.scenario is not None:
         return _scenario_spec(args)
     from insbench import units as u
@@ -187,8 +189,7 @@ def spec(args):
         _say("insbench spec: error: --solve, --ratio and --align need a SCENARIO (the closed "
              "form solves the gyro bias = random walk)")
         return 2
-    lat = 36.0 if args.lat_deg is None else args.lat_deg
-    accel = 30.0 if args.accel_bias_ug is None else args.accel_bias_ug
+    lat, accel = args.lat_deg, args.accel_bias_ug
     try:
         g, _ = closed_forms.solve_spec(args.target_nmi * u.NMI, accel * u.UG,
                                        lat * u.DEG, args.hours * u.HOUR, args.method)
@@ -212,11 +213,6 @@ def _scenario_spec(args):
     from insbench import units as u
     from insbench.estimation.covariance import NumericalHealthError
     from insbench.runs import spec as spec_solver
-    for flag, value in (("--lat-deg", args.lat_deg), ("--accel-bias-ug", args.accel_bias_ug)):
-        if value is not None:
-            _say(f"insbench spec: error: {flag}: the scenario {args.scenario} gives it; "
-                 f"drop {flag} (or the scenario, for the closed form)")
-            return 2
     sc = _load(args.scenario, allow_large=True)
     keys = (args.solve or "gyro_bias_dph,arw_dpsh").split(",")
     try:
@@ -780,8 +776,8 @@ def parser():
                    help="TRMS target [nmi] (default 1)")
     s.add_argument("--hours", type=_positive(float), default=24.0,
                    help="navigation time the TRMS is taken over [h] (default 24)")
-    s.add_argument("--lat-deg", type=_latitude, default=None, help="closed form: latitude (default 36)")
-    s.add_argument("--accel-bias-ug", type=_nonnegative, default=None,
+    s.add_argument("--lat-deg", type=_latitude, default=36.0, help="closed form: latitude (default 36)")
+    s.add_argument("--accel-bias-ug", type=_nonnegative, default=30.0,
                    help="closed form: accelerometer bias [ug] (default 30)")
     s.add_argument("--solve", default=None, help="scenario: the error keys solved for, comma "
                    "separated (default gyro_bias_dph,arw_dpsh)")
@@ -793,6 +789,7 @@ def parser():
     s.add_argument("--json", action="store_true", help="print one JSON object")
     s.add_argument("--method", type=_method, default="48+58",
                    help="indices combined: 48+58 (reproduces the paper), 51+58, 51p+58 (eq 51 as printed)")
+    _scenario_or_options(s, ("lat_deg", "accel_bias_ug"))
     s.set_defaults(func=spec)
     b = sub.add_parser("budget", help="error budget of a scenario: each source's share of the "
                        "TRMS and of the position error")

@@ -210,11 +210,19 @@ def test_one_time_origin_and_the_error_plane(written, tmp_path):
 
 
 def test_map_zoom_holds_the_track():
-    """At zoom z a 256-pixel tile spans 360 / 2^z deg: the track's span (1.3 x, for a margin)
-    fills about the 400 pixels of the view."""
-    lat = np.radians([36.0, 36.0 + 4.0])  # 4 deg of latitude
-    z = recording.map_zoom(lat, np.radians([127.0, 127.0]))
-    assert 360.0 / 2 ** z * 400.0 / 256.0 == pytest.approx(1.3 * 4.0, rel=1e-9)
+    """At zoom z a 256-pixel tile spans 360 / 2^z deg, so the 400-pixel view spans
+    360 / 2^z x 400 / 256 deg: for north-south and east-west tracks of 1 km to 500 km it
+    holds the track with a margin (1.2 to 1.4 x its span; east-west spans shrink by cos L);
+    a ship that never moves (a single point) gets a finite zoom, at most 19."""
+    lat0, lon0 = np.radians(36.0), np.radians(127.0)
+    for km in (1.0, 20.0, 500.0):
+        d = km / 6371.0
+        for lat, lon, span in (([lat0, lat0 + d], [lon0, lon0], d),
+                               ([lat0, lat0], [lon0, lon0 + d / np.cos(lat0)], d)):
+            view = np.radians(360.0 / 2 ** recording.map_zoom(np.array(lat), np.array(lon)) * 400.0 / 256.0)
+            assert 1.2 * span < view < 1.4 * span, (km, view / span)
+    z = recording.map_zoom(np.array([lat0]), np.array([lon0]))
+    assert np.isfinite(z) and z <= 19.0
 
 
 @pytest.mark.parametrize("half, bar", [(4400.0, 1000.0), (900.0, 200.0), (21.0, 5.0), (1.0, 0.2)])

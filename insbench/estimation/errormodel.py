@@ -255,9 +255,9 @@ class KinematicsStream:
         f = dv / sub
         if self.table is not None:  # the IMU's frame: C_in = C_bn C_bi, rates and forces in i
             mid = self.t + sub * (np.arange(n_steps * m) + 0.5)
-            C_bi = self.table.C_bi(mid)
+            C_bi, omega_bi_i = self.table.frame(mid)
             C = C @ C_bi
-            w = np.einsum("kji,kj->ki", C_bi, w) + self.table.omega_bi_i(mid)
+            w = np.einsum("kji,kj->ki", C_bi, w) + omega_bi_i
             f = np.einsum("kji,kj->ki", C_bi, f)
 
         def mean(x):

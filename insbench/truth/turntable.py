@@ -71,18 +71,22 @@ class Schedule:
 
     def C_bi(self, t):
         """IMU-to-ship rotation matrices at t: shape t.shape + (3, 3)."""
-        angle, _ = self.angles(t)
-        return table_dcm(angle[..., 0], angle[..., 1])
+        return self.frame(t)[0]
 
     def omega_bi_i(self, t):
         """The IMU's angular rate relative to the ship, in IMU axes [rad/s]: t.shape + (3,)."""
+        return self.frame(t)[1]
+
+    def frame(self, t):
+        """(C_bi (t.shape + (3, 3)), omega_bi_i [rad/s] (t.shape + (3,))) at t, the angles
+        looked up once."""
         angle, rate = self.angles(t)
         B = angle[..., 1]
-        out = np.zeros(np.shape(B) + (3,))
-        out[..., 0] = rate[..., 1]
-        out[..., 1] = np.sin(B) * rate[..., 0]  # Rx(B)^T [0, 0, A_dot]
-        out[..., 2] = np.cos(B) * rate[..., 0]
-        return out
+        omega = np.zeros(np.shape(B) + (3,))
+        omega[..., 0] = rate[..., 1]
+        omega[..., 1] = np.sin(B) * rate[..., 0]  # Rx(B)^T [0, 0, A_dot]
+        omega[..., 2] = np.cos(B) * rate[..., 0]
+        return table_dcm(angle[..., 0], B), omega
 
     def breakpoints(self, t_end):
         """The times in [0, t_end] at which a rate changes (piece starts), for the truth's
