@@ -299,10 +299,16 @@ def _rotation_budget(args):
     from insbench.runs import budget as budgets
     from insbench.runs.progress import step
 
+    mc = {}
+
     def compute():
         with step("budgets of scenarios/rotation, with and without the table"):
-            return budgets.rotation_budgets(args.at_hours)
-    done = _budget_report(args, "rotation.md", compute, budgets.rotation_markdown)
+            items = budgets.rotation_budgets(args.at_hours)
+        if args.runs:
+            mc.update(budgets.rotation_monte_carlo(args.runs, args.results, args.workers, args.force))
+        return items
+    done = _budget_report(args, "rotation.md", compute,
+                          lambda items: budgets.rotation_markdown(items, mc=mc or None))
     if done is None:
         return 2
     path, items = done
@@ -310,7 +316,9 @@ def _rotation_budget(args):
         print(json.dumps([{"scenario": n, "with": a, "without": b} for n, a, b in items]))
     else:
         for n, a, b in items:
-            print(f"{n:<32} TRMS {b['total_trms_nmi']:.4f} -> {a['total_trms_nmi']:.4f} nmi")
+            extra = (f"; Monte-Carlo {mc[n]['monte_carlo']:.4f} +- {mc[n]['monte_carlo_stderr']:.4f}"
+                     if mc else "")
+            print(f"{n:<32} TRMS {b['total_trms_nmi']:.4f} -> {a['total_trms_nmi']:.4f} nmi{extra}")
         print(f"written: {path}")
     return 0
 
@@ -340,6 +348,9 @@ def budget(args):
     from insbench.runs import budget as budgets
     if args.table4 + args.rotation + (args.scenario is not None) != 1:
         _say("insbench budget: error: expected a SCENARIO, --table4 or --rotation (one of them)")
+        return 2
+    if args.runs and not args.rotation:
+        _say("insbench budget: error: --runs: only with --rotation (a budget is the covariance's)")
         return 2
     if args.table4:
         return _table4_budget(args)
@@ -801,6 +812,13 @@ def parser():
     b.add_argument("--quiet", action="store_true", help="no progress lines")
     b.add_argument("--reports", default="reports", help="with --table4 or --rotation: where the report "
                    "goes (default reports)")
+    b.add_argument("--runs", type=_positive(int), default=None, help="with --rotation: also the "
+                   "Monte-Carlo of each scenario on its table, with RUNS runs, beside the covariance")
+    b.add_argument("--results", default="results/rotation", help="with --rotation --runs: where the "
+                   "runs go, one folder per scenario (default results/rotation)")
+    b.add_argument("--workers", type=_positive(int), default=None, help="with --runs: worker processes")
+    b.add_argument("--force", action="store_true", help="with --runs: replace results of another "
+                   "scenario in those folders")
     b.add_argument("--at-hours", type=_positive(float), default=None,
                    help="the epoch T [h after the alignment] (default: the end of the navigation)")
     b.add_argument("--align", choices=("filter", "independent", "none"), default="filter",

@@ -29,7 +29,7 @@ def test_rotation_and_its_rate_agree(name):
     away from the rate changes: error h^2/6 |omega|^3, about 1e-9 here)."""
     s = SCHEDULES[name]
     t = np.linspace(1.0, 3 * s.period, 997)
-    d = np.abs(np.mod(t[:, None], s.period) - s.t0[None, :])
+    d = np.abs(np.mod(t[:, None], s.period) - s.changes()[None, :])
     t = t[np.min(np.minimum(d, s.period - d), axis=1) > 0.02]  # (circular distance)
     C = s.C_bi(t)
     np.testing.assert_allclose(np.einsum("kji,kjl->kil", C, C), np.broadcast_to(np.eye(3), C.shape), atol=1e-12)
@@ -196,12 +196,175 @@ def test_bad_turntable_sections_are_one_line(section, says):
     assert "\n" not in str(e.value) and str(e.value).startswith("t.yaml: ")
 
 
-def test_the_monte_carlo_on_a_turntable_is_refused_before_anything_is_written(tmp_path, capsys):
+# ------------------------------------------------------------------ the truth on a table
+
+def _sea_state_traj(sea=True):
+    """The sea-state example's ship (10 kn on 040 deg, roll 5 deg / 10 s, pitch 2 deg / 7 s,
+    heave 1 m / 8 s; ``sea=False``: stationary and level), started at 36 deg N."""
+    from insbench.truth import trajectory as tr
+    motion = tr.SeaState(roll=(tr.Sinusoid(5 * DEG, 10.0),), pitch=(tr.Sinusoid(2 * DEG, 7.0, 17 * DEG),),
+                         heave=(tr.Sinusoid(1.0, 8.0),))
+    if not sea:
+        return Trajectory(tr.MotionProfile(lat=36 * DEG, heading=40 * DEG))
+    return Trajectory(tr.MotionProfile(lat=36 * DEG, heading=40 * DEG, speed=10 * u.KNOT, sea=motion))
+
+
+#: the scenarios' schedules: ramps at 10 deg/s^2, started after a 300 s coarse window
+RAMPED = {
+    "continuous": turntable.continuous(6 * DEG, 10 * DEG).starting_at(300.0),
+    "alternating": turntable.alternating(6 * DEG, 2 * math.pi, 10 * DEG).starting_at(300.0),
+    "indexed 4": turntable.indexed(turntable.FOUR_POSITION, 300.0, 10 * DEG, 10 * DEG).starting_at(300.0),
+    "dual 16": turntable.indexed(turntable.dual_axis_positions(16), 300.0, 10 * DEG,
+                                 10 * DEG).starting_at(300.0),
+}
+
+
+@pytest.mark.parametrize("sea, name, rate_hz", [
+    (False, "continuous", 100), (False, "alternating", 100), (False, "indexed 4", 100),
+    (False, "dual 16", 100), (True, "alternating", 100), (True, "indexed 4", 100),
+    (True, "dual 16", 100), (True, "continuous", 100)])
+def test_perfect_sensors_on_a_turning_table_stay_within_a_millimetre_in_24_h(sea, name, rate_hz):
+    """Conservation: the exact increments of the IMU on the table, integrated by the
+    strapdown from the true state, stay within 1e-3 m horizontally over 24 h (issue 17), and
+    the strapdown's attitude is the IMU's, C_bn C_bi, to 1e-9 rad (so the truth's table stage
+    and the schedule's kinematics agree).  Ship at rest or in the sea state at 10 kn, IMU at
+    100 Hz.  Each of the strapdown's refinements is needed by one case here (measured, each
+    taken out alone): the exact rotation compensation (dual axis: the inner axis turns g
+    across the IMU), the cubic-exact coning and sculling (the indexed slews in the seaway),
+    the third-order coning term (continuous rotation in the seaway), the compensated sums
+    (the dwells at rest), and the ramped rates of the schedules (rate steps: 2 m)."""
+    from insbench.runs import drift
+    d = drift.trajectory_drift(_sea_state_traj(sea), 36.0, 24.0, rate_hz, 60.0, RAMPED[name])
+    assert d["max_horizontal_error_m"] <= 1e-3, d
+    assert d["max_attitude_error_rad"] <= 1e-9, d
+
+
+def test_the_increments_on_a_turning_table_against_a_closed_form():
+    """A level ship at rest, the table turning at a constant rate W about the down axis: the
+    IMU senses omega_i = Rz(-W t) omega_ib_b + W e_z, whose integral over a sample is closed
+    form, (sin and cos differences)/W for the horizontal axes and (omega_z + W) dt for the
+    vertical one; f_i = Rz(-W t) f_b likewise.  The truth's increments agree to 1e-15 rad
+    (1e-13 m/s), two-point Gauss-Legendre per sample being far below that (h^5 W^4 / 4320)."""
+    from insbench.truth.ideal_imu import TruthStream
+    traj = _sea_state_traj(sea=False)
+    W, dt, n = 6 * DEG, 0.01, 2000
+    table = turntable.continuous(W)  # a rate step at t = 0: constant rate from the first sample
+    dth, dv, _ = TruthStream(traj, dt, table=table).next(n)
+    dth_b, dv_b, _ = TruthStream(traj, dt).next(n)
+    w_b, f_b = dth_b[0] / dt, dv_b[0] / dt  # constant at rest
+    t0, t1 = np.arange(n) * dt, (np.arange(n) + 1) * dt
+    ci = (np.sin(W * t1) - np.sin(W * t0)) / W  # int cos(W t) dt
+    si = (np.cos(W * t0) - np.cos(W * t1)) / W  # int sin(W t) dt
+
+    def turned(v):  # int Rz(-W t) v dt
+        return np.column_stack([ci * v[0] + si * v[1], -si * v[0] + ci * v[1], np.full(n, dt * v[2])])
+    np.testing.assert_allclose(dth, turned(w_b) + np.array([0.0, 0.0, W * dt]), rtol=0, atol=1e-15)
+    np.testing.assert_allclose(dv, turned(f_b), rtol=0, atol=1e-13)
+
+
+def test_monte_carlo_of_the_gyro_biases_on_the_table_against_the_covariance():
+    """The nonlinear runs (truth on the table, strapdown) with a gyro bias on one axis each,
+    against the linear prediction of the covariance analysis on the same table: the 24 h
+    TRMS of each agree within 2 % (the linear error model against the full integration:
+    the strapdown and the error model are independent); and the Monte-Carlo shows the
+    modulation itself: the horizontal biases' TRMS cut by more than 10x, the vertical one's
+    unchanged (1 %)."""
+    from insbench.ins import pipeline
+    from insbench.sensors import imu_errors
+    lat = 36.0 * u.DEG
+    traj = Trajectory(table4_motions(lat)["stationary"])
+    table = turntable.continuous(6 * DEG, 10 * DEG)
+    b = 0.001 * u.DPH
+    trms = {}
+    for name, tab in (("still", None), ("turned", table)):
+        errors = imu_errors.ImuErrors.fixed(3, b_g=np.eye(3) * b)
+        batch = pipeline.Batch(traj, errors, [np.random.default_rng(k) for k in range(3)], 0.01,
+                               out_every=1000, table=tab)
+        truth, nav = pipeline.simulate(batch, 24 * u.HOUR, workers=2)
+        e = pipeline.nav_errors(truth, nav, tab)
+        trms[name] = np.sqrt(np.mean(e["north"][:, 1:] ** 2 + e["east"][:, 1:] ** 2, axis=1))
+        # the linear prediction on a 10 s grid; the runs on a 10 s grid too
+        pred = _gyro_bias_responses(tab)
+        np.testing.assert_allclose(trms[name], np.sqrt(np.mean(np.sum(pred[1:] ** 2, axis=1), axis=0)),
+                                   rtol=2e-2)
+    assert np.all(trms["turned"][:2] < 0.1 * trms["still"][:2]), trms
+    assert trms["turned"][2] == pytest.approx(trms["still"][2], rel=1e-2)
+
+
+def test_a_rotation_scenario_runs_its_monte_carlo_and_agrees_with_its_covariance(tmp_path):
+    """scenarios/rotation/row1_dual_16pos.yaml end to end through ``insbench run``: the fine
+    alignment on the turning table, 24 h on the dual-axis sequence, 40 runs.  The runs' mean
+    TRMS^2 against the covariance's TRMS^2: within 3.5 standard errors of the mean (the
+    standard error from the runs' own spread; seed fixed)."""
+    import json
+    import pandas as pd
     from insbench import cli
-    path = ROOT / "scenarios/rotation/row1_indexed_4pos.yaml"
     out = tmp_path / "o"
-    with pytest.raises(SystemExit) as e:
-        cli.main(["run", str(path), "--out", str(out), "--quiet"])
-    err = capsys.readouterr().err.strip().splitlines()
-    assert e.value.code == 2 and len(err) == 1 and "turntable" in err[0] and "--no-mc" in err[0], err
-    assert not out.exists()
+    assert cli.main(["run", str(ROOT / "scenarios/rotation/row1_dual_16pos.yaml"), "--runs", "40",
+                     "--out", str(out), "--quiet"]) in (0, None)
+    cov = json.loads((out / "summary.json").read_text())["trms_nmi"]["covariance"]
+    sq = pd.read_parquet(out / "runs.parquet")["trms_nmi"].to_numpy() ** 2
+    assert len(sq) == 40
+    assert abs(sq.mean() - cov ** 2) < 3.5 * sq.std(ddof=1) / np.sqrt(len(sq)), (sq.mean(), cov ** 2)
+
+
+def _encoder_scenario(tmp_path, attitude="ship", runs=40):
+    path = tmp_path / f"enc_{attitude}.yaml"
+    path.write_text(
+        f"extends: {ROOT / 'scenarios/rotation/row1_indexed_4pos.yaml'}\nname: enc\n"
+        "turntable: {scheme: indexed, positions: 4pos, dwell_s: 300, slew_rate_dps: 10, "
+        f"encoder_bias_arcsec: 30, encoder_noise_arcsec: 10, attitude: {attitude}}}\n"
+        f"navigation: {{duration_h: 2}}\nanalysis: {{runs: {runs}}}\n")
+    from insbench import scenario
+    return scenario.load(path)
+
+
+def test_the_ship_attitude_through_the_encoders_is_the_imu_attitude_plus_the_readout(tmp_path):
+    """The same runs reported both ways (``attitude: ship`` and ``imu``): per run and epoch the
+    difference of the attitude errors is the readout's, ``turntable.phi_readout(C_bn, A, dA,
+    dB)`` with the encoders' errors read again from the runs' streams: to 1e-8 rad, the
+    neglected second-order terms being (30 arcsec)^2 = 2e-8 rad^2 / rad."""
+    from insbench.attitude import euler_to_dcm
+    from insbench.runs import worker
+    from insbench.truth import trajectory as tr
+    ship, imu = (_encoder_scenario(tmp_path, a, runs=3) for a in ("ship", "imu"))
+    ids = [0, 1, 2]
+    a, b = (worker.run_batch(sc.model_dump_json(), ids) for sc in (ship, imu))
+    timing = ship.timing()
+    every = timing.decimate
+    t_all = ship.alignment.duration_h * u.HOUR + timing.dt * timing.out_every * np.arange(
+        (len(a["t"]) - 1) * every + 1)  # every record's time: the encoders read at each
+    read = worker.encoder_readings(ship, t_all, ids)[:, ::every]
+    t = t_all[::every]
+    np.testing.assert_allclose(t - t[0], a["t"] - a["t"][0], atol=1e-9)
+    true = ship.table_schedule().angles(t)[0]
+    rec = ship.trajectory().at(t)
+    C_bn = euler_to_dcm(rec[:, tr.YAW], rec[:, tr.PITCH], rec[:, tr.ROLL])
+    for k in range(len(ids)):
+        got = np.stack([a[f"phi_{c}"][k] - b[f"phi_{c}"][k] for c in "NED"], axis=-1)
+        d = read[k] - true
+        assert np.all(d[:, 1] == 0.0)  # a single-axis table: no inner encoder
+        want = turntable.phi_readout(C_bn, true[:, 0], d[:, 0], d[:, 1])
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-8)
+        assert np.std(want[:, 2]) > 0.3 * ship.turntable.readout().noise_sigma  # the noise is in
+
+
+def test_the_encoders_heading_error_in_monte_carlo_and_covariance(tmp_path):
+    """40 runs of 2 h with 30 arcsec encoder biases and 10 arcsec noise, the ship's heading
+    reported: the runs' mean square heading error at the end against the covariance's
+    variance (the IMU's plus the readout's, ``turntable.ship_attitude_variance``): the ratio
+    within the chi-square bounds of 40 degrees of freedom at 0.1 % on each side.  The
+    readout is most of it (its 31.6 arcsec against the IMU's own heading sigma)."""
+    import pandas as pd
+    import scipy.stats
+    from insbench import cli
+    _encoder_scenario(tmp_path)
+    out = tmp_path / "o"
+    assert cli.main(["run", str(tmp_path / "enc_ship.yaml"), "--out", str(out), "--quiet"]) in (0, None)
+    env = pd.read_parquet(out / "envelopes.parquet")
+    cov = pd.read_parquet(out / "covariance.parquet")
+    ms = env[env.series == "phi_D"].rms.iloc[-1] ** 2
+    var = cov["sigma_phi_D_rad"].iloc[-1] ** 2
+    lo, hi = scipy.stats.chi2.ppf([1e-3, 1 - 1e-3], 40) / 40
+    assert lo < ms / var < hi, (ms / var, lo, hi)
+    assert var > (30 * u.ARCSEC) ** 2

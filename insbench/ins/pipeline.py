@@ -19,7 +19,7 @@ from insbench import attitude, earth
 from insbench.ins import strapdown
 from insbench.sensors import imu_errors
 from insbench.timing import whole
-from insbench.truth import trajectory as truth_cols
+from insbench.truth import trajectory as truth_cols, turntable
 from insbench.truth.ideal_imu import TruthStream
 from insbench.truth.trajectory import Trajectory
 
@@ -39,8 +39,11 @@ class Batch:
     """A batch of runs on one trajectory: the integrator states and the error states."""
 
     def __init__(self, trajectory: Trajectory, errors: imu_errors.ImuErrors, rngs, dt,
-                 out_every=1, vertical=strapdown.HOLD, initial=None):
+                 out_every=1, vertical=strapdown.HOLD, initial=None, table=None):
         self.trajectory = trajectory
+        #: the IMU's turntable (``truth.turntable.Schedule``) or None: the truth's increments
+        #: are the IMU's, and the strapdown's attitude is the IMU's (``nav_errors``)
+        self.table = table
         self.errors = errors
         self.rngs = list(rngs)
         self.dt = float(dt)
@@ -125,7 +128,7 @@ def stream(batch: Batch, duration, chunk_s=600.0, workers=None, truth_stream=Non
                          f"{dt:g} s")
     n_chunk = max(1, int(round(chunk_s / dt)))
     if truth_stream is None:
-        truth_stream = TruthStream(batch.trajectory, dt, batch.out_every)
+        truth_stream = TruthStream(batch.trajectory, dt, batch.out_every, table=batch.table)
     k_start = truth_stream.k
     workers = workers or default_workers()
     with ThreadPoolExecutor(max_workers=max(1, workers)) as pool:
@@ -152,8 +155,14 @@ def simulate(batch: Batch, duration, chunk_s=600.0, workers=None):
             np.concatenate([c.nav for c in chunks], axis=1))
 
 
-def nav_errors(truth, nav):
+def nav_errors(truth, nav, table=None, read=None):
     """Navigation errors (computed - true) at the record epochs.
+
+    ``table``: the IMU's turntable (``truth.turntable.Schedule``): the strapdown's attitude is
+    then the IMU's, compared with the true C_bn C_bi (the records' ship attitude turned by
+    the table's angles at their times); ``read`` (..., m, 2): the table angles (A, B) the
+    INS read at the records: then the ship's attitude it reports, C_in C_bi(read)^T, is
+    compared with the true C_bn (``truth.turntable.Readout``).
 
     Returns a dict of arrays (..., m): ``north``, ``east``, ``down`` [m] (down
     from the height error), ``radial`` [m], ``dlat``, ``dlon`` [rad],
@@ -167,10 +176,16 @@ def nav_errors(truth, nav):
     north = dlat * (R_N + h_t)
     east = dlon * (R_E + h_t) * np.cos(lat_t)
     q_true = attitude.euler_to_quat(truth[:, truth_cols.YAW], truth[:, truth_cols.PITCH], truth[:, truth_cols.ROLL])
+    q_nav = nav[..., strapdown.O_Q]
+    if read is not None:  # the ship's attitude as reported: q_in (x) q_bi(read)^*
+        q_bi = attitude.dcm_to_quat(turntable.table_dcm(read[..., 0], read[..., 1]))
+        q_nav = attitude.quat_mult(q_nav, q_bi * np.array([1.0, -1.0, -1.0, -1.0]))
+    elif table is not None:
+        q_true = attitude.quat_mult(q_true, attitude.dcm_to_quat(table.C_bi(truth[:, truth_cols.T])))
     return dict(
         north=north, east=east, down=-(nav[..., strapdown.O_H] - h_t), radial=np.hypot(north, east),
         dlat=dlat, dlon=dlon,
         v_N=nav[..., strapdown.O_VN] - truth[:, truth_cols.VN], v_E=nav[..., strapdown.O_VE] - truth[:, truth_cols.VE],
         v_D=nav[..., strapdown.O_VD] - truth[:, truth_cols.VD],
-        phi=attitude.attitude_error(nav[..., strapdown.O_Q], q_true),
+        phi=attitude.attitude_error(q_nav, q_true),
     )

@@ -218,18 +218,35 @@ def table4_markdown(budgets, top=6):
     return "\n".join(lines)
 
 
+def rotation_scenarios():
+    """[(file name, scenario)] of scenarios/rotation, in name order."""
+    from insbench.runs.table4 import SCENARIO_DIR
+    from insbench.scenario import load
+    return [(p.name, load(p)) for p in sorted((SCENARIO_DIR / "rotation").glob("*.yaml"))]
+
+
 def rotation_budgets(hours=None):
     """[(file name, budget document with the table, the same without it)] of every scenario
     in scenarios/rotation (issue 17: rotation modulation, by the covariance)."""
-    from insbench.runs.table4 import SCENARIO_DIR
-    from insbench.scenario import load
     out = []
-    for path in sorted((SCENARIO_DIR / "rotation").glob("*.yaml")):
-        sc = load(path)
+    for name, sc in rotation_scenarios():
         still = sc.model_copy(update={"turntable": None})
-        out.append((path.name, document(sc, scenario_budget(sc), hours),
+        out.append((name, document(sc, scenario_budget(sc), hours),
                     document(still, scenario_budget(still), hours)))
     return out
+
+
+def rotation_monte_carlo(runs, results, workers=None, force=False):
+    """{file name: the run's summary ``trms_nmi`` (covariance, monte_carlo, its standard
+    error)} of every rotation scenario with ``runs`` runs, its results in results/<stem>
+    (``study.run_scenarios``: one executor for all, no recordings)."""
+    from pathlib import Path
+    from insbench.runs import study
+    items = rotation_scenarios()
+    outs = [Path(results) / Path(name).stem for name, _ in items]
+    summaries = study.run_scenarios([sc.with_analysis(runs=runs) for _, sc in items], outs,
+                                    workers=workers, force=force, recording=False)
+    return {name: dict(s["trms_nmi"], runs=runs) for (name, _), s in zip(items, summaries)}
 
 
 #: what the rotation report's numbers show (written beside them)
@@ -250,19 +267,35 @@ times the table angle); the section-4 errors have no scale factors, and the alte
 scheme undoes it each period (tested in tests/test_turntable.py)."""
 
 
-def rotation_markdown(items, top=4):
+def rotation_markdown(items, top=4, mc=None):
     """reports/rotation.md: per rotation scenario, the TRMS with and without the table and the
-    sources left; the gyro biases' shares with and without."""
-    lines = ["# Rotation modulation: TRMS with and without the turntable (covariance)", "",
-             "Made by `insbench budget --rotation` from `scenarios/rotation/` (the covariance analysis",
-             "with the sensor errors resolved through the table, `truth/turntable.py`; the Monte-Carlo",
-             "on a turntable is not implemented yet).", "", ROTATION_NOTES, "",
-             "| scenario | without [nmi] | with [nmi] | ratio | largest sources left (share of TRMS^2) |",
-             "|---|---|---|---|---|"]
+    sources left; the gyro biases' shares with and without; with ``mc``
+    (``rotation_monte_carlo``), the Monte-Carlo on the table beside the covariance."""
+    lines = ["# Rotation modulation: TRMS with and without the turntable", "",
+             "Made by `insbench budget --rotation" + (f" --runs {next(iter(mc.values()))['runs']}`"
+                                                     if mc else "`") +
+             " from `scenarios/rotation/`: the covariance analysis with the sensor errors",
+             "resolved through the table (`truth/turntable.py`)" + (
+                 ", and the Monte-Carlo of each scenario on its table (the truth's increments "
+                 "the turning IMU's, integrated by the strapdown; the fine alignment on the "
+                 "turning table)." if mc else "."), "", ROTATION_NOTES, ""]
+    head = "| scenario | without [nmi] | with [nmi] | ratio |"
+    if mc:
+        head += " Monte-Carlo with [nmi] | MC / covariance |"
+    lines += [head + " largest sources left (share of TRMS^2) |",
+              "|---|---|---|---|" + ("---|---|" if mc else "") + "---|"]
     for name, on, off in items:
         left = ", ".join(f"{s['name']} {100 * s['share']:.0f} %" for s in on["sources"][:top])
-        lines.append(f"| {name} | {off['total_trms_nmi']:.4f} | {on['total_trms_nmi']:.4f} | "
-                     f"{on['total_trms_nmi'] / off['total_trms_nmi']:.3f} | {left} |")
+        row = (f"| {name} | {off['total_trms_nmi']:.4f} | {on['total_trms_nmi']:.4f} | "
+               f"{on['total_trms_nmi'] / off['total_trms_nmi']:.3f} |")
+        if mc:
+            m = mc[name]
+            row += (f" {m['monte_carlo']:.4f} ± {m['monte_carlo_stderr']:.4f} ({m['runs']} runs) | "
+                    f"{m['monte_carlo'] / m['covariance']:.3f} |")
+        lines.append(row + f" {left} |")
+    if mc:
+        lines += ["", "± is the standard error of the Monte-Carlo TRMS (from the runs' spread); the",
+                  "covariance column the budget's total (the same analysis `insbench run` reports)."]
     lines += ["", "## The gyro biases' part of TRMS^2 [nmi^2], without / with the table", "",
               "| scenario | x | y | z |", "|---|---|---|---|"]
     for name, on, off in items:

@@ -23,21 +23,23 @@ def scenario_drift(sc):
     front), over the alignment and the navigation, at its IMU rate and output interval."""
     hours = sc.alignment.duration_h + sc.navigation.duration_h
     return dict(motion=sc.name, **trajectory_drift(sc.trajectory(), sc.site.lat_deg, hours,
-                                                   sc.imu.rate_hz, sc.imu.output_interval_s))
+                                                   sc.imu.rate_hz, sc.imu.output_interval_s,
+                                                   sc.table_schedule()))
 
 
-def trajectory_drift(traj, lat_deg, hours, rate_hz, out_interval_s):
+def trajectory_drift(traj, lat_deg, hours, rate_hz, out_interval_s, table=None):
     """Perfect sensors on ``traj`` for ``hours`` at ``rate_hz``, the strapdown started on the
-    truth: the largest errors (dict, SI) and the wall time."""
+    truth (on the turntable ``table`` if given, the attitude errors then the IMU's): the
+    largest errors (dict, SI) and the wall time."""
     dt = 1.0 / rate_hz
     out_every = max(1, int(round(out_interval_s / dt)))
     batch = pipeline.Batch(traj, imu_errors.ImuErrors.fixed(1), [np.random.default_rng(0)], dt,
-                           out_every=out_every)
+                           out_every=out_every, table=table)
     duration = round(hours * 3600.0 * rate_hz) * dt
     t0 = time.perf_counter()
     truth, nav = pipeline.simulate(batch, duration)
     wall = time.perf_counter() - t0
-    e = pipeline.nav_errors(truth, nav)
+    e = pipeline.nav_errors(truth, nav, table)
     return dict(
         lat_deg=lat_deg, hours=hours, rate_hz=rate_hz,
         samples=int(round(duration / dt)),

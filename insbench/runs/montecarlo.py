@@ -73,13 +73,8 @@ class Job:
 
 def prepare_job(sc: Scenario, out, workers, batch_size=None, force=False):
     """Own the output directory, record the scenario, and find which of its runs exist (in
-    any batch split) and which are to run.  Release the job (``Job.release``) when done.
-    A scenario on a turntable has no Monte-Carlo yet (OutputError, before anything is written)."""
+    any batch split) and which are to run.  Release the job (``Job.release``) when done."""
     out = Path(out)
-    if sc.turntable is not None and sc.analysis.runs > 0:
-        raise OutputError(f"{sc.name}: turntable: the Monte-Carlo of an IMU on a turntable is not "
-                          f"implemented yet (its truth); --no-mc, or insbench covariance, budget, "
-                          f"spec or scan, which use the table")
     lock = storage.FolderLock(out)
     try:
         ident = storage.prepare(out, sc, force)

@@ -77,9 +77,14 @@ class RunResult:
     align_comp: np.ndarray = None
     nav_x: np.ndarray = None
     nav_comp: np.ndarray = None
+    #: the IMU's turntable (``truth.turntable.Schedule``) or None: the attitude errors are
+    #: then the IMU's
+    table: object = None
 
-    def errors(self):
-        return pipeline.nav_errors(self.truth, self.nav)
+    def errors(self, read=None):
+        """``pipeline.nav_errors`` of the records; ``read``: the table angles the INS read
+        (runs, m, 2), for the ship's attitude it reports."""
+        return pipeline.nav_errors(self.truth, self.nav, self.table, read)
 
 
 def _coarse(batch, dtheta, dv, truth_c, config, aid_rngs, block):
@@ -262,7 +267,7 @@ def align_and_navigate(trajectory, spec: ImuSpec, errors: ImuErrors, imu_rngs, a
                        config: alignment.AlignmentConfig, timing: Timing, vertical=strapdown.HOLD,
                        workers=None, layout=None, chunk_s=600.0, run_ids=None, filter_factory=None,
                        aids=None, navigation_aids=None, navigation_interval=1.0,
-                       tuning=filters.Tuning()):
+                       tuning=filters.Tuning(), table=None):
     """Run the whole align-then-navigate sequence for a batch of runs (one filter per run).
 
     Parameters
@@ -305,6 +310,11 @@ def align_and_navigate(trajectory, spec: ImuSpec, errors: ImuErrors, imu_rngs, a
     tuning : estimation.filters.Tuning
         The filter's process- and measurement-noise scales against the truth's (the truth,
         the simulated sensors, is not changed), in both phases.
+    table : truth.turntable.Schedule, optional
+        The IMU's turntable on the trajectory's time: the truth's increments are the IMU's,
+        the fine alignment's filter sees the sensor errors through it (``filter_sequence``),
+        and the attitude errors are the IMU's.  It must be stopped through the coarse
+        window (the coarse methods take the IMU for the ship); unaided only.
 
     Returns
     -------
@@ -321,15 +331,19 @@ def align_and_navigate(trajectory, spec: ImuSpec, errors: ImuErrors, imu_rngs, a
     if aids is not None and filter_factory is None:
         raise ValueError("align_and_navigate: aids other than the alignment's references need a "
                          "filter driven through the interface (filter_factory)")
+    if table is not None and (navigation_aids is not None or table.start < timing.coarse_s):
+        raise ValueError("align_and_navigate: a turntable needs an unaided navigation and the "
+                         "table stopped through the coarse window")
     workers = workers or pipeline.default_workers()
     layout = layout or errormodel.StateLayout.from_spec(spec)
     dt, block = timing.dt, timing.block
     P0 = alignment.initial_covariance(layout, spec, trajectory, config)
-    seq = alignment.filter_sequence(trajectory, layout, spec, P0, config, vertical, tuning)
-    batch = pipeline.Batch(trajectory, errors, imu_rngs, dt, timing.out_every, vertical)
+    seq = alignment.filter_sequence(trajectory, layout, spec, P0, config, vertical, tuning,
+                                    table=table)
+    batch = pipeline.Batch(trajectory, errors, imu_rngs, dt, timing.out_every, vertical, table=table)
     runs = batch.runs
     # coarse window: the truth at every interval is the reference of the inertial method
-    ts = TruthStream(trajectory, dt, out_every=block)
+    ts = TruthStream(trajectory, dt, out_every=block, table=table)
     dtheta, dv, truth = ts.next(timing.coarse)
     truth_c = np.vstack([trajectory.at([0.0]), truth])
     q = _coarse(batch, dtheta, dv, truth_c, config, aid_rngs, block)
@@ -371,6 +385,8 @@ def align_and_navigate(trajectory, spec: ImuSpec, errors: ImuErrors, imu_rngs, a
         list(pool.map(align_run, range(runs)))
     q_true = attitude.euler_to_quat(truth[:, truth_cols.YAW], truth[:, truth_cols.PITCH],
                                     truth[:, truth_cols.ROLL])
+    if table is not None:  # the IMU's attitude
+        q_true = attitude.quat_mult(q_true, attitude.dcm_to_quat(table.C_bi(truth[:, truth_cols.T])))
     rec.phi[:] = attitude.attitude_error(q_ins, q_true[None])
     truth_end = truth[-1:]
     labels = list(range(runs)) if run_ids is None else list(run_ids)
@@ -402,7 +418,7 @@ def align_and_navigate(trajectory, spec: ImuSpec, errors: ImuErrors, imu_rngs, a
         chunks.append(c)
     return RunResult(truth=np.concatenate([truth_end] + [c.truth for c in chunks]),
                      nav=np.concatenate([nav_end] + [c.nav for c in chunks], axis=1),
-                     seq=seq, align=rec, **align_end)
+                     seq=seq, align=rec, table=table, **align_end)
 
 
 def _aided(trajectory, layout, spec, timing, vertical, batch, ts, run_filters, run_models, seq, rec,

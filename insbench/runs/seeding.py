@@ -9,8 +9,10 @@ number of workers, or the order batches finish.
 import numpy as np
 
 #: spawn-key purposes of a run's streams: the IMU errors, the alignment's reference noise,
-#: and one per navigation aid
+#: one per navigation aid, and the table's encoders
 IMU_STREAM, AIDING_STREAM, GNSS_STREAM, SPEED_LOG_STREAM, DVL_STREAM = 0, 1, 2, 3, 4
+#: the turntable's encoders (``truth.turntable.Readout.read``)
+ENCODER_STREAM = 5
 
 
 def run_streams(seed, i):

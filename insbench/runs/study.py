@@ -19,6 +19,8 @@ from insbench.runs import montecarlo, run, storage
 from insbench.runs.progress import step as timed_step
 from insbench.scenario import Scenario
 from insbench.timing import whole
+from insbench.attitude import euler_to_dcm
+from insbench.truth import trajectory as truth_cols, turntable
 from insbench.truth.motions import after_alignment, table4_motions
 from insbench.truth.trajectory import Trajectory
 
@@ -30,9 +32,17 @@ def covariance_trms(sc: Scenario, alignment="filter"):
     (``closed_loop.aided_navigation``: the aids' H and R along the truth, their schedules)."""
     if sc.aiding is not None:
         return aided_covariance(sc)
-    res, seq = run.covariance_run(sc.trajectory(), sc.imu_spec(), sc.alignment_config(),
+    traj, table = sc.trajectory(), sc.table_schedule()
+    res, seq = run.covariance_run(traj, sc.imu_spec(), sc.alignment_config(),
                                   sc.navigate_s, sc.analysis.covariance_step_s, alignment,
-                                  vertical=sc.vertical(), tuning=sc.tuning(), table=sc.table_schedule())
+                                  vertical=sc.vertical(), tuning=sc.tuning(), table=table)
+    if table is not None and sc.turntable.readout().ship:
+        # the ship's attitude, reported through the encoders: their variance added to the
+        # IMU's attitude errors' (independent of them; ``turntable.ship_attitude_variance``)
+        rec = traj.at(res.t)
+        C_bn = euler_to_dcm(rec[:, truth_cols.YAW], rec[:, truth_cols.PITCH], rec[:, truth_cols.ROLL])
+        res.var_phi = res.var_phi + turntable.ship_attitude_variance(
+            C_bn, table.angles(res.t)[0][:, 0], sc.turntable.readout().variance(table.axes))
     return res.trms, res, seq
 
 

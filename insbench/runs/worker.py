@@ -14,7 +14,8 @@ from insbench.analysis import consistency, metrics
 from insbench.estimation import errormodel, measurements
 from insbench.ins import strapdown
 from insbench.runs import filter_choice, run as run_mod, storage
-from insbench.runs.seeding import aid_stream, DVL_STREAM, GNSS_STREAM, run_streams, SPEED_LOG_STREAM
+from insbench.runs.seeding import (aid_stream as run_stream, DVL_STREAM, ENCODER_STREAM, GNSS_STREAM,
+                                   run_streams, SPEED_LOG_STREAM)
 from insbench.scenario import Scenario
 from insbench.sensors import aids, imu_errors
 from insbench.truth import trajectory
@@ -61,8 +62,8 @@ def run_batch(scenario_json, run_ids, threads=1, chunk_s=600.0):
     res = run_mod.align_and_navigate(traj, spec, errors, imu, aid, config, timing, sc.vertical(),
                                      workers=threads, chunk_s=chunk_s, run_ids=run_ids,
                                      filter_factory=filter_choice.factory(sc.filter_name),
-                                     tuning=sc.tuning(), **aided)
-    e = res.errors()
+                                     tuning=sc.tuning(), table=sc.table_schedule(), **aided)
+    e = res.errors(encoder_readings(sc, res.truth[:, trajectory.T], run_ids))
     every = timing.decimate
     phi = e["phi"]
     hist = dict(north=e["north"], east=e["east"], radial=e["radial"], v_N=e["v_N"], v_E=e["v_E"],
@@ -110,6 +111,18 @@ def run_batch(scenario_json, run_ids, threads=1, chunk_s=600.0):
     out["b_g"], out["b_a"] = errors.b_g, errors.b_a
     out["K_g"], out["K_a"] = errors.K_g, errors.K_a
     return out
+
+
+def encoder_readings(sc: Scenario, t, run_ids):
+    """The table angles (runs, m, 2) [rad] the runs' encoders read at the record times t (m,)
+    [s] (each run's own stream, ``seeding.ENCODER_STREAM``), when the scenario reports the
+    ship's attitude through them; else None (no table, or ``attitude: imu``)."""
+    table = sc.table_schedule()
+    if table is None or not sc.turntable.readout().ship:
+        return None
+    readout = sc.turntable.readout()
+    return np.stack([readout.read(table, t, run_stream(sc.analysis.seed, i, ENCODER_STREAM))
+                     for i in run_ids])
 
 
 #: the measurement model's kind of each aid a scenario names (``measurements.measure_into``)
@@ -170,7 +183,7 @@ def _aid_models(sc, traj, run_ids):
     for name, sec in sc.aiding.present().items():
         purpose, simulate, model = _AIDS[name]
         spec = sec.to_spec(t_nav)
-        records = [simulate(spec, traj, aid_stream(sc.analysis.seed, i, purpose), t_nav,
+        records = [simulate(spec, traj, run_stream(sc.analysis.seed, i, purpose), t_nav,
                             t_nav + sc.navigate_s) for i in run_ids]
         made.append((sec, spec, records, model))
     return lambda r, layout: [model(sec, layout, records[r], spec, sc.dt)

@@ -653,8 +653,14 @@ class TurntableSection(_Model):
     ``rate_dps``) or "indexed" (stops at ``positions`` or ``positions_deg`` for ``dwell_s``
     each, slewing at ``slew_rate_dps``).  Single axis: about the ship's down axis;
     ``positions: dual_8pos | dual_16pos`` or pairs in ``positions_deg``: outer (down) and
-    inner (forward) axes (``truth.turntable``).  The covariance analyses (covariance,
-    budget, spec, scan) use it; the Monte-Carlo does not yet (``run`` needs --no-mc)."""
+    inner (forward) axes (``truth.turntable``), one axis at a time.  Every start and stop
+    ramps the rate as w (1 - cos(pi t / T)) / 2 with the acceleration peaking at
+    ``accel_dps2`` (a rate step would cost the strapdown's coning and sculling algorithms a
+    false velocity at each event).  The covariance analyses (covariance, budget, spec,
+    scan) and the Monte-Carlo use it (the truth's increments are the IMU's).  ``attitude``:
+    the INS reports the ship's attitude (default: the IMU's turned back by the angles its
+    encoders read, with their bias and noise) or the IMU's own; the navigation errors and
+    the alignment's attitude errors are the IMU's either way."""
     scheme: Literal["continuous", "alternating", "indexed"] = Field(description="continuous, alternating or indexed")
     rate_dps: float = _field(-MAX_RATE_DPS, MAX_RATE_DPS, "table rate [deg/s] (continuous: "
                              "signed; alternating: its magnitude)", default=0.0)
@@ -668,6 +674,15 @@ class TurntableSection(_Model):
     dwell_s: float = _field(0.0, 86_400.0, "indexed: dwell at each stop [s]", default=300.0)
     slew_rate_dps: float = _field(0.0, MAX_RATE_DPS, "indexed: slew rate of each axis [deg/s]",
                                   True, 10.0)
+    accel_dps2: float = _field(0.0, 1000.0, "peak angular acceleration of every start and stop "
+                               "[deg/s^2]", True, 10.0)
+    attitude: Literal["ship", "imu"] = Field(
+        "ship", description="the attitude the INS reports: ship (the IMU's turned back by the "
+        "encoders' angles) or imu (the IMU's own)")
+    encoder_bias_arcsec: float = _field(0.0, 3600.0, "each table encoder's bias, 1 sigma, one "
+                                        "draw per run [arcsec]", default=0.0)
+    encoder_noise_arcsec: float = _field(0.0, 3600.0, "each table encoder's white noise per "
+                                         "reading, 1 sigma [arcsec]", default=0.0)
 
     @model_validator(mode="after")
     def _complete(self):
@@ -686,19 +701,26 @@ class TurntableSection(_Model):
     def peak_rate_dps(self):
         return abs(self.rate_dps) if self.scheme != "indexed" else self.slew_rate_dps
 
+    def readout(self):
+        """The ``truth.turntable.Readout``: the attitude reported and the encoders (SI)."""
+        from insbench.truth import turntable as tt
+        return tt.Readout(self.attitude == "ship", self.encoder_bias_arcsec * u.ARCSEC,
+                          self.encoder_noise_arcsec * u.ARCSEC)
+
     def schedule(self, start):
         """The ``truth.turntable.Schedule``, turning from ``start`` [s]."""
         from insbench.truth import turntable as tt
+        accel = self.accel_dps2 * u.DEG
         if self.scheme == "continuous":
-            s = tt.continuous(self.rate_dps * u.DEG)
+            s = tt.continuous(self.rate_dps * u.DEG, accel)
         elif self.scheme == "alternating":
-            s = tt.alternating(self.rate_dps * u.DEG, self.angle_deg * u.DEG)
+            s = tt.alternating(self.rate_dps * u.DEG, self.angle_deg * u.DEG, accel)
         else:
             named = {"4pos": tt.FOUR_POSITION, "dual_8pos": tt.dual_axis_positions(8),
                      "dual_16pos": tt.dual_axis_positions(16)}
             p = named[self.positions] if self.positions else [
                 [x * u.DEG for x in q] if isinstance(q, list) else q * u.DEG for q in self.positions_deg]
-            s = tt.indexed(p, self.dwell_s, self.slew_rate_dps * u.DEG)
+            s = tt.indexed(p, self.dwell_s, self.slew_rate_dps * u.DEG, accel)
         return s.starting_at(start)
 
 

@@ -10,9 +10,12 @@ derivative of the NED velocity components and omega_nb_b from the ZYX Euler
 rates.  A real IMU delivers their integrals over each sample interval, the
 increments ``dtheta = int omega_ib_b dt`` and ``dv = int f_b dt`` [rad, m/s].
 
+On a turntable (``truth.turntable``) the IMU senses omega_ib_i = C_bi^T omega_ib_b +
+omega_bi_i and f_i = C_bi^T f_b, its own axes turned by the table's angles.
+
 Accuracy of the increments (the bound for everything downstream): the motion
 profile is analytic between breakpoints (start and end of a turn, of a speed
-change), so ``trajectory.propagate`` splits every sample interval at the
+change, of a table piece: a slew, a dwell, a reversal), so ``trajectory.propagate`` splits every sample interval at the
 breakpoints and integrates each smooth piece with two-point Gauss-Legendre
 quadrature (exact for cubics; error h^5 f''''/4320 per piece).  For the
 motions of the paper (turn rates up to 13 deg/s, 10 kn, sea-state roll 5 deg
@@ -104,13 +107,16 @@ class TruthStream:
     [k dt, (k+1) dt].  ``next(n)`` returns ``(dtheta, dv, truth)`` for the next
     ``n`` samples, where ``truth`` holds the true state (see
     ``trajectory.TRUTH_COLUMNS``) at the end of every ``out_every``-th sample,
-    counted from t = 0 (so epochs do not depend on the chunk size).
+    counted from t = 0 (so epochs do not depend on the chunk size).  ``table``: a
+    ``truth.turntable.Schedule`` between ship and IMU: the increments are then the IMU's, in
+    its axes and with the table's rate (the records stay the ship's).
     """
 
-    def __init__(self, trajectory, dt, out_every=1):
+    def __init__(self, trajectory, dt, out_every=1, table=None):
         self.trajectory = trajectory
         self.dt = float(dt)
         self.out_every = int(out_every)
+        self.table = table
         self.k = 0  # samples delivered so far
         self._state = trajectory.initial_state()
 
@@ -122,6 +128,6 @@ class TruthStream:
         dtheta = np.empty((n, 3))
         dv = np.empty((n, 3))
         truth = self.trajectory.propagate_samples(
-            self._state, self.k, n, self.dt, self.out_every, dtheta, dv)
+            self._state, self.k, n, self.dt, self.out_every, dtheta, dv, self.table)
         self.k += n
         return dtheta, dv, truth

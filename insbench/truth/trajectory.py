@@ -24,7 +24,9 @@ import numpy as np
 from numba import njit
 
 from insbench import earth
-from insbench.truth.ideal_imu import ideal_imu
+from insbench.truth import turntable
+from insbench.truth.ideal_imu import _rx_t, _rz_t, ideal_imu
+from insbench.truth.turntable import kernel_args as table_kernel_args
 
 #: columns of a truth record
 TRUTH_COLUMNS = ("t", "lat", "lon", "h", "v_N", "v_E", "v_D", "yaw", "pitch", "roll")
@@ -252,19 +254,22 @@ class Trajectory:
         return (np.array([self.lat0, self.lon0, self.lat0]),
                 np.tile([0.0, 0.0, 1.0], (rows, 1)))
 
-    def propagate_samples(self, state, k0, n, dt, out_every, dtheta, dv):
+    def propagate_samples(self, state, k0, n, dt, out_every, dtheta, dv, table=None):
         """Advance the propagation ``state`` (``initial_state``) over samples k0..k0+n-1.
 
         Sample k integrates over [k dt, (k+1) dt].  Fills ``dtheta``/``dv``
         (n, 3) with the exact increments and returns the truth records (see
         ``TRUTH_COLUMNS``) at the end of every sample whose global index + 1 is
         a multiple of ``out_every``.  ``state`` is updated in place.
+        ``table``: a ``truth.turntable.Schedule`` between ship and IMU; the increments are
+        then the IMU's (its axes, the table's rate included), the records still the ship's.
         """
         first = (-(k0 + 1)) % out_every  # first local sample that ends an epoch
         n_out = 0 if first >= n else (n - 1 - first) // out_every + 1
         truth = np.empty((n_out, len(TRUTH_COLUMNS)))
         times = (k0 + np.arange(n + 1)) * dt
-        _propagate(*state, times, first, out_every, *self._args(), True, dtheta, dv, truth)
+        _propagate(*state, times, first, out_every, *self._args(), True, dtheta, dv, truth,
+                   *table_kernel_args(table))
         return truth
 
     def at(self, times, max_step=1.0):
@@ -284,7 +289,8 @@ class Trajectory:
         start = np.empty((1, len(TRUTH_COLUMNS)))
         _record(start, 0, 0.0, self.lat0, self.lon0, self.heading_pieces, 0, self.speed_pieces, 0,
                 self.roll, self.pitch, self.heave, self.h0, state[1])
-        _propagate(*state, grid, 0, 1, *self._args(), False, dummy, dummy, truth)
+        _propagate(*state, grid, 0, 1, *self._args(), False, dummy, dummy, truth,
+                   *table_kernel_args(None))
         return np.concatenate([start, truth])[np.searchsorted(grid, times)]
 
 
@@ -305,8 +311,8 @@ _GL = 1.0 / math.sqrt(3.0)  # two-point Gauss-Legendre nodes at +-1/sqrt(3), wei
 # state, so where a stream is cut into chunks changes no bit.
 NEAR = 1.0 / 32.0  # [rad]
 #: rows of the anchor table, followed by one row per sea-state sinusoid (roll, pitch, heave)
-ANCHOR_ROWS = ("yaw", "pitch", "roll")
-YAW_ROW, PITCH_ROW, ROLL_ROW = range(3)
+ANCHOR_ROWS = ("yaw", "pitch", "roll", "table_outer", "table_inner")
+YAW_ROW, PITCH_ROW, ROLL_ROW, OUTER_ROW, INNER_ROW = range(5)
 N_ANCHOR_FIXED = len(ANCHOR_ROWS)
 _I6, _I12, _I20, _I30, _I42, _I56 = (1.0 / k for k in (6, 12, 20, 30, 42, 56))  # no divisions
 
@@ -426,13 +432,16 @@ def _advance(pieces, i, t):
 
 
 @njit(cache=True, inline="always")
-def _gauss_piece(u, w, lat, an, tab, hc, sc, roll, pitch, heave, h0, level):
+def _gauss_piece(u, w, lat, an, tab, hc, sc, roll, pitch, heave, h0, level, axes, tp):
     """Two-point Gauss-Legendre integrals over a smooth piece [u, w] of one sample.
 
     hc, sc: the heading and speed pieces (``_piece``) holding [u, w]; ``an``: the
     latitude anchor; ``tab``: the trigonometric anchors; ``lat``: the latitude at u;
-    ``level``: no pitch and roll.  Returns the increments of lat and lon [rad],
-    dtheta (3) [rad] and dv (3) [m/s] over the piece.
+    ``level``: no pitch and roll; ``axes``: the table's (0: none); tp: the table piece
+    holding [u, w] (``turntable.piece``: its start, angles, rates and accelerations there).
+    Returns the increments of lat and lon [rad], dtheta (3) [rad] and dv (3) [m/s] over
+    the piece, in IMU axes: on a table, omega_ib_i = C_bi^T omega_ib_b + omega_bi_i and
+    f_i = C_bi^T f_b with C_bi = Rz(A) Rx(B) (``truth.turntable``).
     """
     m = 0.5 * (u + w)
     hw = 0.5 * (w - u)
@@ -450,6 +459,27 @@ def _gauss_piece(u, w, lat, an, tab, hc, sc, roll, pitch, heave, h0, level):
         wx, wy, wz, fx, fy, fz, lat_dot, lon_dot = ideal_imu(
             cy, sy, yaw_dot, cp, sp_, p_dot, cr, sr, r_dot, level, v_N, v_E, v_D, a_N, a_E, a_D,
             s_n, c_n, h, R_N, R_E, g)
+        if axes:  # through the table: Rx(B)^T Rz(A)^T, then the table's own rate
+            d = tn - tp[0]
+            A, a_dot, B, b_dot = tp[1] + d * tp[3], tp[3], tp[2] + d * tp[4], tp[4]
+            if tp[7] != 0.0:  # a ramp (sin, cos of its phase: rarely needed, no anchor)
+                sw, cw = np.sin(tp[7] * d), np.cos(tp[7] * d)
+                A += tp[5] * sw
+                B += tp[6] * sw
+                a_dot += tp[5] * tp[7] * cw
+                b_dot += tp[6] * tp[7] * cw
+            sa, ca = _sincos_at(tab, OUTER_ROW, A)
+            wx, wy, wz = _rz_t(ca, sa, wx, wy, wz)
+            fx, fy, fz = _rz_t(ca, sa, fx, fy, fz)
+            if axes == 2:
+                sb, cb = _sincos_at(tab, INNER_ROW, B)
+                wx, wy, wz = _rx_t(cb, sb, wx, wy, wz)
+                fx, fy, fz = _rx_t(cb, sb, fx, fy, fz)
+                wx += b_dot
+                wy += sb * a_dot
+                wz += cb * a_dot
+            else:
+                wz += a_dot
         dlat += hw * lat_dot
         dlon += hw * lon_dot
         dth0 += hw * wx
@@ -480,11 +510,12 @@ def _record(out, i, t, lat, lon, hp, ih, sp, isp, roll, pitch, heave, h0, tab):
 
 @njit(cache=True, nogil=True, _nrt=False, fastmath={"contract"})
 def _propagate(state, tab, times, first, out_every, hp, sp, roll, pitch, heave, bps, h0,
-               want_imu, dtheta, dv, truth):
+               want_imu, dtheta, dv, truth, tlead, tpieces, tperiod, tstart, tlead_s, tnet, taxes):
     """Propagate over the intervals of ``times``; truth at every out_every-th end from first.
 
-    Each interval is split at the breakpoints of the profile and every smooth
-    piece integrated by ``_gauss_piece``.  ``state`` = [lat, lon, latitude anchor]
+    Each interval is split at the breakpoints of the profile and of the table (tpieces ...
+    taxes: ``turntable.kernel_args``; its pieces located from the time alone, so chunks
+    do not matter) and every smooth piece integrated by ``_gauss_piece``.  ``state`` = [lat, lon, latitude anchor]
     and ``tab``, the trigonometric anchors (``Trajectory.initial_state``), are
     updated in place.  Compiled without reference counting (``_nrt=False``;
     nothing here allocates): numba would otherwise count references to the
@@ -499,21 +530,28 @@ def _propagate(state, tab, times, first, out_every, hp, sp, roll, pitch, heave, 
     isp = _advance(sp, 0, times[0])
     j = 0
     io = 0
+    c, k = turntable.locate(tlead, tpieces, tperiod, tstart, tlead_s, times[0])
+    t_next = turntable.piece_start(tlead, tpieces, tperiod, tstart, tlead_s, c, k + 1)
     for i in range(len(times) - 1):
         u = times[i]
         b = times[i + 1]
         while bps[j] <= u:
             j += 1
+        while t_next <= u:
+            c, k = turntable.next_piece(tlead, tpieces, c, k)
+            t_next = turntable.piece_start(tlead, tpieces, tperiod, tstart, tlead_s, c, k + 1)
         t0 = t1 = t2 = v0 = v1 = v2 = 0.0
         while u < b:
-            w = min(b, bps[j])
+            w = min(b, bps[j], t_next)
             m = 0.5 * (u + w)
             ih = _advance(hp, ih, m)
             isp = _advance(sp, isp, m)
             if abs(lat - an[0]) > LAT_NEAR:
                 an = _lat_anchor(lat, h0)
+            tp = turntable.piece(tlead, tpieces, tperiod, tstart, tlead_s, tnet, c, k)
             dlat, dlon, d0, d1, d2, e0, e1, e2 = _gauss_piece(
-                u, w, lat, an, tab, _piece(hp, ih), _piece(sp, isp), roll, pitch, heave, h0, level)
+                u, w, lat, an, tab, _piece(hp, ih), _piece(sp, isp), roll, pitch, heave, h0, level,
+                taxes, tp)
             lat += dlat
             lon += dlon
             t0 += d0
@@ -525,6 +563,9 @@ def _propagate(state, tab, times, first, out_every, hp, sp, roll, pitch, heave, 
             u = w
             if w == bps[j]:
                 j += 1
+            if w == t_next:
+                c, k = turntable.next_piece(tlead, tpieces, c, k)
+                t_next = turntable.piece_start(tlead, tpieces, tperiod, tstart, tlead_s, c, k + 1)
         if want_imu:
             dtheta[i, 0] = t0
             dtheta[i, 1] = t1

@@ -1,5 +1,5 @@
 # insbench scenario: rotation modulation (issue 17). The covariance analyses use the table
-# (insbench covariance, budget, spec, scan); the Monte-Carlo does not yet (run --no-mc).
+# (insbench covariance, budget, spec, scan) and the Monte-Carlo (insbench run: the truth turns the IMU).
 extends: ../examples/fog_grade_72h.yaml
 name: rotation_fog_grade_72h_continuous
 description: >-

@@ -1,5 +1,5 @@
 # insbench scenario: rotation modulation (issue 17). The covariance analyses use the table
-# (insbench covariance, budget, spec, scan); the Monte-Carlo does not yet (run --no-mc).
+# (insbench covariance, budget, spec, scan) and the Monte-Carlo (insbench run: the truth turns the IMU).
 extends: ../table4/row1_stationary.yaml
 name: rotation_row1_continuous
 description: >-
