@@ -599,8 +599,8 @@ def run_cmd(args):
     if not args.json:
         rows = [("covariance", f(t["covariance"], "not computed")),
                 ("Monte-Carlo", f(t["monte_carlo"], "--no-mc" if args.no_mc else "no runs") + stderr()),
-                ("index eq48+eq58", f(t["index"], "applies to a stationary ship, no manoeuvre or "
-                                                  "aids, at least 24 h"))]
+                ("index eq48+eq58", f(t["index"], "applies to a stationary ship, no manoeuvre, "
+                                                  "aids or turntable, at least 24 h"))]
         _print_table(f"{sc.name}: {sc.navigation.duration_h:g} h TRMS after "
                      f"{sc.alignment.duration_h:g} h alignment", rows)
         from insbench import scenario

@@ -262,6 +262,33 @@ def test_the_increments_on_a_turning_table_against_a_closed_form():
     np.testing.assert_allclose(dv, turned(f_b), rtol=0, atol=1e-13)
 
 
+def test_the_increments_through_a_table_ramp_against_adaptive_quadrature():
+    """The spin-up ramp of a continuous rotation (6 deg/s reached at 10 deg/s^2 peak, T = 0.94
+    s) on a level ship at rest: each sample's increments against scipy's adaptive quadrature
+    of omega_i = Rz(-A) omega_ib_b + A_dot e_z and f_i = Rz(-A) f_b, A and A_dot from the
+    schedule: to 1e-16 rad and 1e-14 m/s (``trajectory.RAMP_SPLIT`` pieces per sample: the
+    quadrature's bound is 4e-17 rad here; a whole sample per piece would err by 1.5e-13)."""
+    import scipy.integrate
+    from insbench.truth.ideal_imu import TruthStream
+    traj = _sea_state_traj(sea=False)
+    table = turntable.continuous(6 * DEG, 10 * DEG).starting_at(0.5)
+    dt, n = 0.01, 160  # from before the ramp to past its end (0.5 + 0.94 s)
+    dth, dv, _ = TruthStream(traj, dt, table=table).next(n)
+    dth_b, dv_b, _ = TruthStream(traj, dt).next(1)
+    w_b, f_b = dth_b[0] / dt, dv_b[0] / dt
+
+    def imu(t, v, rate):
+        (A, _), (A_dot, _) = table.angles(np.array([t]))[0][0], table.angles(np.array([t]))[1][0]
+        c, s_ = math.cos(A), math.sin(A)
+        return np.array([c * v[0] + s_ * v[1], -s_ * v[0] + c * v[1], v[2] + (A_dot if rate else 0.0)])
+    for k in range(n):
+        t0, t1 = k * dt, (k + 1) * dt
+        want_t = scipy.integrate.quad_vec(lambda t: imu(t, w_b, True), t0, t1, epsabs=1e-19, epsrel=1e-14)[0]
+        want_v = scipy.integrate.quad_vec(lambda t: imu(t, f_b, False), t0, t1, epsabs=1e-17, epsrel=1e-14)[0]
+        np.testing.assert_allclose(dth[k], want_t, rtol=0, atol=1e-16)
+        np.testing.assert_allclose(dv[k], want_v, rtol=0, atol=1e-14)
+
+
 def test_monte_carlo_of_the_gyro_biases_on_the_table_against_the_covariance():
     """The nonlinear runs (truth on the table, strapdown) with a gyro bias on one axis each,
     against the linear prediction of the covariance analysis on the same table: the 24 h
@@ -368,3 +395,14 @@ def test_the_encoders_heading_error_in_monte_carlo_and_covariance(tmp_path):
     lo, hi = scipy.stats.chi2.ppf([1e-3, 1 - 1e-3], 40) / 40
     assert lo < ms / var < hi, (ms / var, lo, hi)
     assert var > (30 * u.ARCSEC) ** 2
+
+
+def test_the_closed_form_index_is_not_offered_for_a_turntable():
+    """The paper's index (eqs 48 and 58) takes the sensor errors fixed in a level, still IMU:
+    a rotation scenario has none (its report and recording show covariance and Monte-Carlo
+    only), the same scenario without its table has it."""
+    from insbench import scenario
+    from insbench.runs import study
+    sc = scenario.load(ROOT / "scenarios/rotation/row1_continuous.yaml")
+    assert study.index_trms(sc) is None
+    assert study.index_trms(sc.model_copy(update={"turntable": None})) > 0.0

@@ -264,7 +264,10 @@ errors, which cancel the biases at rest, would no longer match them once the tab
 (this is why a rotating INS aligns turning). A one-way rotation also reads the table's
 rate through the vertical gyro's scale factor (a heading error growing as the scale factor
 times the table angle); the section-4 errors have no scale factors, and the alternating
-scheme undoes it each period (tested in tests/test_turntable.py)."""
+scheme undoes it each period (tested in tests/test_turntable.py). In the Monte-Carlo the
+truth's increments are those of the turning IMU (its rates and the ship's, in its axes),
+integrated by the strapdown; the attitude compared is the ship's, read back through the
+table's encoders (perfect here)."""
 
 
 def rotation_markdown(items, top=4, mc=None):

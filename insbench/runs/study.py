@@ -65,10 +65,11 @@ def aided_covariance(sc: Scenario):
 
 
 def index_applies(sc: Scenario):
-    """The closed-form index applies: stationary, no manoeuvre, T >= 24 h (the indices
-    average the Earth-period terms over whole periods)."""
+    """The closed-form index applies: stationary, no manoeuvre, no aids, no turntable (its
+    sensor errors are fixed in the IMU, which then stays level and still), T >= 24 h (the
+    indices average the Earth-period terms over whole periods)."""
     m = sc.motion
-    return sc.aiding is None and not (m.moves or m.heading_segments or m.sea_state.roll_deg or m.sea_state.pitch_deg
+    return sc.aiding is None and sc.turntable is None and not (m.moves or m.heading_segments or m.sea_state.roll_deg or m.sea_state.pitch_deg
                 or sc.navigation.duration_h < 24.0)
 
 

@@ -20,7 +20,11 @@ breakpoints and integrates each smooth piece with two-point Gauss-Legendre
 quadrature (exact for cubics; error h^5 f''''/4320 per piece).  For the
 motions of the paper (turn rates up to 13 deg/s, 10 kn, sea-state roll 5 deg
 at 10 s) the per-sample quadrature error is below 1e-15 rad and 1e-14 m/s, far
-below double-precision rounding of the increments themselves.  The latitude at
+below double-precision rounding of the increments themselves.  On a turntable the
+table's pieces split the samples too; its ramps (``truth.turntable.Pieces``) are integrated in
+``trajectory.RAMP_SPLIT`` pieces per sample, which keeps them below 1e-16 rad per sample
+for ramps to 10 deg/s at 10 deg/s^2 (tests/test_turntable.py checks a constant-rate table in closed form
+and the round trip through the strapdown to 1e-3 m in 24 h).  The latitude at
 a node is predicted to first order from the start of its piece (error about
 (v dt)^2 / R^2, i.e. 1e-17 rad), and enters only through gravity, the radii
 and the Earth rate; those, and the sines and cosines of heading and latitude,

@@ -297,6 +297,11 @@ class Trajectory:
 # ---------------------------------------------------------------- kernels
 
 _GL = 1.0 / math.sqrt(3.0)  # two-point Gauss-Legendre nodes at +-1/sqrt(3), weights 1
+#: pieces per sample while the table ramps its rate: the ramp's sinusoid w (1 - cos(pi t / T)) / 2
+#: has a fourth derivative up to w (pi / T)^4 / 2 (pi / T = 2 a / w for a peak acceleration a:
+#: 3.3 rad/s at 6 deg/s and 10 deg/s^2, 6.4 rad/s^5), so two-point Gauss-Legendre over a whole
+#: 10 ms sample errs by 1.5e-13 rad; in S pieces by S^-4 of that, 4e-17 rad per sample at S = 8
+RAMP_SPLIT = 8.0
 
 
 # Trigonometry near an anchor.  Every angle the kernels take sin and cos of
@@ -542,13 +547,15 @@ def _propagate(state, tab, times, first, out_every, hp, sp, roll, pitch, heave, 
             t_next = turntable.piece_start(tlead, tpieces, tperiod, tstart, tlead_s, c, k + 1)
         t0 = t1 = t2 = v0 = v1 = v2 = 0.0
         while u < b:
+            tp = turntable.piece(tlead, tpieces, tperiod, tstart, tlead_s, tnet, c, k)
             w = min(b, bps[j], t_next)
+            if tp[7] != 0.0:  # a table ramp: RAMP_SPLIT pieces per sample (its 2 rad/s sinusoid)
+                w = min(w, u + (b - times[i]) * (1.0 / RAMP_SPLIT))
             m = 0.5 * (u + w)
             ih = _advance(hp, ih, m)
             isp = _advance(sp, isp, m)
             if abs(lat - an[0]) > LAT_NEAR:
                 an = _lat_anchor(lat, h0)
-            tp = turntable.piece(tlead, tpieces, tperiod, tstart, tlead_s, tnet, c, k)
             dlat, dlon, d0, d1, d2, e0, e1, e2 = _gauss_piece(
                 u, w, lat, an, tab, _piece(hp, ih), _piece(sp, isp), roll, pitch, heave, h0, level,
                 taxes, tp)

@@ -9,20 +9,26 @@ the outer frame's forward axis by the inner angle B:
 so a vector in IMU axes x_i is C_bi x_i in ship axes.  The IMU's rate relative to the ship,
 in IMU axes, is omega_bi_i = Rx(B)^T [0, 0, A_dot] + [B_dot, 0, 0].
 
-A schedule is one table period of pieces on which each angle is linear in time (a dwell:
-rate 0; a slew or a continuous rotation: constant rate), repeated for ever; the angles
-after each period move on by the period's net rotation (a full turn for a continuous
-rotation, zero for an alternating or indexing sequence that comes back).  The schedules
-the field uses: ``continuous`` (one way, at a rate), ``alternating`` (forth and back
-through an angle), ``indexed`` (stops at given positions with a dwell, slewing between
-them at a rate; ``FOUR_POSITION`` single-axis, ``dual_axis_positions`` for 8 or 16
-positions of a dual-axis table, or the user's own).  All inputs SI (rad, rad/s, s).
+A schedule is a wait at zero until its start, an optional one-off lead (a spin-up), then
+one table period of pieces repeated for ever, on each of which each angle is a line plus a
+sinusoid in time (a dwell: rate 0; a coast or a continuous rotation: constant rate; a ramp:
+the rate w (1 - cos(pi t / T)) / 2, its acceleration peaking at a given value and starting
+and ending at zero); the angles after each period move on by the period's net rotation (a
+full turn for a continuous rotation, zero for an alternating or indexing sequence that
+comes back).  The schedules the field uses: ``continuous`` (one way, at a rate, spun up),
+``alternating`` (forth and back through an angle), ``indexed`` (stops at given positions
+with a dwell, slewing between them at a rate, a dual-axis table one axis at a time;
+``FOUR_POSITION`` single-axis, ``dual_axis_positions`` for 8 or 16 positions, or the user's
+own).  A rate step (infinite acceleration, the functions' default) suits the covariance
+analysis' closed forms; the truth wants ramps (a scenario's default 10 deg/s^2): a step
+costs the strapdown's coning and sculling algorithms a false velocity at every start and
+stop, and two axes slewing together cone the IMU.  All inputs SI (rad, rad/s, rad/s^2, s).
 
 This module is the table's kinematics: the truth's exact IMU increments turn through it
 (``truth.trajectory``'s kernel, with the compiled piece lookup below: ``kernel_args``,
 ``locate``, ``piece_start``), the covariance analysis resolves the sensor errors through it
 (``estimation.errormodel.KinematicsStream``, ``table=``), and the INS reads its angles back
-through an encoder (``Encoder``) to report the ship's attitude.  A scenario's
+through encoders (``Readout``) to report the ship's attitude.  A scenario's
 ``turntable:`` section builds one (``scenario.schema.TurntableSection``), started at the end
 of the coarse alignment (stopped for levelling and gyrocompassing, turning through the fine
 alignment and the navigation).

@@ -3,7 +3,7 @@
 extends: ../table4/row1_stationary.yaml
 name: rotation_row1_dual_16pos
 description: >-
-  Table 4 row 1 with a 16-position dual-axis indexing sequence: the outer (vertical) axis at 0, 180, 90, 270 deg for each inner (forward) axis angle 0, 180, 90, 270 deg, 300 s each, slews at 10 deg/s.
+  Table 4 row 1 with a 16-position dual-axis indexing sequence: the outer (vertical) axis at 0, 180, 90, 270 deg for each inner (forward) axis angle 0, 180, 90, 270 deg, 300 s each, slews at 10 deg/s one axis at a time (outer first), every start and stop ramped at 10 deg/s^2.
   The table is stopped at its zero position for the coarse alignment and turns from the
   start of the fine alignment on. The fine filter estimates the accelerometer biases too
   (filter_states b_g, b_a): a turning table makes them observable, and the tilt it leaves

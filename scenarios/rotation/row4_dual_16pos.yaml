@@ -3,7 +3,7 @@
 extends: ../table4/row4_10kn_turn_360_per_24h.yaml
 name: rotation_row4_dual_16pos
 description: >-
-  Table 4 row 4 with the 16-position dual-axis sequence (300 s each, slews at 10 deg/s).
+  Table 4 row 4 with the 16-position dual-axis sequence (300 s each, slews at 10 deg/s one axis at a time, ramped at 10 deg/s^2).
   The table is stopped at its zero position for the coarse alignment and turns from the
   start of the fine alignment on. The fine filter estimates the accelerometer biases too
   (filter_states b_g, b_a): a turning table makes them observable, and the tilt it leaves
