@@ -21,6 +21,7 @@ def run_streams(seed, i):
             np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(i, AIDING_STREAM))))
 
 
-def aid_stream(seed, i, purpose):
-    """The Generator of run i's aid ``purpose`` (``GNSS_STREAM``, ...)."""
+def purpose_stream(seed, i, purpose):
+    """The Generator of run i for ``purpose``: an aid's (``GNSS_STREAM``, ...) or the table's
+    encoders' (``ENCODER_STREAM``)."""
     return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(i, purpose)))

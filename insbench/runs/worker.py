@@ -14,7 +14,7 @@ from insbench.analysis import consistency, metrics
 from insbench.estimation import errormodel, measurements
 from insbench.ins import strapdown
 from insbench.runs import filter_choice, run as run_mod, storage
-from insbench.runs.seeding import (aid_stream as run_stream, DVL_STREAM, ENCODER_STREAM, GNSS_STREAM,
+from insbench.runs.seeding import (DVL_STREAM, ENCODER_STREAM, GNSS_STREAM, purpose_stream,
                                    run_streams, SPEED_LOG_STREAM)
 from insbench.scenario import Scenario
 from insbench.sensors import aids, imu_errors
@@ -121,7 +121,7 @@ def encoder_readings(sc: Scenario, t, run_ids):
     if table is None or not sc.turntable.readout().ship:
         return None
     readout = sc.turntable.readout()
-    return np.stack([readout.read(table, t, run_stream(sc.analysis.seed, i, ENCODER_STREAM))
+    return np.stack([readout.read(table, t, purpose_stream(sc.analysis.seed, i, ENCODER_STREAM))
                      for i in run_ids])
 
 
@@ -183,7 +183,7 @@ def _aid_models(sc, traj, run_ids):
     for name, sec in sc.aiding.present().items():
         purpose, simulate, model = _AIDS[name]
         spec = sec.to_spec(t_nav)
-        records = [simulate(spec, traj, run_stream(sc.analysis.seed, i, purpose), t_nav,
+        records = [simulate(spec, traj, purpose_stream(sc.analysis.seed, i, purpose), t_nav,
                             t_nav + sc.navigate_s) for i in run_ids]
         made.append((sec, spec, records, model))
     return lambda r, layout: [model(sec, layout, records[r], spec, sc.dt)
