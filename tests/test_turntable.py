@@ -292,8 +292,9 @@ def test_the_increments_through_a_table_ramp_against_adaptive_quadrature():
 def test_monte_carlo_of_the_gyro_biases_on_the_table_against_the_covariance():
     """The nonlinear runs (truth on the table, strapdown) with a gyro bias on one axis each,
     against the linear prediction of the covariance analysis on the same table: the 24 h
-    TRMS of each agree within 2 % (the linear error model against the full integration:
-    the strapdown and the error model are independent); and the Monte-Carlo shows the
+    TRMS of each agree within 1e-3 (the linear error model against the full integration,
+    two independent codes; what is left is nonlinear, of the order of the error over the
+    Earth's radius, 1000 m / 6.4e6 m = 1.6e-4: measured 1.4e-4 at most); and the Monte-Carlo shows the
     modulation itself: the horizontal biases' TRMS cut by more than 10x, the vertical one's
     unchanged (1 %)."""
     from insbench.ins import pipeline
@@ -313,7 +314,7 @@ def test_monte_carlo_of_the_gyro_biases_on_the_table_against_the_covariance():
         # the linear prediction on a 10 s grid; the runs on a 10 s grid too
         pred = _gyro_bias_responses(tab)
         np.testing.assert_allclose(trms[name], np.sqrt(np.mean(np.sum(pred[1:] ** 2, axis=1), axis=0)),
-                                   rtol=2e-2)
+                                   rtol=1e-3)
     assert np.all(trms["turned"][:2] < 0.1 * trms["still"][:2]), trms
     assert trms["turned"][2] == pytest.approx(trms["still"][2], rel=1e-2)
 

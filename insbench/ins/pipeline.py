@@ -155,6 +155,16 @@ def simulate(batch: Batch, duration, chunk_s=600.0, workers=None):
             np.concatenate([c.nav for c in chunks], axis=1))
 
 
+def true_attitude(truth, table=None):
+    """q_bn of the records (..., 4); on the turntable ``table``, the IMU's, C_bn C_bi (the
+    records' ship attitude turned by the table's angles at their times)."""
+    q = attitude.euler_to_quat(truth[:, truth_cols.YAW], truth[:, truth_cols.PITCH],
+                               truth[:, truth_cols.ROLL])
+    if table is None:
+        return q
+    return attitude.quat_mult(q, attitude.dcm_to_quat(table.C_bi(truth[:, truth_cols.T])))
+
+
 def nav_errors(truth, nav, table=None, read=None):
     """Navigation errors (computed - true) at the record epochs.
 
@@ -175,13 +185,12 @@ def nav_errors(truth, nav, table=None, read=None):
     R_N, R_E = earth.radii(lat_t)
     north = dlat * (R_N + h_t)
     east = dlon * (R_E + h_t) * np.cos(lat_t)
-    q_true = attitude.euler_to_quat(truth[:, truth_cols.YAW], truth[:, truth_cols.PITCH], truth[:, truth_cols.ROLL])
     q_nav = nav[..., strapdown.O_Q]
-    if read is not None:  # the ship's attitude as reported: q_in (x) q_bi(read)^*
+    if read is not None:  # the ship's attitude as reported, q_in (x) q_bi(read)^*, against q_bn
         q_bi = attitude.dcm_to_quat(turntable.table_dcm(read[..., 0], read[..., 1]))
-        q_nav = attitude.quat_mult(q_nav, q_bi * np.array([1.0, -1.0, -1.0, -1.0]))
-    elif table is not None:
-        q_true = attitude.quat_mult(q_true, attitude.dcm_to_quat(table.C_bi(truth[:, truth_cols.T])))
+        q_nav = attitude.quat_mult(q_nav, attitude.quat_conj(q_bi))
+        table = None
+    q_true = true_attitude(truth, table)
     return dict(
         north=north, east=east, down=-(nav[..., strapdown.O_H] - h_t), radial=np.hypot(north, east),
         dlat=dlat, dlon=dlon,

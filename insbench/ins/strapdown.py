@@ -202,16 +202,9 @@ def _rotvec_dquat(x, y, z):
 
 @njit(cache=True, inline="always")
 def _rotvec_quat(x, y, z):
-    """Quaternion of a rotation vector: short series below 1e-2 rad (error < 1e-17)."""
-    a2 = x * x + y * y + z * z
-    if a2 < 1e-4:
-        w = 1.0 - a2 * (1.0 / 8.0) + a2 * a2 * (1.0 / 384.0)
-        k = 0.5 - a2 * (1.0 / 48.0) + a2 * a2 * (1.0 / 3840.0)
-    else:
-        a = np.sqrt(a2)
-        w = np.cos(0.5 * a)
-        k = np.sin(0.5 * a) / a
-    return w, k * x, k * y, k * z
+    """Quaternion of a rotation vector (``_rotvec_dquat`` plus the identity)."""
+    w1, qx, qy, qz = _rotvec_dquat(x, y, z)
+    return 1.0 + w1, qx, qy, qz
 
 
 #: coning (and, by Ignagni's equivalence, sculling) coefficients by the number of previous

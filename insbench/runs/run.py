@@ -383,11 +383,7 @@ def align_and_navigate(trajectory, spec: ImuSpec, errors: ImuErrors, imu_rngs, a
                                    aid_rngs[r], q_ins[r], rec.x_minus[r], rec.innovation[r])
     with ThreadPoolExecutor(max_workers=workers) as pool:
         list(pool.map(align_run, range(runs)))
-    q_true = attitude.euler_to_quat(truth[:, truth_cols.YAW], truth[:, truth_cols.PITCH],
-                                    truth[:, truth_cols.ROLL])
-    if table is not None:  # the IMU's attitude
-        q_true = attitude.quat_mult(q_true, attitude.dcm_to_quat(table.C_bi(truth[:, truth_cols.T])))
-    rec.phi[:] = attitude.attitude_error(q_ins, q_true[None])
+    rec.phi[:] = attitude.attitude_error(q_ins, pipeline.true_attitude(truth, table)[None])
     truth_end = truth[-1:]
     labels = list(range(runs)) if run_ids is None else list(run_ids)
     _check_finite(np.concatenate([rec.x_minus.reshape(runs, -1), batch.x], axis=1)[:, None], truth_end[:, truth_cols.T], labels, "alignment")

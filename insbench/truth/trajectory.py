@@ -465,14 +465,16 @@ def _gauss_piece(u, w, lat, an, tab, hc, sc, roll, pitch, heave, h0, level, axes
             cy, sy, yaw_dot, cp, sp_, p_dot, cr, sr, r_dot, level, v_N, v_E, v_D, a_N, a_E, a_D,
             s_n, c_n, h, R_N, R_E, g)
         if axes:  # through the table: Rx(B)^T Rz(A)^T, then the table's own rate
-            d = tn - tp[0]
-            A, a_dot, B, b_dot = tp[1] + d * tp[3], tp[3], tp[2] + d * tp[4], tp[4]
-            if tp[7] != 0.0:  # a ramp (sin, cos of its phase: rarely needed, no anchor)
-                sw, cw = np.sin(tp[7] * d), np.cos(tp[7] * d)
-                A += tp[5] * sw
-                B += tp[6] * sw
-                a_dot += tp[5] * tp[7] * cw
-                b_dot += tp[6] * tp[7] * cw
+            d = tn - tp[turntable.TP_START]
+            a_dot, b_dot = tp[turntable.TP_ADOT], tp[turntable.TP_BDOT]
+            A, B = tp[turntable.TP_A] + d * a_dot, tp[turntable.TP_B] + d * b_dot
+            w = tp[turntable.TP_FREQ]
+            if w != 0.0:  # a ramp (sin, cos of its phase: rarely needed, no anchor)
+                sw, cw = np.sin(w * d), np.cos(w * d)
+                A += tp[turntable.TP_AAMP] * sw
+                B += tp[turntable.TP_BAMP] * sw
+                a_dot += tp[turntable.TP_AAMP] * w * cw
+                b_dot += tp[turntable.TP_BAMP] * w * cw
             sa, ca = _sincos_at(tab, OUTER_ROW, A)
             wx, wy, wz = _rz_t(ca, sa, wx, wy, wz)
             fx, fy, fz = _rz_t(ca, sa, fx, fy, fz)
@@ -549,7 +551,7 @@ def _propagate(state, tab, times, first, out_every, hp, sp, roll, pitch, heave, 
         while u < b:
             tp = turntable.piece(tlead, tpieces, tperiod, tstart, tlead_s, tnet, c, k)
             w = min(b, bps[j], t_next)
-            if tp[7] != 0.0:  # a table ramp: RAMP_SPLIT pieces per sample (its 2 rad/s sinusoid)
+            if tp[turntable.TP_FREQ] != 0.0:  # a table ramp: RAMP_SPLIT pieces per sample (its 2 rad/s sinusoid)
                 w = min(w, u + (b - times[i]) * (1.0 / RAMP_SPLIT))
             m = 0.5 * (u + w)
             ih = _advance(hp, ih, m)

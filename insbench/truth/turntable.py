@@ -197,12 +197,9 @@ def phi_readout(C_bn, A, dA, dB):
 
 def ship_attitude_variance(C_bn, A, var):
     """diag of the readout's covariance in n, (..., 3) [rad^2]: C_bn M diag(var) M^T C_bn^T with
-    M = [e_z, Rz(A) e_x] (``phi_readout``'s columns), var (2,) = (var dA, var dB)."""
-    A = np.asarray(A, float)
-    ez = np.broadcast_to([0.0, 0.0, 1.0], A.shape + (3,))
-    ex = np.stack([np.cos(A), np.sin(A), np.zeros_like(A)], axis=-1)
-    cz, cx = (np.einsum("...ij,...j->...i", C_bn, m) for m in (ez, ex))
-    return var[0] * cz ** 2 + var[1] * cx ** 2
+    M = [e_z, Rz(A) e_x], ``phi_readout``'s columns, var (2,) = (var dA, var dB)."""
+    return (var[0] * phi_readout(C_bn, A, 1.0, 0.0) ** 2
+            + var[1] * phi_readout(C_bn, A, 0.0, 1.0) ** 2)
 
 
 def table_dcm(A, B):
@@ -332,6 +329,9 @@ def dual_axis_positions(n=16):
 #: columns of the pieces arrays the compiled kernels take (``Pieces.columns``)
 P_T0, P_A0, P_B0, P_ADOT, P_BDOT, P_AAMP, P_BAMP, P_FREQ = range(8)
 N_P = 8
+#: slots of the tuple ``piece`` returns: the piece's start [s], the angles there [rad], the
+#: lines' rates [rad/s], the sinusoids' amplitudes [rad] and their frequency [rad/s]
+TP_START, TP_A, TP_B, TP_ADOT, TP_BDOT, TP_AAMP, TP_BAMP, TP_FREQ = range(8)
 #: ``kernel_args`` of no table: never starts turning (``axes`` 0 skips the table stage)
 NO_TABLE_AXES = 0
 #: the compiled lookup's cycles: -2 stopped before the start, -1 the lead (spin-up), then
