@@ -93,6 +93,44 @@ def test_health_check_names_time_and_state():
         covariance.check_psd(P, 3.0, ["a", "b", "c"])
 
 
+def test_health_check_takes_round_off_on_an_exactly_known_state_and_still_catches_a_loss():
+    """State c = 3a - b of two perfectly correlated states (a, b) = (0.7, 2.1) x, known
+    exactly: its variance, computed by the propagation kernel, is round-off of either sign
+    (-6.7e-16 here, from terms of 17.6).  Scaled by its own variance, as before, that is a
+    loss; scaled by the kernel's round-off scale (the magnitude of the terms summed, 17.6)
+    it is rounding and passes.  Real losses, with that same scale, are still refused: a
+    variance below zero by 1e-6 of its scale, a correlation of 1 + 1e-6, and a state that
+    never had a variance but has a covariance."""
+    n, names = 9, list("abcdefghi")
+    v = np.zeros(n)
+    v[:2] = (0.7, 2.1)
+    P = np.outer(v, v)
+    Phi = np.eye(n)[None].copy()
+    Phi[0, 2] = 0.0
+    Phi[0, 2, :2] = (3.0, -1.0)
+    scale, kept, kept_scale = np.diag(P).copy(), np.empty((1, n, n)), np.empty((1, n))
+    covariance._propagate(P, Phi, np.zeros((1, n, n)), np.zeros(1, np.int64),
+                          np.empty((1, covariance.N_REC)), np.array([1]), kept, 0, scale, kept_scale)
+    assert P[2, 2] < 0 and abs(P[2, 2]) < 1e-15 * scale[2]  # the rounding this test is about
+    np.testing.assert_array_equal(kept_scale[0], scale)
+    assert scale[2] == pytest.approx((3 * 0.7 + 2.1) ** 2)
+    with pytest.raises(covariance.NumericalHealthError, match="state c has variance"):
+        covariance.check_psd(P, 5.0, names)  # each state scaled by its own variance
+    covariance.check_psd(P, 5.0, names, scale=scale, steps=1)
+    bad = P.copy()
+    bad[2, 2] = -1e-6 * scale[2]
+    with pytest.raises(covariance.NumericalHealthError, match=r"t = 5\.0 s.*mostly state c"):
+        covariance.check_psd(bad, 5.0, names, scale=scale, steps=1)
+    bad = P.copy()
+    bad[0, 1] = bad[1, 0] = (1 + 1e-6) * np.sqrt(P[0, 0] * P[1, 1])
+    with pytest.raises(covariance.NumericalHealthError, match="semi-definiteness"):
+        covariance.check_psd(bad, 5.0, names, scale=scale, steps=1)
+    bad = P.copy()
+    bad[5, 0] = bad[0, 5] = 1e-20
+    with pytest.raises(covariance.NumericalHealthError, match="state f has zero variance but a covariance with a"):
+        covariance.check_psd(bad, 5.0, names, scale=scale, steps=1)
+
+
 # ------------------------------------------------------------------ against the paper's indices
 
 SPECS = {  # (gyro bias deg/h, ARW deg/sqrt(h), accel bias ug)

@@ -159,23 +159,117 @@ def _gyro_part(doc, axis):
     return sum(s["trms2_nmi2"] for s in doc["sources"] if s["name"] == f"gyro_bias_dph {axis}")
 
 
-def test_a_rotation_scenario_cuts_the_horizontal_gyro_biases_by_its_budget():
-    """scenarios/rotation/row1_continuous.yaml (Table 4 row 1, 6 deg/s about the vertical
-    from the fine alignment on) against itself without the table, by the error budget: the
-    horizontal gyro biases' part of the 24 h TRMS^2 drops by more than 10^2 (the issue asks
-    10x of the TRMS, i.e. 100x of TRMS^2); the vertical gyro bias's part stays within 1 %
-    (measured 3e-4: the fine filter's estimates of the other biases move its coupling
-    through the tilt a little)."""
+@pytest.fixture(scope="module")
+def row1_budgets():
+    """The error budgets (``runs.budget.document``) of scenarios/rotation/row1_continuous.yaml
+    (Table 4 row 1, 6 deg/s about the vertical from the fine alignment on) with its table and
+    without it: (on, off)."""
     from insbench import scenario
     from insbench.runs import budget
     sc = scenario.load(ROOT / "scenarios/rotation/row1_continuous.yaml")
-    on = budget.document(sc, budget.scenario_budget(sc))
-    off = budget.document(sc.model_copy(update={"turntable": None}),
-                          budget.scenario_budget(sc.model_copy(update={"turntable": None})))
+    still = sc.model_copy(update={"turntable": None})
+    return (budget.document(sc, budget.scenario_budget(sc)),
+            budget.document(still, budget.scenario_budget(still)))
+
+
+def test_a_rotation_scenario_cuts_the_horizontal_gyro_biases_by_its_budget(row1_budgets):
+    """Row 1 on its continuous table against itself without the table, by the error budget:
+    the horizontal gyro biases' part of the 24 h TRMS^2 drops by more than 10^2 (the issue
+    asks 10x of the TRMS, i.e. 100x of TRMS^2); the vertical gyro bias's part stays within
+    1 % (measured 3e-4: the fine filter's estimates of the other biases move its coupling
+    through the tilt a little)."""
+    on, off = row1_budgets
     horizontal = [_gyro_part(d, "x") + _gyro_part(d, "y") for d in (off, on)]
     assert horizontal[1] < 1e-2 * horizontal[0], horizontal
     assert _gyro_part(on, "z") == pytest.approx(_gyro_part(off, "z"), rel=1e-2)
     assert on["total_trms_nmi"] < off["total_trms_nmi"]
+
+
+def test_the_angle_random_walk_is_the_same_on_a_turning_table(row1_budgets):
+    """White gyro noise of equal PSD on the three axes is isotropic: resolved through any
+    rotation, its PSD in n is the same N^2 I, so the angle random walk's part of the TRMS^2
+    (the sum over the three axes' sources) cannot depend on the table.  Within 0.5 %
+    (measured 9e-5, what the fine alignment's different estimates on the turning table leave);
+    the mean attitude of each step in place of the step mean of C q C^T had it 4.8 % low."""
+    on, off = row1_budgets
+    arw = [sum(x["trms2_nmi2"] for x in d["sources"] if x["name"].startswith("arw_dpsh "))
+           for d in (on, off)]
+    assert arw[0] > 0 and arw[0] == pytest.approx(arw[1], rel=5e-3), arw
+
+
+def test_the_process_noise_of_a_turning_step_is_the_step_mean_of_its_rotated_psd():
+    """The PSD of a white noise on the IMU's axes, over a step in which the table turns
+    through a = w T about the down axis, against its closed form: with R(theta) the turn,
+    mean R diag(q_x, q_y) R^T = (q_x + q_y)/2 I + (q_x - q_y)/2 (sin a / a)
+    [[cos 2m, sin 2m], [sin 2m, -cos 2m]] (m the mid-step angle), the down axis' q_z
+    unchanged; then resolved through the ship's constant attitude.  Unequal noises on the
+    axes so that every term is seen.  The stream samples every 0.1 s at the midpoints, a
+    midpoint rule on cos 2 theta with relative error (2 w h)^2 / 24 = 2e-5 at 6 deg/s, so
+    1e-4 of q; the mean attitude's C_bar q C_bar^T would be off by 1 - (sin(a/2)/(a/2))^2,
+    9 % at a = 60 deg and all of it at a = 360 deg.  (A free vertical channel: held, the
+    model zeroes the vertical velocity's noise.)"""
+    from insbench.ins import strapdown
+    w = 6 * DEG
+    traj = Trajectory(table4_motions(36 * DEG)["stationary"])
+    spec = ImuSpec.from_field_units(arw_dpsh=[0.001, 0.004, 0.002], vrw_ug_rthz=[30.0, 5.0, 10.0])
+    layout = errormodel.StateLayout.from_spec(spec)
+    C_bn = traj.C_bn0
+    for T, t0 in ((10.0, 0.0), (30.0, 120.0), (60.0, 40.0)):
+        stream = errormodel.KinematicsStream(traj, T, t0, 0.1, turntable.continuous(w))
+        kin = stream.next(3)
+        Q = errormodel.process_noise(layout, kin, spec, strapdown.VerticalChannel(strapdown.VERT_FREE))
+        a = w * T
+        for k in range(3):
+            m = w * (t0 + T * (k + 0.5))
+            for rows, noise in ((errormodel.ATT, spec.gyro.noise), (errormodel.VEL, spec.accel.noise)):
+                qx, qy, qz = noise ** 2
+                c, s, f = math.cos(2 * m), math.sin(2 * m), math.sin(a) / a
+                M = np.array([[(qx + qy) / 2 + (qx - qy) / 2 * f * c, (qx - qy) / 2 * f * s, 0.0],
+                              [(qx - qy) / 2 * f * s, (qx + qy) / 2 - (qx - qy) / 2 * f * c, 0.0],
+                              [0.0, 0.0, qz]])
+                np.testing.assert_allclose(Q[k, rows, rows], C_bn @ M @ C_bn.T, rtol=0,
+                                           atol=1e-4 * noise.max() ** 2)
+
+
+def test_the_rotation_example_does_not_move_with_the_covariance_step():
+    """A converged discretisation: row 1 on its continuous table (a 60 deg turn per 10 s
+    step) gives the same 24 h TRMS at covariance steps of 2, 10 and 30 s within 0.1 % and
+    the 1 s reference within 0.05 % (measured 1e-4 between 2 and 30 s: the 0.1 s
+    sub-samples' quadrature of the table's turn; the mean attitude's PSD gave 0.6725, 0.7170
+    and 0.7241 nmi, 7 % apart)."""
+    from insbench import scenario
+    from insbench.runs import study
+    sc = scenario.load(ROOT / "scenarios/rotation/row1_continuous.yaml")
+    trms = {}
+    for step in (1.0, 2.0, 10.0, 30.0):
+        analysis = sc.analysis.model_copy(update={"covariance_step_s": step})
+        trms[step] = study.covariance_trms(sc.model_copy(update={"analysis": analysis}))[0]
+    assert max(trms.values()) - min(trms.values()) < 1e-3 * trms[10.0], trms
+    for step in (2.0, 10.0, 30.0):
+        assert trms[step] == pytest.approx(trms[1.0], rel=5e-4), trms
+
+
+def test_a_gyro_scale_factor_alone_on_a_continuous_table_runs():
+    """A covariance rank-deficient by construction (one error source, 0.01 ppm of gyro
+    scale factor: most states exactly known) is not refused for round-off (it was, at
+    t = 54000 s), and the one-way rotation reads the table through the vertical gyro's
+    scale factor: the heading error at the start of navigation is dk times the angle the
+    table turned during the fine alignment, within 2 % (measured 1.1 % less: the
+    gyrocompassing of the fine filter sees part of it)."""
+    from insbench import scenario
+    from insbench.runs import study
+    sc = scenario.loads(
+        "extends: rotation/row1_continuous.yaml\nname: sf_only\n"
+        "errors: {set: all, preset: null, section4: {gyro_bias_dph: 0, arw_dpsh: 0, accel_bias_ug: 0},\n"
+        "  additional: {gyro_sf_ppm: 0.01, gyro_misalignment_arcsec: 0, accel_sf_ppm: 0,\n"
+        "               accel_misalignment_arcsec: 0}}\n", ROOT / "scenarios/sf_only.yaml")
+    trms, cres, _ = study.covariance_trms(sc)
+    assert cres.layout.names[errormodel.N_NAV:] == ["sf_g_x", "sf_g_y", "sf_g_z"]
+    assert np.isfinite(trms) and trms > 0
+    table = sc.table_schedule()
+    turned = np.diff(table.angles(np.array([sc.alignment.coarse_s, cres.t[0]]))[0][:, 0])[0]
+    assert turned == pytest.approx(6 * DEG * (3600.0 - sc.alignment.coarse_s), rel=1e-3)
+    assert math.sqrt(cres.var_phi[0, 2]) == pytest.approx(0.01e-6 * turned, rel=2e-2)
 
 
 @pytest.mark.parametrize("section, says", [

@@ -275,14 +275,15 @@ def analyse(trajectory, spec: ImuSpec, config: alignment.AlignmentConfig, naviga
     X_pos[0] = X[pos]
     lat, h = np.empty(n_steps + 1), np.empty(n_steps + 1)
     lat[0], h[0] = trajectory.lat0, trajectory.h0  # as covariance.analyse
-    none_k, none_out = np.zeros(0, np.int64), np.empty((0, n, n))
+    none_k, none_out, none_scale = np.zeros(0, np.int64), np.empty((0, n, n)), np.empty((0, n))
+    scale = np.zeros(n)  # the shares are not checked (their sum is, by covariance.analyse)
     for k, kin, Phi, Qd, index in covariance.steps(trajectory, layout, spec, n_steps, step,
                                                    config.duration, vertical, shares=shares,
                                                    table=table):
         m = len(kin)
         for s in range(len(driven)):
             covariance._propagate(D[s], Phi, np.ascontiguousarray(Qd[s]), index,
-                                  rec[s, k + 1:k + 1 + m], none_k, none_out, 0)
+                                  rec[s, k + 1:k + 1 + m], none_k, none_out, 0, scale, none_scale)
         for j in range(m):
             X = Phi[index[j]] @ X
             X_pos[k + 1 + j] = X[pos]

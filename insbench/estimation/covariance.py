@@ -7,9 +7,11 @@ Over each step of length dt, F and Q are replaced by their means over the step
     expm([[-F, Q], [0, F^T]] dt) = [[., B12], [0, B22]],   Phi = B22^T,   Q_d = Phi B12,
 
 then P_k+1 = Phi P_k Phi^T + Q_d.  Consecutive steps with identical (F, Q) (a stationary
-leg) share one exponential.  P is symmetrised every step and checked
-for positive semi-definiteness (on its correlation matrix) every hour and at the
-end; a failure raises :class:`NumericalHealthError` with the time and the state.
+leg) share one exponential.  P is symmetrised every step and checked for positive
+semi-definiteness every hour and at the end (``check_psd``: each state scaled by the
+largest variance its arithmetic has carried, so that round-off on a state the analysis
+knows exactly is not mistaken for a loss); a failure raises :class:`NumericalHealthError`
+with the time and the state.
 """
 
 from dataclasses import dataclass, field
@@ -124,14 +126,32 @@ R_POS, R_VEL, R_ATT = slice(R_POS0, R_VAR0), slice(R_VAR0, R_VAR0 + 3), slice(R_
 
 
 @njit(cache=True)
-def _propagate(P, Phi, Qd, index, rec, full_steps, full_out, k_full):
+def _propagate(P, Phi, Qd, index, rec, full_steps, full_out, k_full, scale, full_scale):
     """P <- Phi P Phi^T + Qd for each step; rec[k] = (the position block of P, the variances
-    of the velocity and attitude errors) after step k (``R_POS``, ``R_VEL``, ``R_ATT``)."""
+    of the velocity and attitude errors) after step k (``R_POS``, ``R_VEL``, ``R_ATT``); P after
+    the steps ``full_steps`` into ``full_out[k_full ...]`` and ``scale`` then into ``full_scale``.
+
+    ``scale`` (n,) is raised to each state's round-off scale of every step,
+    ((|Phi| sigma)_i)^2 + Qd_ii with sigma the standard deviations before it: a bound on the
+    magnitude of the terms summed into row i of Phi P Phi^T (|P_kl| <= sigma_k sigma_l), so the
+    rounding error of P_ij is at most about 2 n eps sqrt(scale_i scale_j) per step, however much
+    the terms cancel (``check_psd``).
+    """
     n = P.shape[0]
     AP = np.empty((n, n))
     APA = np.empty((n, n))
+    sigma = np.empty(n)
     for k in range(index.shape[0]):
         A = Phi[index[k]]
+        for i in range(n):
+            sigma[i] = np.sqrt(max(P[i, i], 0.0))
+        for i in range(n):
+            m = 0.0
+            for j in range(n):
+                m += abs(A[i, j]) * sigma[j]
+            m = m * m + Qd[index[k], i, i]
+            if m > scale[i]:
+                scale[i] = m
         np.dot(A, P, AP)
         np.dot(AP, A.T, APA)
         Q = Qd[index[k]]
@@ -147,6 +167,7 @@ def _propagate(P, Phi, Qd, index, rec, full_steps, full_out, k_full):
             rec[k, R_VAR0 + i] = P[errormodel.DVN + i, errormodel.DVN + i]
         while k_full < full_steps.shape[0] and full_steps[k_full] == k + 1:
             full_out[k_full] = P
+            full_scale[k_full] = scale
             k_full += 1
     return k_full
 
@@ -157,19 +178,47 @@ def _record(P):
                            d[errormodel.ATT]])
 
 
-def check_psd(P, t, names, tol=1e-9):
-    """Raise NumericalHealthError unless P is finite, symmetric and PSD (to ``tol`` in correlation)."""
+def check_psd(P, t, names, scale=None, steps=0):
+    """Raise NumericalHealthError unless P is finite and positive semi-definite to round-off.
+
+    Each state i is scaled by s_i = max(scale_i, P_ii), the largest variance its arithmetic
+    has carried (``_propagate``'s ``scale``; P's own diagonal when not given), and the
+    smallest eigenvalue of P_ij / sqrt(s_i s_j) must be above -tol, with
+    tol = 1e-9 + 2 n^2 eps ``steps`` the first-order bound on what ``steps`` propagation
+    steps of round-off (2 n eps sqrt(s_i s_j) per entry and step) can move an eigenvalue of
+    the scaled n x n matrix (Weyl).  Scaled this way, a rank-deficient covariance (states
+    known exactly, as with a single error source) passes at round-off while a real loss,
+    a variance gone negative or a correlation beyond 1 by more than rounding, does not.  A
+    state with s_i = 0 (never any variance) must have a zero row.
+    """
+    P = np.asarray(P, dtype=float)
     if not np.all(np.isfinite(P)):
         bad = np.argwhere(~np.isfinite(P))[0]
         raise NumericalHealthError(f"covariance not finite at t = {t:.1f} s (state {names[bad[0]]})")
-    d = np.sqrt(np.clip(np.diag(P), 1e-300, None))
-    R = P / np.outer(d, d)
-    lam, vec = np.linalg.eigh(R)
+    n = P.shape[0]
+    diag = np.diag(P)
+    s = diag.copy() if scale is None else np.maximum(scale, diag)
+    live = s > 0.0
+    dead = np.flatnonzero(~live)
+    if dead.size and np.any(P[dead]):
+        i = dead[int(np.argmax(np.abs(P[dead]).max(axis=1)))]
+        j = int(np.argmax(np.abs(P[i])))
+        what = (f"variance {P[i, i]:.3g}" if P[i, i] != 0.0
+                else f"zero variance but a covariance with {names[j]}")
+        raise NumericalHealthError(
+            f"covariance lost positive semi-definiteness at t = {t:.1f} s: state {names[i]} "
+            f"has {what}")
+    if not live.any():
+        return
+    d = np.sqrt(s[live])
+    lam, vec = np.linalg.eigh(P[np.ix_(live, live)] / np.outer(d, d))
+    tol = 1e-9 + 2.0 * n * n * np.finfo(float).eps * steps
     if lam[0] < -tol:
-        worst = names[int(np.argmax(np.abs(vec[:, 0])))]
+        worst = np.asarray(names)[live][int(np.argmax(np.abs(vec[:, 0])))]
         raise NumericalHealthError(
             f"covariance lost positive semi-definiteness at t = {t:.1f} s: smallest eigenvalue "
-            f"of the correlation matrix {lam[0]:.3g} (mostly state {worst})")
+            f"{lam[0]:.3g} of the covariance scaled by each state's variance (tolerance "
+            f"{tol:.1g}, mostly state {worst})")
 
 
 @dataclass
@@ -348,17 +397,19 @@ def analyse(trajectory, spec: ImuSpec, duration, step=10.0, P0=None, layout=None
     h = np.empty(n_steps + 1)
     lat[0], h[0] = trajectory.lat0, trajectory.h0
     k_full = 0
+    scale = np.diag(P).copy()  # each state's round-off scale so far (``_propagate``)
+    full_scale = np.empty((len(full_k), layout.n))
     for k, kin, Phi, Qd, index in steps(trajectory, layout, spec, n_steps, step, t_start,
                                         vertical, sub_dt, chunk_samples, table=table):
         m = len(kin)
         k_full = _propagate(P, Phi, Qd, index, rec[k + 1:k + 1 + m],
-                            full_k - k, full_out, k_full)
+                            full_k - k, full_out, k_full, scale, full_scale)
         lat[k + 1:k + 1 + m], h[k + 1:k + 1 + m] = kin.lat, kin.h
     t = t_start + step * np.arange(n_steps + 1)
     P_full = {}
-    for kk, Pk in zip(full_k, full_out):
+    for kk, Pk, sk in zip(full_k, full_out, full_scale):
         if kk in checks:
-            check_psd(Pk, t[kk], names)
+            check_psd(Pk, t[kk], names, scale=sk, steps=kk)
         P_full[float(t[kk])] = Pk
     T = errormodel.position_to_metres(lat, h)
     P_pos = rec[:, R_POS].reshape(-1, 3, 3)

@@ -40,7 +40,13 @@ block     size  meaning                                             dynamics
 
 Process noise: angle random walk N_g (two-sided PSD N_g^2 [rad^2/s]) enters phi
 through -C_bn, velocity random walk N_a through C_bn, and each Gauss-Markov state is
-driven with PSD 2 sigma^2 / tau.  Quantisation noise (bounded angle error, carried
+driven with PSD 2 sigma^2 / tau.  A white noise resolved through a frame that turns within
+a step has the step mean of C_bn diag(N^2) C_bn^T as its PSD, which is not
+C_bar diag(N^2) C_bar^T of the mean attitude C_bar: the mean of rotation matrices shrinks
+when the frame turns (across the turn's axis to sin(a/2)/(a/2) of a turn by a: 0.13 % off
+at 10 deg, 4.5 % at 60 deg, nothing left of it after a full turn), the mean of the outer
+products does not (the PSD is isotropic when the three axes' noise is equal).  ``Kinematics.C2_bn`` carries that second
+moment.  Quantisation noise (bounded angle error, carried
 residual) is not modelled.
 
 Along a trajectory the system matrix is time-varying.  ``KinematicsStream`` samples the
@@ -167,7 +173,8 @@ class Kinematics:
 
     lat, h [rad, m]; v_n (N, 3) [m/s]; C_bn (N, 3, 3); f_n (N, 3) [m/s^2];
     W_g[k, :, i, j] = mean of C_bn[:, i] omega_ib_b[j]; W_a the same with f_b;
-    g (N,) normal gravity.
+    C2_bn[k, j] (N, 3, 3, 3): the mean over the step of c_j c_j^T, c_j = C_bn[:, j] the body
+    axis j resolved in n (the PSD of a white noise on that axis, ``process_noise``).
     """
     t0: np.ndarray
     step: float
@@ -178,11 +185,12 @@ class Kinematics:
     f_n: np.ndarray
     W_g: np.ndarray
     W_a: np.ndarray
+    C2_bn: np.ndarray
 
     def __len__(self):
         return self.lat.shape[0]
 
-    _FIELDS = ("lat", "h", "v_n", "C_bn", "f_n", "W_g", "W_a")
+    _FIELDS = ("lat", "h", "v_n", "C_bn", "f_n", "W_g", "W_a", "C2_bn")
 
     @classmethod
     def from_ins(cls, ins_start, ins_end, dtheta, dv, dt):
@@ -197,7 +205,7 @@ class Kinematics:
         return cls(t0=np.zeros(1), step=T, lat=mid[None, strapdown.LAT], h=mid[None, strapdown.HGT],
                    v_n=mid[None, strapdown.V], C_bn=C[None], f_n=(C @ f)[None],
                    W_g=(C[:, :, None] * w[None, None, :])[None],
-                   W_a=(C[:, :, None] * f[None, None, :])[None])
+                   W_a=(C[:, :, None] * f[None, None, :])[None], C2_bn=axis_moments(C)[None])
 
     def distinct(self, rtol=1e-12):
         """(first, index): steps that start a run of unchanged kinematics, and each step's run.
@@ -269,9 +277,15 @@ class KinematicsStream:
             C_bn=mean(C), f_n=mean(np.einsum("kij,kj->ki", C, f)),
             W_g=mean(C[:, :, :, None] * w[:, None, None, :]),
             W_a=mean(C[:, :, :, None] * f[:, None, None, :]),
+            C2_bn=mean(axis_moments(C)),
         )
         self.t += n_steps * self.step
         return kin
+
+
+def axis_moments(C):
+    """c_j c_j^T of each column c_j = C[..., :, j]: (..., 3, 3) -> (..., 3, 3, 3) indexed [j, i, l]."""
+    return np.einsum("...ij,...lj->...jil", C, C)
 
 
 @njit(cache=True)
@@ -371,11 +385,10 @@ def process_noise(layout: StateLayout, kin: Kinematics, spec: ImuSpec,
     """Continuous process-noise covariance in state space, G Q G^T (N, n, n) [per s]."""
     N, n = len(kin), layout.n
     Q = np.zeros((N, n, n))
-    C = kin.C_bn
     for rows, noise in ((ATT, spec.gyro.noise), (VEL, spec.accel.noise)):
         q = noise ** 2
-        if np.any(q):
-            Q[:, rows, rows] = np.einsum("kij,j,klj->kil", C, q, C)
+        if np.any(q):  # the step mean of C_bn diag(q) C_bn^T
+            Q[:, rows, rows] = np.einsum("kjil,j->kil", kin.C2_bn, q)
     for block, triad in (("gm_g", spec.gyro), ("gm_a", spec.accel)):
         if block in layout:
             s = layout[block]
