@@ -45,9 +45,10 @@ a step has the step mean of C_bn diag(N^2) C_bn^T as its PSD, which is not
 C_bar diag(N^2) C_bar^T of the mean attitude C_bar: the mean of rotation matrices shrinks
 when the frame turns (across the turn's axis to sin(a/2)/(a/2) of a turn by a: 0.13 % off
 at 10 deg, 4.5 % at 60 deg, nothing left of it after a full turn), the mean of the outer
-products does not (the PSD is isotropic when the three axes' noise is equal).  ``Kinematics.C2_bn`` carries that second
-moment.  Quantisation noise (bounded angle error, carried
-residual) is not modelled.
+products does not (the PSD stays N^2 I when the three axes' noise is equal).
+``Kinematics.C2_bn`` carries that second moment, for the IMU on a turntable and for a
+turning or rolling ship alike.  Quantisation noise (bounded angle error, carried residual)
+is not modelled.
 
 Along a trajectory the system matrix is time-varying.  ``KinematicsStream`` samples the
 trajectory at a sub-step and returns, per covariance step, the time averages of the
