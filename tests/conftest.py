@@ -1,8 +1,17 @@
+"""Shared helpers of the test suite: the paper's latitude, a shortened Table 4 scenario, insbench's
+command line in this process (``cli_in_process``) and as a process (``cli_process``), a dask
+scheduler and worker as processes, and the grouping of the tests that share an expensive
+fixture onto one pytest-xdist worker (``pytest_collection_modifyitems``)."""
+
+from contextlib import redirect_stderr, redirect_stdout
+from dataclasses import dataclass
+import io
 import os
 from pathlib import Path
 import socket
 import subprocess
 import sys
+import traceback
 
 import pytest
 import yaml
@@ -11,6 +20,116 @@ from insbench import scenario, units as u
 from insbench.truth.motions import table4_motions  # noqa: F401  (used by the tests)
 
 LAT = 36.0 * u.DEG  # the paper's latitude
+ROOT = Path(__file__).resolve().parent.parent
+CLI = [sys.executable, "-m", "insbench.cli"]
+
+
+@dataclass
+class Completed:
+    """What a command left: its exit status and its standard output and error (as
+    ``subprocess.CompletedProcess``)."""
+    returncode: int
+    stdout: str
+    stderr: str
+
+
+def cli_process(*args, cwd=None, timeout=300):
+    """``insbench ARGS`` as its own process (``python -m insbench.cli``): for the tests whose
+    point is the process boundary (exit statuses through the interpreter, signals, locks,
+    killed workers)."""
+    return subprocess.run(CLI + list(args), capture_output=True, text=True, timeout=timeout,
+                          cwd=cwd, env={**os.environ, "PYTHONPATH": str(ROOT)})
+
+
+def cli_in_process(*args, cwd=None):
+    """``insbench ARGS`` in this process: ``cli.main`` with its standard output and error
+    captured, in the working directory ``cwd``, for the tests of parsing and messages.  The
+    exit status is what the process would exit with (``sys.exit(main())``: main's return or
+    its SystemExit); an exception escaping main is what the interpreter would do with it, a
+    traceback on stderr and status 1.  Not thread-safe (it changes the working directory)."""
+    from insbench import cli
+    out, err = io.StringIO(), io.StringIO()
+    here = os.getcwd()
+    try:
+        if cwd is not None:
+            os.chdir(cwd)
+        with redirect_stdout(out), redirect_stderr(err):
+            try:
+                code = cli.main([str(a) for a in args])
+            except SystemExit as e:
+                code = e.code
+            except Exception:  # noqa: BLE001  (as the interpreter: a traceback, status 1)
+                traceback.print_exc()
+                code = 1
+    finally:
+        os.chdir(here)
+    if code is None:
+        code = 0
+    elif not isinstance(code, int):  # sys.exit("message"): printed, status 1
+        err.write(f"{code}\n")
+        code = 1
+    return Completed(code, out.getvalue(), err.getvalue())
+
+
+#: the warm-up's scenarios (``warm_compiled_kernels``): a few minutes of the shipped examples
+#: that between them reach every compiled kernel (the trajectory with turns and a sea state,
+#: the IMU, the strapdown, both alignments, the aided loop with each aid, the turntable, the
+#: covariance propagation)
+WARM = {
+    "scenarios/aided/check_gnss_outage.yaml": {},
+    "scenarios/aided/dvl_24h_lock_loss.yaml": {},
+    "scenarios/aided/speed_log_24h_current.yaml": {},
+    "scenarios/aided/filters_heading_10deg.yaml": {},
+    "scenarios/rotation/row1_dual_16pos.yaml": {},
+    "scenarios/table4/row3_turn90_every_2h.yaml": {},
+    "scenarios/examples/sea_state_10kn.yaml": {},
+}
+
+
+def warm_compiled_kernels():
+    """Compile (or load from numba's cache) the kernels the suite calls, once, before the
+    xdist workers start: each shipped example above shortened to a 10 min alignment and
+    10 min of navigation at 10 Hz, one Monte-Carlo run and its covariance.  With a warm
+    cache this takes a few seconds; on a fresh clone it is the compilation the two workers
+    would otherwise each do at the same time."""
+    from insbench.runs import study, worker
+    for name in WARM:
+        sc = scenario.load(ROOT / name)
+        align = sc.alignment.model_copy(update={"duration_h": 600 / 3600, "coarse_s": 300})
+        sc = sc.model_copy(update={
+            "imu": sc.imu.model_copy(update={"rate_hz": 10.0}), "alignment": align,
+            "navigation": sc.navigation.model_copy(update={"duration_h": 600 / 3600}),
+            "analysis": sc.analysis.model_copy(update={"runs": 1})})
+        sc = scenario.Scenario.model_validate(sc.model_dump())
+        worker.run_batch(sc.canonical_json(), [0])
+        study.covariance_trms(sc)
+
+
+def pytest_sessionstart(session):
+    """Under pytest-xdist (``-n``), warm numba's cache in the controlling process before the
+    workers start (``warm_compiled_kernels``); the workers, and a run without xdist, compile
+    as they go."""
+    config = session.config
+    if getattr(config, "workerinput", None) is None and getattr(config.option, "numprocesses", None):
+        warm_compiled_kernels()
+
+
+def pytest_collection_modifyitems(config, items):
+    """Tests that share a module- or session-scoped fixture of this suite run on one
+    pytest-xdist worker (``--dist loadgroup``; the README's test command), so that the
+    fixture's study is computed once, not once per worker; every other test goes wherever
+    there is room.  Without xdist the marks do nothing."""
+    for item in items:
+        info = getattr(item, "_fixtureinfo", None)
+        if info is None:
+            continue
+        shared = sorted(
+            f"{defs[-1].baseid or 'conftest'}::{name}"
+            for name, defs in info.name2fixturedefs.items()
+            if defs and defs[-1].scope in ("module", "session")
+            and str(getattr(defs[-1].func, "__module__", "")).startswith(("test_", "conftest")))
+        if shared:
+            item.add_marker(pytest.mark.xdist_group(shared[0]))
 
 
 @pytest.fixture
@@ -20,8 +139,7 @@ def lat():
 
 def tiny_scenario(tmp_path, runs=6, nav_h=12.0, rate=100.0, batch=1, align_h=0.25):
     """Table 4 row 3 shortened (and written to ``tmp_path/tiny.yaml``): (Scenario, path)."""
-    root = Path(__file__).resolve().parent.parent
-    sc = scenario.load(root / "scenarios/table4/row3_turn90_every_2h.yaml")
+    sc = scenario.load(ROOT / "scenarios/table4/row3_turn90_every_2h.yaml")
     sc = sc.model_copy(update={
         "imu": sc.imu.model_copy(update={"rate_hz": rate}),
         "navigation": sc.navigation.model_copy(update={"duration_h": nav_h}),

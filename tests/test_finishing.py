@@ -6,7 +6,6 @@ Part of the CI smoke check on the newest dependency versions the bounds allow (w
 ``test_recording.py``): every rerun-sdk call insbench makes runs here in strict mode.
 """
 
-import os
 from pathlib import Path
 import subprocess
 import sys
@@ -15,17 +14,17 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from conftest import tiny_scenario
+from conftest import cli_in_process, tiny_scenario
 from insbench.outputs import recording
 
 ROOT = Path(__file__).resolve().parent.parent
-CLI = [sys.executable, "-m", "insbench.cli"]
 RUNS = 3
 
 
-def _cli(*args, timeout=300):
-    return subprocess.run(CLI + list(args), capture_output=True, text=True, timeout=timeout,
-                          env={**os.environ, "PYTHONPATH": str(ROOT)})
+def _cli(*args):
+    """The command line in this process (``conftest.cli_in_process``): these tests judge its
+    exit status, its messages and what it leaves on disk, not the process."""
+    return cli_in_process(*args)
 
 
 def _tiny(tmp_path):

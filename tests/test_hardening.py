@@ -20,7 +20,7 @@ from insbench.timing import Timing
 from insbench.truth.motions import after_alignment
 from insbench.truth.trajectory import Trajectory
 
-from conftest import LAT, dask_processes, table4_motions, tiny_scenario
+from conftest import LAT, cli_in_process, cli_process, dask_processes, table4_motions, tiny_scenario
 
 ROOT = Path(__file__).resolve().parent.parent
 BAD = ROOT / "tests" / "bad_scenarios"
@@ -37,9 +37,11 @@ def _corpus():
     return out
 
 
-def _cli(*args, cwd=None, timeout=120):
-    return subprocess.run(CLI + list(args), capture_output=True, text=True, timeout=timeout,
-                          cwd=cwd, env={**os.environ, "PYTHONPATH": str(ROOT)})
+def _cli(*args, cwd=None):
+    """The command line in this process (``conftest.cli_in_process``): these tests judge its
+    exit status, messages and files; where the process itself is the point (a signal, a
+    killed worker) the run is started with ``CLI`` as a process."""
+    return cli_in_process(*args, cwd=cwd)
 
 
 def _generated_cases(d):
@@ -62,36 +64,59 @@ def test_corpus_has_at_least_80_cases():
 SECONDS_PER_CASE = 5.0  # per command and case, the alias bomb included
 
 
+def _refusal_problems(path, fragment, which, cwd, cli):
+    """What is wrong with how ``cli`` (``cli_in_process`` or ``cli_process``) refuses the bad
+    scenario ``path`` under each command of ``which``, run in the empty folder ``cwd``: not
+    exactly one line naming the file (control characters escaped) and the problem, not exit
+    status 2, a traceback, over the time limit, or anything written."""
+    commands = {"validate": ["validate", str(path)], "run": ["run", str(path), "--quiet"]}
+    shown = "".join(c if c.isprintable() else repr(c)[1:-1] for c in str(path))
+    problems = []
+    for cmd in which:
+        t0 = time.time()
+        r = cli(*commands[cmd], cwd=cwd)
+        took = time.time() - t0
+        lines = r.stderr.strip().splitlines()
+        if (r.returncode != 2 or len(lines) != 1 or "Traceback" in r.stderr
+                or fragment not in lines[0] or shown not in lines[0]):
+            problems.append(f"{path.name} {cmd}: rc {r.returncode}, stderr {r.stderr[:500]!r}")
+        if took > SECONDS_PER_CASE:
+            problems.append(f"{path.name} {cmd}: took {took:.1f} s")
+    if any(cwd.iterdir()):
+        problems.append(f"{path.name}: wrote {[p.name for p in cwd.iterdir()]}")
+    return problems
+
+
 def test_bad_scenarios_through_the_command_line(tmp_path):
     """Each file: exactly one line naming the file (control characters escaped) and the
     problem, exit status 2, no traceback, within the time limit, and nothing written: the
-    working directory (a fresh one per case, holding the default results/) is left empty."""
+    working directory (a fresh one per case, holding the default results/) is left empty.
+    The command line in this process (its parser and messages are the point; the exit
+    status is main's, which the entry point exits with); the process boundary is the next
+    test's."""
     cases = _corpus() + _generated_cases(tmp_path / "generated")
-
-    def check(i_case):
-        i, (path, fragment, which) = i_case
+    problems = []
+    for i, (path, fragment, which) in enumerate(cases):
         cwd = tmp_path / f"cwd_{i}"  # the default output directory, results/<name>, is in it
         cwd.mkdir()
-        commands = {"validate": ["validate", str(path)],
-                    "run": ["run", str(path), "--quiet"]}
-        shown = "".join(c if c.isprintable() else repr(c)[1:-1] for c in str(path))
-        problems = []
-        for cmd in which:
-            t0 = time.time()
-            r = _cli(*commands[cmd], cwd=cwd)
-            took = time.time() - t0
-            lines = r.stderr.strip().splitlines()
-            if (r.returncode != 2 or len(lines) != 1 or "Traceback" in r.stderr
-                    or fragment not in lines[0] or shown not in lines[0]):
-                problems.append(f"{path.name} {cmd}: rc {r.returncode}, stderr {r.stderr[:500]!r}")
-            if took > SECONDS_PER_CASE:
-                problems.append(f"{path.name} {cmd}: took {took:.1f} s")
-        if any(cwd.iterdir()):
-            problems.append(f"{path.name}: wrote {[p.name for p in cwd.iterdir()]}")
-        return problems
-    with ThreadPoolExecutor(2) as pool:
-        problems = [p for ps in pool.map(check, enumerate(cases)) for p in ps]
+        problems += _refusal_problems(path, fragment, which, cwd, cli_in_process)
     assert not problems, "\n".join(problems)
+
+
+def test_bad_scenarios_through_the_process(tmp_path):
+    """The same through ``python -m insbench.cli`` as its own process, for a case of each
+    kind of refusal (the YAML reader's, the schema's bounds, one that only ``run`` refuses,
+    a name with a newline in it): the exit status, the one line and no traceback survive
+    the interpreter."""
+    cases = _corpus()
+    sample = [cases[0], next(c for c in cases if "Input should be" in c[1]),
+              next(c for c in cases if c[2] == ["run"]), _generated_cases(tmp_path / "generated")[0]]
+    problems = []
+    for i, (path, fragment, which) in enumerate(sample):
+        cwd = tmp_path / f"cwd_{i}"
+        cwd.mkdir()
+        problems += _refusal_problems(path, fragment, which, cwd, cli_process)
+    assert len(sample) == 4 and not problems, "\n".join(problems)
 
 
 def test_output_directories_that_cannot_be_made(tmp_path):
