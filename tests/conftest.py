@@ -13,6 +13,14 @@ import subprocess
 import sys
 import traceback
 
+if os.environ.get("PYTEST_XDIST_WORKER"):
+    # an xdist worker (xdist sets the variable before this file is imported, so before numpy
+    # is): one BLAS thread, as insbench's own worker processes have (runs/executors.py), since
+    # the two workers already fill the two cores; BLAS pools of two threads in each, spinning
+    # beside the other worker, made the covariance-heavy tests 2-9x slower (measured)
+    for _name in ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "OMP_NUM_THREADS"):
+        os.environ.setdefault(_name, "1")
+
 import pytest
 import yaml
 
