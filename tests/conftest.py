@@ -13,14 +13,6 @@ import subprocess
 import sys
 import traceback
 
-if os.environ.get("PYTEST_XDIST_WORKER"):
-    # an xdist worker (xdist sets the variable before this file is imported, so before numpy
-    # is): one BLAS thread, as insbench's own worker processes have (runs/executors.py), since
-    # the two workers already fill the two cores; BLAS pools of two threads in each, spinning
-    # beside the other worker, made the covariance-heavy tests 2-9x slower (measured)
-    for _name in ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "OMP_NUM_THREADS"):
-        os.environ.setdefault(_name, "1")
-
 import pytest
 import yaml
 
@@ -114,11 +106,18 @@ def warm_compiled_kernels():
 
 
 def pytest_sessionstart(session):
-    """Under pytest-xdist (``-n``), warm numba's cache in the controlling process before the
-    workers start (``warm_compiled_kernels``); the workers, and a run without xdist, compile
-    as they go."""
+    """Under pytest-xdist (``-n``), in the controlling process before the workers start: one
+    BLAS thread for the workers and every process they start (the environment they inherit;
+    in a worker numpy is loaded before this file), as insbench's own worker processes have
+    (``runs.executors.SINGLE_THREADED_BLAS``), since the two workers already fill the two
+    cores (two-thread BLAS pools spinning beside the other worker made covariance-heavy tests
+    2-9x slower, measured); then numba's cache warmed once (``warm_compiled_kernels``).  The
+    workers, and a run without xdist, compile what is left as they go."""
     config = session.config
     if getattr(config, "workerinput", None) is None and getattr(config.option, "numprocesses", None):
+        from insbench.runs.executors import SINGLE_THREADED_BLAS
+        for name in SINGLE_THREADED_BLAS:
+            os.environ.setdefault(name, "1")
         warm_compiled_kernels()
 
 
