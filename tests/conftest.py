@@ -75,15 +75,15 @@ def cli_in_process(*args, cwd=None):
 #: that between them reach every compiled kernel (the trajectory with turns and a sea state,
 #: the IMU, the strapdown, both alignments, the aided loop with each aid, the turntable, the
 #: covariance propagation)
-WARM = {
-    "scenarios/aided/check_gnss_outage.yaml": {},
-    "scenarios/aided/dvl_24h_lock_loss.yaml": {},
-    "scenarios/aided/speed_log_24h_current.yaml": {},
-    "scenarios/aided/filters_heading_10deg.yaml": {},
-    "scenarios/rotation/row1_dual_16pos.yaml": {},
-    "scenarios/table4/row3_turn90_every_2h.yaml": {},
-    "scenarios/examples/sea_state_10kn.yaml": {},
-}
+WARM = (
+    "scenarios/aided/check_gnss_outage.yaml",
+    "scenarios/aided/dvl_24h_lock_loss.yaml",
+    "scenarios/aided/speed_log_24h_current.yaml",
+    "scenarios/aided/filters_heading_10deg.yaml",
+    "scenarios/rotation/row1_dual_16pos.yaml",
+    "scenarios/table4/row3_turn90_every_2h.yaml",
+    "scenarios/examples/sea_state_10kn.yaml",
+)
 
 
 def warm_compiled_kernels():

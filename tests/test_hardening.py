@@ -5,7 +5,6 @@ import os
 from pathlib import Path
 import signal
 import subprocess
-import sys
 import time
 
 import numpy as np
@@ -20,11 +19,10 @@ from insbench.timing import Timing
 from insbench.truth.motions import after_alignment
 from insbench.truth.trajectory import Trajectory
 
-from conftest import LAT, cli_in_process, cli_process, dask_processes, table4_motions, tiny_scenario
+from conftest import CLI, LAT, cli_in_process, cli_process, dask_processes, table4_motions, tiny_scenario
 
 ROOT = Path(__file__).resolve().parent.parent
 BAD = ROOT / "tests" / "bad_scenarios"
-CLI = [sys.executable, "-m", "insbench.cli"]
 
 
 def _corpus():

@@ -276,7 +276,7 @@ def analyse(trajectory, spec: ImuSpec, config: alignment.AlignmentConfig, naviga
     lat, h = np.empty(n_steps + 1), np.empty(n_steps + 1)
     lat[0], h[0] = trajectory.lat0, trajectory.h0  # as covariance.analyse
     none_k, none_out, none_scale = np.zeros(0, np.int64), np.empty((0, n, n)), np.empty((0, n))
-    scale = np.zeros(n)  # the shares are not checked (their sum is, by covariance.analyse)
+    scale = np.zeros(n)  # the round-off scale, unused: the shares' definiteness is not checked
     for k, kin, Phi, Qd, index in covariance.steps(trajectory, layout, spec, n_steps, step,
                                                    config.duration, vertical, shares=shares,
                                                    table=table):
