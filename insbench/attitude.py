@@ -19,20 +19,16 @@ import numpy as np
 def skew(v):
     """Cross-product matrix [v x], shape (..., 3, 3)."""
     v = np.asarray(v, dtype=float)
-    z = np.zeros_like(v[..., 0])
-    return np.stack(
-        [
-            np.stack([z, -v[..., 2], v[..., 1]], axis=-1),
-            np.stack([v[..., 2], z, -v[..., 0]], axis=-1),
-            np.stack([-v[..., 1], v[..., 0], z], axis=-1),
-        ],
-        axis=-2,
-    )
+    S = np.zeros(v.shape[:-1] + (3, 3))
+    S[..., 0, 1], S[..., 0, 2] = -v[..., 2], v[..., 1]
+    S[..., 1, 0], S[..., 1, 2] = v[..., 2], -v[..., 0]
+    S[..., 2, 0], S[..., 2, 1] = -v[..., 1], v[..., 0]
+    return S
 
 
 def quat_normalize(q):
     q = np.asarray(q, dtype=float)
-    return q / np.linalg.norm(q, axis=-1, keepdims=True)
+    return q / np.sqrt(np.add.reduce(q * q, axis=-1, keepdims=True))  # np.linalg.norm's sum
 
 
 def quat_conj(q):
@@ -44,30 +40,25 @@ def quat_mult(p, q):
     """Hamilton product p (x) q (apply q first, then p)."""
     p = np.asarray(p, dtype=float)
     q = np.asarray(q, dtype=float)
-    pw, px, py, pz = np.moveaxis(p, -1, 0)
-    qw, qx, qy, qz = np.moveaxis(q, -1, 0)
-    return np.stack(
-        [
-            pw * qw - px * qx - py * qy - pz * qz,
-            pw * qx + px * qw + py * qz - pz * qy,
-            pw * qy - px * qz + py * qw + pz * qx,
-            pw * qz + px * qy - py * qx + pz * qw,
-        ],
-        axis=-1,
-    )
+    pw, px, py, pz = p[..., 0], p[..., 1], p[..., 2], p[..., 3]
+    qw, qx, qy, qz = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    out = np.empty(np.broadcast_shapes(p.shape, q.shape))
+    out[..., 0] = pw * qw - px * qx - py * qy - pz * qz
+    out[..., 1] = pw * qx + px * qw + py * qz - pz * qy
+    out[..., 2] = pw * qy - px * qz + py * qw + pz * qx
+    out[..., 3] = pw * qz + px * qy - py * qx + pz * qw
+    return out
 
 
 def quat_to_dcm(q):
     """DCM of a unit quaternion, shape (..., 3, 3)."""
-    w, x, y, z = np.moveaxis(quat_normalize(q), -1, 0)
-    return np.stack(
-        [
-            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], axis=-1),
-            np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], axis=-1),
-            np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], axis=-1),
-        ],
-        axis=-2,
-    )
+    q = quat_normalize(q)
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    C = np.empty(q.shape[:-1] + (3, 3))
+    C[..., 0, 0], C[..., 0, 1], C[..., 0, 2] = 1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)
+    C[..., 1, 0], C[..., 1, 1], C[..., 1, 2] = 2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)
+    C[..., 2, 0], C[..., 2, 1], C[..., 2, 2] = 2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)
+    return C
 
 
 def dcm_to_quat(C):
@@ -142,20 +133,23 @@ def dcm_to_euler(C):
 def rotvec_to_quat(rv):
     """Quaternion of the rotation vector rv [rad] (exact, series near zero)."""
     rv = np.asarray(rv, dtype=float)
-    a2 = np.sum(rv * rv, axis=-1)
+    a2 = np.add.reduce(rv * rv, axis=-1)
     a = np.sqrt(a2)
     small = a < 1e-4
     safe = np.where(small, 1.0, a)
     k = np.where(small, 0.5 - a2 / 48.0, np.sin(0.5 * safe) / safe)
-    w = np.where(small, 1.0 - a2 / 8.0, np.cos(0.5 * safe))
-    return np.concatenate([w[..., None], rv * k[..., None]], axis=-1)
+    q = np.empty(rv.shape[:-1] + (4,))
+    q[..., 0] = np.where(small, 1.0 - a2 / 8.0, np.cos(0.5 * safe))
+    q[..., 1:] = rv * k[..., None]
+    return q
 
 
 def quat_to_rotvec(q):
     """Rotation vector [rad] of a unit quaternion, angle in [0, pi]."""
     q = quat_normalize(q)
     q = q * np.where(q[..., :1] < 0, -1.0, 1.0)
-    s = np.linalg.norm(q[..., 1:], axis=-1)
+    v = q[..., 1:]
+    s = np.sqrt(np.add.reduce(v * v, axis=-1))  # np.linalg.norm's sum
     angle = 2.0 * np.arctan2(s, q[..., 0])
     k = np.where(s < 1e-12, 2.0 / np.maximum(q[..., 0], 1e-300), angle / np.where(s < 1e-12, 1.0, s))
     return q[..., 1:] * k[..., None]

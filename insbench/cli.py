@@ -695,9 +695,15 @@ def table4_cmd(args):
 
 def report_cmd(args):
     """Rebuild reports/ (Table 4, figures) from the results on disk."""
+    from insbench.runs.storage import check_output_dir, OutputError
     from insbench.runs.study import _finishing
     from insbench.runs.table4 import REPORTS, table4_report
     args.reports = args.reports or REPORTS
+    try:  # before the covariances: a folder that cannot take the report is refused at once
+        check_output_dir(args.reports)
+    except OutputError as e:
+        _say(f"insbench: error: --reports: {e}")
+        return 2
     rows = _study_errors(lambda: _finishing(
         "report", args.reports, f"insbench report --results {args.results} --reports {args.reports}",
         lambda: table4_report(args.results, args.reports, force=args.force),

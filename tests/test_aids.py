@@ -213,6 +213,26 @@ def test_gnss_position_model_linearises_the_antenna_position():
     assert model.measure(rec.t[k] + 0.5, ins, None, None) is None  # no record at that time
 
 
+def test_a_models_rows_are_its_row_at_each_time():
+    """``rows`` (the compiled path's schedule, all update times at once) is ``row`` at each
+    time: the record's own outages (invalid entries), the model's outage windows (edges
+    included and excluded as ``available`` has them), times between epochs and past the end."""
+    from insbench.estimation import errormodel, measurements
+    from insbench.sensors.imu_errors import ImuSpec
+    spec = aids.GnssSpec(rate_hz=0.5, outages=aids.Outages(windows=((40.0, 60.0),)))
+    rec = aids.simulate_gnss(spec, _moving(), np.random.default_rng(0), 0.0, 200.0)
+    model = measurements.GnssPosition(errormodel.StateLayout.from_spec(ImuSpec()), rec,
+                                      outages=((100.0, 110.0), (150.0, 151.0)))
+    t = np.concatenate([np.arange(0.0, 230.0, 1.0), rec.t + 1e-9, [150.0, 151.0, 110.0]])
+    want = [model.row(x) for x in t]
+    assert np.array_equal(model.rows(t), want)
+    assert {-1} < set(want) and model.rows(t).dtype == np.int64
+    assert model.row(110.0) >= 0 and model.row(100.0) == model.row(44.0) == -1
+    empty = aids.simulate_gnss(spec, _moving(), np.random.default_rng(0), 300.0, 300.0)
+    none = measurements.GnssPosition(model.layout, empty)
+    assert np.array_equal(none.rows(t), np.full(len(t), -1)) and none.row(1.0) == -1
+
+
 def _ins_with_errors(traj, t, err_v, err_phi, dt):
     """An INS state at the truth at t with velocity errors err_v [m/s] and attitude errors
     err_phi [rad] (computed minus true), its last gyro increment the true omega_ib dt."""

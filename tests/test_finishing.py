@@ -137,19 +137,42 @@ def test_record_refuses_incomplete_results(tmp_path):
     assert r.returncode == 2 and "no results here" in r.stderr, r.stderr
 
 
-def test_failed_report_says_how_to_rebuild(tmp_path):
+def test_a_report_folder_that_cannot_be_written_is_refused_before_the_work(tmp_path):
+    """``insbench report`` told a ``--reports`` that is a file: refused in one line, exit 2,
+    before any covariance is computed (no step line, even without --quiet)."""
     blocked = tmp_path / "reports"
     blocked.write_text("a file where the reports directory should be")
-    r = _cli("report", "--results", str(tmp_path / "results"), "--reports", str(blocked), "--quiet")
-    lines = r.stderr.strip().splitlines()
-    assert r.returncode == 4 and len(lines) == 1 and "Traceback" not in r.stderr, r.stderr
-    assert "writing the report failed" in lines[0] and "insbench report" in lines[0]
-    # without --quiet the steps done before say so, and the failure is still one line, the last
     r = _cli("report", "--results", str(tmp_path / "results"), "--reports", str(blocked))
     lines = r.stderr.strip().splitlines()
-    assert r.returncode == 4 and "Traceback" not in r.stderr
-    assert all(line.startswith("insbench: covariance analysis of Table 4 row") for line in lines[:-1])
-    assert lines[-1].startswith("insbench: error: writing the report failed"), lines[-1]
+    assert r.returncode == 2 and len(lines) == 1 and "Traceback" not in r.stderr, r.stderr
+    assert "--reports" in lines[0] and "is not a directory" in lines[0], lines[0]
+    assert blocked.read_text().startswith("a file")
+
+
+def test_failed_report_says_how_to_rebuild(tmp_path, monkeypatch):
+    """Writing the report fails after the covariances (the figures' writer raises ENOSPC):
+    one line, exit 4, naming the command that rebuilds it; without --quiet the steps done
+    before say so (the drawing begun) and the failure is the last line.  Table 4 cut to its row 1 (both error
+    sets, the real covariance analysis): what is judged is the failure's report."""
+    from insbench.runs import table4
+    row1 = table4.table4_scenarios()[:1]
+    monkeypatch.setattr(table4, "table4_scenarios", lambda: row1)
+
+    def disk_full(*args):
+        raise OSError(28, "No space left on device")
+    monkeypatch.setattr(table4, "_draw", disk_full)
+    reports = tmp_path / "reports"
+    for quiet in (("--quiet",), ()):
+        r = _cli("report", "--results", str(tmp_path / "results"), "--reports", str(reports), *quiet)
+        lines = r.stderr.strip().splitlines()
+        assert r.returncode == 4 and "Traceback" not in r.stderr, r.stderr
+        assert lines[-1].startswith("insbench: error: writing the report failed"), lines[-1]
+        assert "No space left on device" in lines[-1] and "insbench report" in lines[-1]
+        if quiet:
+            assert len(lines) == 1, lines
+        else:  # each row's two lines (begun, done), then the drawing begun
+            assert len(lines) == 6 and lines[4].startswith("insbench: figures and table in"), lines
+            assert all(line.startswith("insbench: covariance analysis of Table 4 row 1") for line in lines[:4])
 
 
 def test_report_without_results_leaves_a_committed_table4_untouched(tmp_path, capsys):

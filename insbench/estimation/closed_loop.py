@@ -20,22 +20,38 @@ import numpy as np
 from insbench.estimation import filters
 
 
-def maps(n, idx, K, H_f, fed_back):
-    """(M, N): z+ = M z- + N v for z = [INS errors y (n); filter state x_hat (n_f)].
+def feedback_maps(n, idx, fed_back):
+    """(M0, B): the parts of the update's map that do not change from step to step.
 
-    x_hat+ = x_hat- + K (H y- + v - H_f x_hat-); the fed-back filter states are
-    subtracted from the INS errors they estimate and reset to zero.
+    With z = [y (n); x_hat (n_f)] the filter's update is x_hat+ = x_hat- + K (H y- + v -
+    H_f x_hat-); then each fed-back estimate is subtracted from the INS error it estimates
+    and reset, the others kept.  B ((n + n_f), n_f) takes a filter-state vector to where it
+    goes: -1 at the fed-back state's INS slot, +1 at a kept state's own slot; M0 = E + B J
+    (E keeps y, J = [0, I] takes x_hat), the map with K = 0.
     """
     n_f = len(idx)
-    H = np.zeros((H_f.shape[0], n))
-    H[:, idx] = H_f
-    X = np.hstack([K @ H, np.eye(n_f) - K @ H_f])  # x_hat+ before reset, as a map of z-
-    T = np.zeros((n, n_f))  # fed-back filter state -> INS error slot
-    T[idx[fed_back], np.flatnonzero(fed_back)] = 1.0
-    Z = np.diag((~fed_back).astype(float))
-    M = np.vstack([np.hstack([np.eye(n), np.zeros((n, n_f))]) - T @ X, Z @ X])
-    N = np.vstack([-T @ K, Z @ K])
-    return M, N
+    fed_back = np.asarray(fed_back, dtype=bool)
+    B = np.zeros((n + n_f, n_f))
+    B[np.asarray(idx)[fed_back], np.flatnonzero(fed_back)] = -1.0
+    B[n + np.flatnonzero(~fed_back), np.flatnonzero(~fed_back)] = 1.0
+    M0 = np.zeros((n + n_f, n + n_f))
+    M0[:n, :n] = np.eye(n)
+    M0[:, n:] += B
+    return M0, B
+
+
+def maps(M0, B, idx, K, H_f):
+    """(M, N): z+ = M z- + N v for z = [INS errors y (n); filter state x_hat (n_f)].
+
+    x_hat+ = J z- + K Hz z- + K v with Hz = [H, -H_f] (H: H_f at the filter's states of y),
+    so M = M0 + N Hz and N = B K (``feedback_maps``'s M0, B).
+    """
+    n = M0.shape[0] - len(idx)
+    Hz = np.zeros((H_f.shape[0], M0.shape[0]))
+    Hz[:, idx] = H_f
+    Hz[:, n:] = -H_f
+    N = B @ K
+    return M0 + N @ Hz, N
 
 
 class ClosedLoop:
@@ -57,6 +73,7 @@ class ClosedLoop:
         self.Pz = Pz
         self.n = Pz.shape[0] - len(idx)
         P0_f = Pz[:self.n, :self.n][np.ix_(self.idx, self.idx)] if P0_f is None else P0_f
+        self._M0, self._B = feedback_maps(self.n, self.idx, self.fed_back)
         self.kf = filters.ErrorStateKF(layout_f, np.array(P0_f, dtype=float), self.fed_back)
 
     def predict(self, F, Q, F_f, Q_f):
@@ -75,12 +92,12 @@ class ClosedLoop:
         (m = 0), then the feedback; the filter's gain from its own R_f (default R)."""
         if H_f.shape[0]:
             self.kf.update(np.zeros(H_f.shape[0]), H_f, R if R_f is None else R_f)
-            K = self.kf.K
+            M, Nv = maps(self._M0, self._B, self.idx, self.kf.K, H_f)
+            self.Pz = M @ self.Pz @ M.T + Nv @ R @ Nv.T
         else:
-            K = np.zeros((len(self.idx), 0))
-        M, Nv = maps(self.n, self.idx, K, H_f, self.fed_back)
+            M, Nv = self._M0, np.zeros((self._M0.shape[0], 0))
+            self.Pz = M @ self.Pz @ M.T
         self.M, self.N = M, Nv  # the last update's map (an error budget reads it)
-        self.Pz = M @ self.Pz @ M.T + Nv @ R @ Nv.T
         self.Pz = 0.5 * (self.Pz + self.Pz.T)
 
     @property
@@ -183,5 +200,7 @@ def aided_navigation(trajectory, layout, spec, seq, timing, interval, models, ve
 
 
 def _block_diag(blocks):
+    if len(blocks) == 1:
+        return blocks[0]
     import scipy.linalg
     return scipy.linalg.block_diag(*blocks)

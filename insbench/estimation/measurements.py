@@ -202,6 +202,12 @@ def measure_into(kind, ins, value, lever, dt, z, H):
             H[i, errormodel.PHIN + c] = -(C[0, i] * Sv[0, c] + C[1, i] * Sv[1, c] + C[2, i] * Sv[2, c])
 
 
+def _epoch_keys(t):
+    """The integer microsecond of each time t [s] (rounded half to even): how a record's
+    epochs and the filter's update times are matched."""
+    return np.rint(np.asarray(t, dtype=float) * 1e6).astype(np.int64)
+
+
 class _Recorded(MeasurementModel):
     """A model of a simulated aid's record (``sensors.aids``): its measurement at the record's
     epoch t, nothing at a time without one, where the record is invalid, or in ``outages``.
@@ -222,14 +228,31 @@ class _Recorded(MeasurementModel):
             raise ValueError(f"{type(self).__name__}: a lever arm needs the IMU interval dt")
         self.size = KIND_SIZE[self.kind]
         self.values = np.ascontiguousarray(self._values(record), dtype=float)
-        self._index = {round(float(x) * 1e6): k for k, x in enumerate(record.t)}
+        keys = _epoch_keys(record.t)
+        self._index = dict(zip(keys.tolist(), range(len(keys))))  # the last entry of a key
+        self._order = np.argsort(keys, kind="stable")
+        self._keys = keys[self._order]
 
     def row(self, t):
         """The record entry measured at t, or -1 (no entry, invalid, or in an outage)."""
-        k = self._index.get(round(float(t) * 1e6))
+        k = self._index.get(int(_epoch_keys(t)))
         if k is None or not self.record.valid[k] or not self.available(t):
             return -1
         return k
+
+    def rows(self, t):
+        """``row`` at each time of t (K,) at once: (K,) int64."""
+        t = np.asarray(t, dtype=float)
+        if not len(self._keys):  # a record with no epoch in the span
+            return np.full(t.shape, -1, dtype=np.int64)
+        keys = _epoch_keys(t)
+        at = np.searchsorted(self._keys, keys, side="right") - 1  # the last entry of a key
+        found = (at >= 0) & (self._keys[np.maximum(at, 0)] == keys)
+        k = np.where(found, self._order[np.maximum(at, 0)], -1)
+        found[found] = self.record.valid[k[found]]
+        for a, b in self.outages:
+            found &= ~((a <= t) & (t < b))
+        return np.where(found, k, -1)
 
     def measure(self, t, ins, truth, rng):
         k = self.row(t)

@@ -650,8 +650,7 @@ def _compiled_aids(models, t_up, tuning):
     (kinds, rows, values, offsets, levers, rdiag, cols); rdiag the filter's R (the tuning's),
     cols each aid's first column in the innovation record."""
     kinds = np.array([mod.kind for mod in models], dtype=np.int64)
-    rows = np.array([[mod.row(t) for t in t_up] for mod in models], dtype=np.int64).reshape(
-        len(models), len(t_up))
+    rows = np.array([mod.rows(t_up) for mod in models], dtype=np.int64).reshape(len(models), len(t_up))
     values = np.ascontiguousarray(np.concatenate([mod.values for mod in models]))
     offsets = np.cumsum([0] + [len(mod.values) for mod in models[:-1]]).astype(np.int64)
     levers = np.array([mod.lever_arm for mod in models], dtype=float).reshape(-1, 3)
