@@ -5,6 +5,7 @@ fixture onto one pytest-xdist worker (``pytest_collection_modifyitems``)."""
 
 from contextlib import redirect_stderr, redirect_stdout
 from dataclasses import dataclass
+import hashlib
 import io
 import os
 from pathlib import Path
@@ -105,8 +106,29 @@ def warm_compiled_kernels():
         study.covariance_trms(sc)
 
 
+def drop_stale_numba_cache(package=ROOT / "insbench"):
+    """Delete numba's cache of ``package`` unless it was built from these very sources.
+
+    numba keys a cached kernel on its own file only: after an edit of a function it calls in
+    another module (``filters.kf_update`` inside ``run._aided_kernel``), the cached caller
+    still runs the old callee, and a test would judge code that is no longer there.  The
+    cache is kept while the sha256 of every source file of the package matches the stamp
+    left beside it (``__pycache__/numba-sources.sha256``), else removed and the stamp renewed."""
+    digest = hashlib.sha256()
+    for path in sorted(package.rglob("*.py")):
+        digest.update(str(path.relative_to(package)).encode() + b"\0" + path.read_bytes())
+    stamp = package / "__pycache__" / "numba-sources.sha256"
+    if stamp.is_file() and stamp.read_text() == digest.hexdigest():
+        return
+    for path in list(package.rglob("*.nbi")) + list(package.rglob("*.nbc")):
+        path.unlink(missing_ok=True)
+    stamp.parent.mkdir(exist_ok=True)
+    stamp.write_text(digest.hexdigest())
+
+
 def pytest_sessionstart(session):
-    """Under pytest-xdist (``-n``), in the controlling process before the workers start: one
+    """In the controlling process, first: numba's cache dropped if it is not of these sources
+    (``drop_stale_numba_cache``).  Under pytest-xdist (``-n``), before the workers start: one
     BLAS thread for the workers and every process they start (the environment they inherit;
     in a worker numpy is loaded before this file), as insbench's own worker processes have
     (``runs.executors.SINGLE_THREADED_BLAS``), since the two workers already fill the two
@@ -114,6 +136,8 @@ def pytest_sessionstart(session):
     2-9x slower, measured); then numba's cache warmed once (``warm_compiled_kernels``).  The
     workers, and a run without xdist, compile what is left as they go."""
     config = session.config
+    if getattr(config, "workerinput", None) is None:
+        drop_stale_numba_cache()
     if getattr(config, "workerinput", None) is None and getattr(config.option, "numprocesses", None):
         from insbench.runs.executors import SINGLE_THREADED_BLAS
         for name in SINGLE_THREADED_BLAS:

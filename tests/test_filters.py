@@ -314,3 +314,50 @@ def test_compiled_kf_twin_equals_filterpy():
     np.testing.assert_allclose(nu, nu_ref, rtol=1e-12)
     np.testing.assert_allclose(x, kf.x, rtol=1e-12, atol=1e-14)
     np.testing.assert_allclose(P, kf.P, rtol=1e-12)
+
+
+def test_a_long_gnss_aided_run_keeps_its_covariance_symmetric():
+    """The run that broke the compiled ES-KF: the section-4 IMU at rest, GNSS at 1 Hz (1.5 m),
+    2.5 h of aided navigation (run 4 of seed 42's 50 in ``test_aided._runs``).  Unsymmetrised,
+    the antisymmetric part of P grew about twofold per 100 updates (P's correlations nearly
+    singular: tilt and velocity at 1 - 1e-15) until S was not finite, 1.5 h in, and the run
+    stopped with numpy's LinAlgError.  Now P is exactly symmetric at every record and the
+    run ends on the truth within metres, as a 1.5 m GNSS holds it."""
+    from test_aided import CONFIG
+    spec = ImuSpec.from_field_units(gyro_bias_dph=0.0011, arw_dpsh=0.0011, accel_bias_ug=30)
+    gnss = aids.GnssSpec(rate_hz=1.0, sigma_white=(1.5, 1.5, 1.5))
+    hours = 2.5
+    traj = Trajectory(after_alignment(MotionProfile(lat=LAT), CONFIG.duration))
+    timing = Timing.for_alignment(CONFIG, 0.1, 60.0, hours * 3600.0)
+    s = np.random.SeedSequence(42).spawn(50)[4]
+    imu, aid, gps = (np.random.default_rng(s.spawn(3)[i]) for i in range(3))  # as _runs draws them
+    rec = aids.simulate_gnss(gnss, traj, gps, CONFIG.duration, CONFIG.duration + hours * 3600.0)
+    res = run.align_and_navigate(traj, spec, imu_errors.draw(spec, [imu]), [imu], [aid], CONFIG,
+                                 timing, workers=1, navigation_interval=1.0,
+                                 navigation_aids=lambda r, lay: [measurements.GnssPosition(lay, rec)])
+    k = len(res.judged)
+    P = res.nav_P.reshape(res.nav_P.shape[:2] + (k, k))
+    assert np.array_equal(P, np.swapaxes(P, -1, -2))
+    e = res.errors()
+    assert np.all(np.isfinite(e["radial"])) and np.max(e["radial"][:, -60:]) < 10.0
+
+
+def test_a_filter_whose_covariance_breaks_stops_with_a_numerical_failure_naming_the_run():
+    """A GNSS record with one position that is not finite: the compiled ES-KF's state, then
+    its S = H P H^T + R, stop being finite; the batch stops with ``NumericalHealthError``
+    (the CLI's exit status 3, one line) naming the run and the interval, not with numpy's
+    LinAlgError from inside the kernel."""
+    from test_aided import CONFIG
+    from insbench.estimation.covariance import NumericalHealthError
+    spec = ImuSpec.from_field_units(gyro_bias_dph=0.0011, arw_dpsh=0.0011, accel_bias_ug=30)
+    traj = Trajectory(after_alignment(MotionProfile(lat=LAT), CONFIG.duration))
+    timing = Timing.for_alignment(CONFIG, 0.1, 60.0, 600.0)
+    imu, aid, gps = (np.random.default_rng(i) for i in range(3))
+    rec = aids.simulate_gnss(aids.GnssSpec(rate_hz=1.0), traj, gps, CONFIG.duration,
+                             CONFIG.duration + 600.0)
+    rec.lat[100] = np.inf
+    with pytest.raises(NumericalHealthError, match=r"^run 0: the filter's covariance is no longer "
+                       r"finite in navigation between t = \d+\.\d and \d+\.\d s"):
+        run.align_and_navigate(traj, spec, imu_errors.draw(spec, [imu]), [imu], [aid], CONFIG,
+                               timing, workers=1, navigation_interval=1.0,
+                               navigation_aids=lambda r, lay: [measurements.GnssPosition(lay, rec)])

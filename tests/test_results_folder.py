@@ -16,7 +16,7 @@ import psutil
 
 from insbench.runs import montecarlo, storage
 
-from conftest import dask_processes, tiny_scenario
+from conftest import cli_in_process, dask_processes, tiny_scenario
 
 ROOT = Path(__file__).resolve().parent.parent
 CLI = [sys.executable, "-m", "insbench.cli"]
@@ -59,7 +59,12 @@ def _same(out, ref):
 # ------------------------------------------------------------------ one owner at a time
 
 def test_a_second_command_on_a_folder_in_use_is_refused_and_writes_nothing(tmp_path):
-    sc, path = tiny_scenario(tmp_path, runs=6, nav_h=12.0, rate=100.0, batch=1)
+    """The first command a process of its own (it holds the folder's lock), the second ones
+    in this process (what they answer is the point: refused at once, in one line naming the
+    owner); the first still running after them (6 runs of 4 h at 100 Hz, one at a time: the
+    five after the first batch file take seconds, the refusals a fraction of one), and its
+    results those of a fresh study."""
+    sc, path = tiny_scenario(tmp_path, runs=6, nav_h=4.0, rate=100.0, batch=1)
     other = tmp_path / "other.yaml"
     other.write_text(path.read_text().replace("seed: 2026", "seed: 5"))
     out = tmp_path / "out"
@@ -67,10 +72,11 @@ def test_a_second_command_on_a_folder_in_use_is_refused_and_writes_nothing(tmp_p
     _wait_for(lambda: _batch_files(out), first, what="the first batch")
     before = {p: p.read_bytes() for p in out.iterdir() if p.is_file()}
     for second in (other, path):  # another scenario, and the same one twice at once
-        r = _cli("run", str(second), "--out", str(out), "--quiet", "--workers", "1")
+        r = cli_in_process("run", second, "--out", out, "--quiet", "--workers", "1")
         lines = r.stderr.strip().splitlines()
         assert r.returncode == 2 and len(lines) == 1, r.stderr
         assert f"in use by another insbench command (PID {first.pid}, started" in lines[0]
+    assert first.poll() is None, "the first command ended before the second ones were refused"
     assert before == {p: p.read_bytes() for p in before}  # nothing of the first was touched
     _, err = first.communicate(timeout=300)
     assert first.returncode == 0, err
@@ -94,11 +100,11 @@ def test_lock_is_released_by_the_kernel_when_the_owner_dies(tmp_path):
 def test_stale_temporaries_are_removed_by_the_next_owner(tmp_path):
     sc, path = tiny_scenario(tmp_path, runs=2, nav_h=0.5, rate=10.0, batch=1)
     out = tmp_path / "out"
-    assert _cli("run", str(path), "--out", str(out), "--quiet", "--workers", "1").returncode == 0
+    assert cli_in_process("run", path, "--out", out, "--quiet", "--workers", "1").returncode == 0
     stale = [out / ".recording.rrd.tmp99999", out / "runs" / ".batch_000000_000000.npz.tmp4242"]
     for f in stale:
         f.write_bytes(b"left by a killed writer")
-    assert _cli("run", str(path), "--out", str(out), "--quiet", "--workers", "1").returncode == 0
+    assert cli_in_process("run", path, "--out", out, "--quiet", "--workers", "1").returncode == 0
     assert not any(f.exists() for f in stale)
     assert (out / "recording.rrd").is_file()
 

@@ -56,10 +56,10 @@ def state_mean(sigmas, Wm, iterations=3):
     """The weighted mean of sigma points, the attitude by iterated rotation averaging."""
     mean = Wm @ sigmas
     phi = sigmas[0, ATT].copy()
-    q_conj = None
+    q_points = rotvec_to_quat(sigmas[:, ATT])
     for _ in range(iterations):
         q_conj = quat_conj(rotvec_to_quat(phi))
-        r = quat_to_rotvec(quat_mult(rotvec_to_quat(sigmas[:, ATT]), q_conj[None]))
+        r = quat_to_rotvec(quat_mult(q_points, q_conj[None]))
         phi = _compose(Wm @ r, phi)
     mean[ATT] = phi
     return mean
@@ -82,7 +82,7 @@ class _ManifoldPoints(MerweScaledSigmaPoints):
     def sigma_points(self, x, P):
         n = self.n
         U = self.sqrt((n + self.alpha**2 * (n + self.kappa) - n) * P)
-        return np.vstack([x[None], state_add(x, U), state_add(x, -U)])
+        return np.vstack([x[None], state_add(x, np.vstack([U, -U]))])
 
 
 def _unscented_transform(sigmas, Wm, Wc, noise_cov=None, mean_fn=None, residual_fn=None):

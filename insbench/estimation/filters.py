@@ -144,8 +144,14 @@ class NavigationFilter(ABC):
         """(n, n) its covariance."""
 
 
+def _symmetric(P):
+    """(P + P^T) / 2: what ``symmetrize`` leaves (see there why every step needs it)."""
+    return 0.5 * (P + P.T)
+
+
 class ErrorStateKF(NavigationFilter):
-    """Closed-loop error-state Kalman filter (filterpy's ``KalmanFilter`` for P and K).
+    """Closed-loop error-state Kalman filter (filterpy's ``KalmanFilter`` for P and K, P
+    symmetrised after each predict and update: ``symmetrize``).
 
     layout: the filter's ``StateLayout``; P0 (n, n) its initial covariance; fed_back (n,)
     bool: the states fed back into the INS and reset after each update (the navigation
@@ -169,9 +175,11 @@ class ErrorStateKF(NavigationFilter):
     def predict(self, Phi, Qd):
         self._kf.F, self._kf.Q = Phi, Qd
         self._kf.predict()
+        self._kf.P = _symmetric(self._kf.P)
 
     def update(self, z, H, R):
         self._kf.update(np.reshape(z, (-1, 1)), R=R, H=H)  # filterpy 2: z as a column
+        self._kf.P = _symmetric(self._kf.P)
         return self._kf.y[:, 0].copy()
 
     def feedback(self):
@@ -205,32 +213,104 @@ class ErrorStateKF(NavigationFilter):
 
 
 # --- the compiled twin of ErrorStateKF's arithmetic (filterpy's predict and Joseph-form
-# update), for the runner's compiled aided loop; tested equal in tests/test_filters.py ---
+# update, each followed by ``symmetrize``), for the runner's compiled aided loop; tested
+# equal in tests/test_filters.py ---
+
+@njit(cache=True, nogil=True)
+def symmetrize(P):
+    """P <- (P + P^T) / 2 in place (n, n).
+
+    Neither a product F P F^T nor the Joseph form keeps P exactly symmetric in floating
+    point, and the antisymmetric part they leave is not damped: the gain K = P H^T S^-1 of
+    an asymmetric P feeds it back, and where P is nearly singular (tilt and velocity
+    correlated to 1 - 1e-15 at rest) it grows by about 2 per 100 GNSS updates, until S is
+    no longer finite (measured: a 2.5 h GNSS-aided run at 1 Hz, the asymmetry of P's
+    correlations from 1e-15 to 1e-12 in 600 updates, then NaN in the 10th chunk).
+    Symmetrised after every step it stays at rounding."""
+    n = P.shape[0]
+    for i in range(n):
+        for j in range(i + 1, n):
+            s = 0.5 * (P[i, j] + P[j, i])
+            P[i, j] = s
+            P[j, i] = s
+
 
 @njit(cache=True, nogil=True)
 def kf_predict(x, P, F, Q):
-    """x <- F x, P <- F P F^T + Q in place: x (n,), P (n, n), F (n, n), Q (n, n)."""
+    """x <- F x, P <- F P F^T + Q in place, then ``symmetrize``: x (n,), P (n, n), F (n, n),
+    Q (n, n)."""
     x[:] = F @ x
     P[:, :] = F @ P @ F.T + Q
+    symmetrize(P)
 
 
 @njit(cache=True, nogil=True)
 def kf_update(x, P, z, H, r):
     """One update in place with z (m,), H (m, n) and a diagonal R = diag(r) (m,), as
     filterpy's ``KalmanFilter.update``: K = P H^T S^-1, S = H P H^T + R, x += K (z - H x),
-    P = (I - K H) P (I - K H)^T + K R K^T.  Returns the innovation (m,) and S (m, m)."""
-    nu = z - H @ x
-    PHT = P @ H.T
-    S = H @ PHT
-    for i in range(len(r)):
-        S[i, i] += r[i]
-    K = PHT @ np.linalg.inv(S)
-    x += K @ nu
-    I_KH = np.eye(len(x)) - K @ H
-    KR = K.copy()
-    for i in range(len(r)):
-        KR[:, i] *= r[i]
-    P[:, :] = I_KH @ P @ I_KH.T + KR @ K.T
+    P = (I - K H) P (I - K H)^T + K R K^T, then ``symmetrize``.  Returns the innovation
+    (m,) and S (m, m).
+
+    The Joseph form in O(n^2 m) operations, not the O(n^3) of its two products with the
+    n x n matrix I - K H: with B = (I - K H) P = P - K (P H^T)^T,
+    (I - K H) P (I - K H)^T = B - (B H^T) K^T, so P <- B + (K R - B H^T) K^T (the same
+    algebra; it differs from filterpy only in the order of the floating-point operations).
+    Plain loops on the small matrices of a navigation filter (n ~ 15, m <= 9), where
+    numba's calls to BLAS cost more than the arithmetic."""
+    n, m = x.shape[0], z.shape[0]
+    nu = np.empty(m)
+    for i in range(m):
+        s = z[i]
+        for k in range(n):
+            s -= H[i, k] * x[k]
+        nu[i] = s
+    PHT = np.empty((n, m))
+    for i in range(n):
+        for j in range(m):
+            s = 0.0
+            for k in range(n):
+                s += P[i, k] * H[j, k]
+            PHT[i, j] = s
+    S = np.empty((m, m))
+    for i in range(m):
+        for j in range(m):
+            s = r[i] if i == j else 0.0
+            for k in range(n):
+                s += H[i, k] * PHT[k, j]
+            S[i, j] = s
+    S_inv = np.linalg.inv(S)
+    K = np.empty((n, m))
+    for i in range(n):
+        for j in range(m):
+            s = 0.0
+            for k in range(m):
+                s += PHT[i, k] * S_inv[k, j]
+            K[i, j] = s
+    for i in range(n):
+        s = 0.0
+        for j in range(m):
+            s += K[i, j] * nu[j]
+        x[i] += s
+    for i in range(n):  # P <- B = P - K PHT^T
+        for j in range(n):
+            s = P[i, j]
+            for k in range(m):
+                s -= K[i, k] * PHT[j, k]
+            P[i, j] = s
+    BHT = np.empty((n, m))
+    for i in range(n):
+        for j in range(m):
+            s = 0.0
+            for k in range(n):
+                s += P[i, k] * H[j, k]
+            BHT[i, j] = s
+    for i in range(n):  # P <- B + (K R - B H^T) K^T
+        for j in range(n):
+            s = P[i, j]
+            for k in range(m):
+                s += (K[i, k] * r[k] - BHT[i, k]) * K[j, k]
+            P[i, j] = s
+    symmetrize(P)
     return nu, S
 
 

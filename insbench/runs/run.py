@@ -467,11 +467,17 @@ def _aided(trajectory, layout, spec, timing, vertical, batch, ts, run_filters, r
 
             def one(r):
                 xf, Pf = run_filters[r]
-                _aided_kernel(batch.x[r], dtheta, dv, batch.dt, step, timing.out_every,
-                              *batch._kargs[r], batch.err_state[r], batch.rngs[r],
-                              batch.compensation[r], Phi_c, Qd_c, index, xf, Pf, fb_mask, fb,
-                              *_compiled_aids(run_models[r], t_up, tuning), judged, *batch.vert,
-                              nav[r], var[r], nu[r], P_rec[r], nis[r], nun[r], xj[r], cp[r])
+                try:
+                    _aided_kernel(batch.x[r], dtheta, dv, batch.dt, step, timing.out_every,
+                                  *batch._kargs[r], batch.err_state[r], batch.rngs[r],
+                                  batch.compensation[r], Phi_c, Qd_c, index, xf, Pf, fb_mask, fb,
+                                  *_compiled_aids(run_models[r], t_up, tuning), judged,
+                                  *batch.vert, nav[r], var[r], nu[r], P_rec[r], nis[r], nun[r],
+                                  xj[r], cp[r])
+                except np.linalg.LinAlgError as e:  # S = H P H^T + R not finite
+                    raise covariance.NumericalHealthError(
+                        f"run {labels[r]}: the filter's covariance is no longer finite in "
+                        f"navigation between t = {t_up[0]:.1f} and {t_up[-1]:.1f} s ({e})") from None
         else:
             def one(r):
                 _navigate_driven(run_filters[r], run_models[r], Phi_f, Qd_f, index, t_up, step,

@@ -25,6 +25,7 @@ class MinimalKF(NavigationFilter):
         self._x = self._x + K @ nu
         I_KH = np.eye(self.layout.n) - K @ H
         self._P = I_KH @ self._P @ I_KH.T + K @ R @ K.T
+        self._P = 0.5 * (self._P + self._P.T)  # keep it symmetric (docs/filters.md)
         return nu
 
     def feedback(self):
