@@ -91,8 +91,11 @@ def discretise(layout, kin, spec, vertical=strapdown.HOLD, method="van_loan", sh
     S ImuSpec, parts of ``spec``'s noise; "van_loan" only), Qd is (S, ., n, n): each part's
     exact discretisation on ``spec``'s F (Q_d is linear in Q: the parts add up to the whole).
     """
-    first, index = kin.distinct()
-    u = kin.take(first)
+    if len(kin) == 1:  # one step (a filter linearising at its estimate): nothing to share
+        index, u = np.zeros(1, dtype=np.int64), kin
+    else:
+        first, index = kin.distinct()
+        u = kin.take(first)
     F = errormodel.system_matrices(layout, u, spec, vertical)
     if shares is not None:
         return (np.ascontiguousarray(scipy.linalg.expm(F * kin.step)),

@@ -53,8 +53,9 @@ def euler_body_matrix(roll, pitch):
 def error_map(layout, ins):
     """G (n, n): the error state e = G delta at the INS state ``ins`` (module docstring)."""
     G = np.eye(layout.n)
-    roll, pitch, _ = euler_of(ins)
-    G[errormodel.ATT, errormodel.ATT] = -quat_to_dcm(ins[strapdown.Q]) @ euler_body_matrix(roll, pitch)
+    C_bn = quat_to_dcm(ins[strapdown.Q])
+    _, pitch, roll = dcm_to_euler(C_bn)  # euler_of, with the C_bn it is taken from
+    G[errormodel.ATT, errormodel.ATT] = -C_bn @ euler_body_matrix(roll, pitch)
     for name in BIAS_BLOCKS:
         if name in layout:
             G[layout[name], layout[name]] = -np.eye(3)
