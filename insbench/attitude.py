@@ -11,9 +11,34 @@ Titterton & Weston 2004 sec. 12.3.1) is
 
 so ``phi`` is a small rotation vector resolved in n (north, east, down tilt
 and heading error); :func:`attitude_error` returns it.
+
+The quaternion and rotation-vector conversions run as compiled loops over the rows of their
+input (``_rows``): a filter calls them on a few dozen points at a time, where numpy's call
+overhead was most of their cost.  Each loop does numpy's operations in numpy's order (no
+fused multiply-adds; sums of squares left to right, as ``np.add.reduce`` on 3 or 4 terms), so
+the numbers are numpy's: to the bit for the product and the normalisation, and where sin and
+cos come from the C library as numpy's do here (a numpy with its own SIMD sin and cos may
+differ in the last bit; tests/test_earth_attitude.py).
 """
 
 import numpy as np
+from numba import njit
+
+
+def _rows(a, k):
+    """(rows (N, k) float64 C-contiguous, leading shape) of a (..., k)."""
+    a = np.asarray(a, dtype=float)
+    return np.ascontiguousarray(a.reshape(-1, k)), a.shape[:-1]
+
+
+def _broadcast_rows(p, q, k):
+    """p and q (..., k) broadcast against each other, as rows: (P, Q (N, k), leading shape)."""
+    p, q = np.asarray(p, dtype=float), np.asarray(q, dtype=float)
+    shape = np.broadcast_shapes(p.shape, q.shape)
+    p = p if p.shape == shape else np.broadcast_to(p, shape)
+    q = q if q.shape == shape else np.broadcast_to(q, shape)
+    return (np.ascontiguousarray(p).reshape(-1, k), np.ascontiguousarray(q).reshape(-1, k),
+            shape[:-1])
 
 
 def skew(v):
@@ -26,9 +51,20 @@ def skew(v):
     return S
 
 
+@njit(cache=True, nogil=True, error_model="numpy")
+def _normalize_rows(q, out):
+    for i in range(q.shape[0]):
+        n = np.sqrt(q[i, 0] * q[i, 0] + q[i, 1] * q[i, 1] + q[i, 2] * q[i, 2] + q[i, 3] * q[i, 3])
+        for j in range(4):
+            out[i, j] = q[i, j] / n
+
+
 def quat_normalize(q):
-    q = np.asarray(q, dtype=float)
-    return q / np.sqrt(np.add.reduce(q * q, axis=-1, keepdims=True))  # np.linalg.norm's sum
+    """q / |q| (..., 4)."""
+    rows, shape = _rows(q, 4)
+    out = np.empty_like(rows)
+    _normalize_rows(rows, out)
+    return out.reshape(shape + (4,))
 
 
 def quat_conj(q):
@@ -36,18 +72,23 @@ def quat_conj(q):
     return q * np.array([1.0, -1.0, -1.0, -1.0])
 
 
+@njit(cache=True, nogil=True, error_model="numpy")
+def _mult_rows(p, q, out):
+    for i in range(p.shape[0]):
+        pw, px, py, pz = p[i, 0], p[i, 1], p[i, 2], p[i, 3]
+        qw, qx, qy, qz = q[i, 0], q[i, 1], q[i, 2], q[i, 3]
+        out[i, 0] = pw * qw - px * qx - py * qy - pz * qz
+        out[i, 1] = pw * qx + px * qw + py * qz - pz * qy
+        out[i, 2] = pw * qy - px * qz + py * qw + pz * qx
+        out[i, 3] = pw * qz + px * qy - py * qx + pz * qw
+
+
 def quat_mult(p, q):
-    """Hamilton product p (x) q (apply q first, then p)."""
-    p = np.asarray(p, dtype=float)
-    q = np.asarray(q, dtype=float)
-    pw, px, py, pz = p[..., 0], p[..., 1], p[..., 2], p[..., 3]
-    qw, qx, qy, qz = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    out = np.empty(np.broadcast_shapes(p.shape, q.shape))
-    out[..., 0] = pw * qw - px * qx - py * qy - pz * qz
-    out[..., 1] = pw * qx + px * qw + py * qz - pz * qy
-    out[..., 2] = pw * qy - px * qz + py * qw + pz * qx
-    out[..., 3] = pw * qz + px * qy - py * qx + pz * qw
-    return out
+    """Hamilton product p (x) q (apply q first, then p); p, q (..., 4), broadcast."""
+    P, Q, shape = _broadcast_rows(p, q, 4)
+    out = np.empty_like(P)
+    _mult_rows(P, Q, out)
+    return out.reshape(shape + (4,))
 
 
 def quat_to_dcm(q):
@@ -130,29 +171,55 @@ def dcm_to_euler(C):
     return yaw, pitch, roll
 
 
+@njit(cache=True, nogil=True, error_model="numpy")
+def _rotvec_to_quat_rows(rv, q):
+    for i in range(rv.shape[0]):
+        x, y, z = rv[i, 0], rv[i, 1], rv[i, 2]
+        a2 = x * x + y * y + z * z
+        a = np.sqrt(a2)
+        if a < 1e-4:
+            w, k = 1.0 - a2 / 8.0, 0.5 - a2 / 48.0
+        else:
+            w, k = np.cos(0.5 * a), np.sin(0.5 * a) / a
+        q[i, 0] = w
+        q[i, 1] = x * k
+        q[i, 2] = y * k
+        q[i, 3] = z * k
+
+
 def rotvec_to_quat(rv):
-    """Quaternion of the rotation vector rv [rad] (exact, series near zero)."""
-    rv = np.asarray(rv, dtype=float)
-    a2 = np.add.reduce(rv * rv, axis=-1)
-    a = np.sqrt(a2)
-    small = a < 1e-4
-    safe = np.where(small, 1.0, a)
-    k = np.where(small, 0.5 - a2 / 48.0, np.sin(0.5 * safe) / safe)
-    q = np.empty(rv.shape[:-1] + (4,))
-    q[..., 0] = np.where(small, 1.0 - a2 / 8.0, np.cos(0.5 * safe))
-    q[..., 1:] = rv * k[..., None]
-    return q
+    """Quaternion of the rotation vector rv [rad] (exact, series near zero); rv (..., 3)."""
+    rows, shape = _rows(rv, 3)
+    q = np.empty((rows.shape[0], 4))
+    _rotvec_to_quat_rows(rows, q)
+    return q.reshape(shape + (4,))
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _quat_to_rotvec_rows(q, rv):
+    u = np.empty(4)
+    for i in range(q.shape[0]):
+        n = np.sqrt(q[i, 0] * q[i, 0] + q[i, 1] * q[i, 1] + q[i, 2] * q[i, 2] + q[i, 3] * q[i, 3])
+        for j in range(4):
+            u[j] = q[i, j] / n
+        if u[0] < 0:  # the shorter way round: q and -q are the same rotation
+            for j in range(4):
+                u[j] = u[j] * -1.0
+        s = np.sqrt(u[1] * u[1] + u[2] * u[2] + u[3] * u[3])
+        if s < 1e-12:
+            k = 2.0 / (u[0] if (u[0] >= 1e-300 or u[0] != u[0]) else 1e-300)
+        else:
+            k = 2.0 * np.arctan2(s, u[0]) / s
+        for j in range(3):
+            rv[i, j] = u[1 + j] * k
 
 
 def quat_to_rotvec(q):
-    """Rotation vector [rad] of a unit quaternion, angle in [0, pi]."""
-    q = quat_normalize(q)
-    q = q * np.where(q[..., :1] < 0, -1.0, 1.0)
-    v = q[..., 1:]
-    s = np.sqrt(np.add.reduce(v * v, axis=-1))  # np.linalg.norm's sum
-    angle = 2.0 * np.arctan2(s, q[..., 0])
-    k = np.where(s < 1e-12, 2.0 / np.maximum(q[..., 0], 1e-300), angle / np.where(s < 1e-12, 1.0, s))
-    return q[..., 1:] * k[..., None]
+    """Rotation vector [rad] of a unit quaternion, angle in [0, pi]; q (..., 4)."""
+    rows, shape = _rows(q, 4)
+    rv = np.empty((rows.shape[0], 3))
+    _quat_to_rotvec_rows(rows, rv)
+    return rv.reshape(shape + (3,))
 
 
 def attitude_error(q_computed, q_true):

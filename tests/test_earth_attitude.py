@@ -109,3 +109,39 @@ def test_attitude_error_convention():
     np.testing.assert_allclose(attitude.attitude_error(q_comp, q_true), phi, rtol=0, atol=1e-7)
     q_fixed = attitude.apply_attitude_correction(q_comp, attitude.attitude_error(q_comp, q_true))
     np.testing.assert_allclose(attitude.attitude_error(q_fixed, q_true), 0.0, atol=1e-15)
+
+
+def test_the_compiled_conversions_do_numpys_arithmetic():
+    """The row loops of ``attitude`` against the same formulas written with numpy on (31, k)
+    points (a filter's sigma points), small angles (the series branch), q and -q, broadcast
+    products and leading axes: the product and the normalisation (only +, *, / and sqrt,
+    correctly rounded everywhere) equal to the bit; the conversions through sin, cos and
+    arctan2 within 2 ulp (a numpy with its own SIMD sin and cos may differ from the C
+    library's in the last bit)."""
+    rng = np.random.default_rng(5)
+    p, q = rng.standard_normal((2, 31, 4))
+
+    def product(p, q):
+        pw, px, py, pz = np.moveaxis(p, -1, 0)
+        qw, qx, qy, qz = np.moveaxis(q, -1, 0)
+        return np.stack([pw * qw - px * qx - py * qy - pz * qz, pw * qx + px * qw + py * qz - pz * qy,
+                         pw * qy - px * qz + py * qw + pz * qx, pw * qz + px * qy - py * qx + pz * qw], -1)
+    assert np.array_equal(attitude.quat_mult(p, q), product(p, q))
+    assert np.array_equal(attitude.quat_mult(p[0], q), product(p[0], q))  # broadcast
+    assert np.array_equal(attitude.quat_mult(p.reshape(31, 1, 4), q[:5]), product(p.reshape(31, 1, 4), q[:5]))
+    unit = q / np.sqrt(np.add.reduce(q * q, axis=-1, keepdims=True))
+    assert np.array_equal(attitude.quat_normalize(q), unit)
+    rv = rng.standard_normal((31, 3)) * np.r_[np.full(10, 1e-6), np.full(21, 1.0)][:, None]
+    a = np.sqrt(np.add.reduce(rv * rv, axis=-1))
+    series = a < 1e-4
+    k = np.where(series, 0.5 - a**2 / 48, np.sin(0.5 * a) / a)
+    w = np.where(series, 1.0 - a**2 / 8, np.cos(0.5 * a))
+    np.testing.assert_allclose(attitude.rotvec_to_quat(rv), np.column_stack([w, rv * k[:, None]]),
+                               rtol=4.5e-16, atol=0)
+    signed = unit * np.where(unit[:, :1] < 0, -1.0, 1.0)
+    s = np.sqrt(np.add.reduce(signed[:, 1:] ** 2, axis=-1))
+    expected = signed[:, 1:] * (2.0 * np.arctan2(s, signed[:, 0]) / s)[:, None]
+    np.testing.assert_allclose(attitude.quat_to_rotvec(q), expected, rtol=4.5e-16, atol=0)
+    np.testing.assert_allclose(attitude.quat_to_rotvec(-q), expected, rtol=4.5e-16, atol=0)
+    np.testing.assert_allclose(attitude.quat_to_rotvec(q.reshape(31, 1, 4))[:, 0], expected,
+                               rtol=4.5e-16, atol=0)
