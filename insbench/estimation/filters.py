@@ -144,11 +144,6 @@ class NavigationFilter(ABC):
         """(n, n) its covariance."""
 
 
-def _symmetric(P):
-    """(P + P^T) / 2: what ``symmetrize`` leaves (see there why every step needs it)."""
-    return 0.5 * (P + P.T)
-
-
 class ErrorStateKF(NavigationFilter):
     """Closed-loop error-state Kalman filter (filterpy's ``KalmanFilter`` for P and K, P
     symmetrised after each predict and update: ``symmetrize``).
@@ -175,11 +170,11 @@ class ErrorStateKF(NavigationFilter):
     def predict(self, Phi, Qd):
         self._kf.F, self._kf.Q = Phi, Qd
         self._kf.predict()
-        self._kf.P = _symmetric(self._kf.P)
+        symmetrize(self._kf.P)
 
     def update(self, z, H, R):
         self._kf.update(np.reshape(z, (-1, 1)), R=R, H=H)  # filterpy 2: z as a column
-        self._kf.P = _symmetric(self._kf.P)
+        symmetrize(self._kf.P)
         return self._kf.y[:, 0].copy()
 
     def feedback(self):
@@ -245,6 +240,20 @@ def kf_predict(x, P, F, Q):
 
 
 @njit(cache=True, nogil=True)
+def _times_transpose(A, H):
+    """A H^T (n, m) of A (n, n) and H (m, n), each entry summed over k in order."""
+    n, m = A.shape[0], H.shape[0]
+    out = np.empty((n, m))
+    for i in range(n):
+        for j in range(m):
+            s = 0.0
+            for k in range(n):
+                s += A[i, k] * H[j, k]
+            out[i, j] = s
+    return out
+
+
+@njit(cache=True, nogil=True)
 def kf_update(x, P, z, H, r):
     """One update in place with z (m,), H (m, n) and a diagonal R = diag(r) (m,), as
     filterpy's ``KalmanFilter.update``: K = P H^T S^-1, S = H P H^T + R, x += K (z - H x),
@@ -264,13 +273,7 @@ def kf_update(x, P, z, H, r):
         for k in range(n):
             s -= H[i, k] * x[k]
         nu[i] = s
-    PHT = np.empty((n, m))
-    for i in range(n):
-        for j in range(m):
-            s = 0.0
-            for k in range(n):
-                s += P[i, k] * H[j, k]
-            PHT[i, j] = s
+    PHT = _times_transpose(P, H)
     S = np.empty((m, m))
     for i in range(m):
         for j in range(m):
@@ -297,13 +300,7 @@ def kf_update(x, P, z, H, r):
             for k in range(m):
                 s -= K[i, k] * PHT[j, k]
             P[i, j] = s
-    BHT = np.empty((n, m))
-    for i in range(n):
-        for j in range(m):
-            s = 0.0
-            for k in range(n):
-                s += P[i, k] * H[j, k]
-            BHT[i, j] = s
+    BHT = _times_transpose(P, H)
     for i in range(n):  # P <- B + (K R - B H^T) K^T
         for j in range(n):
             s = P[i, j]
