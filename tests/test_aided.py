@@ -40,8 +40,10 @@ def _runs(spec, gnss, hours, runs, rate_hz, interval, seed=0, told=None, config=
     ss = np.random.SeedSequence(seed).spawn(runs)
     imu = [np.random.default_rng(s.spawn(3)[0]) for s in ss]
     aid = [np.random.default_rng(s.spawn(3)[1]) for s in ss]
-    recs = [aids.simulate_gnss(gnss, traj, np.random.default_rng(s.spawn(3)[2]), config.duration,
-                               config.duration + hours * 3600.0) for s in ss]
+    span = (config.duration, config.duration + hours * 3600.0)
+    at = aids.truth_at_epochs(gnss.rate_hz, traj, *span)
+    recs = [aids.simulate_gnss(gnss, traj, np.random.default_rng(s.spawn(3)[2]), *span, at)
+            for s in ss]
     model = told or measurements.GnssPosition
     res = run.align_and_navigate(traj, spec, imu_errors.draw(spec, imu), imu, aid, config, timing,
                                  navigation_aids=lambda r, lay: [model(lay, recs[r])],
@@ -273,13 +275,17 @@ def _velocity_aided(aid, runs, seed, hours=40 / 60, window_min=(10, 20)):
     aid_rngs = [np.random.default_rng(s.spawn(3)[1]) for s in ss]
     if aid == "speed_log":
         spec_a = aids.SpeedLogSpec(sigma=0.05, outages=gap)
-        recs = [aids.simulate_speed_log(spec_a, traj, np.random.default_rng(s.spawn(3)[2]), t0, t1) for s in ss]
+        at = aids.truth_at_epochs(spec_a.rate_hz, traj, t0, t1)
+        recs = [aids.simulate_speed_log(spec_a, traj, np.random.default_rng(s.spawn(3)[2]), t0, t1, at)
+                for s in ss]
 
         def model(lay, rec):
             return measurements.SpeedLog(lay, rec, 0.05, dt=timing.dt)
     else:
         spec_a = aids.DvlSpec(sigma=0.01, outages=gap)
-        recs = [aids.simulate_dvl(spec_a, traj, np.random.default_rng(s.spawn(3)[2]), t0, t1) for s in ss]
+        at = aids.truth_at_epochs(spec_a.rate_hz, traj, t0, t1)
+        recs = [aids.simulate_dvl(spec_a, traj, np.random.default_rng(s.spawn(3)[2]), t0, t1, at)
+                for s in ss]
 
         def model(lay, rec):
             return measurements.DvlVelocity(lay, rec, 0.01, dt=timing.dt)

@@ -179,6 +179,21 @@ def test_an_aid_is_its_seed():
     assert not np.array_equal(a.error_ned, c.error_ned)
 
 
+def test_an_aid_given_the_truth_at_its_epochs_measures_the_same():
+    """Each simulator handed ``truth_at_epochs`` (a batch's one evaluation) gives exactly the
+    record it computes by itself, with a lever arm and a moving ship (every truth term used)."""
+    traj, arm, span = _moving(), (20.0, 5.0, -22.0), (10.0, 200.0)
+    for simulate, spec in ((aids.simulate_gnss, aids.GnssSpec(sigma_gm=(1.0, 1.0, 2.0), lever_arm=arm,
+                                                              velocity_sigma=0.1)),
+                           (aids.simulate_speed_log, aids.SpeedLogSpec(lever_arm=arm, current_gm_sigma=0.1)),
+                           (aids.simulate_dvl, aids.DvlSpec(lever_arm=arm, rate_hz=2.0))):
+        at = aids.truth_at_epochs(spec.rate_hz, traj, *span)
+        a = simulate(spec, traj, np.random.default_rng(3), *span)
+        b = simulate(spec, traj, np.random.default_rng(3), *span, at)
+        for name, value in vars(a).items():
+            assert np.array_equal(value, getattr(b, name)), (simulate.__name__, name)
+
+
 def test_gnss_position_model_linearises_the_antenna_position():
     """GnssPosition's z against an INS with known errors (position 10 m, attitude 1 mrad,
     antenna 30 m away) equals H x to second order (phi^2 l = 3e-5 m), with the sign of

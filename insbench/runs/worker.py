@@ -183,8 +183,9 @@ def _aid_models(sc, traj, run_ids):
     for name, sec in sc.aiding.present().items():
         purpose, simulate, model = _AIDS[name]
         spec = sec.to_spec(t_nav)
+        at = aids.truth_at_epochs(spec.rate_hz, traj, t_nav, t_nav + sc.navigate_s)
         records = [simulate(spec, traj, purpose_stream(sc.analysis.seed, i, purpose), t_nav,
-                            t_nav + sc.navigate_s) for i in run_ids]
+                            t_nav + sc.navigate_s, at) for i in run_ids]
         made.append((sec, spec, records, model))
     return lambda r, layout: [model(sec, layout, records[r], spec, sc.dt)
                               for sec, spec, records, model in made]

@@ -6,6 +6,8 @@ sensor) where physical, an outage schedule (:class:`Outages`), and draws every e
 from its own Generator (one stream per run and aid, ``runs.seeding``).  The functions
 return the measurements at the aid's epochs inside the simulated span, with a ``valid``
 mask that is False inside the outages (the measurement models then return nothing).
+Each takes ``at``, the truth at its epochs (``truth_at_epochs``), where the caller has it
+already: the runs of a batch measure the same truth, so a batch evaluates it once.
 
 Frames and conventions as in ``insbench.earth``: NED, body FRD, C_bn body to navigation.
 The velocity of a point at l_b relative to the Earth, resolved in n, is
@@ -115,8 +117,10 @@ def gauss_markov(rng, n, sigma, tau, dt):
     return lfilter([1.0], [1.0, -phi], w, axis=0) * sigma * np.sqrt(1.0 - phi**2)
 
 
-def _truth_at_epochs(rate_hz, trajectory, t_start, t_end):
-    """(t (N,), truth records (N, 10), C_bn (N, 3, 3)) at the aid's epochs."""
+def truth_at_epochs(rate_hz, trajectory, t_start, t_end):
+    """(t (N,), truth records (N, 10), C_bn (N, 3, 3)) at an aid's epochs in (t_start, t_end]:
+    what every run of a batch measures (its errors differ, the truth does not), so a batch
+    evaluates it once and hands it to each run's simulator (``at=``)."""
     t = epochs(rate_hz, t_start, t_end)
     truth = trajectory.at(t)
     C = euler_to_dcm(truth[:, truth_cols.YAW], truth[:, truth_cols.PITCH], truth[:, truth_cols.ROLL])
@@ -162,9 +166,9 @@ class GnssRecord:
     reported_scale: float = 1.0  #: the reported sigma / the true one (``GnssSpec.reported_scale``)
 
 
-def simulate_gnss(spec: GnssSpec, trajectory, rng, t_start, t_end):
+def simulate_gnss(spec: GnssSpec, trajectory, rng, t_start, t_end, at=None):
     """GNSS measurements of one run over (t_start, t_end] (see the module docstring)."""
-    t, truth, C = _truth_at_epochs(spec.rate_hz, trajectory, t_start, t_end)
+    t, truth, C = at or truth_at_epochs(spec.rate_hz, trajectory, t_start, t_end)
     n = len(t)
     err = np.asarray(spec.sigma_white) * rng.standard_normal((n, 3))
     if np.any(spec.sigma_gm):
@@ -196,9 +200,9 @@ class SpeedLogRecord:
     valid: np.ndarray
 
 
-def simulate_speed_log(spec: SpeedLogSpec, trajectory, rng, t_start, t_end):
+def simulate_speed_log(spec: SpeedLogSpec, trajectory, rng, t_start, t_end, at=None):
     """Speed-log measurements of one run over (t_start, t_end] (see the module docstring)."""
-    t, truth, C = _truth_at_epochs(spec.rate_hz, trajectory, t_start, t_end)
+    t, truth, C = at or truth_at_epochs(spec.rate_hz, trajectory, t_start, t_end)
     n = len(t)
     k = spec.scale_factor_sigma * rng.standard_normal()
     b = spec.bias_sigma * rng.standard_normal()
@@ -224,9 +228,9 @@ class DvlRecord:
     valid: np.ndarray
 
 
-def simulate_dvl(spec: DvlSpec, trajectory, rng, t_start, t_end):
+def simulate_dvl(spec: DvlSpec, trajectory, rng, t_start, t_end, at=None):
     """DVL measurements of one run over (t_start, t_end] (see the module docstring)."""
-    t, truth, C = _truth_at_epochs(spec.rate_hz, trajectory, t_start, t_end)
+    t, truth, C = at or truth_at_epochs(spec.rate_hz, trajectory, t_start, t_end)
     n = len(t)
     k = spec.scale_factor_sigma * rng.standard_normal()
     mu = spec.misalignment_sigma * rng.standard_normal(3)
