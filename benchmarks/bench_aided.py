@@ -21,7 +21,7 @@ GNSS position at 1 Hz (1.5 m per axis, antenna 20 m forward and 25 m up), the ES
   (its navigation set to ``--hours``) with ``--mc-runs`` runs on the machine's cores
   (worker processes), scaled to 100 runs (runs are independent: linear);
 * ``pyins_run_24h_s``: pyins's ``run_feedback_filter`` on the same run's measured
-  increments and GNSS record (``insbench.outputs.pyins_adapter``) over ``--pyins-minutes``
+  increments and GNSS record (``insbench.studies.pyins_check``) over ``--pyins-minutes``
   after the alignment, scaled to 24 h (pyins is linear in the samples; at 24 h it takes over
   an hour); ``pyins_speedup`` = that / ``run_24h_s``; ``pyins_rms_m`` and
   ``insbench_rms_m``: the horizontal position RMS of the two over that span (after 2 min),
@@ -40,7 +40,7 @@ import numpy as np  # noqa: E402
 
 from insbench import scenario, units as u  # noqa: E402
 from insbench.estimation import alignment, filters, measurements  # noqa: E402
-from insbench.outputs import pyins_adapter  # noqa: E402
+from insbench.studies import pyins_check  # noqa: E402
 from insbench.runs import filter_choice, montecarlo, run  # noqa: E402
 from insbench.sensors import aids, imu_errors  # noqa: E402
 from insbench.sensors.imu_errors import ImuSpec  # noqa: E402
@@ -106,15 +106,15 @@ def side_by_side(traj, minutes):
     (res, recs), t_ins = timed(batch, traj, hours)
     imu, _, _ = streams(1)
     n = int(round((CONFIG.duration + hours * 3600.0) / DT))
-    dtheta, dv = pyins_adapter.measured_increments(traj, SPEC, imu, DT, n)
+    dtheta, dv = pyins_check.measured_increments(traj, SPEC, imu, DT, n)
     start = res.nav[0, 0]
-    sigmas = pyins_adapter.initial_sigmas(res.seq.P_f_end, start[1], start[3])
-    trajectory, t_pyins = timed(pyins_adapter.run_pyins, start, sigmas, dtheta, dv, DT,
+    sigmas = pyins_check.initial_sigmas(res.seq.P_f_end, start[1], start[3])
+    trajectory, t_pyins = timed(pyins_check.run_pyins, start, sigmas, dtheta, dv, DT,
                                 int(round(CONFIG.duration / DT)), recs[0], GNSS.sigma_white[0],
                                 GNSS.lever_arm, SPEC)
     t = res.truth[:, 0]
     keep = t >= CONFIG.duration + 120.0
-    pn, pe = pyins_adapter.horizontal_errors(trajectory, traj, t[keep])
+    pn, pe = pyins_check.horizontal_errors(trajectory, traj, t[keep])
     e = res.errors()
     rms = (float(np.sqrt(np.mean(e["north"][0, keep] ** 2 + e["east"][0, keep] ** 2))),
            float(np.sqrt(np.mean(pn**2 + pe**2))))

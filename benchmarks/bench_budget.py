@@ -6,12 +6,12 @@ Measured side by side in one run:
 
 * ``table4_cov_s``: ``insbench table4 --runs 0`` (14 covariance runs, the table, the
   figures) — the baseline; ``table4_budget_s``: the budget of every row and both error sets,
-  every source (``runs.budget.table4_budgets``); target budget <= 2 x baseline.  The budget
+  every source (``studies.budget.table4_budgets``); target budget <= 2 x baseline.  The budget
   is one pass per scenario, not one per source: the constant sources (biases, scale factors,
   misalignments, initial errors) ride as columns of one n x C matrix, only the white-noise
   sources are carried as covariances (``estimation.budget``).
 * ``cov_row1_s``: one covariance run of row 1 (``study.covariance_trms``); ``spec_row1_s``:
-  the spec solve on it (gyro bias = ARW for 1 nmi in 24 h, ``runs.spec.solve``); target
+  the spec solve on it (gyro bias = ARW for 1 nmi in 24 h, ``studies.spec.solve``); target
   spec <= 5 x one covariance run.
 """
 
@@ -21,7 +21,7 @@ import tempfile
 from _common import emit, timed
 
 from insbench import scenario, units as u  # noqa: E402
-from insbench.runs import budget, spec, study, table4  # noqa: E402
+from insbench.studies import budget, spec, study, table4  # noqa: E402
 
 
 def main():

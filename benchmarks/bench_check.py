@@ -4,7 +4,7 @@
 
 ``study_s``: ``scenarios/aided/check_gnss_outage.yaml``'s Monte-Carlo (``--runs`` runs on the
 machine's cores, no recording) into a fresh folder; ``check_s``: the verdict's tests from
-that folder's batch files (``runs.check.from_results_dir``), best of 5; baseline in the
+that folder's batch files (``studies.check.from_results_dir``), best of 5; baseline in the
 same run: ``summarise_s``, the study's own summary of the same files (envelopes, per-run
 scalars), best of 5.  ``check_overhead`` = check_s / study_s (target < 0.01).
 """
@@ -16,7 +16,8 @@ import tempfile
 from _common import emit, timed
 
 from insbench import scenario  # noqa: E402
-from insbench.runs import check, storage, study, summary  # noqa: E402
+from insbench.runs import storage, summary  # noqa: E402
+from insbench.studies import check, study  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 

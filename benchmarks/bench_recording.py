@@ -23,7 +23,8 @@ import numpy as np  # noqa: E402
 
 from insbench import scenario  # noqa: E402
 from insbench.outputs import recording  # noqa: E402
-from insbench.runs import storage, study, summary as mc_summary  # noqa: E402
+from insbench.runs import storage, summary as mc_summary  # noqa: E402
+from insbench.studies import study  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 

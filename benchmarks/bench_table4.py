@@ -16,7 +16,7 @@ import time
 
 from _common import emit
 
-from insbench.runs import table4  # noqa: E402
+from insbench.studies import table4  # noqa: E402
 
 
 def main():

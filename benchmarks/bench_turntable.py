@@ -27,7 +27,7 @@ import numpy as np  # noqa: E402
 
 from insbench import scenario  # noqa: E402
 from insbench.ins import pipeline  # noqa: E402
-from insbench.runs import study, table4  # noqa: E402
+from insbench.studies import study, table4  # noqa: E402
 from insbench.sensors import imu_errors  # noqa: E402
 from insbench.truth import turntable  # noqa: E402
 from insbench.truth.ideal_imu import TruthStream  # noqa: E402

@@ -98,7 +98,7 @@ def drift(args):
     scenario's own truth)."""
     if not _options(args, "drift"):
         return 2
-    from insbench.runs.drift import perfect_sensor_drift, scenario_drift
+    from insbench.studies.drift import perfect_sensor_drift, scenario_drift
     from insbench.runs.progress import step
     if args.scenario is not None:
         sc = _load(args.scenario, args.allow_large)
@@ -177,7 +177,7 @@ def index(args):
 
 
 def spec(args):
-    """The spec that meets a TRMS target: on a scenario by its covariance (``runs.spec``), or
+    """The spec that meets a TRMS target: on a scenario by its covariance (``studies.spec``), or
     without one by the section-4 closed forms (gyro bias = random walk)."""
     if not _options(args, "spec"):
         return 2
@@ -212,7 +212,7 @@ def spec(args):
 def _scenario_spec(args):
     from insbench import units as u
     from insbench.estimation.covariance import NumericalHealthError
-    from insbench.runs import spec as spec_solver
+    from insbench.studies import spec as spec_solver
     sc = _load(args.scenario, allow_large=True)
     keys = (args.solve or "gyro_bias_dph,arw_dpsh").split(",")
     try:
@@ -246,7 +246,7 @@ def _scenario_spec(args):
 def scan(args):
     """Sensitivity to each source group, latitude and duration scans of a scenario."""
     from pathlib import Path
-    from insbench.runs import budget as budgets, scan as scans
+    from insbench.studies import budget as budgets, scan as scans
     from insbench.runs.storage import check_output_dir, OutputError
     sc = _load(args.scenario, allow_large=True)
     out = Path(args.out or f"results/{sc.name}/scan")
@@ -282,7 +282,8 @@ def _budget_report(args, name, compute, markdown):
     of ``items = compute()``, the folder checked first.  Returns (path, items), or None
     after a one-line refusal."""
     from pathlib import Path
-    from insbench.runs.storage import check_output_dir, OutputError, write_atomic
+    from insbench.atomic import write_atomic
+    from insbench.runs.storage import check_output_dir, OutputError
     try:
         check_output_dir(args.reports)
     except OutputError as e:
@@ -296,7 +297,7 @@ def _budget_report(args, name, compute, markdown):
 
 
 def _rotation_budget(args):
-    from insbench.runs import budget as budgets
+    from insbench.studies import budget as budgets
     from insbench.runs.progress import step
 
     mc = {}
@@ -324,7 +325,7 @@ def _rotation_budget(args):
 
 
 def _table4_budget(args):
-    from insbench.runs import budget as budgets
+    from insbench.studies import budget as budgets
     done = _budget_report(args, "table4_budget.md", lambda: budgets.table4_budgets(args.at_hours),
                           budgets.table4_markdown)
     if done is None:
@@ -345,7 +346,7 @@ def _table4_budget(args):
 def budget(args):
     """The error budget of a scenario: each source's share of the TRMS and of the position error."""
     from pathlib import Path
-    from insbench.runs import budget as budgets
+    from insbench.studies import budget as budgets
     if args.table4 + args.rotation + (args.scenario is not None) != 1:
         _say("insbench budget: error: expected a SCENARIO, --table4 or --rotation (one of them)")
         return 2
@@ -381,7 +382,7 @@ def covariance(args):
         return 2
     from insbench import units as u
     from insbench.runs.progress import step
-    from insbench.runs import study
+    from insbench.studies import study
     from insbench.sensors.imu_errors import ImuSpec
     if args.scenario is not None:
         sc = _load(args.scenario, args.allow_large)
@@ -501,7 +502,7 @@ def _study_errors(call):
     from insbench.estimation.covariance import NumericalHealthError
     from insbench.runs.montecarlo import RunInterrupted
     from insbench.runs.storage import OutputError
-    from insbench.runs.study import FinishingError
+    from insbench.studies.study import FinishingError
 
     def on_term(signum, frame):
         raise KeyboardInterrupt
@@ -562,7 +563,7 @@ def run_cmd(args):
     if args.seed is not None:
         sc = sc.with_analysis(seed=args.seed)
     sc = _with_filter(sc, args.filter, f"{args.scenario}: filter.type")
-    from insbench.runs import study
+    from insbench.studies import study
     from insbench.runs.montecarlo import check_scheduler
     from insbench.runs.storage import check_output_dir, OutputError
     # before any work: where the results go and the scheduler, each named by where it came from
@@ -622,7 +623,7 @@ def compare_cmd(args):
         return 2
     for name in names:
         _with_filter(sc, name, "--filters")
-    from insbench.runs import compare
+    from insbench.studies import compare
     out = args.out or f"results/{sc.name}_compare"
     table = _study_errors(lambda: compare.compare(sc, names, out, workers=args.workers,
                                                   cluster=_cluster(args), progress=not args.quiet,
@@ -636,7 +637,7 @@ def compare_cmd(args):
 
 def check_cmd(args):
     """Consistency verdicts of studies (scenario x filter x runs); exit 0 all pass, 1 any fails."""
-    from insbench.runs import check
+    from insbench.studies import check
     if not 0.0 < args.alpha < 0.5:
         _say(f"insbench: error: --alpha: expected a false-alarm rate between 0 and 0.5, got {args.alpha:g}")
         return 2
@@ -646,7 +647,7 @@ def check_cmd(args):
         studies.append(_with_filter(sc, args.filter, f"{path}: filter.type"))
     out = []
     for sc in studies:
-        from insbench.runs.compare import label
+        from insbench.studies.compare import label
         o = f"{args.out}/{sc.name}_{label(sc.filter_name)}"
         try:
             doc = _study_errors(lambda: check.check(sc, o, args.alpha, workers=args.workers,
@@ -667,7 +668,7 @@ def check_cmd(args):
 def table4_cmd(args):
     """Table 4 of the paper: every row, both error sets."""
     from pathlib import Path
-    from insbench.runs import table4
+    from insbench.studies import table4
     from insbench.runs.storage import check_output_dir, OutputError
     args.reports = args.reports or table4.REPORTS
     try:
@@ -696,15 +697,15 @@ def table4_cmd(args):
 def report_cmd(args):
     """Rebuild reports/ (Table 4, figures) from the results on disk."""
     from insbench.runs.storage import check_output_dir, OutputError
-    from insbench.runs.study import _finishing
-    from insbench.runs.table4 import REPORTS, table4_report
+    from insbench.studies.study import finishing
+    from insbench.studies.table4 import REPORTS, table4_report
     args.reports = args.reports or REPORTS
     try:  # before the covariances: a folder that cannot take the report is refused at once
         check_output_dir(args.reports)
     except OutputError as e:
         _say(f"insbench: error: --reports: {e}")
         return 2
-    rows = _study_errors(lambda: _finishing(
+    rows = _study_errors(lambda: finishing(
         "report", args.reports, f"insbench report --results {args.results} --reports {args.reports}",
         lambda: table4_report(args.results, args.reports, force=args.force),
         kept="the results are unchanged"))
@@ -717,7 +718,7 @@ def report_cmd(args):
 
 def record_cmd(args):
     """Rebuild a results directory's recording.rrd from its finished results."""
-    from insbench.runs import study
+    from insbench.studies import study
     s = _study_errors(lambda: study.record(args.results))
     if args.json:
         print(json.dumps(s))

@@ -6,7 +6,7 @@
         assert_consistent("scenarios/aided/my_case.yaml", "mypkg.filters:MyFilter", runs=60,
                           out=tmp_path)
 
-It runs the scenario's study with the named filter (``runs.check``: NEES, NIS, whiteness and
+It runs the scenario's study with the named filter (``studies.check``: NEES, NIS, whiteness and
 coverage on disjoint run groups, a false-alarm rate of ``alpha`` per study) and raises
 ``AssertionError`` with the table when the verdict is a fail.
 """
@@ -20,7 +20,8 @@ def assert_consistent(scenario, filter_name=None, runs=None, alpha=0.01, out="re
     module:Class or file.py:Class (default: the scenario's).  Returns the study's verdict
     document when it passes."""
     from insbench import scenario as scenario_mod
-    from insbench.runs import check, compare, filter_choice
+    from insbench.runs import filter_choice
+    from insbench.studies import check, compare
     from insbench.scenario.schema import FilterSection
     sc = scenario_mod.load(scenario) if isinstance(scenario, (str, Path)) else scenario
     if runs is not None:

@@ -29,7 +29,7 @@ def _port():
 
 def make_recording(d):
     from insbench import scenario
-    from insbench.runs import study
+    from insbench.studies import study
     sc = scenario.load(ROOT / "scenarios/table4/row3_turn90_every_2h.yaml")
     sc = sc.model_copy(update={"imu": sc.imu.model_copy(update={"rate_hz": 10.0}),
                                "analysis": sc.analysis.model_copy(update={"runs": 8})})

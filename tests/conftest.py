@@ -93,7 +93,8 @@ def warm_compiled_kernels():
     10 min of navigation at 10 Hz, one Monte-Carlo run and its covariance.  With a warm
     cache this takes a few seconds; on a fresh clone it is the compilation the two workers
     would otherwise each do at the same time."""
-    from insbench.runs import study, worker
+    from insbench.runs import worker
+    from insbench.studies import study
     for name in WARM:
         sc = scenario.load(ROOT / name)
         align = sc.alignment.model_copy(update={"duration_h": 600 / 3600, "coarse_s": 300})

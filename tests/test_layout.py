@@ -13,15 +13,16 @@ PKG = Path(__file__).resolve().parent.parent / "insbench"
 #: one listed before it
 LAYERS = [
     {"insbench", "insbench.units", "insbench.earth", "insbench.attitude", "insbench.timing",
-     "insbench.paper"},
+     "insbench.paper", "insbench.atomic"},
     {"insbench.scenario"},
     {"insbench.truth"},
     {"insbench.sensors"},
     {"insbench.ins"},
     {"insbench.estimation"},
     {"insbench.analysis"},
-    {"insbench.runs"},
+    {"insbench.runs"},  # the engine: one batch, the Monte-Carlo, the results folder
     {"insbench.outputs"},
+    {"insbench.studies"},
     {"insbench.cli", "insbench.testing"},  # the entry points: the command line, the pytest helper
 ]
 #: the exceptions, each with its reason
@@ -32,8 +33,15 @@ ALLOWED_UP = {
     ("insbench.scenario", "insbench.ins"), ("insbench.scenario", "insbench.estimation"),
     # the covariance result carries its own TRMS (a metric of the paper, eq 32)
     ("insbench.estimation", "insbench.analysis"),
-    # a study and Table 4 hand what they computed to the outputs that draw it
-    ("insbench.runs", "insbench.outputs"),
+}
+#: imports that never happen, even where the layers would allow them: the engine computes
+#: and stores, a study judges and hands to the outputs; the outputs draw what they are
+#: handed (foundations and the result objects only)
+NEVER = {
+    ("insbench.runs", "insbench.studies"), ("insbench.runs", "insbench.outputs"),
+    ("insbench.outputs", "insbench.runs"), ("insbench.outputs", "insbench.estimation"),
+    ("insbench.outputs", "insbench.truth"), ("insbench.outputs", "insbench.sensors"),
+    ("insbench.outputs", "insbench.ins"),
 }
 
 
@@ -45,27 +53,85 @@ def _module(path):
     return ".".join(parts)
 
 
-def _imports():
+def _sources():
+    """{module: (is a package's __init__, its source)} of every module of the package."""
+    return {_module(p): (p.name == "__init__.py", p.read_text()) for p in PKG.rglob("*.py")}
+
+
+def _from_name(mod, is_pkg, node):
+    """The absolute module named by an ``ImportFrom`` node of ``mod``."""
+    if node.level:
+        base = mod.split(".")[:len(mod.split(".")) - node.level + (1 if is_pkg else 0)]
+        return ".".join(base + ([node.module] if node.module else []))
+    return node.module or ""
+
+
+def _imports(sources=None):
+    sources = _sources() if sources is None else sources
     graph = {}
-    for path in PKG.rglob("*.py"):
-        mod = _module(path)
-        is_pkg = path.name == "__init__.py"
+    for mod, (is_pkg, text) in sources.items():
         deps = set()
-        for node in ast.walk(ast.parse(path.read_text())):
+        for node in ast.walk(ast.parse(text)):
             if isinstance(node, ast.Import):
                 deps |= {a.name for a in node.names if a.name.startswith("insbench")}
             elif isinstance(node, ast.ImportFrom):
-                if node.level:
-                    base = mod.split(".")[:len(mod.split(".")) - node.level + (1 if is_pkg else 0)]
-                    name = ".".join(base + ([node.module] if node.module else []))
-                else:
-                    name = node.module or ""
+                name = _from_name(mod, is_pkg, node)
                 if name.startswith("insbench"):
                     deps.add(name)
                     deps |= {f"{name}.{a.name}" for a in node.names}
         graph[mod] = deps
     known = set(graph)
     return {m: {d for d in deps if d in known and d != m} for m, deps in graph.items()}
+
+
+def _within(mod, pkg):
+    return mod == pkg or mod.startswith(pkg + ".")
+
+
+def _nevers_broken(graph):
+    """'a imports b' for each import of ``graph`` that ``NEVER`` forbids."""
+    return sorted(f"{m} imports {d}" for m, deps in graph.items() for d in deps
+                  for a, b in NEVER if _within(m, a) and _within(d, b))
+
+
+def _private(name):
+    return name.startswith("_") and not (name.startswith("__") and name.endswith("__"))
+
+
+def _private_crossings(sources=None):
+    """'a uses b._x' for each private name (one underscore) of a module ``b`` used in another
+    module ``a``: imported by name, or read as an attribute of the imported module."""
+    sources = _sources() if sources is None else sources
+    known, wrong = set(sources), []
+    for mod, (is_pkg, text) in sources.items():
+        tree = ast.parse(text)
+        alias = {}  # local name -> the insbench module it is bound to
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Import):
+                for a in node.names:
+                    if a.name.startswith("insbench"):
+                        alias[a.asname or "insbench"] = a.name if a.asname else "insbench"
+            elif isinstance(node, ast.ImportFrom):
+                name = _from_name(mod, is_pkg, node)
+                if not name.startswith("insbench"):
+                    continue
+                for a in node.names:
+                    if _private(a.name) and name != mod:
+                        wrong.append(f"{mod} uses {name}.{a.name}")
+                    if f"{name}.{a.name}" in known:
+                        alias[a.asname or a.name] = f"{name}.{a.name}"
+        for node in ast.walk(tree):
+            if not (isinstance(node, ast.Attribute) and _private(node.attr)):
+                continue
+            chain, v = [], node.value
+            while isinstance(v, ast.Attribute):
+                chain.insert(0, v.attr)
+                v = v.value
+            if isinstance(v, ast.Name) and v.id in alias:
+                owner = ".".join([alias[v.id]] + chain)
+                if owner in known and owner != mod:
+                    wrong.append(f"{mod} uses {owner}.{node.attr}")
+    return sorted(set(wrong))
 
 
 def _layer(mod):
@@ -116,3 +182,44 @@ def test_every_module_says_what_it_is():
     missing = [str(p.relative_to(PKG)) for p in PKG.rglob("*.py")
                if not ast.get_docstring(ast.parse(p.read_text()))]
     assert not missing, f"modules without a docstring: {missing}"
+
+
+def test_the_engine_and_the_outputs_keep_to_their_jobs():
+    """The imports of ``NEVER``: the engine never imports a study or an output; the outputs
+    never import the engine, the estimation, the truth, the sensors or the INS."""
+    broken = _nevers_broken(_imports())
+    assert not broken, "imports that never happen:\n" + "\n".join(broken)
+
+
+def test_no_module_uses_another_modules_private_names():
+    """A name with one leading underscore is its module's own: another module that needs it
+    needs a public name."""
+    wrong = _private_crossings()
+    assert not wrong, "private names used across modules:\n" + "\n".join(wrong)
+
+
+def test_the_checks_see_a_violation():
+    """The two checks above, on a made-up package with one violation of each kind (and
+    the legal forms beside them), find exactly the violations."""
+    fake = {
+        "insbench.runs.run": (False, "from insbench.studies import study\n"
+                                     "from insbench.runs import storage\n"),
+        "insbench.runs.storage": (False, "def _own(): pass\nx = _own()\n"),
+        "insbench.studies": (True, ""),
+        "insbench.studies.study": (False, "from insbench.runs import storage\n"
+                                          "import insbench.runs.run as r\n"
+                                          "from insbench.runs.storage import _own\n"
+                                          "y = storage._own()\nz = r._hidden\n"
+                                          "w = storage.__name__\n"),
+        "insbench.outputs.recording": (False, "from insbench.runs import storage\n"),
+        "insbench.runs": (True, ""),
+        "insbench.outputs": (True, ""),
+    }
+    assert _nevers_broken(_imports(fake)) == [
+        "insbench.outputs.recording imports insbench.runs",
+        "insbench.outputs.recording imports insbench.runs.storage",
+        "insbench.runs.run imports insbench.studies",
+        "insbench.runs.run imports insbench.studies.study"]
+    assert _private_crossings(fake) == [
+        "insbench.studies.study uses insbench.runs.run._hidden",
+        "insbench.studies.study uses insbench.runs.storage._own"]

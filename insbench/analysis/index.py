@@ -16,7 +16,7 @@ Table 2 over whole Earth periods, Schuler terms averaged):
 * eq (58), angle random walk alone: 3 sqrt(Q) R sqrt(T/6) = R sqrt(3 Q T / 2).
 
 Misprints of the printed paper (derivations and evidence in ``docs/error-model.md``;
-each is checked against ``insbench.estimation.covariance`` in ``tests/test_covariance.py``):
+each is checked against ``insbench.estimation.covariance`` in ``tests/estimation/test_covariance.py``):
 
 * eq (51) prints the accelerometer term as (3/2) df^2/w_s^4: that is one axis of
   eqs (49)-(50); both axes give 3 df^2/w_s^4.  ``eq51_as_printed`` keeps the

@@ -267,10 +267,10 @@ def analyse(trajectory, spec: ImuSpec, config: alignment.AlignmentConfig, naviga
         _alignment(trajectory, layout, spec, config, vertical, tuning, shares, carried, P0, table)
     n = layout.n
     X, D = carried.X[:n], np.ascontiguousarray(carried.D[:, :n, :n])
-    n_steps = covariance._n_steps(navigate, step)
+    n_steps = covariance.step_count(navigate, step)
     pos = slice(errormodel.DLAT, errormodel.DLAT + 3)
     rec = np.empty((len(driven), n_steps + 1, covariance.N_REC))
-    rec[:, 0] = [covariance._record(P) for P in D]
+    rec[:, 0] = [covariance.record_row(P) for P in D]
     X_pos = np.empty((n_steps + 1, 3, X.shape[1]))
     X_pos[0] = X[pos]
     lat, h = np.empty(n_steps + 1), np.empty(n_steps + 1)
@@ -282,7 +282,7 @@ def analyse(trajectory, spec: ImuSpec, config: alignment.AlignmentConfig, naviga
                                                    table=table):
         m = len(kin)
         for s in range(len(driven)):
-            covariance._propagate(D[s], Phi, np.ascontiguousarray(Qd[s]), index,
+            covariance.propagate_recorded(D[s], Phi, np.ascontiguousarray(Qd[s]), index,
                                   rec[s, k + 1:k + 1 + m], none_k, none_out, 0, scale, none_scale)
         for j in range(m):
             X = Phi[index[j]] @ X

@@ -129,7 +129,7 @@ R_POS, R_VEL, R_ATT = slice(R_POS0, R_VAR0), slice(R_VAR0, R_VAR0 + 3), slice(R_
 
 
 @njit(cache=True)
-def _propagate(P, Phi, Qd, index, rec, full_steps, full_out, k_full, scale, full_scale):
+def propagate_recorded(P, Phi, Qd, index, rec, full_steps, full_out, k_full, scale, full_scale):
     """P <- Phi P Phi^T + Qd for each step; rec[k] = (the position block of P, the variances
     of the velocity and attitude errors) after step k (``R_POS``, ``R_VEL``, ``R_ATT``); P after
     the steps ``full_steps`` into ``full_out[k_full ...]`` and ``scale`` then into ``full_scale``.
@@ -175,7 +175,7 @@ def _propagate(P, Phi, Qd, index, rec, full_steps, full_out, k_full, scale, full
     return k_full
 
 
-def _record(P):
+def record_row(P):
     d = np.diag(P)
     return np.concatenate([P[errormodel.POS, errormodel.POS].ravel(), d[errormodel.VEL],
                            d[errormodel.ATT]])
@@ -185,7 +185,7 @@ def check_psd(P, t, names, scale=None, steps=0):
     """Raise NumericalHealthError unless P is finite and positive semi-definite to round-off.
 
     Each state i is scaled by s_i = max(scale_i, P_ii), the largest variance its arithmetic
-    has carried (``_propagate``'s ``scale``; P's own diagonal when not given), and the
+    has carried (``propagate_recorded``'s ``scale``; P's own diagonal when not given), and the
     smallest eigenvalue of P_ij / sqrt(s_i s_j) must be above -tol, with
     tol = 1e-9 + 2 n^2 eps ``steps`` the first-order bound on what ``steps`` propagation
     steps of round-off (2 n eps sqrt(s_i s_j) per entry and step) can move an eigenvalue of
@@ -309,7 +309,7 @@ def independent_alignment_sigma(spec: ImuSpec, lat, C_bn0=np.eye(3), h=0.0):
     return sigma
 
 
-def _n_steps(duration, step):
+def step_count(duration, step):
     return whole(duration, step, "duration", f"covariance steps of {step:g} s")
 
 
@@ -335,7 +335,7 @@ def propagate_errors(trajectory, layout, spec, x0, duration, step=1.0, inputs=No
     -C_bn times the gyro noise increments for phi); ``table`` the IMU's turntable schedule.
     Returns (t (N+1,), x (N+1, n[, r])).
     """
-    n_steps = _n_steps(duration, step)
+    n_steps = step_count(duration, step)
     x = np.array(x0, dtype=float)
     out = np.empty((n_steps + 1,) + x.shape)
     out[0] = x
@@ -382,7 +382,7 @@ def analyse(trajectory, spec: ImuSpec, duration, step=10.0, P0=None, layout=None
         t (N+1,) [s]; P_ne (N+1, 3, 3) [m^2]; var_v (N+1, 3) [m^2/s^2]; var_phi (N+1, 3)
         [rad^2]; the full P at the times kept.
     """
-    n_steps = _n_steps(duration, step)
+    n_steps = step_count(duration, step)
     layout = layout or errormodel.StateLayout.from_spec(spec)
     P = np.array(initial_covariance(layout, spec) if P0 is None else P0, dtype=float)
     if P.shape != (layout.n, layout.n):
@@ -395,17 +395,17 @@ def analyse(trajectory, spec: ImuSpec, duration, step=10.0, P0=None, layout=None
     full_k = np.array(sorted(set(full_k) | checks), dtype=np.int64)
     full_out = np.empty((len(full_k), layout.n, layout.n))
     rec = np.empty((n_steps + 1, N_REC))
-    rec[0] = _record(P)
+    rec[0] = record_row(P)
     lat = np.empty(n_steps + 1)
     h = np.empty(n_steps + 1)
     lat[0], h[0] = trajectory.lat0, trajectory.h0
     k_full = 0
-    scale = np.diag(P).copy()  # each state's round-off scale so far (``_propagate``)
+    scale = np.diag(P).copy()  # each state's round-off scale so far (``propagate_recorded``)
     full_scale = np.empty((len(full_k), layout.n))
     for k, kin, Phi, Qd, index in steps(trajectory, layout, spec, n_steps, step, t_start,
                                         vertical, sub_dt, chunk_samples, table=table):
         m = len(kin)
-        k_full = _propagate(P, Phi, Qd, index, rec[k + 1:k + 1 + m],
+        k_full = propagate_recorded(P, Phi, Qd, index, rec[k + 1:k + 1 + m],
                             full_k - k, full_out, k_full, scale, full_scale)
         lat[k + 1:k + 1 + m], h[k + 1:k + 1 + m] = kin.lat, kin.h
     t = t_start + step * np.arange(n_steps + 1)

@@ -30,7 +30,7 @@ linear Kalman filter with its models evaluated along the truth, as ``ErrorStateK
 says so with ``shares_gains = True``.  For such a filter the runner may compute P and K
 once for a batch (``alignment.filter_sequence``) and run the per-run state update in a
 compiled loop: the same predict/update/feedback arithmetic on x alone, tested equal to
-driving the object (``tests/test_filters.py``).  Any other filter is driven through the
+driving the object (``tests/estimation/test_filters.py``).  Any other filter is driven through the
 verbs above, epoch by epoch.
 """
 
@@ -209,7 +209,7 @@ class ErrorStateKF(NavigationFilter):
 
 # --- the compiled twin of ErrorStateKF's arithmetic (filterpy's predict and Joseph-form
 # update, each followed by ``symmetrize``), for the runner's compiled aided loop; tested
-# equal in tests/test_filters.py ---
+# equal in tests/estimation/test_filters.py ---
 
 @njit(cache=True, nogil=True)
 def symmetrize(P):

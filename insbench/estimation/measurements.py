@@ -232,6 +232,7 @@ class _Recorded(MeasurementModel):
         self._index = dict(zip(keys.tolist(), range(len(keys))))  # the last entry of a key
         self._order = np.argsort(keys, kind="stable")
         self._keys = keys[self._order]
+        self._R = None  # the told R, made at the first measurement (``at``)
 
     def row(self, t):
         """The record entry measured at t, or -1 (no entry, invalid, or in an outage)."""
@@ -265,10 +266,9 @@ class _Recorded(MeasurementModel):
         """(z, H, R) of record entry k against the INS state ``ins``."""
         z, H = np.empty(self.size), np.zeros((self.size, self.layout.n))
         measure_into(self.kind, ins, self.values[k], self.lever_arm, self.dt, z, H)
-        R = self.__dict__.get("_R")
-        if R is None:  # the told R of a recorded aid is constant: made once
-            R = self._R = self.R
-        return z, H, R
+        if self._R is None:  # the told R of a recorded aid is constant: made once
+            self._R = self.R
+        return z, H, self._R
 
     @abstractmethod
     def _values(self, record):

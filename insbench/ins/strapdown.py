@@ -32,7 +32,7 @@ sculling (Savage 1998, JGCD 21(1) and 21(2); Titterton & Weston 2004, 11.2):
   and transport terms at the midpoint velocity extrapolated from the last two samples.
   The rotation's higher terms matter on a turntable: with only (1/2) dtheta x dv, an IMU
   slewing at 10 deg/s sees a false horizontal specific force of 2e-9 m/s^2 at 100 Hz (the
-  dropped terms are O(a^2 dv) and O(a^3 dv) per sample, tests/test_turntable.py);
+  dropped terms are O(a^2 dv) and O(a^3 dv) per sample, tests/truth/test_turntable.py);
 * position: trapezoidal integration of lat_dot = v_N/(R_N+h), lon_dot = v_E/((R_E+h) cos lat),
   summed with compensation (Kahan): a step's dlat is ~1e-16 of lat on a slow ship, so plain
   sums round every step the same way (a velocity error of 3e-8 m/s moved the position by

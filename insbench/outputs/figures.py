@@ -1,7 +1,7 @@
 """Figures as PNG (matplotlib, Agg): they draw what they are handed and compute nothing.
 
 * ``index_figure``: one of the paper's Figs 2-4, TRMS against T: the covariance and the
-  closed-form indices, each marked where it holds exactly (``runs.table4.index_figure_cases``);
+  closed-form indices, each marked where it holds exactly (``studies.table4.index_figure_cases``);
 * ``fig5``: position error (1 sigma north, east, RMS radial) and TRMS over 24 h with the
   section-4 spec, after the 1 h alignment, from a covariance result;
 * ``row_figure``: a Table 4 row's radial error (covariance RMS and 95 % radial bound,
@@ -16,6 +16,7 @@ Every file is written at ``DPI`` to a temporary name and renamed.
 from pathlib import Path
 
 from insbench import units as u
+from insbench.atomic import write_atomic
 
 LINE_STYLES = ("-", "--", ":")
 #: resolution of every PNG: fit for a design review
@@ -32,14 +33,14 @@ def _plt():
 def _save(fig, path):
     path = Path(path)
     fig.tight_layout()
-    tmp = path.with_name(f".{path.name}.tmp.png")
-    fig.savefig(tmp, dpi=DPI)
-    _plt().close(fig)
-    tmp.replace(path)
+    try:
+        write_atomic(path, lambda p: fig.savefig(p, dpi=DPI, format="png"))
+    finally:
+        _plt().close(fig)
 
 
 def index_figure(path, case):
-    """One of Figs 2-4 (``runs.table4.index_figure_cases``): ``title``, ``t_h`` (N,) [h],
+    """One of Figs 2-4 (``studies.table4.index_figure_cases``): ``title``, ``t_h`` (N,) [h],
     ``covariance`` (N,) the covariance TRMS [m]; ``indices``: dicts with ``label``, ``t_h``,
     ``trms`` [m] (drawn over the T where it is read) and ``at`` (T [h], TRMS [m]), the
     point where it holds exactly (marked)."""
@@ -83,7 +84,7 @@ def fig5(path, title, cres):
 def row_figure(path, case):
     """One study's radial error (top) and TRMS (bottom) against time after alignment.
 
-    case (``runs.table4.row_figure_case``): ``title``; ``cov`` with ``t_h``, ``rms``,
+    case (``studies.table4.row_figure_case``): ``title``; ``cov`` with ``t_h``, ``rms``,
     ``bound`` (the covariance's 95 % radial bound), ``trms`` [m]; ``mc`` (or None) with
     ``t_h``, ``n``, ``rms``, ``p95`` (or None), ``trms``, ``runs`` (a few runs' radial) [m];
     ``paper`` (the published TRMS at ``hours``) [m] or None."""

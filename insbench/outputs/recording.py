@@ -49,7 +49,7 @@ from pathlib import Path
 import numpy as np
 
 from insbench import __version__, units as u
-from insbench.runs.storage import write_atomic
+from insbench.atomic import write_atomic
 
 TIMELINE = "time_after_alignment"
 #: interval of the error plane's ellipses and run points [s] (at least the decimation)
@@ -165,9 +165,9 @@ def write(path, sc, summary, mc, cres, seq=None, trms=None, shown=5, availabilit
 
     mc: the summarised Monte-Carlo (``montecarlo.MonteCarloResult``) or None;
     cres: the covariance result of the navigation phase; seq: the alignment's filter sequence;
-    trms: name -> TRMS curve [m] on ``cres.t`` (``runs.study.trms_curves``; default: the
-    covariance's alone); availability: aid -> (n,) 1/0 on ``mc.t`` (``runs.study.aid_availability``);
-    bands: series -> (low, high, dof) of the ANEES / ANIS (``runs.study.consistency_bands``).
+    trms: name -> TRMS curve [m] on ``cres.t`` (``studies.study.trms_curves``; default: the
+    covariance's alone); availability: aid -> (n,) 1/0 on ``mc.t`` (``studies.study.aid_availability``);
+    bands: series -> (low, high, dof) of the ANEES / ANIS (``studies.study.consistency_bands``).
     Rerun runs in strict mode, so a call the installed rerun-sdk does not accept raises
     instead of leaving a recording with parts missing; on any failure the temporary file is
     removed and nothing is written at ``path``.  Returns the path.

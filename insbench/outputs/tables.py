@@ -4,20 +4,20 @@ from pathlib import Path
 
 import pandas as pd
 
-from insbench.runs import storage
+from insbench.atomic import write_atomic
 
 
 def write_table4(rows, summary, reports="reports", figures=None):
     """reports/table4.csv and reports/table4.md, side by side with the paper.
 
-    rows: one dict per row and error set (``runs.table4.table4_report``); summary: the RMS
-    over the rows per error set (``runs.table4.summary_rows``); ``figures``: the 24 h values
+    rows: one dict per row and error set (``studies.table4.table4_report``); summary: the RMS
+    over the rows per error set (``studies.table4.summary_rows``); ``figures``: the 24 h values
     of Figs 2-4 (file name -> covariance, index, printed [nmi]), to report where the
     paper's printed equations change a number.  Returns the Markdown text."""
     rep = Path(reports)
     rep.mkdir(parents=True, exist_ok=True)
     df = pd.DataFrame(rows)
-    storage.write_atomic(rep / "table4.csv", lambda p: df.to_csv(p, index=False))
+    write_atomic(rep / "table4.csv", lambda p: df.to_csv(p, index=False))
     lines = ["# Table 4 reproduced: 24 h TRMS (nmi), 36 deg N, 1 h alignment at heading 0", "",
              "Regenerate: `insbench table4 --runs N --reports reports` (or `insbench report --reports reports` from existing results).", "",
              "| row | errors | paper | covariance | cov / paper - 1 | Monte-Carlo | MC s.e. | runs |",
@@ -57,5 +57,5 @@ def write_table4(rows, summary, reports="reports", figures=None):
                   "the text names give 0.00115 deg/h (`insbench spec --method 51+58`).",
                   "- Details and the Table 2 misprints: `docs/error-model.md`."]
     text = "\n".join(lines) + "\n"
-    storage.write_atomic(rep / "table4.md", lambda p: p.write_text(text))
+    write_atomic(rep / "table4.md", lambda p: p.write_text(text))
     return text

@@ -1,4 +1,4 @@
-"""Runs: one align-then-navigate batch (``run``), the Monte-Carlo (``seeding``, ``worker``,
-``executors``, ``montecarlo``, ``summary``), the results folder (``storage``), the cost guard
-(``cost``), a scenario's study (``study``), Table 4 (``table4``) and perfect-sensor drift
-(``drift``)."""
+"""The engine: one align-then-navigate batch (``run``), the Monte-Carlo (``seeding``,
+``worker``, ``executors``, ``montecarlo``, ``summary``), the results folder (``storage``), the
+cost guard (``cost``), a filter by name (``filter_choice``) and progress lines (``progress``).
+The studies built on it are in ``insbench.studies``; the engine never imports them."""

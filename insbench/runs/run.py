@@ -15,7 +15,7 @@ default filter (``ErrorStateKF``) shares its gains over the batch, so its P and 
 computed once (``alignment.filter_sequence``) and each run's state update runs in the
 compiled loop ``_fine_alignment``; a filter given by ``filter_factory`` is driven
 through the interface, epoch by epoch (``_fine_alignment_driven``).  Both do the same
-arithmetic for the same filter (``tests/test_filters.py``).
+arithmetic for the same filter (``tests/estimation/test_filters.py``).
 """
 
 from concurrent.futures import ThreadPoolExecutor

@@ -35,6 +35,8 @@ import zipfile
 
 import numpy as np
 
+from insbench.atomic import remove_temporaries, write_atomic
+
 FORMAT = 3  #: batch file format (3: keyed by the run identity)
 #: arrays of a batch shared by its runs (every other array has one row per run)
 SHARED = ("t", "truth_lat", "truth_lon", "align_t")
@@ -45,32 +47,6 @@ CHUNK_BYTES = 64 * 2**20
 
 class OutputError(RuntimeError):
     """The output directory cannot be used (one-line message)."""
-
-
-# ------------------------------------------------------------------ writing
-
-def write_atomic(path: Path, write):
-    """Write ``path`` through ``write(tmp)`` to a temporary name, then rename it."""
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-
-
-def remove_temporaries(out: Path):
-    """Remove the temporary files (``.*.tmp<pid>...``) in ``out`` and ``out/runs``: left by a
-    writer that died.  Only the folder's owner may call this.  Returns their names."""
-    gone = []
-    for d in (out, out / "runs"):
-        if d.is_dir():
-            for f in d.glob(".*.tmp*"):
-                if f.is_file():
-                    f.unlink(missing_ok=True)
-                    gone.append(f.name)
-    return gone
 
 
 # ------------------------------------------------------------------ ownership
@@ -98,7 +74,8 @@ class FolderLock:
         os.ftruncate(fd, 0)
         os.pwrite(fd, json.dumps({"pid": os.getpid(), "started": time.strftime(
             "%Y-%m-%d %H:%M:%S %Z"), "command": " ".join(sys.argv)[:300]}).encode(), 0)
-        remove_temporaries(self.out)
+        for d in (self.out, self.out / "runs"):
+            remove_temporaries(d)
 
     def release(self):
         if self.fd is not None:

@@ -14,6 +14,7 @@ import numpy as np
 import pandas as pd
 
 from insbench import units as u
+from insbench.atomic import write_atomic
 from insbench.analysis import metrics
 from insbench.runs import storage
 from insbench.runs.storage import OutputError
@@ -99,8 +100,8 @@ def summarise(sc: Scenario, out: Path, selected, ident, write=False, shown=5):
                            shown={k: np.concatenate(v) for k, v in keep.items()},
                            trms_curve_ms=curve / n)
     if write:
-        storage.write_atomic(out / "runs.parquet", lambda p: runs_df.to_parquet(p, index=False))
-        storage.write_atomic(out / "envelopes.parquet", lambda p: env_df.to_parquet(p, index=False))
+        write_atomic(out / "runs.parquet", lambda p: runs_df.to_parquet(p, index=False))
+        write_atomic(out / "envelopes.parquet", lambda p: env_df.to_parquet(p, index=False))
     return res
 
 
@@ -168,5 +169,5 @@ def export(out: Path, dest=None):
         finally:
             if writer is not None:
                 writer.close()
-    storage.write_atomic(dest, write)
+    write_atomic(dest, write)
     return dest, shape["runs"], shape["epochs"]

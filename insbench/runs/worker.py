@@ -57,7 +57,7 @@ def run_batch(scenario_json, run_ids, threads=1, chunk_s=600.0):
     timing = sc.timing()
     aided = {}
     if sc.aiding is not None:
-        aided = dict(navigation_aids=_aid_models(sc, traj, run_ids),
+        aided = dict(navigation_aids=aid_models(sc, traj, run_ids),
                      navigation_interval=sc.aiding.interval_s)
     res = run_mod.align_and_navigate(traj, spec, errors, imu, aid, config, timing, sc.vertical(),
                                      workers=threads, chunk_s=chunk_s, run_ids=run_ids,
@@ -174,7 +174,7 @@ _AIDS = {
 }
 
 
-def _aid_models(sc, traj, run_ids):
+def aid_models(sc, traj, run_ids):
     """navigation_aids for ``run.align_and_navigate``: each run's record of every aid of the
     scenario (its own stream per run and aid, ``seeding``) over the navigation phase, as
     measurement models in the order of ``schema.AIDS``."""

@@ -23,16 +23,16 @@ at 10 s) the per-sample quadrature error is below 1e-15 rad and 1e-14 m/s, far
 below double-precision rounding of the increments themselves.  On a turntable the
 table's pieces split the samples too; its ramps (``truth.turntable.Pieces``) are integrated in
 ``trajectory.RAMP_SPLIT`` pieces per sample, which keeps them below 1e-16 rad per sample
-for ramps to 10 deg/s at 10 deg/s^2 (tests/test_turntable.py checks a constant-rate table in closed form
+for ramps to 10 deg/s at 10 deg/s^2 (tests/truth/test_turntable.py checks a constant-rate table in closed form
 and the round trip through the strapdown to 1e-3 m in 24 h).  The latitude at
 a node is predicted to first order from the start of its piece (error about
 (v dt)^2 / R^2, i.e. 1e-17 rad), and enters only through gravity, the radii
 and the Earth rate; those, and the sines and cosines of heading and latitude,
 are expanded about anchors that move with the ship (see the kernels of
 ``insbench.truth.trajectory``), at the rounding level of double precision.  Tests in
-``tests/test_trajectory_imu.py`` check the increments against scipy's adaptive
+``tests/truth/test_trajectory_imu.py`` check the increments against scipy's adaptive
 quadrature of the differenced truth and, after 20 h, against a plain numpy
-evaluation; ``tests/test_strapdown.py`` checks the round trip through the strapdown.
+evaluation; ``tests/ins/test_strapdown.py`` checks the round trip through the strapdown.
 """
 
 import numpy as np
@@ -74,20 +74,20 @@ def ideal_imu(cy, sy, yaw_dot, cp, sp, pitch_dot, cr, sr, roll_dot, level,
     fE = a_E + (cz * v_N - cx * v_D)
     fD = a_D + (cx * v_E - wen_E * v_N) - g
     # heading stage, then pitch and roll stages
-    wx, wy, wz = _rz_t(cy, sy, wie_N + wen_N, wen_E, wie_D + wen_D)
-    fx, fy, fz = _rz_t(cy, sy, fN, fE, fD)
+    wx, wy, wz = rz_t(cy, sy, wie_N + wen_N, wen_E, wie_D + wen_D)
+    fx, fy, fz = rz_t(cy, sy, fN, fE, fD)
     wz += yaw_dot
     if not level:
         wx, wy, wz = _ry_t(cp, sp, wx, wy, wz)
         fx, fy, fz = _ry_t(cp, sp, fx, fy, fz)
-        wx, wy, wz = _rx_t(cr, sr, wx, wy + pitch_dot, wz)
-        fx, fy, fz = _rx_t(cr, sr, fx, fy, fz)
+        wx, wy, wz = rx_t(cr, sr, wx, wy + pitch_dot, wz)
+        fx, fy, fz = rx_t(cr, sr, fx, fy, fz)
         wx += roll_dot
     return wx, wy, wz, fx, fy, fz, v_N * k_N, v_E * k_E * sec_lat
 
 
 @njit(cache=True, inline="always")
-def _rz_t(c, s, x, y, z):
+def rz_t(c, s, x, y, z):
     """Rz(yaw)^T [x, y, z]."""
     return c * x + s * y, c * y - s * x, z
 
@@ -99,7 +99,7 @@ def _ry_t(c, s, x, y, z):
 
 
 @njit(cache=True, inline="always")
-def _rx_t(c, s, x, y, z):
+def rx_t(c, s, x, y, z):
     """Rx(roll)^T [x, y, z]."""
     return x, c * y + s * z, c * z - s * y
 

@@ -25,7 +25,7 @@ from numba import njit
 
 from insbench import earth
 from insbench.truth import turntable
-from insbench.truth.ideal_imu import _rx_t, _rz_t, ideal_imu
+from insbench.truth.ideal_imu import rx_t, rz_t, ideal_imu
 from insbench.truth.turntable import kernel_args as table_kernel_args
 
 #: columns of a truth record
@@ -476,12 +476,12 @@ def _gauss_piece(u, w, lat, an, tab, hc, sc, roll, pitch, heave, h0, level, axes
                 a_dot += tp[turntable.TP_AAMP] * w * cw
                 b_dot += tp[turntable.TP_BAMP] * w * cw
             sa, ca = _sincos_at(tab, OUTER_ROW, A)
-            wx, wy, wz = _rz_t(ca, sa, wx, wy, wz)
-            fx, fy, fz = _rz_t(ca, sa, fx, fy, fz)
+            wx, wy, wz = rz_t(ca, sa, wx, wy, wz)
+            fx, fy, fz = rz_t(ca, sa, fx, fy, fz)
             if axes == 2:
                 sb, cb = _sincos_at(tab, INNER_ROW, B)
-                wx, wy, wz = _rx_t(cb, sb, wx, wy, wz)
-                fx, fy, fz = _rx_t(cb, sb, fx, fy, fz)
+                wx, wy, wz = rx_t(cb, sb, wx, wy, wz)
+                fx, fy, fz = rx_t(cb, sb, fx, fy, fz)
                 wx += b_dot
                 wy += sb * a_dot
                 wz += cb * a_dot

@@ -58,7 +58,7 @@ class Pieces:
     w (1 - cos(pi tau / T)) / 2, so the acceleration starts and ends at zero and the
     strapdown's two-sample coning and sculling algorithms see a smooth motion (a rate step
     or an acceleration step costs them a false velocity of 1e-5 or 1e-7 m/s at 100 Hz per
-    event, tests/test_turntable.py)."""
+    event, tests/truth/test_turntable.py)."""
     t0: np.ndarray
     angle0: np.ndarray
     rate: np.ndarray

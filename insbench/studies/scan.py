@@ -2,7 +2,7 @@
 
 * Sensitivity (``sensitivity``): the TRMS over [0, T] with one source group's sigmas scaled
   by k (0.1 .. 10) and everything else as the scenario gives it, from the budget
-  (``runs.budget``): TRMS^2(k) = TRMS^2 - c_g + k^2 c_g, c_g the group's share.  **Choice:**
+  (``studies.budget``): TRMS^2(k) = TRMS^2 - c_g + k^2 c_g, c_g the group's share.  **Choice:**
   the filter keeps the model the scenario tells it (a sensor better or worse than its
   data sheet); a filter retuned to the scaled sensor changes the gains by a second-order
   amount, which ``insbench spec`` (that reruns the covariance) accounts for.
@@ -26,7 +26,7 @@ SCALES = np.logspace(-1.0, 1.0, 41)
 
 
 def sensitivity(doc, scales=SCALES):
-    """{group: (len(scales),) TRMS [nmi]} from a budget document (``runs.budget.document``):
+    """{group: (len(scales),) TRMS [nmi]} from a budget document (``studies.budget.document``):
     the groups are its sources' keys (the axes of an error term together)."""
     total = doc["total_trms_nmi"] ** 2
     share = {}
@@ -39,7 +39,7 @@ def sensitivity(doc, scales=SCALES):
 
 def _trms_at(args):
     sc, hours = args
-    from insbench.runs.study import covariance_trms
+    from insbench.studies.study import covariance_trms
     _, cres, _ = covariance_trms(sc)
     k = int(round(hours * u.HOUR / (cres.t[1] - cres.t[0])))
     return float(cres.trms_curve[k] / u.NMI)
@@ -76,8 +76,8 @@ def run(sc: Scenario, doc, lats_deg, workers, out):
     ``out``; returns the JSON-able document."""
     import json
     from insbench.outputs import figures
-    from insbench.runs.storage import write_atomic
-    from insbench.runs.study import covariance_trms
+    from insbench.atomic import write_atomic
+    from insbench.studies.study import covariance_trms
     hours = doc["hours"]
     curves = sensitivity(doc)
     lat_trms = latitude_scan(sc, lats_deg, hours, workers)

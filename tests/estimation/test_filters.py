@@ -8,7 +8,8 @@ from insbench import scenario, units as u
 from insbench.estimation import alignment, errormodel, measurements
 from insbench.estimation.filters import ErrorStateKF, fed_back_mask
 from insbench.ins import strapdown
-from insbench.runs import run, study
+from insbench.runs import run
+from insbench.studies import study
 from insbench.sensors import aids, imu_errors
 from insbench.sensors.imu_errors import ImuSpec
 from insbench.timing import Timing, whole

@@ -111,10 +111,10 @@ def test_the_filter_is_honest_through_an_outage_and_its_recovery(outage):
 
 
 def test_the_consistency_verdict_passes_the_honest_filter(outage):
-    """The same 250 runs judged by ``insbench check``'s verdict (``runs.check``, alpha = 1 %,
+    """The same 250 runs judged by ``insbench check``'s verdict (``studies.check``, alpha = 1 %,
     each test on its own runs): the filter modelling every error passes."""
     from insbench.analysis import consistency
-    from insbench.runs import check
+    from insbench.studies import check
     (res, _), _ = outage
     tests = check.from_result(res, ["gnss"], 0.01).tests
     assert consistency.verdict(tests, 0.01)["pass"], [t.as_dict() for t in tests if not t.passed]
@@ -163,7 +163,7 @@ def test_an_aided_scenario_runs_from_yaml_through_the_cli(tmp_path, capsys):
     import yaml
     from insbench import cli, scenario
     from pathlib import Path
-    root = Path(__file__).resolve().parent.parent
+    root = Path(__file__).resolve().parents[2]
     data = yaml.safe_load((root / "scenarios/aided/gnss_24h_outage_1h_at_6h.yaml").read_text())
     data["navigation"]["duration_h"] = 2
     data["imu"]["rate_hz"] = 20
@@ -197,7 +197,7 @@ def _short(name, tmp_path, hours=1, rate=20, runs=2, **aid):
     """A shipped aided scenario shortened and with the aid's keys changed, written out."""
     import yaml
     from pathlib import Path
-    root = Path(__file__).resolve().parent.parent
+    root = Path(__file__).resolve().parents[2]
     data = yaml.safe_load((root / "scenarios/aided" / name).read_text())
     data["navigation"]["duration_h"] = hours
     data["imu"]["rate_hz"] = rate
@@ -306,7 +306,7 @@ def test_a_velocity_aided_filter_is_honest_through_an_outage_and_its_recovery(ai
     A velocity aid does not observe position, so the error keeps growing: the check is on
     a growing error, not on a settled one."""
     from insbench.analysis import consistency
-    from insbench.runs import check
+    from insbench.studies import check
     res, cres, (a, b) = _velocity_aided(aid, 250, seed=40 if aid == "dvl" else 41)
     for t in (a - 60.0, b, b + 600.0):
         rms, sigma, predicted = _rms_vs_sigma(res, t, cres)

@@ -21,7 +21,7 @@ independent-alignment special case.
 import numpy as np
 
 from insbench import units as u
-from insbench.runs.study import covariance_trms
+from insbench.studies.study import covariance_trms
 from insbench.scenario import Scenario
 from insbench.scenario.schema import Errors, ErrorTerms
 

@@ -14,7 +14,7 @@ pyins = pytest.importorskip("pyins")
 
 from insbench import units as u  # noqa: E402
 from insbench.estimation import alignment, measurements  # noqa: E402
-from insbench.outputs import pyins_adapter  # noqa: E402
+from insbench.studies import pyins_check  # noqa: E402
 from insbench.runs import run  # noqa: E402
 from insbench.sensors import aids, imu_errors  # noqa: E402
 from insbench.sensors.imu_errors import ImuSpec  # noqa: E402
@@ -41,13 +41,13 @@ def test_pyins_and_insbench_on_the_same_record():
     res = run.align_and_navigate(traj, spec, imu_errors.draw(spec, rngs), rngs,
                                  [np.random.default_rng(9)], config, timing,
                                  navigation_aids=lambda r, lay: [measurements.GnssPosition(lay, rec, gnss.lever_arm)])
-    dtheta, dv = pyins_adapter.measured_increments(traj, spec, imu_rngs(), dt, int(round(t1 / dt)))
+    dtheta, dv = pyins_check.measured_increments(traj, spec, imu_rngs(), dt, int(round(t1 / dt)))
     start = res.nav[0, 0]
-    trajectory = pyins_adapter.run_pyins(start, pyins_adapter.initial_sigmas(res.seq.P_f_end, start[1], start[3]),
+    trajectory = pyins_check.run_pyins(start, pyins_check.initial_sigmas(res.seq.P_f_end, start[1], start[3]),
                                          dtheta, dv, dt, int(round(t0 / dt)), rec, 1.5, gnss.lever_arm, spec)
     t = res.truth[:, 0]
     keep = t >= t0 + 120.0
-    pn, pe = pyins_adapter.horizontal_errors(trajectory, traj, t[keep])
+    pn, pe = pyins_check.horizontal_errors(trajectory, traj, t[keep])
     e = res.errors()
     rms_insbench = np.sqrt(np.mean(e["north"][0, keep] ** 2 + e["east"][0, keep] ** 2))
     rms_pyins = np.sqrt(np.mean(pn**2 + pe**2))

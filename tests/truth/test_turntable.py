@@ -152,7 +152,7 @@ def test_vertical_gyro_scale_factor_under_one_way_rotation():
 
 # ------------------------------------------------------------------ scenarios on a turntable
 
-ROOT = __import__("pathlib").Path(__file__).resolve().parent.parent
+ROOT = __import__("pathlib").Path(__file__).resolve().parents[2]
 
 
 def _gyro_part(doc, axis):
@@ -161,11 +161,11 @@ def _gyro_part(doc, axis):
 
 @pytest.fixture(scope="module")
 def row1_budgets():
-    """The error budgets (``runs.budget.document``) of scenarios/rotation/row1_continuous.yaml
+    """The error budgets (``studies.budget.document``) of scenarios/rotation/row1_continuous.yaml
     (Table 4 row 1, 6 deg/s about the vertical from the fine alignment on) with its table and
     without it: (on, off)."""
     from insbench import scenario
-    from insbench.runs import budget
+    from insbench.studies import budget
     sc = scenario.load(ROOT / "scenarios/rotation/row1_continuous.yaml")
     still = sc.model_copy(update={"turntable": None})
     return (budget.document(sc, budget.scenario_budget(sc)),
@@ -238,7 +238,7 @@ def test_the_rotation_example_does_not_move_with_the_covariance_step():
     sub-samples' quadrature of the table's turn; the mean attitude's PSD gave 0.6725, 0.7170
     and 0.7241 nmi, 7 % apart)."""
     from insbench import scenario
-    from insbench.runs import study
+    from insbench.studies import study
     sc = scenario.load(ROOT / "scenarios/rotation/row1_continuous.yaml")
     trms = {}
     for step in (1.0, 2.0, 10.0, 30.0):
@@ -257,7 +257,7 @@ def test_a_gyro_scale_factor_alone_on_a_continuous_table_runs():
     table turned during the fine alignment, within 2 % (measured 1.1 % less: the
     gyrocompassing of the fine filter sees part of it)."""
     from insbench import scenario
-    from insbench.runs import study
+    from insbench.studies import study
     sc = scenario.loads(
         "extends: rotation/row1_continuous.yaml\nname: sf_only\n"
         "errors: {set: all, preset: null, section4: {gyro_bias_dph: 0, arw_dpsh: 0, accel_bias_ug: 0},\n"
@@ -327,7 +327,7 @@ def test_perfect_sensors_on_a_turning_table_stay_within_a_millimetre_in_24_h(sea
     across the IMU), the cubic-exact coning and sculling (the indexed slews in the seaway),
     the third-order coning term (continuous rotation in the seaway), the compensated sums
     (the dwells at rest), and the ramped rates of the schedules (rate steps: 2 m)."""
-    from insbench.runs import drift
+    from insbench.studies import drift
     d = drift.trajectory_drift(_sea_state_traj(sea), 36.0, 24.0, rate_hz, 60.0, RAMPED[name])
     assert d["max_horizontal_error_m"] <= 1e-3, d
     assert d["max_attitude_error_rad"] <= 1e-9, d
@@ -497,7 +497,7 @@ def test_the_closed_form_index_is_not_offered_for_a_turntable():
     a rotation scenario has none (its report and recording show covariance and Monte-Carlo
     only), the same scenario without its table has it."""
     from insbench import scenario
-    from insbench.runs import study
+    from insbench.studies import study
     sc = scenario.load(ROOT / "scenarios/rotation/row1_continuous.yaml")
     assert study.index_trms(sc) is None
     assert study.index_trms(sc.model_copy(update={"turntable": None})) > 0.0

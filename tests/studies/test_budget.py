@@ -1,5 +1,5 @@
-"""The error budget (``estimation.budget``, ``runs.budget``) and the spec solver on a scenario
-(``runs.spec``).
+"""The error budget (``estimation.budget``, ``studies.budget``) and the spec solver on a scenario
+(``studies.spec``).
 
 * Additivity: the sources' shares sum to the covariance analysis's own covariance (every
   epoch's north/east block, the full state at the end, the TRMS), to 1e-9 relative, on a
@@ -26,8 +26,9 @@ import pytest
 from insbench import scenario, units as u
 from insbench.analysis import index, metrics
 from insbench.estimation import alignment, budget
-from insbench.runs import run, spec as spec_solver
-from insbench.runs.table4 import SCENARIO_DIR
+from insbench.runs import run
+from insbench.studies import spec as spec_solver
+from insbench.studies.table4 import SCENARIO_DIR
 from insbench.sensors import imu_errors
 from insbench.timing import Timing
 
@@ -65,8 +66,8 @@ def test_an_aided_budget_adds_up_to_the_aided_covariance():
     alignment and the GNSS-aided navigation with its outage (each aid's measurement noise a
     source) sum to ``study.aided_covariance``'s covariance (1e-9); the GNSS noise has a share,
     and the largest of the position variance at the end, where the GNSS is back."""
-    from insbench.runs import budget as budgets
-    from insbench.runs.study import aided_covariance
+    from insbench.studies import budget as budgets
+    from insbench.studies.study import aided_covariance
     sc = scenario.load(SCENARIO_DIR / "aided" / "check_gnss_outage.yaml")
     trms, res, _ = aided_covariance(sc)
     b = budgets.scenario_budget(sc)
@@ -180,7 +181,7 @@ def test_the_sensitivity_is_a_covariance_run_with_the_group_scaled():
     """Where the analysis is linear in the variances (the independent alignment), the
     sensitivity's TRMS with the gyro bias x3 and with the ARW x0.1 is a covariance run with
     that spec (1e-9); at scale 1 every curve is the scenario's TRMS."""
-    from insbench.runs import budget as budgets, scan
+    from insbench.studies import budget as budgets, scan
     sc = _row("row1_stationary", "section4")
     b = budget.analyse(sc.trajectory(), sc.imu_spec(), sc.alignment_config(), NAV, 10.0, "independent")
     doc = budgets.document(sc, b)
@@ -198,8 +199,8 @@ def test_the_scans_through_the_command_line(tmp_path, capsys):
     covariance TRMS, and at 60 deg the covariance of the scenario moved there; the duration
     curve ends at the budget's total; the figures and scan.json are written."""
     from insbench import cli
-    from insbench.runs import scan
-    from insbench.runs.study import covariance_trms
+    from insbench.studies import scan
+    from insbench.studies.study import covariance_trms
     path = str(SCENARIO_DIR / "table4" / "row1_stationary.yaml")
     out = tmp_path / "s"
     assert cli.main(["scan", path, "--latitudes", "36,60", "--workers", "2", "--out", str(out),

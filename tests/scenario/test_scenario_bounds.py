@@ -95,7 +95,7 @@ def test_track_over_the_pole_refused_but_not_a_parallel_at_the_same_latitude():
 
 
 def test_cost_guard_is_linear_in_runs_and_allows_the_shipped_scenarios():
-    sc = scenario.load(Path(__file__).resolve().parent.parent
+    sc = scenario.load(Path(__file__).resolve().parents[2]
                        / "scenarios/table4/row1_stationary.yaml")
     c1, c2 = cost.cost(sc, 2), cost.cost(sc.with_analysis(runs=2 * sc.analysis.runs), 2)
     assert c2["samples"] == 2 * c1["samples"]
@@ -137,7 +137,7 @@ def test_extends_merges_mappings_and_replaces_lists(tmp_path):
 
 
 def test_table4_rows_share_their_base():
-    root = Path(__file__).resolve().parent.parent / "scenarios/table4"
+    root = Path(__file__).resolve().parents[2] / "scenarios/table4"
     rows = {f.name[:4]: scenario.load(f) for f in sorted(root.glob("row*.yaml"))}
     assert {r.alignment.method for k, r in rows.items() if k in ("row1", "row2", "row3")} == {"analytic"}
     assert {r.alignment.method for k, r in rows.items() if k >= "row4"} == {"inertial"}

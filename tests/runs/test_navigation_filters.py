@@ -21,7 +21,7 @@ from insbench.sensors.imu_errors import ImuSpec
 
 from test_aided import _rms_vs_sigma, _runs, CONFIG
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 UKF = "examples/filters/ukf.py:NavigationUKF"
 SPEC = ImuSpec.from_field_units(gyro_bias_dph=0.0011, arw_dpsh=0.0011, accel_bias_ug=30)
 

@@ -17,7 +17,7 @@ import pytest
 from conftest import cli_in_process, tiny_scenario
 from insbench.outputs import recording
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 RUNS = 3
 
 
@@ -154,7 +154,7 @@ def test_failed_report_says_how_to_rebuild(tmp_path, monkeypatch):
     one line, exit 4, naming the command that rebuilds it; without --quiet the steps done
     before say so (the drawing begun) and the failure is the last line.  Table 4 cut to its row 1 (both error
     sets, the real covariance analysis): what is judged is the failure's report."""
-    from insbench.runs import table4
+    from insbench.studies import table4
     row1 = table4.table4_scenarios()[:1]
     monkeypatch.setattr(table4, "table4_scenarios", lambda: row1)
 
@@ -183,7 +183,7 @@ def test_report_without_results_leaves_a_committed_table4_untouched(tmp_path, ca
     import shutil
     from pathlib import Path
     from insbench import cli
-    root = Path(__file__).resolve().parent.parent
+    root = Path(__file__).resolve().parents[2]
     committed = tmp_path / "reports"
     shutil.copytree(root / "reports", committed)
     before = {p.name: p.read_bytes() for p in committed.iterdir() if p.is_file()}
@@ -197,5 +197,5 @@ def test_report_without_results_leaves_a_committed_table4_untouched(tmp_path, ca
         err = capsys.readouterr().err.strip().splitlines()
         assert code == 2 and len(err) == 1 and "--force" in err[0] and "100 runs" in err[0], (argv, err)
     assert {p.name: p.read_bytes() for p in committed.iterdir() if p.is_file()} == before
-    from insbench.runs import table4
+    from insbench.studies import table4
     assert table4.REPORTS == "results/table4/reports"

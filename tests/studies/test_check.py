@@ -3,7 +3,7 @@ and with the power to catch the mistunings of the issue.
 
 The study: the section-4 IMU at rest, a 10 min alignment, 30 min aided by GNSS at 0.2 Hz
 (3 m) with no GNSS from 10 to 20 min, 10 Hz, 40 runs, alpha = 5 %; the verdict's tests
-(``runs.check``) on disjoint run groups (``analysis.consistency``).  Calibration: over 200
+(``studies.check``) on disjoint run groups (``analysis.consistency``).  Calibration: over 200
 independent studies (disjoint runs) of the correct ES-KF, the false-fail rate must lie in
 the binomial 99 % band around alpha (3 .. 19 of 200).  Power: with the process noise x0.25,
 the measurement noise x4, or the accelerometer bias left out of the filter's model, at
@@ -18,7 +18,7 @@ from scipy import stats
 
 from insbench.analysis import consistency
 from insbench.estimation import alignment, filters
-from insbench.runs import check
+from insbench.studies import check
 from insbench.sensors import aids
 from insbench.sensors.imu_errors import ImuSpec
 
@@ -109,7 +109,7 @@ def test_insbench_check_through_the_command_line(tmp_path, capsys):
     import yaml
     from pathlib import Path
     from insbench import cli
-    root = Path(__file__).resolve().parent.parent
+    root = Path(__file__).resolve().parents[2]
     path = root / "scenarios/aided/check_gnss_outage.yaml"
     code = cli.main(["check", str(path), "--runs", "40", "--alpha", "0.01", "--json", "--quiet",
                      "--out", str(tmp_path / "a"), "--workers", "2"])
@@ -151,7 +151,7 @@ def test_a_study_without_aids_is_judged_on_its_alignment(tmp_path, capsys):
     import yaml
     from pathlib import Path
     from insbench import cli
-    root = Path(__file__).resolve().parent.parent
+    root = Path(__file__).resolve().parents[2]
     data = yaml.safe_load((root / "scenarios/aided/check_gnss_outage.yaml").read_text())
     del data["aiding"]
     for states, ok in ((["b_g", "b_a"], True), (["b_g"], False)):
@@ -211,7 +211,7 @@ def test_the_pytest_helper_passes_a_correct_filter_and_raises_with_the_table(tmp
     from insbench import scenario
     from insbench.scenario.schema import FilterSection
     from insbench.testing import assert_consistent
-    path = Path(__file__).resolve().parent.parent / "scenarios/aided/check_gnss_outage.yaml"
+    path = Path(__file__).resolve().parents[2] / "scenarios/aided/check_gnss_outage.yaml"
     doc = assert_consistent(path, "eskf", runs=40, out=tmp_path)
     assert doc["pass"] and doc["runs"] == 40
     sc = scenario.load(path)

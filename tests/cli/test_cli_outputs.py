@@ -10,11 +10,11 @@ import pandas as pd
 import pytest
 
 from insbench import cli, scenario
-from insbench.runs import study
+from insbench.studies import study
 
 from conftest import tiny_scenario
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_covariance_of_a_scenario_file(tmp_path, capsys):
@@ -49,7 +49,7 @@ def test_drift_of_a_scenario_in_sea_state_is_conserved(capsys):
     1 mm (the accuracy the truth is stated to; conservation)."""
     sc = scenario.load(ROOT / "scenarios/examples/sea_state_10kn.yaml")
     sc = sc.model_copy(update={"navigation": sc.navigation.model_copy(update={"duration_h": 2.0})})
-    from insbench.runs.drift import scenario_drift
+    from insbench.studies.drift import scenario_drift
     res = scenario_drift(sc)
     assert res["hours"] == 3.0 and res["samples"] == 3 * 3600 * 100
     assert res["max_horizontal_error_m"] < 1e-3

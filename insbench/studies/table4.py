@@ -19,7 +19,7 @@ from insbench.estimation import covariance, errormodel
 from insbench.outputs import figures, tables
 from insbench.runs import montecarlo
 from insbench.runs.progress import step
-from insbench.runs.study import _finishing, covariance_trms
+from insbench.studies.study import finishing, covariance_trms
 from insbench.scenario import load
 from insbench.sensors.imu_errors import ImuSpec
 from insbench.truth.motions import table4_motions
@@ -80,7 +80,7 @@ def table4(runs=16, out="results/table4", reports=REPORTS, workers=None, cluster
     # covariance only: results of an earlier Monte-Carlo must not be mixed in
     if runs == 0:
         return table4_report(None, reports, figures, force)
-    return _finishing("report", out, f"insbench report --results {out} --reports {reports}",
+    return finishing("report", out, f"insbench report --results {out} --reports {reports}",
                       lambda: table4_report(out, reports, figures, force))
 
 

@@ -18,7 +18,7 @@ from insbench.runs import montecarlo, storage
 
 from conftest import cli_in_process, dask_processes, tiny_scenario
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 CLI = [sys.executable, "-m", "insbench.cli"]
 ENV = {**os.environ, "PYTHONPATH": str(ROOT)}
 

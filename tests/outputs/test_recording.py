@@ -11,9 +11,10 @@ from insbench import scenario, units as u
 from insbench.analysis import metrics
 from insbench.estimation import errormodel
 from insbench.outputs import recording
-from insbench.runs import montecarlo, storage, study
+from insbench.runs import montecarlo, storage
+from insbench.studies import study
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(scope="module")

@@ -21,7 +21,7 @@ from insbench.truth.trajectory import Trajectory
 
 from conftest import CLI, LAT, cli_in_process, cli_process, dask_processes, table4_motions, tiny_scenario
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 BAD = ROOT / "tests" / "bad_scenarios"
 
 

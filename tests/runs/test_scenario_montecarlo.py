@@ -10,12 +10,13 @@ from scipy import stats
 
 from insbench import cli, paper, scenario, units as u
 from insbench.estimation import errormodel
-from insbench.runs import montecarlo, run, storage, table4
+from insbench.runs import montecarlo, run, storage
+from insbench.studies import table4
 from insbench.truth.motions import after_alignment
 
 from conftest import LAT, table4_motions
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 SCENARIOS = sorted((ROOT / "scenarios").glob("*/*.yaml"))
 
 

@@ -3,7 +3,7 @@
 Orchestration only: ``run.covariance_run`` (covariance through the same phases),
 ``montecarlo`` (the nonlinear batch), ``analysis.index`` (the closed forms, where they
 apply: stationary, no manoeuvre, the section-4 error terms) and ``outputs.recording``
-(which draws what this module hands it).  Table 4: ``runs.table4``.
+(which draws what this module hands it).  Table 4: ``studies.table4``.
 """
 
 import json
@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from insbench import units as u
+from insbench.atomic import write_atomic
 from insbench.analysis import index, metrics
 from insbench.estimation import alignment
 from insbench.runs import montecarlo, run, storage
@@ -52,13 +53,13 @@ def aided_covariance(sc: Scenario):
     filter's with the scenario's tuning, whatever ``filter.type`` says: the prediction a
     nonlinear or user's filter is compared with."""
     from insbench.estimation import closed_loop, errormodel
-    from insbench.runs.worker import _aid_models
+    from insbench.runs.worker import aid_models
     traj, spec, config = sc.trajectory(), sc.imu_spec(), sc.alignment_config()
     layout = errormodel.StateLayout.from_spec(spec)
     seq = alignment.filter_sequence(traj, layout, spec,
                                     alignment.initial_covariance(layout, spec, traj, config),
                                     config, sc.vertical(), sc.tuning())
-    models = _aid_models(sc, traj, [0])(0, seq.layout_f)  # run 0's schedule; H, R along the truth
+    models = aid_models(sc, traj, [0])(0, seq.layout_f)  # run 0's schedule; H, R along the truth
     res = closed_loop.aided_navigation(traj, layout, spec, seq, sc.timing(), sc.aiding.interval_s,
                                        models, sc.vertical(), sc.tuning())
     return res.trms, res, seq
@@ -127,7 +128,7 @@ def _summary(sc, cov_m, idx_m, res=None, out=None, cres=None):
 
 
 def _write_summary(out, summary):
-    storage.write_atomic(out / "summary.json",
+    write_atomic(out / "summary.json",
                          lambda p: p.write_text(json.dumps(summary, indent=1) + "\n"))
 
 
@@ -137,7 +138,7 @@ class FinishingError(RuntimeError):
     was written, and the command that rebuilds that output alone."""
 
 
-def _finishing(what, out, rebuild, call, kept="the results are complete"):
+def finishing(what, out, rebuild, call, kept="the results are complete"):
     """Run ``call()``, a step that only draws finished results.  Any failure becomes a
     :class:`FinishingError`; its traceback goes to ``out/<what>-error.txt``.  A refusal
     (``storage.OutputError``: nothing was written) stays what it is."""
@@ -185,7 +186,7 @@ def _record(sc, out, summary, res, cres, seq):
             summary["outputs"]["figure"] = str(out / "aided.png")
             summary["outputs"]["consistency_figure"] = str(out / "consistency.png")
         _write_summary(out, summary)
-    _finishing("recording", out, f"insbench record {out}", write)
+    finishing("recording", out, f"insbench record {out}", write)
 
 
 def aid_availability(sc: Scenario, t):
@@ -328,7 +329,7 @@ def covariance_table(sc: Scenario, cres):
 def write_covariance(out, sc, cres):
     """``out/covariance.parquet``: the covariance history (``covariance_table``)."""
     table = covariance_table(sc, cres)
-    storage.write_atomic(Path(out) / "covariance.parquet", lambda p: table.to_parquet(p, index=False))
+    write_atomic(Path(out) / "covariance.parquet", lambda p: table.to_parquet(p, index=False))
 
 
 def motion_covariance(motion, lat, spec, navigate, step, align="none", align_s=3600.0):

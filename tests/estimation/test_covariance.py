@@ -109,7 +109,7 @@ def test_health_check_takes_round_off_on_an_exactly_known_state_and_still_catche
     Phi[0, 2] = 0.0
     Phi[0, 2, :2] = (3.0, -1.0)
     scale, kept, kept_scale = np.diag(P).copy(), np.empty((1, n, n)), np.empty((1, n))
-    covariance._propagate(P, Phi, np.zeros((1, n, n)), np.zeros(1, np.int64),
+    covariance.propagate_recorded(P, Phi, np.zeros((1, n, n)), np.zeros(1, np.int64),
                           np.empty((1, covariance.N_REC)), np.array([1]), kept, 0, scale, kept_scale)
     assert P[2, 2] < 0 and abs(P[2, 2]) < 1e-15 * scale[2]  # the rounding this test is about
     np.testing.assert_array_equal(kept_scale[0], scale)

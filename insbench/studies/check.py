@@ -268,7 +268,7 @@ def from_results_dir(sc, out, alpha):
 def check(sc, out, alpha, workers=None, cluster="processes", progress=True, force=False):
     """Run the study of ``sc`` into ``out`` (resumed where it is there) and judge it: the
     JSON-able {"scenario", "filter", "runs", "pass", "tests", "diagnostics"}."""
-    from insbench.runs import study
+    from insbench.studies import study
     s = study.run_scenario(sc, out, workers=workers, cluster=cluster, progress=progress,
                            force=force, recording=False)
     judged = from_results_dir(sc, out, alpha)
@@ -278,24 +278,7 @@ def check(sc, out, alpha, workers=None, cluster="processes", progress=True, forc
 
 
 def table(report):
-    """The verdicts as text: a table per study (phase, statistic, band, value, pass), then
-    its diagnostics outside their bands (all of them are in the JSON document)."""
-    lines = [f"consistency at alpha = {report['alpha']:g} per study: "
-             f"{'PASS' if report['pass'] else 'FAIL'}"]
-    for s in report["studies"]:
-        lines += ["", f"{s['scenario']} ({s['filter']}, {s['runs']} runs): {'pass' if s['pass'] else 'FAIL'}",
-                  f"  {'phase':<12} {'statistic':<22} {'band':>21} {'value':>10}  verdict"]
-        lines += [_row(t, "pass" if t["pass"] else "FAIL") for t in s["tests"]]
-        diagnostics = s.get("diagnostics", [])
-        outside = [d for d in diagnostics if not d["pass"]]
-        if diagnostics:
-            lines.append(f"  diagnostics (each at alpha on all {s['runs']} runs, not in the verdict; "
-                         f"about alpha of them fall outside by chance): {len(outside)} of "
-                         f"{len(diagnostics)} outside")
-            lines += [_row(d, "outside") for d in outside]
-    return "\n".join(lines)
-
-
-def _row(t, word):
-    return (f"  {t['phase']:<12} {t['statistic']:<22} [{t['low']:9.4g}, {t['high']:9.4g}] "
-            f"{t['value']:10.4g}  {word} ({t['runs']} runs)")
+    """The verdicts as text (``outputs.reports.check_text``): a table per study, then its
+    diagnostics outside their bands (all of them are in the JSON document)."""
+    from insbench.outputs import reports
+    return reports.check_text(report)

@@ -36,10 +36,10 @@ def aided_budget(sc: Scenario):
     """``estimation.budget.analyse_aided`` with the scenario's aids (run 0's schedule, H and R
     along the truth, as ``study.aided_covariance``)."""
     from insbench.estimation import alignment, errormodel
-    from insbench.runs.worker import _aid_models
+    from insbench.runs.worker import aid_models
     traj, spec, config = sc.trajectory(), sc.imu_spec(), sc.alignment_config()
     layout_f, _ = alignment.filter_layout(errormodel.StateLayout.from_spec(spec), config)
-    models = _aid_models(sc, traj, [0])(0, layout_f)
+    models = aid_models(sc, traj, [0])(0, layout_f)
     return budget.analyse_aided(traj, spec, config, sc.timing(), sc.aiding.interval_s, models,
                                 list(sc.aiding.present()), sc.vertical(), sc.tuning())
 
@@ -85,23 +85,14 @@ def by_key(doc):
 
 
 def table(doc, smallest=1e-4):
-    """The budget as text: one line per source (sources below ``smallest`` of the total
-    summed into one line)."""
-    lines = [f"{doc['scenario']}: error budget at T = {doc['hours']:g} h after the alignment",
-             f"  TRMS over [0, T] {doc['total_trms_nmi']:.4f} nmi, RMS horizontal position error "
-             f"at T {doc['total_position_rms_nmi']:.4f} nmi",
-             f"  {'source':<34} {'TRMS^2 share':>12} {'TRMS^2 [nmi^2]':>15} {'position share':>15}"]
+    """The budget as text (``outputs.reports.budget_text``): one line per source, the sources
+    below ``smallest`` of the total summed into one line."""
+    from insbench.outputs import reports
     rest = [s for s in doc["sources"] if s["share"] < smallest]
-    for s in doc["sources"]:
-        if s["share"] >= smallest:
-            lines.append(f"  {s['name']:<34} {100 * s['share']:11.2f}% {s['trms2_nmi2']:15.4g} "
-                         f"{100 * s['position_share']:14.2f}%")
-    if rest:
-        lines.append(f"  {f'{len(rest)} source(s) below {100 * smallest:g} %':<34} "
-                     f"{100 * sum(s['share'] for s in rest):11.2f}% "
-                     f"{sum(s['trms2_nmi2'] for s in rest):15.4g} "
-                     f"{100 * sum(s['position_share'] for s in rest):14.2f}%")
-    return "\n".join(lines)
+    summed = {"count": len(rest), "smallest": smallest, "share": sum(s["share"] for s in rest),
+              "trms2_nmi2": sum(s["trms2_nmi2"] for s in rest),
+              "position_share": sum(s["position_share"] for s in rest)} if rest else None
+    return reports.budget_text(doc, [s for s in doc["sources"] if s["share"] >= smallest], summed)
 
 
 #: how many sources the bar chart names (the rest summed into one bar)
@@ -125,7 +116,7 @@ def write(out, doc):
     whole or not at all."""
     import json
     from insbench.outputs import figures
-    from insbench.runs.storage import write_atomic
+    from insbench.atomic import write_atomic
     out.mkdir(parents=True, exist_ok=True)
     write_atomic(out / "budget.json", lambda p: p.write_text(json.dumps(doc, indent=1)))
     write_atomic(out / "budget.md", lambda p: p.write_text("```\n" + table(doc) + "\n```\n"))
@@ -137,7 +128,7 @@ def write(out, doc):
 
 def table4_budgets(hours=None):
     """[(row, error set, budget document)] of every Table 4 row with both error sets."""
-    from insbench.runs.table4 import ERROR_SETS, table4_scenarios
+    from insbench.studies.table4 import ERROR_SETS, table4_scenarios
     out = []
     for row, base in table4_scenarios():
         for which in ERROR_SETS:
@@ -146,39 +137,24 @@ def table4_budgets(hours=None):
     return out
 
 
-#: what the rows' differences from row 1 mean (the numbers are in the table this heads)
-AGAINST_ROW1 = """Row 1 aligns and navigates at heading 0. At rest the alignment books each source's
-equilibrium into the attitude: levelling leaves a tilt that cancels the horizontal
-accelerometer bias (and the misalignments that couple g into a horizontal axis),
-gyrocompassing a heading error that cancels the east gyro bias. Those sources have no
-share in row 1. A ship that turns after the alignment keeps the attitude errors but turns
-the sensors' errors with it: after 180 deg (row 2 at once, row 7 over an hour) they add
-instead of cancelling. Row 2's and row 7's excess over row 1 is those lines: the east gyro
-bias (body y), the accelerometer biases and, with every error term, the accelerometer
-misalignments yz and xz. Rows 3, 4 and 6 keep turning: the body-x gyro bias (north at
-the alignment), the largest line of row 1, is modulated and shrinks, while the east bias
-no longer cancels and grows; row 5 only swings by 30 deg and moves little."""
-
-
-def _against_row1(budgets, top=4):
-    """The Markdown section: per row and error set, the change of TRMS^2 against row 1 and
-    the sources that make most of it."""
+def against_row1(budgets, top=4):
+    """Per row and error set other than row 1, the change of TRMS^2 against row 1 [nmi^2] and
+    the ``top`` sources that change most (``outputs.reports.table4_budget_markdown``); None
+    without row 1."""
     first = {w: doc for r, w, doc in budgets if r == 1}
     if not first:
-        return []
-    lines = ["## Against row 1: what a manoeuvre after the alignment adds", "", AGAINST_ROW1, "",
-             "| row | errors | TRMS [nmi] | change of TRMS^2 [nmi^2] | the sources that change most [nmi^2] |",
-             "|---|---|---|---|---|"]
+        return None
+    out = []
     for r, w, doc in budgets:
         if r == 1:
             continue
         base = {s["name"]: s["trms2_nmi2"] for s in first[w]["sources"]}
         delta = sorted(((s["trms2_nmi2"] - base.get(s["name"], 0.0), s["name"]) for s in doc["sources"]),
                        key=lambda x: -abs(x[0]))
-        change = doc["total_trms_nmi"] ** 2 - first[w]["total_trms_nmi"] ** 2
-        lines.append(f"| {r} | {w} | {doc['total_trms_nmi']:.4f} | {change:+.4f} | "
-                     + ", ".join(f"{n} {d:+.4f}" for d, n in delta[:top]) + " |")
-    return lines + [""]
+        out.append({"row": r, "which": w, "trms_nmi": doc["total_trms_nmi"],
+                    "change": doc["total_trms_nmi"] ** 2 - first[w]["total_trms_nmi"] ** 2,
+                    "changes": [(n, d) for d, n in delta[:top]]})
+    return out
 
 
 def table4_figure(path, budgets):
@@ -196,31 +172,19 @@ def table4_figure(path, budgets):
 
 
 def table4_markdown(budgets, top=6):
-    """reports/table4_budget.md: per row and error set, the total and the largest sources
-    (per scenario key, the axes together; then per axis)."""
-    lines = ["# Table 4: the error budget of every row", "",
-             "Made by `insbench budget --table4` (`insbench/runs/budget.py`, the arithmetic in",
-             "`insbench/estimation/budget.py`): each independent source's share of the 24 h TRMS^2",
-             "of the covariance analysis, the alignment filter carrying each source into the",
-             "attitude errors under its own name. Shares add up to 100 % exactly.", "",
-             "![each error term's share per row](table4_budget.png)", ""]
-    lines += _against_row1(budgets)
-    for row, which, doc in budgets:
-        keys = by_key(doc)
-        lines += [f"## Row {row}, {which} errors: TRMS {doc['total_trms_nmi']:.4f} nmi", "",
-                  "| error term (all axes) | share of TRMS^2 |", "|---|---|"]
-        lines += [f"| {k} | {100 * v:.1f} % |" for k, v in list(keys.items())[:top]]
-        lines += ["", "| source | share of TRMS^2 | share of the position variance at 24 h |",
-                  "|---|---|---|"]
-        lines += [f"| {s['name']} | {100 * s['share']:.1f} % | {100 * s['position_share']:.1f} % |"
-                  for s in doc["sources"][:top]]
-        lines.append("")
-    return "\n".join(lines)
+    """reports/table4_budget.md (``outputs.reports.table4_budget_markdown``): per row and
+    error set, the total and the ``top`` largest sources (per scenario key, the axes
+    together; then per axis), after the rows' change against row 1."""
+    from insbench.outputs import reports
+    rows = [{"row": row, "which": which, "trms_nmi": doc["total_trms_nmi"],
+             "keys": list(by_key(doc).items())[:top], "sources": doc["sources"][:top]}
+            for row, which, doc in budgets]
+    return reports.table4_budget_markdown(rows, against_row1(budgets))
 
 
 def rotation_scenarios():
     """[(file name, scenario)] of scenarios/rotation, in name order."""
-    from insbench.runs.table4 import SCENARIO_DIR
+    from insbench.studies.table4 import SCENARIO_DIR
     from insbench.scenario import load
     return [(p.name, load(p)) for p in sorted((SCENARIO_DIR / "rotation").glob("*.yaml"))]
 
@@ -241,7 +205,7 @@ def rotation_monte_carlo(runs, results, workers=None, force=False):
     error)} of every rotation scenario with ``runs`` runs, its results in results/<stem>
     (``study.run_scenarios``: one executor for all, no recordings)."""
     from pathlib import Path
-    from insbench.runs import study
+    from insbench.studies import study
     items = rotation_scenarios()
     outs = [Path(results) / Path(name).stem for name, _ in items]
     summaries = study.run_scenarios([sc.with_analysis(runs=runs) for _, sc in items], outs,
@@ -249,60 +213,23 @@ def rotation_monte_carlo(runs, results, workers=None, force=False):
     return {name: dict(s["trms_nmi"], runs=runs) for (name, _), s in zip(items, summaries)}
 
 
-#: what the rotation report's numbers show (written beside them)
-ROTATION_NOTES = """The table is stopped at its zero position for the coarse alignment (levelling and
-gyrocompassing take fixed biases) and turns from the start of the fine alignment on; the
-fine filter estimates the gyro and the accelerometer biases, which the turning makes
-observable (`filter_states: [b_g, b_a]` in each file, also in its "without" case).
-Turning modulates the sensor errors it turns: about the vertical the horizontal gyro and
-accelerometer biases average out over each table period (their part of TRMS^2 below drops
-by 100x and more), and the vertical gyro's bias, along the rotation axis, is left as it
-was; the dual-axis sequence modulates every axis. What stays is the vertical gyro bias
-(single axis) and the angle random walk (white noise is white in any frame). Had the table
-been stopped through the whole alignment, its tilt (-b_a/g) and heading (-b_E/(Omega cos L))
-errors, which cancel the biases at rest, would no longer match them once the table turns
-(this is why a rotating INS aligns turning). A one-way rotation also reads the table's
-rate through the vertical gyro's scale factor (a heading error growing as the scale factor
-times the table angle); the section-4 errors have no scale factors, and the alternating
-scheme undoes it each period (tested in tests/test_turntable.py). In the Monte-Carlo the
-truth's increments are those of the turning IMU (its rates and the ship's, in its axes),
-integrated by the strapdown; the attitude compared is the ship's, read back through the
-table's encoders (perfect here)."""
-
-
 def rotation_markdown(items, top=4, mc=None):
-    """reports/rotation.md: per rotation scenario, the TRMS with and without the table and the
-    sources left; the gyro biases' shares with and without; with ``mc``
-    (``rotation_monte_carlo``), the Monte-Carlo on the table beside the covariance."""
-    lines = ["# Rotation modulation: TRMS with and without the turntable", "",
-             "Made by `insbench budget --rotation" + (f" --runs {next(iter(mc.values()))['runs']}`"
-                                                     if mc else "`") +
-             " from `scenarios/rotation/`: the covariance analysis with the sensor errors",
-             "resolved through the table (`truth/turntable.py`)" + (
-                 ", and the Monte-Carlo of each scenario on its table (the truth's increments "
-                 "the turning IMU's, integrated by the strapdown; the fine alignment on the "
-                 "turning table)." if mc else "."), "", ROTATION_NOTES, ""]
-    head = "| scenario | without [nmi] | with [nmi] | ratio |"
-    if mc:
-        head += " Monte-Carlo with [nmi] | MC / covariance |"
-    lines += [head + " largest sources left (share of TRMS^2) |",
-              "|---|---|---|---|" + ("---|---|" if mc else "") + "---|"]
+    """reports/rotation.md (``outputs.reports.rotation_markdown``): per rotation scenario, the
+    TRMS with and without the table and the ``top`` sources left; the gyro biases' shares
+    with and without; with ``mc`` (``rotation_monte_carlo``), the Monte-Carlo on the table
+    beside the covariance."""
+    from insbench.outputs import reports
+
+    def gyro_bias(doc, axis):
+        return sum(s["trms2_nmi2"] for s in doc["sources"] if s["name"] == f"gyro_bias_dph {axis}")
+    rows = []
     for name, on, off in items:
-        left = ", ".join(f"{s['name']} {100 * s['share']:.0f} %" for s in on["sources"][:top])
-        row = (f"| {name} | {off['total_trms_nmi']:.4f} | {on['total_trms_nmi']:.4f} | "
-               f"{on['total_trms_nmi'] / off['total_trms_nmi']:.3f} |")
+        r = {"name": name, "without": off["total_trms_nmi"], "with": on["total_trms_nmi"],
+             "ratio": on["total_trms_nmi"] / off["total_trms_nmi"],
+             "left": [(s["name"], s["share"]) for s in on["sources"][:top]],
+             "gyro_bias": {a: (gyro_bias(off, a), gyro_bias(on, a)) for a in "xyz"}}
         if mc:
             m = mc[name]
-            row += (f" {m['monte_carlo']:.4f} ± {m['monte_carlo_stderr']:.4f} ({m['runs']} runs) | "
-                    f"{m['monte_carlo'] / m['covariance']:.3f} |")
-        lines.append(row + f" {left} |")
-    if mc:
-        lines += ["", "± is the standard error of the Monte-Carlo TRMS (from the runs' spread); the",
-                  "covariance column the budget's total (the same analysis `insbench run` reports)."]
-    lines += ["", "## The gyro biases' part of TRMS^2 [nmi^2], without / with the table", "",
-              "| scenario | x | y | z |", "|---|---|---|---|"]
-    for name, on, off in items:
-        def part(doc, axis):
-            return sum(s["trms2_nmi2"] for s in doc["sources"] if s["name"] == f"gyro_bias_dph {axis}")
-        lines.append(f"| {name} | " + " | ".join(f"{part(off, a):.4f} / {part(on, a):.4f}" for a in "xyz") + " |")
-    return "\n".join(lines) + "\n"
+            r["mc"] = {**m, "ratio": m["monte_carlo"] / m["covariance"]}
+        rows.append(r)
+    return reports.rotation_markdown(rows, next(iter(mc.values()))["runs"] if mc else None)

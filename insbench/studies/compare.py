@@ -16,11 +16,13 @@ import time
 import numpy as np
 
 from insbench import units as u
+from insbench.atomic import write_atomic
 from insbench.estimation.errormodel import PHID, PHIE, PHIN
-from insbench.runs import storage, study
+from insbench.runs import storage
 from insbench.runs.filter_choice import factory
 from insbench.scenario import Scenario
 from insbench.scenario.schema import FilterSection
+from insbench.studies import study
 
 
 def label(name):
@@ -82,34 +84,12 @@ def compare(sc: Scenario, filter_names, out, workers=None, cluster="processes", 
                      "seconds": seconds})
     table = {"scenario": sc.name, "heading_offset_deg": sc.alignment.heading_offset_deg,
              "covariance": predicted, "filters": rows}
-    storage.write_atomic(out / "compare.json",
-                         lambda p: Path(p).write_text(json.dumps(table, indent=1) + "\n"))
-    storage.write_atomic(out / "compare.md", lambda p: Path(p).write_text(markdown(table)))
+    write_atomic(out / "compare.json", lambda p: Path(p).write_text(json.dumps(table, indent=1) + "\n"))
+    write_atomic(out / "compare.md", lambda p: Path(p).write_text(markdown(table)))
     return table
 
 
 def markdown(table):
-    """The comparison as a Markdown table (numbers only; what they mean is in the docs)."""
-    def f(x, spec):
-        return "-" if x is None else format(x, spec)
-    c = table["covariance"]
-    lines = [f"# {table['scenario']}: filters on the same runs", "",
-             f"Initial heading offset {table['heading_offset_deg']:g} deg. Attitude errors "
-             f"(Monte-Carlo RMS over runs) at {', '.join(f'{t:g} s' for t in EARLY_S)} into the "
-             f"fine alignment and at its end; horizontal errors at the end of navigation, north "
-             f"and east pooled. The linear ES-KF's closed-loop covariance predicts at the end of "
-             f"the alignment {c['alignment_tilt_sigma_deg']:.5f} deg of tilt and "
-             f"{c['alignment_heading_sigma_deg']:.4f} deg of heading (1 sigma); its horizontal "
-             f"prediction is the covariance column.", "",
-             "| filter | runs | " + " | ".join(f"heading at {t:g} s [deg]" for t in EARLY_S) +
-             " | tilt at end of alignment [deg] | heading at end of alignment [deg] | horizontal "
-             "RMS [m] | filter's sigma [m] | covariance sigma [m] | TRMS [m] | study [s] |",
-             "|---|---|" + "---|" * (len(EARLY_S) + 7)]
-    for r in table["filters"]:
-        early = " | ".join(f(r[f"heading_rms_deg_at_{int(t)}s"], ".3f") for t in EARLY_S)
-        lines.append(f"| {r['filter']} | {r['runs']} | {early} | {f(r['alignment_tilt_rms_deg'], '.5f')} | "
-                     f"{f(r['alignment_heading_rms_deg'], '.4f')} | {f(r['horizontal_rms_m'], '.3f')} | "
-                     f"{f(r['horizontal_filter_sigma_m'], '.3f')} | "
-                     f"{f(r['horizontal_covariance_sigma_m'], '.3f')} | {f(r['trms_m'], '.3f')} | "
-                     f"{r['seconds']:.1f} |")
-    return "\n".join(lines) + "\n"
+    """The comparison as a Markdown table (``outputs.reports.compare_markdown``)."""
+    from insbench.outputs import reports
+    return reports.compare_markdown(table, EARLY_S)

@@ -1,0 +1,65 @@
+"""The failures insbench reports to a user, each with its exit status.
+
+Every module raises its own kind (``ScenarioError``, ``OutputError``, ...); each kind is one
+of the classes below, and the command line turns any of them into one line on stderr and
+the class's exit status, in one handler (``cli.main``):
+
+====================  =====  ==========================================================
+class                 exit   what happened
+====================  =====  ==========================================================
+``UserError``         2      the user's input (a file, a field, an option) is not what is
+                             expected; the message names it and what was expected
+``NumericalFailure``  3      the arithmetic broke (a covariance not positive, a filter's
+                             innovation covariance not finite); nothing wrong with the input
+``FinishingFailure``  4      a step after the Monte-Carlo (a report, a recording) failed;
+                             the results are complete on disk
+``Stopped``           130    interrupted (a signal, or a worker that went away); finished
+                             runs are kept
+====================  =====  ==========================================================
+
+(exit 1 is a verdict: ``insbench check`` on a filter that fails it.)  A message is one line
+and says where: ``where(...)`` prefixes the option or file field it came from.
+"""
+
+import copy
+
+
+class InsbenchError(Exception):
+    """A failure with a one-line message and an exit status (``exit_status``); ``word``
+    says what kind it is on the line (``insbench run: error: ...``)."""
+
+    exit_status = 1
+    word = "error"
+
+    def where(self, prefix):
+        """The same error, its message prefixed by where it came from (``--reports``,
+        ``scenario.yaml: outputs.dir``)."""
+        e = copy.copy(self)
+        e.args = (f"{prefix}: {self}",)
+        return e
+
+
+class UserError(InsbenchError):
+    """The user's input is not what is expected: exit status 2."""
+
+    exit_status = 2
+
+
+class NumericalFailure(InsbenchError):
+    """The arithmetic broke, not the input: exit status 3."""
+
+    exit_status = 3
+    word = "numerical failure"
+
+
+class FinishingFailure(InsbenchError):
+    """A step after the Monte-Carlo failed; the results are complete: exit status 4."""
+
+    exit_status = 4
+
+
+class Stopped(InsbenchError):
+    """Interrupted; the finished runs are kept: exit status 130."""
+
+    exit_status = 130
+    word = "stopped"

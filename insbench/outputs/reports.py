@@ -1,0 +1,185 @@
+"""The studies' reports as text and Markdown: the error budget, Table 4's budgets, rotation
+modulation, the consistency verdicts and the filter comparison.
+
+Each renderer formats what it is handed (numbers computed by the study: ``studies.budget``,
+``studies.check``, ``studies.compare``) and computes nothing but percentages of the shares
+it prints; the prose that heads a report lives here beside its table.
+"""
+
+
+def budget_text(doc, shown, rest=None):
+    """The budget as text: one line per source of ``shown``, then ``rest`` (``count``
+    sources below ``smallest`` of the total, their ``share``, ``trms2_nmi2`` and
+    ``position_share`` summed) in one line."""
+    lines = [f"{doc['scenario']}: error budget at T = {doc['hours']:g} h after the alignment",
+             f"  TRMS over [0, T] {doc['total_trms_nmi']:.4f} nmi, RMS horizontal position error "
+             f"at T {doc['total_position_rms_nmi']:.4f} nmi",
+             f"  {'source':<34} {'TRMS^2 share':>12} {'TRMS^2 [nmi^2]':>15} {'position share':>15}"]
+    for s in shown:
+        lines.append(f"  {s['name']:<34} {100 * s['share']:11.2f}% {s['trms2_nmi2']:15.4g} "
+                     f"{100 * s['position_share']:14.2f}%")
+    if rest:
+        below = f"{rest['count']} source(s) below {100 * rest['smallest']:g} %"
+        lines.append(f"  {below:<34} "
+                     f"{100 * rest['share']:11.2f}% "
+                     f"{rest['trms2_nmi2']:15.4g} "
+                     f"{100 * rest['position_share']:14.2f}%")
+    return "\n".join(lines)
+
+
+#: what the rows' differences from row 1 mean (the numbers are in the table this heads)
+AGAINST_ROW1 = """Row 1 aligns and navigates at heading 0. At rest the alignment books each source's
+equilibrium into the attitude: levelling leaves a tilt that cancels the horizontal
+accelerometer bias (and the misalignments that couple g into a horizontal axis),
+gyrocompassing a heading error that cancels the east gyro bias. Those sources have no
+share in row 1. A ship that turns after the alignment keeps the attitude errors but turns
+the sensors' errors with it: after 180 deg (row 2 at once, row 7 over an hour) they add
+instead of cancelling. Row 2's and row 7's excess over row 1 is those lines: the east gyro
+bias (body y), the accelerometer biases and, with every error term, the accelerometer
+misalignments yz and xz. Rows 3, 4 and 6 keep turning: the body-x gyro bias (north at
+the alignment), the largest line of row 1, is modulated and shrinks, while the east bias
+no longer cancels and grows; row 5 only swings by 30 deg and moves little."""
+
+
+def table4_budget_markdown(rows, against):
+    """reports/table4_budget.md.  rows: per row and error set a dict with ``row``, ``which``,
+    ``trms_nmi``, ``keys`` [(scenario key, share)] and ``sources`` (budget sources), each
+    list already cut to what is shown; against: the rows' change against row 1 (dicts with
+    ``row``, ``which``, ``trms_nmi``, ``change`` [nmi^2] and ``changes`` [(source, change)]),
+    None without row 1."""
+    lines = ["# Table 4: the error budget of every row", "",
+             "Made by `insbench budget --table4` (`insbench/studies/budget.py`, the arithmetic in",
+             "`insbench/estimation/budget.py`): each independent source's share of the 24 h TRMS^2",
+             "of the covariance analysis, the alignment filter carrying each source into the",
+             "attitude errors under its own name. Shares add up to 100 % exactly.", "",
+             "![each error term's share per row](table4_budget.png)", ""]
+    if against is not None:
+        lines += ["## Against row 1: what a manoeuvre after the alignment adds", "", AGAINST_ROW1, "",
+                  "| row | errors | TRMS [nmi] | change of TRMS^2 [nmi^2] | the sources that change most [nmi^2] |",
+                  "|---|---|---|---|---|"]
+        for a in against:
+            lines.append(f"| {a['row']} | {a['which']} | {a['trms_nmi']:.4f} | {a['change']:+.4f} | "
+                         + ", ".join(f"{n} {d:+.4f}" for n, d in a["changes"]) + " |")
+        lines.append("")
+    for r in rows:
+        lines += [f"## Row {r['row']}, {r['which']} errors: TRMS {r['trms_nmi']:.4f} nmi", "",
+                  "| error term (all axes) | share of TRMS^2 |", "|---|---|"]
+        lines += [f"| {k} | {100 * v:.1f} % |" for k, v in r["keys"]]
+        lines += ["", "| source | share of TRMS^2 | share of the position variance at 24 h |",
+                  "|---|---|---|"]
+        lines += [f"| {s['name']} | {100 * s['share']:.1f} % | {100 * s['position_share']:.1f} % |"
+                  for s in r["sources"]]
+        lines.append("")
+    return "\n".join(lines)
+
+
+#: what the rotation report's numbers show (written beside them)
+ROTATION_NOTES = """The table is stopped at its zero position for the coarse alignment (levelling and
+gyrocompassing take fixed biases) and turns from the start of the fine alignment on; the
+fine filter estimates the gyro and the accelerometer biases, which the turning makes
+observable (`filter_states: [b_g, b_a]` in each file, also in its "without" case).
+Turning modulates the sensor errors it turns: about the vertical the horizontal gyro and
+accelerometer biases average out over each table period (their part of TRMS^2 below drops
+by 100x and more), and the vertical gyro's bias, along the rotation axis, is left as it
+was; the dual-axis sequence modulates every axis. What stays is the vertical gyro bias
+(single axis) and the angle random walk (white noise is white in any frame). Had the table
+been stopped through the whole alignment, its tilt (-b_a/g) and heading (-b_E/(Omega cos L))
+errors, which cancel the biases at rest, would no longer match them once the table turns
+(this is why a rotating INS aligns turning). A one-way rotation also reads the table's
+rate through the vertical gyro's scale factor (a heading error growing as the scale factor
+times the table angle); the section-4 errors have no scale factors, and the alternating
+scheme undoes it each period (tested in tests/truth/test_turntable.py). In the Monte-Carlo the
+truth's increments are those of the turning IMU (its rates and the ship's, in its axes),
+integrated by the strapdown; the attitude compared is the ship's, read back through the
+table's encoders (perfect here)."""
+
+
+def rotation_markdown(rows, mc_runs=None):
+    """reports/rotation.md.  rows: per rotation scenario a dict with ``name``, ``without`` and
+    ``with`` (TRMS [nmi]), ``ratio``, ``left`` [(source, share)] (the largest sources left),
+    ``gyro_bias`` {axis: (without, with) TRMS^2 part [nmi^2]} and, with the Monte-Carlo
+    (``mc_runs`` runs per scenario), ``mc`` (``monte_carlo``, ``monte_carlo_stderr``,
+    ``runs``, ``ratio`` to the covariance)."""
+    mc = mc_runs is not None
+    lines = ["# Rotation modulation: TRMS with and without the turntable", "",
+             "Made by `insbench budget --rotation" + (f" --runs {mc_runs}`" if mc else "`") +
+             " from `scenarios/rotation/`: the covariance analysis with the sensor errors",
+             "resolved through the table (`truth/turntable.py`)" + (
+                 ", and the Monte-Carlo of each scenario on its table (the truth's increments "
+                 "the turning IMU's, integrated by the strapdown; the fine alignment on the "
+                 "turning table)." if mc else "."), "", ROTATION_NOTES, ""]
+    head = "| scenario | without [nmi] | with [nmi] | ratio |"
+    if mc:
+        head += " Monte-Carlo with [nmi] | MC / covariance |"
+    lines += [head + " largest sources left (share of TRMS^2) |",
+              "|---|---|---|---|" + ("---|---|" if mc else "") + "---|"]
+    for r in rows:
+        left = ", ".join(f"{n} {100 * s:.0f} %" for n, s in r["left"])
+        row = f"| {r['name']} | {r['without']:.4f} | {r['with']:.4f} | {r['ratio']:.3f} |"
+        if mc:
+            m = r["mc"]
+            row += (f" {m['monte_carlo']:.4f} ± {m['monte_carlo_stderr']:.4f} ({m['runs']} runs) | "
+                    f"{m['ratio']:.3f} |")
+        lines.append(row + f" {left} |")
+    if mc:
+        lines += ["", "± is the standard error of the Monte-Carlo TRMS (from the runs' spread); the",
+                  "covariance column the budget's total (the same analysis `insbench run` reports)."]
+    lines += ["", "## The gyro biases' part of TRMS^2 [nmi^2], without / with the table", "",
+              "| scenario | x | y | z |", "|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['name']} | " + " | ".join(f"{off:.4f} / {on:.4f}" for off, on in
+                                                      (r["gyro_bias"][a] for a in "xyz")) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def check_text(report):
+    """The verdicts as text: a table per study (phase, statistic, band, value, pass), then
+    its diagnostics outside their bands (all of them are in the JSON document)."""
+    lines = [f"consistency at alpha = {report['alpha']:g} per study: "
+             f"{'PASS' if report['pass'] else 'FAIL'}"]
+    for s in report["studies"]:
+        lines += ["", f"{s['scenario']} ({s['filter']}, {s['runs']} runs): {'pass' if s['pass'] else 'FAIL'}",
+                  f"  {'phase':<12} {'statistic':<22} {'band':>21} {'value':>10}  verdict"]
+        lines += [_check_row(t, "pass" if t["pass"] else "FAIL") for t in s["tests"]]
+        diagnostics = s.get("diagnostics", [])
+        outside = [d for d in diagnostics if not d["pass"]]
+        if diagnostics:
+            lines.append(f"  diagnostics (each at alpha on all {s['runs']} runs, not in the verdict; "
+                         f"about alpha of them fall outside by chance): {len(outside)} of "
+                         f"{len(diagnostics)} outside")
+            lines += [_check_row(d, "outside") for d in outside]
+    return "\n".join(lines)
+
+
+def _check_row(t, word):
+    return (f"  {t['phase']:<12} {t['statistic']:<22} [{t['low']:9.4g}, {t['high']:9.4g}] "
+            f"{t['value']:10.4g}  {word} ({t['runs']} runs)")
+
+
+def compare_markdown(table, early_s):
+    """The filter comparison (``studies.compare``) as a Markdown table (numbers only; what
+    they mean is in the docs); early_s: the times into the fine alignment [s] of its
+    heading columns."""
+    def f(x, spec):
+        return "-" if x is None else format(x, spec)
+    c = table["covariance"]
+    lines = [f"# {table['scenario']}: filters on the same runs", "",
+             f"Initial heading offset {table['heading_offset_deg']:g} deg. Attitude errors "
+             f"(Monte-Carlo RMS over runs) at {', '.join(f'{t:g} s' for t in early_s)} into the "
+             f"fine alignment and at its end; horizontal errors at the end of navigation, north "
+             f"and east pooled. The linear ES-KF's closed-loop covariance predicts at the end of "
+             f"the alignment {c['alignment_tilt_sigma_deg']:.5f} deg of tilt and "
+             f"{c['alignment_heading_sigma_deg']:.4f} deg of heading (1 sigma); its horizontal "
+             f"prediction is the covariance column.", "",
+             "| filter | runs | " + " | ".join(f"heading at {t:g} s [deg]" for t in early_s) +
+             " | tilt at end of alignment [deg] | heading at end of alignment [deg] | horizontal "
+             "RMS [m] | filter's sigma [m] | covariance sigma [m] | TRMS [m] | study [s] |",
+             "|---|---|" + "---|" * (len(early_s) + 7)]
+    for r in table["filters"]:
+        early = " | ".join(f(r[f"heading_rms_deg_at_{int(t)}s"], ".3f") for t in early_s)
+        lines.append(f"| {r['filter']} | {r['runs']} | {early} | {f(r['alignment_tilt_rms_deg'], '.5f')} | "
+                     f"{f(r['alignment_heading_rms_deg'], '.4f')} | {f(r['horizontal_rms_m'], '.3f')} | "
+                     f"{f(r['horizontal_filter_sigma_m'], '.3f')} | "
+                     f"{f(r['horizontal_covariance_sigma_m'], '.3f')} | {f(r['trms_m'], '.3f')} | "
+                     f"{r['seconds']:.1f} |")
+    return "\n".join(lines) + "\n"
