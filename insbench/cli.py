@@ -1,14 +1,15 @@
 """Command line: parses arguments and calls the library; nothing else."""
 
 import argparse
+from contextlib import contextmanager
 import json
 import sys
 
 import numpy as np
 
 from insbench import __version__
-
-MAX_LAT_DEG = 89.0  # the NED mechanization divides by cos(lat); refused closer to the poles
+from insbench.earth import MAX_LAT_DEG
+from insbench.errors import InsbenchError, NumericalFailure, UserError
 
 
 def _say(message):
@@ -22,6 +23,47 @@ class _Parser(argparse.ArgumentParser):
     def error(self, message):  # one line, exit status 2, no usage dump
         _say(f"insbench: error: {message}")
         sys.exit(2)
+
+
+@contextmanager
+def _at(where, kind=InsbenchError):
+    """Errors of ``kind`` raised in the block, said with where they came from (an option, a
+    file's field: ``--reports: ...``)."""
+    try:
+        yield
+    except kind as e:
+        raise e.where(where) from None
+
+
+@contextmanager
+def _user_values():
+    """A ValueError of the library's arithmetic on the user's numbers (a target the closed
+    form cannot meet, a duration that is no whole number of steps) is the user's: a UserError."""
+    try:
+        yield
+    except InsbenchError:
+        raise
+    except ValueError as e:
+        raise UserError(str(e)) from None
+
+
+def _numbers(text, flag, what):
+    """Comma-separated numbers of option ``flag``, or a UserError naming it."""
+    try:
+        return [float(x) for x in text.split(",")]
+    except ValueError:
+        raise UserError(f"{flag}: expected {what} separated by commas, got {text!r}") from None
+
+
+class _Spelling(argparse.Action):
+    """An option with an old spelling kept: the old one does what the new one does, with a
+    one-line warning naming the new (``option_strings[0]`` is the new)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        if option_string != self.option_strings[0]:
+            _say(f"warning: {option_string} is the old name of {self.option_strings[0]}; "
+                 f"use {self.option_strings[0]}")
+        setattr(namespace, self.dest, values)
 
 
 def _number(kind, ok, expected):
@@ -96,8 +138,7 @@ _MOTION_HELP = "a Table 4 manoeuvre (default stationary; a wrong name lists them
 def drift(args):
     """24 h perfect-sensor run: how much the integrator itself drifts (a Table 4 motion, or a
     scenario's own truth)."""
-    if not _options(args, "drift"):
-        return 2
+    _options(args)
     from insbench.studies.drift import perfect_sensor_drift, scenario_drift
     from insbench.runs.progress import step
     if args.scenario is not None:
@@ -131,19 +172,16 @@ def _scenario_or_options(p, names):
     p.set_defaults(_fallback=fallback)
 
 
-def _options(args, command):
-    """False (after one line on stderr) if an option the scenario gives was given beside it;
-    else fill in the defaults of those not given."""
+def _options(args):
+    """Refuse (UserError) an option the scenario gives when given beside it; else fill in
+    the defaults of those not given."""
     given = [k for k in args._fallback if getattr(args, k) is not None]
     if args.scenario is not None and given:
         flag = "--" + given[0].replace("_", "-")
-        _say(f"insbench {command}: error: {flag}: the scenario {args.scenario} gives it; drop "
-             f"{flag} (or the scenario)")
-        return False
+        raise UserError(f"{flag}: the scenario {args.scenario} gives it; drop {flag} (or the scenario)")
     for k, v in args._fallback.items():
         if getattr(args, k) is None:
             setattr(args, k, v)
-    return True
 
 
 def _print_table(title, rows):
@@ -179,23 +217,18 @@ def index(args):
 def spec(args):
     """The spec that meets a TRMS target: on a scenario by its covariance (``studies.spec``), or
     without one by the section-4 closed forms (gyro bias = random walk)."""
-    if not _options(args, "spec"):
-        return 2
+    _options(args)
     if args.scenario is not None:
         return _scenario_spec(args)
     from insbench import units as u
     from insbench.analysis import index as closed_forms
-    if args.solve or args.ratio or args.align:
-        _say("insbench spec: error: --solve, --ratio and --align need a SCENARIO (the closed "
-             "form solves the gyro bias = random walk)")
-        return 2
+    if args.solve or args.ratio or args.alignment:
+        raise UserError("--solve, --ratio and --alignment need a SCENARIO (the closed form "
+                        "solves the gyro bias = random walk)")
     lat, accel = args.lat_deg, args.accel_bias_ug
-    try:
+    with _user_values():
         g, _ = closed_forms.solve_spec(args.target_nmi * u.NMI, accel * u.UG,
                                        lat * u.DEG, args.hours * u.HOUR, args.method)
-    except ValueError as e:
-        _say(f"insbench spec: error: {e}")
-        return 2
     x = g / u.DPH
     res = {"gyro_bias_dph": x, "arw_dpsh": x, "method": args.method,
            "gyro_bias_dph_paper_rounding": round(round(x / 5e-5) * 5e-5, 5)}
@@ -211,26 +244,15 @@ def spec(args):
 
 def _scenario_spec(args):
     from insbench import units as u
-    from insbench.estimation.covariance import NumericalHealthError
     from insbench.studies import spec as spec_solver
     sc = _load(args.scenario, allow_large=True)
     keys = (args.solve or "gyro_bias_dph,arw_dpsh").split(",")
-    try:
-        ratios = None if args.ratio is None else [float(r) for r in args.ratio.split(",")]
-    except ValueError:
-        _say(f"insbench spec: error: --ratio: expected numbers separated by commas, got {args.ratio!r}")
-        return 2
-    try:
-        res = spec_solver.solve(sc, args.target_nmi * u.NMI, args.hours, keys, ratios,
-                                args.align or "filter")
-    except (spec_solver.SpecError, ValueError) as e:
-        _say(f"insbench spec: error: {args.scenario}: {e}")
-        return 2
-    except NumericalHealthError as e:
-        _say(f"insbench spec: error: {args.scenario}: the covariance of a trial spec: {e}")
-        return 3
+    ratios = None if args.ratio is None else _numbers(args.ratio, "--ratio", "numbers")
+    alignment = args.alignment or "filter"
+    with _at(args.scenario), _at("the covariance of a trial spec", NumericalFailure), _user_values():
+        res = spec_solver.solve(sc, args.target_nmi * u.NMI, args.hours, keys, ratios, alignment)
     doc = {**res["values"], "scenario": sc.name, "target_nmi": args.target_nmi,
-           "hours": args.hours, "align": args.align or "filter", "trms_nmi": res["trms_nmi"],
+           "hours": args.hours, "align": alignment, "trms_nmi": res["trms_nmi"],
            "covariance_runs": res["runs"]}
     if args.json:
         print(json.dumps(doc))
@@ -245,28 +267,19 @@ def _scenario_spec(args):
 
 def scan(args):
     """Sensitivity to each source group, latitude and duration scans of a scenario."""
-    from pathlib import Path
     from insbench.studies import budget as budgets, scan as scans
-    from insbench.runs.storage import check_output_dir, OutputError
+    from insbench.runs.storage import check_output_dir
     sc = _load(args.scenario, allow_large=True)
-    out = Path(args.out or f"results/{sc.name}/scan")
-    try:
-        lats = [float(x) for x in args.latitudes.split(",")]
-    except ValueError:
-        _say(f"insbench scan: error: --latitudes: expected numbers [deg] separated by commas, "
-             f"got {args.latitudes!r}")
-        return 2
-    if not all(-89.0 <= x <= 89.0 for x in lats):
-        _say("insbench scan: error: --latitudes: expected latitudes between -89 and 89 deg")
-        return 2
-    try:
+    out = scans.out_dir(sc, args.out)
+    lats = _numbers(args.latitudes, "--latitudes", "numbers [deg]")
+    if not all(abs(x) <= MAX_LAT_DEG for x in lats):
+        raise UserError(f"--latitudes: expected latitudes between -{MAX_LAT_DEG:g} and "
+                        f"{MAX_LAT_DEG:g} deg")
+    with _at(args.scenario):
         check_output_dir(str(out))
         b = budgets.scenario_budget(sc)
         doc = budgets.document(sc, b, args.at_hours)
         doc_scan = scans.run(sc, doc, lats, args.workers, out)
-    except (budgets.BudgetError, OutputError) as e:
-        _say(f"insbench scan: error: {args.scenario}: {e}")
-        return 2
     if args.json:
         print(json.dumps(doc_scan))
     else:
@@ -279,16 +292,12 @@ def scan(args):
 
 def _budget_report(args, name, compute, markdown):
     """A budget report of several scenarios: REPORTS/name written from ``markdown(items)``
-    of ``items = compute()``, the folder checked first.  Returns (path, items), or None
-    after a one-line refusal."""
+    of ``items = compute()``, the folder checked first.  Returns (path, items)."""
     from pathlib import Path
     from insbench.atomic import write_atomic
-    from insbench.runs.storage import check_output_dir, OutputError
-    try:
+    from insbench.runs.storage import check_output_dir
+    with _at("--reports"):
         check_output_dir(args.reports)
-    except OutputError as e:
-        _say(f"insbench budget: error: --reports: {e}")
-        return None
     items = compute()
     path = Path(args.reports) / name
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -308,11 +317,8 @@ def _rotation_budget(args):
         if args.runs:
             mc.update(budgets.rotation_monte_carlo(args.runs, args.results, args.workers, args.force))
         return items
-    done = _budget_report(args, "rotation.md", compute,
-                          lambda items: budgets.rotation_markdown(items, mc=mc or None))
-    if done is None:
-        return 2
-    path, items = done
+    path, items = _budget_report(args, "rotation.md", compute,
+                                 lambda items: budgets.rotation_markdown(items, mc=mc or None))
     if args.json:
         print(json.dumps([{"scenario": n, "with": a, "without": b} for n, a, b in items]))
     else:
@@ -326,11 +332,8 @@ def _rotation_budget(args):
 
 def _table4_budget(args):
     from insbench.studies import budget as budgets
-    done = _budget_report(args, "table4_budget.md", lambda: budgets.table4_budgets(args.at_hours),
-                          budgets.table4_markdown)
-    if done is None:
-        return 2
-    path, docs = done
+    path, docs = _budget_report(args, "table4_budget.md", lambda: budgets.table4_budgets(args.at_hours),
+                                budgets.table4_markdown)
     budgets.table4_figure(path.with_name("table4_budget.png"), docs)
     if args.json:
         print(json.dumps([{"row": r, "errors": w, **d} for r, w, d in docs]))
@@ -348,38 +351,31 @@ def budget(args):
     from pathlib import Path
     from insbench.studies import budget as budgets
     if args.table4 + args.rotation + (args.scenario is not None) != 1:
-        _say("insbench budget: error: expected a SCENARIO, --table4 or --rotation (one of them)")
-        return 2
+        raise UserError("expected a SCENARIO, --table4 or --rotation (one of them)")
     if args.runs and not args.rotation:
-        _say("insbench budget: error: --runs: only with --rotation (a budget is the covariance's)")
-        return 2
+        raise UserError("--runs: only with --rotation (a budget is the covariance's)")
     if args.table4:
         return _table4_budget(args)
     if args.rotation:
         return _rotation_budget(args)
     sc = _load(args.scenario, allow_large=True)
-    try:
-        b = budgets.scenario_budget(sc, args.align)
-        doc = budgets.document(sc, b, args.at_hours)
-    except budgets.BudgetError as e:
-        _say(f"insbench budget: error: {args.scenario}: {e}")
-        return 2
-    if args.out:
-        from insbench.runs.storage import check_output_dir, OutputError
-        try:
+    if args.out:  # before the work: a folder that cannot take the budget is refused at once
+        from insbench.runs.storage import check_output_dir
+        with _at("--out"):
             check_output_dir(args.out)
+    with _at(args.scenario):
+        b = budgets.scenario_budget(sc, args.alignment)
+        doc = budgets.document(sc, b, args.at_hours)
+    if args.out:
+        with _at("--out"):
             budgets.write(Path(args.out), doc)
-        except OutputError as e:
-            _say(f"insbench budget: error: --out: {e}")
-            return 2
     print(json.dumps(doc) if args.json else budgets.table(doc))
     return 0
 
 
 def covariance(args):
     """Covariance TRMS of a Table 4 motion with the given sensor specs, or of a scenario."""
-    if not _options(args, "covariance"):
-        return 2
+    _options(args)
     from insbench import units as u
     from insbench.runs.progress import step
     from insbench.studies import study
@@ -387,28 +383,24 @@ def covariance(args):
     if args.scenario is not None:
         sc = _load(args.scenario, args.allow_large)
         with step(f"covariance analysis of {sc.name}"):
-            out, cres = _study_errors(lambda: study.scenario_covariance(sc))
+            out, cres = study.scenario_covariance(sc)
         if args.out:
             from pathlib import Path
             from insbench.runs.storage import check_output_dir
-            _study_errors(lambda: check_output_dir(args.out))
+            check_output_dir(args.out)
             Path(args.out).mkdir(parents=True, exist_ok=True)
-            _study_errors(lambda: study.write_covariance(Path(args.out), sc, cres))
+            study.write_covariance(Path(args.out), sc, cres)
             out["outputs"] = {"covariance": str(Path(args.out) / "covariance.parquet")}
         title = (f"covariance analysis, {sc.name}, {out['hours']:g} h, {out['states']} states, "
                  f"after its {sc.alignment.duration_h:g} h alignment")
     else:
         if args.out:
-            _say("insbench covariance: error: --out: needs a SCENARIO (the table is a scenario's)")
-            return 2
+            raise UserError("--out: needs a SCENARIO (the table is a scenario's)")
         spec_ = ImuSpec.from_field_units(gyro_bias_dph=args.gyro_bias_dph, arw_dpsh=args.arw_dpsh,
                                          accel_bias_ug=args.accel_bias_ug, vrw_ug_rthz=args.vrw_ug_rthz)
-        try:
+        with _user_values():
             out = study.motion_covariance(args.motion, args.lat_deg * u.DEG, spec_, args.hours * u.HOUR,
                                           args.step_s, args.alignment, args.align_hours * u.HOUR)
-        except ValueError as e:
-            _say(f"insbench covariance: error: {e}")
-            return 2
         title = (f"covariance analysis, {args.motion}, {args.hours:g} h, {out['states']} states, "
                  f"alignment errors: {args.alignment}")
     trms = out["trms_m"]
@@ -431,29 +423,26 @@ def covariance(args):
 
 def _load(path, allow_large=False, runs=None, workers=None):
     """The scenario in ``path`` (``runs`` overriding its analysis.runs), checked against the
-    cost limits unless ``allow_large``; a bad one is one line and exit status 2."""
+    cost limits unless ``allow_large``; a bad one raises ScenarioError (a UserError)."""
     from insbench.runs.cost import check_cost
-    from insbench.scenario import load, ScenarioError
-    try:
-        sc = load(path)
-        if runs is not None:
-            sc = sc.with_analysis(runs=runs)
-        if not allow_large:
-            check_cost(sc, path, workers)
-        return sc
-    except ScenarioError as e:
-        _say(f"insbench: error: {e}")
-        raise SystemExit(2)
+    from insbench.scenario import load
+    sc = load(path)
+    if runs is not None:
+        sc = sc.with_analysis(runs=runs)
+    if not allow_large:
+        check_cost(sc, path, workers)
+    return sc
 
 
 def validate(args):
-    """Check scenario files; one line per file."""
+    """Check scenario files; one line per file (each bad one said, then exit 2)."""
     bad = 0
     for f in args.files:
         try:
             sc = _load(f, args.allow_large)
             print(f"{f}: ok ({sc.name}, sha256 {sc.sha256()})")
-        except SystemExit:
+        except UserError as e:
+            _say(f"insbench validate: error: {e}")
             bad += 1
     return 2 if bad else 0
 
@@ -469,14 +458,12 @@ def view(args):
     import subprocess
     from pathlib import Path
     if not Path(args.file).is_file():
-        _say(f"insbench: error: {args.file}: no such recording")
-        return 2
+        raise UserError(f"{args.file}: no such recording")
     with open(args.file, "rb") as f:
         magic = f.read(4)
     if magic != RRD_MAGIC:
-        _say(f"insbench: error: {args.file}: not a Rerun recording (.rrd; it starts with "
-             f"{magic!r}, a recording with {RRD_MAGIC!r})")
-        return 2
+        raise UserError(f"{args.file}: not a Rerun recording (.rrd; it starts with {magic!r}, "
+                        f"a recording with {RRD_MAGIC!r})")
     viewer = shutil.which("rerun") or str(Path(sys.executable).with_name("rerun"))
     if os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"):
         return subprocess.call([viewer, args.file])
@@ -496,58 +483,22 @@ def _cluster(args):
     return args.scheduler or ("local" if args.cluster == "local" else "processes")
 
 
-def _study_errors(call):
-    """Run a study; user-level failures become one line and an exit status."""
-    import signal
-    from insbench.estimation.covariance import NumericalHealthError
-    from insbench.runs.montecarlo import RunInterrupted
-    from insbench.runs.storage import OutputError
-    from insbench.studies.study import FinishingError
-
-    def on_term(signum, frame):
-        raise KeyboardInterrupt
-    old = signal.signal(signal.SIGTERM, on_term)
-    try:
-        return call()
-    except OutputError as e:
-        _say(f"insbench: error: {e}")
-        raise SystemExit(2)
-    except FinishingError as e:
-        _say(f"insbench: error: {e}")
-        raise SystemExit(4)
-    except RunInterrupted as e:
-        _say(f"insbench: stopped: {e}")
-        raise SystemExit(130)
-    except NumericalHealthError as e:
-        _say(f"insbench: numerical failure: {e}")
-        raise SystemExit(3)
-    except KeyboardInterrupt:
-        _say("insbench: interrupted")
-        raise SystemExit(130)
-    finally:
-        signal.signal(signal.SIGTERM, old)
-
-
 def _with_filter(sc, name, where):
     """The scenario with its filter replaced by ``name`` (``--filter``), and checked: the
-    filter resolves to a class (``runs.filter_choice``); else one line and exit 2."""
-    from insbench.runs.filter_choice import factory, FilterChoiceError
+    filter resolves to a class (``runs.filter_choice``); else a UserError said at ``where``."""
+    from insbench.runs.filter_choice import factory
     if name is not None:
         from pydantic import ValidationError
         from insbench.scenario.schema import FilterSection
         try:
             section = FilterSection(**{**(sc.filter.model_dump() if sc.filter else {}), "type": name})
         except ValidationError:
-            _say(f"insbench: error: --filter: {name!r}: expected eskf, ekf, module:Class or "
-                 f"file.py:Class")
-            raise SystemExit(2)
+            raise UserError(f"--filter: {name!r}: expected eskf, ekf, module:Class or "
+                            f"file.py:Class") from None
         sc = sc.model_copy(update={"filter": section})
         where = "--filter"
-    try:
+    with _at(where):
         factory(sc.filter_name)
-    except FilterChoiceError as e:
-        _say(f"insbench: error: {where}: {e}")
-        raise SystemExit(2)
     return sc
 
 
@@ -565,27 +516,18 @@ def run_cmd(args):
     sc = _with_filter(sc, args.filter, f"{args.scenario}: filter.type")
     from insbench.studies import study
     from insbench.runs.montecarlo import check_scheduler
-    from insbench.runs.storage import check_output_dir, OutputError
+    from insbench.runs.storage import check_output_dir
     # before any work: where the results go and the scheduler, each named by where it came from
-    out, out_from = ((args.out, "--out") if args.out else
-                     (sc.outputs.dir, f"{args.scenario}: outputs.dir") if sc.outputs.dir else
-                     (f"results/{sc.name}", f"{args.scenario}: name"))
+    out, out_from = study.results_dir(sc, args.scenario, args.out)
     cluster = study.cluster_for(sc, _cluster(args))
-    try:
+    with _at(out_from):
         check_output_dir(out)
-    except OutputError as e:
-        _say(f"insbench: error: {out_from}: {e}")
-        return 2
     if not args.no_mc and cluster not in ("processes", "local"):
-        try:
+        with _at("--scheduler" if args.scheduler else f"{args.scenario}: analysis.scheduler"):
             check_scheduler(cluster)
-        except OutputError as e:
-            where = "--scheduler" if args.scheduler else f"{args.scenario}: analysis.scheduler"
-            _say(f"insbench: error: {where}: {e}")
-            return 2
-    s = _study_errors(lambda: study.run_scenario(
-        sc, out, mc=not args.no_mc, workers=args.workers, cluster=cluster,
-        progress=not args.quiet, force=args.force, recording=not args.no_recording))
+    s = study.run_scenario(sc, out, mc=not args.no_mc, workers=args.workers, cluster=cluster,
+                           progress=not args.quiet, force=args.force,
+                           recording=not args.no_recording)
     t = s["trms_nmi"]
 
     def f(x, why):
@@ -619,19 +561,14 @@ def compare_cmd(args):
     sc = _load(args.scenario, args.allow_large, args.runs, args.workers)
     names = [n.strip() for n in args.filters.split(",") if n.strip()]
     if not names:
-        _say("insbench: error: --filters: give at least one filter name")
-        return 2
+        raise UserError("--filters: give at least one filter name")
     for name in names:
         _with_filter(sc, name, "--filters")
     from insbench.studies import compare
-    out = args.out or f"results/{sc.name}_compare"
-    table = _study_errors(lambda: compare.compare(sc, names, out, workers=args.workers,
-                                                  cluster=_cluster(args), progress=not args.quiet,
-                                                  force=args.force))
-    if args.json:
-        print(json.dumps(table))
-    else:
-        print(compare.markdown(table))
+    out = compare.out_dir(sc, args.out)
+    table = compare.compare(sc, names, out, workers=args.workers, cluster=_cluster(args),
+                            progress=not args.quiet, force=args.force)
+    print(json.dumps(table) if args.json else compare.markdown(table))
     return 0
 
 
@@ -639,76 +576,53 @@ def check_cmd(args):
     """Consistency verdicts of studies (scenario x filter x runs); exit 0 all pass, 1 any fails."""
     from insbench.studies import check
     if not 0.0 < args.alpha < 0.5:
-        _say(f"insbench: error: --alpha: expected a false-alarm rate between 0 and 0.5, got {args.alpha:g}")
-        return 2
+        raise UserError(f"--alpha: expected a false-alarm rate between 0 and 0.5, got {args.alpha:g}")
     studies = []
     for path in args.scenarios:
         sc = _load(path, args.allow_large, args.runs, args.workers)
         studies.append(_with_filter(sc, args.filter, f"{path}: filter.type"))
     out = []
     for sc in studies:
-        from insbench.studies.compare import label
-        o = f"{args.out}/{sc.name}_{label(sc.filter_name)}"
-        try:
-            doc = _study_errors(lambda: check.check(sc, o, args.alpha, workers=args.workers,
-                                                    cluster=_cluster(args), progress=not args.quiet,
-                                                    force=args.force))
-        except check.TooFewRuns as e:
-            _say(f"insbench: error: {sc.name}: analysis.runs (or --runs): {e}")
-            return 2
-        out.append(doc)
+        with _at(f"{sc.name}: analysis.runs (or --runs)", check.TooFewRuns):
+            out.append(check.check(sc, check.out_dir(sc, args.out), args.alpha, workers=args.workers,
+                                   cluster=_cluster(args), progress=not args.quiet, force=args.force))
     report = {"pass": all(d["pass"] for d in out), "alpha": args.alpha, "studies": out}
-    if args.json:
-        print(json.dumps(report))
-    else:
-        print(check.table(report))
+    print(json.dumps(report) if args.json else check.table(report))
     return 0 if report["pass"] else 1
 
 
 def table4_cmd(args):
     """Table 4 of the paper: every row, both error sets."""
-    from pathlib import Path
     from insbench.studies import table4
-    from insbench.runs.storage import check_output_dir, OutputError
+    from insbench.runs.storage import check_output_dir
     args.reports = args.reports or table4.REPORTS
-    try:
+    with _at("--reports"):
         table4.check_reports(args.reports, args.runs, args.force)
-    except OutputError as e:
-        _say(f"insbench: error: --reports: {e}")
-        return 2
     for path, flag in ((args.out, "--results"), (args.reports, "--reports")):
-        try:
+        with _at(flag):
             check_output_dir(path)
-        except OutputError as e:
-            _say(f"insbench: error: {flag}: {e}")
-            return 2
-    rows = _study_errors(lambda: table4.table4(
-        runs=args.runs, out=args.out, reports=args.reports, workers=args.workers,
-        cluster=_cluster(args), progress=not args.quiet, force=args.force))
+    rows = table4.table4(runs=args.runs, out=args.out, reports=args.reports, workers=args.workers,
+                         cluster=_cluster(args), progress=not args.quiet, force=args.force)
     if args.json:
         print(json.dumps({"rows": rows}))
     else:
-        text = Path(args.reports, "table4.md").read_text()
-        print(text.split("\n## Figures")[0].rstrip())
+        print(table4.printed_table(args.reports))
         print(f"written {args.reports}/table4.md, table4.csv and the figures")
     return 0
 
 
 def report_cmd(args):
     """Rebuild reports/ (Table 4, figures) from the results on disk."""
-    from insbench.runs.storage import check_output_dir, OutputError
+    from insbench.runs.storage import check_output_dir
     from insbench.studies.study import finishing
     from insbench.studies.table4 import REPORTS, table4_report
     args.reports = args.reports or REPORTS
-    try:  # before the covariances: a folder that cannot take the report is refused at once
+    with _at("--reports"):  # before the covariances: a folder that cannot take the report is refused at once
         check_output_dir(args.reports)
-    except OutputError as e:
-        _say(f"insbench: error: --reports: {e}")
-        return 2
-    rows = _study_errors(lambda: finishing(
+    rows = finishing(
         "report", args.reports, f"insbench report --results {args.results} --reports {args.reports}",
         lambda: table4_report(args.results, args.reports, force=args.force),
-        kept="the results are unchanged"))
+        kept="the results are unchanged")
     if args.json:
         print(json.dumps({"rows": rows}))
     else:
@@ -719,7 +633,7 @@ def report_cmd(args):
 def record_cmd(args):
     """Rebuild a results directory's recording.rrd from its finished results."""
     from insbench.studies import study
-    s = _study_errors(lambda: study.record(args.results))
+    s = study.record(args.results)
     if args.json:
         print(json.dumps(s))
     else:
@@ -730,7 +644,7 @@ def record_cmd(args):
 def export_cmd(args):
     """Every run's histories as series.parquet (``runs.summary.export``)."""
     from insbench.runs.summary import export
-    path, runs, epochs = _study_errors(lambda: export(args.results, args.out))
+    path, runs, epochs = export(args.results, args.out)
     if args.json:
         print(json.dumps({"series": str(path), "runs": runs, "epochs": epochs}))
     else:
@@ -801,7 +715,8 @@ def parser():
                    "separated (default gyro_bias_dph,arw_dpsh)")
     s.add_argument("--ratio", default=None, help="scenario: their ratios to one scale, comma "
                    "separated (default 1 each: gyro bias = ARW, as the paper)")
-    s.add_argument("--align", choices=("filter", "independent", "none"), default=None,
+    s.add_argument("--alignment", "--align", action=_Spelling, choices=("filter", "independent", "none"),
+                   default=None,
                    help="scenario: its alignment filter (default), or the attitude errors taken "
                    "independent of the biases (the closed form's assumption)")
     s.add_argument("--json", action="store_true", help="print one JSON object")
@@ -828,7 +743,8 @@ def parser():
                    "scenario in those folders")
     b.add_argument("--at-hours", type=_positive(float), default=None,
                    help="the epoch T [h after the alignment] (default: the end of the navigation)")
-    b.add_argument("--align", choices=("filter", "independent", "none"), default="filter",
+    b.add_argument("--alignment", "--align", action=_Spelling, choices=("filter", "independent", "none"),
+                   default="filter",
                    help="the scenario's alignment filter (default), or the attitude errors "
                    "taken independent of the biases, or none")
     b.add_argument("--out", default=None, help="also write budget.json, budget.md and budget.png here")
@@ -898,7 +814,7 @@ def parser():
     t = sub.add_parser("table4", help="reproduce the paper's Table 4 (both error sets)")
     t.add_argument("--runs", type=_nonnegative_int, default=16,
                    help="Monte-Carlo runs per row and error set (0: covariance only)")
-    t.add_argument("--results", "--out", dest="out", default="results/table4",
+    t.add_argument("--results", "--out", dest="out", action=_Spelling, default="results/table4",
                    help="where the rows' Monte-Carlo results go, as insbench report --results "
                         "(default results/table4; --out is the old name)")
     t.add_argument("--reports", default=None, help="where table4.md, table4.csv and the figures "
@@ -955,14 +871,33 @@ def _notice(message, category, filename, lineno, file=None, line=None):
 
 
 def main(argv=None):
+    """The command line's one handler: an insbench failure (``insbench.errors``) becomes one
+    line, ``insbench COMMAND: error: ...``, and its exit status (2 a user's mistake, 3 a
+    numerical failure, 4 a step after the Monte-Carlo, 130 stopped); an interrupt or SIGTERM
+    one line and 130."""
     args = parser().parse_args(argv)
+    import signal
+    import threading
     import warnings
     from insbench.runs import progress
+
+    def on_term(signum, frame):
+        raise KeyboardInterrupt
     shown, warnings.showwarning = warnings.showwarning, _notice
     progress.enable(not getattr(args, "quiet", False))
+    here = threading.current_thread() is threading.main_thread()  # (signals: the main thread only)
+    term = signal.signal(signal.SIGTERM, on_term) if here else None
     try:
         return args.func(args)
+    except InsbenchError as e:
+        _say(f"insbench {args.command}: {e.word}: {e}")
+        return e.exit_status
+    except KeyboardInterrupt:
+        _say(f"insbench {args.command}: interrupted")
+        return 130
     finally:
+        if here:
+            signal.signal(signal.SIGTERM, term)
         warnings.showwarning = shown
         progress.enable(False)
 

@@ -29,6 +29,10 @@ GM = 3.986004418e14  #: gravitational constant [m^3/s^2]
 GAMMA_E = 9.7803253359  #: normal gravity at the equator [m/s^2]
 K_SOMIGLIANA = 0.00193185265241  #: Somigliana constant
 M_RATIO = OMEGA_IE**2 * A**2 * B / GM  #: omega^2 a^2 b / GM
+#: the NED mechanization divides by cos(lat) (transport rate, longitude rate): refused
+#: beyond this latitude [deg], where 1/cos L exceeds 57 and the longitude rate is
+#: ill-conditioned (the scenario checks it at the start point and along the whole track)
+MAX_LAT_DEG = 89.0
 
 #: sidereal day, Schuler and Foucault periods are derived from these in tests.
 
@@ -73,16 +77,6 @@ def schuler_omega(lat, h=0.0):
     """Schuler angular frequency sqrt(g/R) [rad/s] with R the Gaussian mean radius."""
     R_N, R_E = radii(lat)
     return np.sqrt(gravity(lat, h) / np.sqrt((R_N + h) * (R_E + h)))
-
-
-def local_ne(lat, lon, lat0, lon0, h=0.0):
-    """North/east distance [m] of (lat, lon) from (lat0, lon0), small-offset form.
-
-    Uses the radii at lat0; for the error offsets handled in insbench (km) the
-    neglected curvature terms are below 1e-6 relative.
-    """
-    R_N, R_E = radii(lat0)
-    return (lat - lat0) * (R_N + h), (lon - lon0) * (R_E + h) * np.cos(lat0)
 
 
 # --- scalar kernels for compiled code (same constants, same formulas) -------

@@ -21,8 +21,6 @@ class                 exit   what happened
 and says where: ``where(...)`` prefixes the option or file field it came from.
 """
 
-import copy
-
 
 class InsbenchError(Exception):
     """A failure with a one-line message and an exit status (``exit_status``); ``word``
@@ -34,8 +32,9 @@ class InsbenchError(Exception):
     def where(self, prefix):
         """The same error, its message prefixed by where it came from (``--reports``,
         ``scenario.yaml: outputs.dir``)."""
-        e = copy.copy(self)
+        e = BaseException.__new__(type(self))  # not through __init__: its own arguments
         e.args = (f"{prefix}: {self}",)
+        vars(e).update(vars(self))
         return e
 
 

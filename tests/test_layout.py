@@ -13,7 +13,7 @@ PKG = Path(__file__).resolve().parent.parent / "insbench"
 #: one listed before it
 LAYERS = [
     {"insbench", "insbench.units", "insbench.earth", "insbench.attitude", "insbench.timing",
-     "insbench.paper", "insbench.atomic"},
+     "insbench.paper", "insbench.atomic", "insbench.errors"},
     {"insbench.scenario"},
     {"insbench.truth"},
     {"insbench.sensors"},
@@ -223,3 +223,46 @@ def test_the_checks_see_a_violation():
     assert _private_crossings(fake) == [
         "insbench.studies.study uses insbench.runs.run._hidden",
         "insbench.studies.study uses insbench.runs.storage._own"]
+
+
+def _architecture_rows():
+    """{first cell: second cell} of the tables of docs/architecture.md."""
+    doc = (PKG.parent / "docs" / "architecture.md").read_text()
+    rows = {}
+    for line in doc.splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if line.startswith("|") and len(cells) >= 3 and not set(cells[0]) <= {"-"}:
+            rows[cells[0]] = cells[1]
+    return rows
+
+
+def test_the_architecture_doc_names_every_module_in_its_row():
+    """docs/architecture.md's layer table: each sub-package's row names every module of it,
+    and every top-level module is in a row (so a module added or moved shows in the doc)."""
+    import re
+    cells = list(_architecture_rows().values())
+    named = [set(re.findall(r"`([\w/]+)`", c)) for c in cells]
+    missing = []
+    for path in sorted(PKG.rglob("*.py")):
+        rel = path.relative_to(PKG)
+        if path.name == "__init__.py":
+            continue
+        if len(rel.parts) == 1:
+            if not any(path.stem in n for n in named):
+                missing.append(str(rel))
+        elif not any(f"{rel.parts[0]}/" in n and path.stem in n for n in named):
+            missing.append(str(rel))
+    assert not missing, f"modules docs/architecture.md does not name in their row: {missing}"
+
+
+def test_the_architecture_doc_counts_the_layouts_as_the_code_does():
+    import re
+    from insbench.ins import strapdown
+    from insbench.truth import trajectory
+    rows = _architecture_rows()
+    counts = {"strapdown state vector": (strapdown.N_STATE, "slots"),
+              "navigation record": (len(strapdown.OUT_COLUMNS), "columns"),
+              "truth record": (len(trajectory.TRUTH_COLUMNS), "columns")}
+    for name, (n, unit) in counts.items():
+        row = [k for k in rows if k.startswith(name)]
+        assert row and re.search(rf"\((\d+) {unit}\)", row[0]).group(1) == str(n), (name, row, n)

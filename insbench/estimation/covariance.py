@@ -20,6 +20,7 @@ import numpy as np
 import scipy.linalg
 from numba import njit
 
+from insbench.errors import NumericalFailure
 from insbench import earth
 from insbench.analysis import metrics
 from insbench.earth import OMEGA_IE
@@ -29,7 +30,7 @@ from insbench.sensors.imu_errors import ImuSpec
 from insbench.timing import whole
 
 
-class NumericalHealthError(RuntimeError):
+class NumericalHealthError(NumericalFailure, RuntimeError):
     """The covariance (or a state) became non-finite or lost positive semi-definiteness."""
 
 

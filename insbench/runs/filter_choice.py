@@ -14,10 +14,11 @@ import os
 from pathlib import Path
 import sys
 
+from insbench.errors import UserError
 from insbench.estimation import ekf, filters
 
 
-class FilterChoiceError(ValueError):
+class FilterChoiceError(UserError, ValueError):
     """A filter name that does not resolve to a filter class; the message is one line."""
 
 

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import os
 from pathlib import Path
 
+from insbench.errors import Stopped
 from insbench.runs import executors, storage
 from insbench.runs.progress import runs as runs_progress
 from insbench.runs.executors import check_scheduler
@@ -28,7 +29,7 @@ __all__ = ["Job", "MonteCarloResult", "RunInterrupted", "check_scheduler", "exec
            "finish_job", "held", "load_result", "prepare_job", "simulate"]
 
 
-class RunInterrupted(RuntimeError):
+class RunInterrupted(Stopped, RuntimeError):
     """The batch stopped before the end (signal, dead worker, lost scheduler); what finished is
     on disk and a rerun resumes.  ``kept`` and ``total`` count runs."""
 

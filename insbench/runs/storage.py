@@ -35,6 +35,7 @@ import zipfile
 
 import numpy as np
 
+from insbench.errors import UserError
 from insbench.atomic import remove_temporaries, write_atomic
 
 FORMAT = 3  #: batch file format (3: keyed by the run identity)
@@ -45,7 +46,7 @@ SHARED = ("t", "truth_lat", "truth_lon", "align_t")
 CHUNK_BYTES = 64 * 2**20
 
 
-class OutputError(RuntimeError):
+class OutputError(UserError, RuntimeError):
     """The output directory cannot be used (one-line message)."""
 
 

@@ -27,12 +27,9 @@ from typing import Annotated, Literal, Optional, Union
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from insbench import units as u
+from insbench.earth import MAX_LAT_DEG  # (the bound of every latitude; scenario.files too)
+from insbench.errors import UserError
 from insbench.timing import Timing, whole
-
-#: the NED mechanization divides by cos(lat) (transport rate, longitude rate): refused
-#: beyond this latitude, where 1/cos L exceeds 57 and the longitude rate is ill-conditioned;
-#: checked at the start point and along the whole track
-MAX_LAT_DEG = 89.0
 
 # ------------------------------------------------------------------ bounds, with their reasons
 # Physics: what a ship, its IMU and a run of this bench can be, and where the models hold.
@@ -136,7 +133,7 @@ NOT_RUN_IDENTITY = {"": ("description",), "analysis": NOT_IDENTITY["analysis"] +
                     "outputs": NOT_IDENTITY["outputs"]}
 
 
-class ScenarioError(ValueError):
+class ScenarioError(UserError, ValueError):
     """A scenario file that cannot be used; the message is one line."""
 
 

@@ -9,13 +9,14 @@ share of the total TRMS^2, and its share of the horizontal position variance at 
 
 import numpy as np
 
+from insbench.errors import UserError
 from insbench import units as u
 from insbench.estimation import budget
 from insbench.scenario import Scenario
 from insbench.timing import whole
 
 
-class BudgetError(ValueError):
+class BudgetError(UserError, ValueError):
     """A scenario or an epoch the budget cannot be made for (one line for the user)."""
 
 

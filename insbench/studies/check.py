@@ -29,6 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from insbench.errors import UserError
 from insbench import earth
 from insbench.analysis import consistency
 from insbench.estimation import errormodel
@@ -62,7 +63,7 @@ def _epochs(t, available):
     return out
 
 
-class TooFewRuns(ValueError):
+class TooFewRuns(UserError, ValueError):
     """A study with fewer runs than its tests need (each test its own, at least 2)."""
 
 
@@ -263,6 +264,12 @@ def from_results_dir(sc, out, alpha):
     nun = np.stack([read(f"nun_{a}") for a in aids], axis=-1)
     return _judge(est, consistency.to_metres(read("P_judged"), lat, sc.site.height_m), nis, nun, t,
                   np.isfinite(nis[0]).T, aids, alpha, blocks)
+
+
+def out_dir(sc, root):
+    """A study's folder under ``root``: <root>/<name>_<filter label>."""
+    from insbench.studies.compare import label
+    return f"{root}/{sc.name}_{label(sc.filter_name)}"
 
 
 def check(sc, out, alpha, workers=None, cluster="processes", progress=True, force=False):

@@ -30,6 +30,11 @@ def label(name):
     return name if ":" not in name else name.rpartition(":")[2]
 
 
+def out_dir(sc: Scenario, given=None):
+    """Where a comparison's studies go: ``given``, else results/<name>_compare."""
+    return given or f"results/{sc.name}_compare"
+
+
 #: times into the fine alignment [s] at which the heading error is tabulated (and its end)
 EARLY_S = (60.0, 300.0)
 

@@ -71,6 +71,12 @@ def duration_curves(cres):
              "1 sigma east": s["east"] / u.NMI, "RMS radial": s["radial"] / u.NMI})
 
 
+def out_dir(sc: Scenario, given=None):
+    """Where a scenario's scans go: ``given``, else results/<name>/scan."""
+    from pathlib import Path
+    return Path(given or f"results/{sc.name}/scan")
+
+
 def run(sc: Scenario, doc, lats_deg, workers, out):
     """The three scans of ``sc`` at the budget document's T, their figures and scan.json in
     ``out``; returns the JSON-able document."""

@@ -20,6 +20,7 @@ independent-alignment special case.
 
 import numpy as np
 
+from insbench.errors import UserError
 from insbench import units as u
 from insbench.studies.study import covariance_trms
 from insbench.scenario import Scenario
@@ -28,7 +29,7 @@ from insbench.scenario.schema import Errors, ErrorTerms
 MAX_ITERATIONS = 12
 
 
-class SpecError(ValueError):
+class SpecError(UserError, ValueError):
     """A spec that cannot be solved for (one line for the user)."""
 
 

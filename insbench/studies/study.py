@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from insbench.errors import FinishingFailure
 from insbench import units as u
 from insbench.atomic import write_atomic
 from insbench.analysis import index, metrics
@@ -132,7 +133,7 @@ def _write_summary(out, summary):
                          lambda p: p.write_text(json.dumps(summary, indent=1) + "\n"))
 
 
-class FinishingError(RuntimeError):
+class FinishingError(FinishingFailure, RuntimeError):
     """A step after the Monte-Carlo (the recording, the report) failed.  The results it draws
     from are complete on disk; the one-line message says what failed, where the traceback
     was written, and the command that rebuilds that output alone."""
@@ -209,6 +210,16 @@ def consistency_bands(sc: Scenario, runs):
     for name in sc.aiding.present():
         out[f"nis_{name}"] = consistency.epoch_band(aid_rows(name), runs) + (aid_rows(name),)
     return out
+
+
+def results_dir(sc: Scenario, path, given=None):
+    """(the results folder of scenario ``sc`` read from ``path``, where that came from): the
+    folder ``given`` (``--out``), else the scenario's outputs.dir, else results/<name>."""
+    if given:
+        return given, "--out"
+    if sc.outputs.dir:
+        return sc.outputs.dir, f"{path}: outputs.dir"
+    return f"results/{sc.name}", f"{path}: name"
 
 
 def cluster_for(sc: Scenario, cluster="processes"):

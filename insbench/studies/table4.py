@@ -165,6 +165,11 @@ def _rms(x):
     return float(np.sqrt(np.mean(np.square(x))))
 
 
+def printed_table(rows):
+    """Table 4 as ``insbench table4`` prints it: the table of table4.md without its figures."""
+    return "\n".join(tables.table4_lines(rows, summary_rows(rows))).rstrip()
+
+
 def summary_rows(rows):
     """Per error set, the RMS over the rows of the paper's, the covariance's and (when every
     row has one) the Monte-Carlo's TRMS [nmi]."""

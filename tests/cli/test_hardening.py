@@ -1,6 +1,5 @@
 """Hardening: bad input through the real command line, interrupted runs, determinism, health."""
 
-from concurrent.futures import ThreadPoolExecutor
 import os
 from pathlib import Path
 import signal

@@ -164,9 +164,8 @@ def test_a_user_filter_runs_through_the_cli_by_its_module_name(tmp_path, capsys,
 def test_a_filter_that_does_not_resolve_is_one_line_and_exit_2(tmp_path, capsys, monkeypatch, name, says):
     path = _short_heading_study(tmp_path, 1)
     monkeypatch.chdir(ROOT / "tests/user_filters")
-    with pytest.raises(SystemExit) as e:
-        cli.main(["run", str(path), "--filter", name, "--out", str(tmp_path / "o"), "--quiet"])
-    assert e.value.code == 2
+    code = cli.main(["run", str(path), "--filter", name, "--out", str(tmp_path / "o"), "--quiet"])
+    assert code == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and err[0].startswith("insbench: error: --filter") and says in err[0], err
+    assert len(err) == 1 and err[0].startswith("insbench run: error: --filter") and says in err[0], err
     assert not (tmp_path / "o").exists()

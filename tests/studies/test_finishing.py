@@ -12,7 +12,6 @@ import sys
 
 import numpy as np
 import pandas as pd
-import pytest
 
 from conftest import cli_in_process, tiny_scenario
 from insbench.outputs import recording
@@ -113,10 +112,9 @@ def test_rerun_api_error_in_the_recording_step_is_one_line(tmp_path, monkeypatch
     monkeypatch.setattr(recording, "blueprint", broken)
     sc, path = _tiny(tmp_path)
     out = tmp_path / "out"
-    with pytest.raises(SystemExit) as e:
-        cli.main(["run", str(path), "--out", str(out), "--quiet", "--workers", "1"])
+    code = cli.main(["run", str(path), "--out", str(out), "--quiet", "--workers", "1"])
     err = capsys.readouterr().err.strip().splitlines()
-    assert e.value.code == 4
+    assert code == 4
     assert len(err) == 1 and "TypeError" in err[0] and "play_state" in err[0], err
     assert f"insbench record {out}" in err[0]
     _results_complete(out)
@@ -166,7 +164,7 @@ def test_failed_report_says_how_to_rebuild(tmp_path, monkeypatch):
         r = _cli("report", "--results", str(tmp_path / "results"), "--reports", str(reports), *quiet)
         lines = r.stderr.strip().splitlines()
         assert r.returncode == 4 and "Traceback" not in r.stderr, r.stderr
-        assert lines[-1].startswith("insbench: error: writing the report failed"), lines[-1]
+        assert lines[-1].startswith("insbench report: error: writing the report failed"), lines[-1]
         assert "No space left on device" in lines[-1] and "insbench report" in lines[-1]
         if quiet:
             assert len(lines) == 1, lines
@@ -188,11 +186,11 @@ def test_report_without_results_leaves_a_committed_table4_untouched(tmp_path, ca
     shutil.copytree(root / "reports", committed)
     before = {p.name: p.read_bytes() for p in committed.iterdir() if p.is_file()}
     for argv in (["report", "--results", str(tmp_path / "none"), "--reports", str(committed)],
-                 ["table4", "--runs", "0", "--out", str(tmp_path / "t4"), "--reports", str(committed),
+                 ["table4", "--runs", "0", "--results", str(tmp_path / "t4"), "--reports", str(committed),
                   "--quiet"]):
         try:
             code = cli.main(argv)
-        except SystemExit as e:  # the study commands exit through SystemExit
+        except SystemExit as e:  # (argparse exits through SystemExit)
             code = e.code
         err = capsys.readouterr().err.strip().splitlines()
         assert code == 2 and len(err) == 1 and "--force" in err[0] and "100 runs" in err[0], (argv, err)
