@@ -197,3 +197,66 @@ def dask_processes(root):
     nanny = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", address,
                               "--nworkers", "1", "--nthreads", "1", "--no-dashboard"], **quiet)
     return address, sched, nanny
+
+
+# ------------------------------------------------------------------ aided navigation, shared
+# (the aided tests of tests/runs, tests/estimation and tests/studies)
+
+from insbench import earth  # noqa: E402
+from insbench.estimation import alignment, closed_loop, errormodel, filters, measurements  # noqa: E402
+from insbench.ins import strapdown  # noqa: E402
+from insbench.runs import run  # noqa: E402
+from insbench.sensors import aids, imu_errors  # noqa: E402
+from insbench.timing import Timing  # noqa: E402
+from insbench.truth.motions import after_alignment  # noqa: E402
+from insbench.truth.trajectory import MotionProfile, Trajectory  # noqa: E402
+import numpy as np  # noqa: E402
+
+#: the aided tests' alignment: 10 min, the first 5 coarse, the ES-KF's default states
+AIDED_CONFIG = alignment.AlignmentConfig(duration=600.0, coarse=300.0, filter_states=None)
+
+
+def aided_runs(spec, gnss, hours, runs, rate_hz, interval, seed=0, told=None, config=AIDED_CONFIG,
+          with_covariance=False, factory=None, tuning=filters.Tuning()):
+    """``runs`` runs aligned (``config``) at rest at the paper's latitude, then navigated for
+    ``hours`` at ``rate_hz`` aided by the GNSS of ``gnss`` (``told``: its measurement model,
+    default ``GnssPosition``) every ``interval`` s, by the ES-KF or ``factory``'s filter; with
+    the closed-loop covariance too (``with_covariance``).  Shared by the aided tests."""
+    traj = Trajectory(after_alignment(MotionProfile(lat=LAT), config.duration))
+    timing = Timing.for_alignment(config, 1.0 / rate_hz, 60.0, hours * 3600.0)
+    ss = np.random.SeedSequence(seed).spawn(runs)
+    imu = [np.random.default_rng(s.spawn(3)[0]) for s in ss]
+    aid = [np.random.default_rng(s.spawn(3)[1]) for s in ss]
+    span = (config.duration, config.duration + hours * 3600.0)
+    at = aids.truth_at_epochs(gnss.rate_hz, traj, *span)
+    recs = [aids.simulate_gnss(gnss, traj, np.random.default_rng(s.spawn(3)[2]), *span, at)
+            for s in ss]
+    model = told or measurements.GnssPosition
+    res = run.align_and_navigate(traj, spec, imu_errors.draw(spec, imu), imu, aid, config, timing,
+                                 navigation_aids=lambda r, lay: [model(lay, recs[r])],
+                                 navigation_interval=interval, filter_factory=factory,
+                                 tuning=tuning)
+    if not with_covariance:
+        return res
+    cres = closed_loop.aided_navigation(traj, errormodel.StateLayout.from_spec(spec), spec, res.seq,
+                                        timing, interval, [model(res.seq.layout_f, recs[0])],
+                                        strapdown.HOLD, tuning)
+    return res, cres
+
+
+def rms_vs_sigma(res, t, cres=None):
+    """(Monte-Carlo RMS, the filter's RMS sigma, the covariance's) of the horizontal error
+    at t, north and east pooled [m]."""
+    k = int(np.argmin(np.abs(res.truth[:, 0] - t)))
+    e = res.errors()
+    lat = res.truth[k, 1]
+    R_N, R_E = earth.radii(lat)
+    sig_n = np.sqrt(res.nav_var[:, k, 0]) * R_N
+    sig_e = np.sqrt(res.nav_var[:, k, 1]) * R_E * np.cos(lat)
+    rms = np.sqrt(np.mean(np.concatenate([e["north"][:, k] ** 2, e["east"][:, k] ** 2])))
+    sigma = np.sqrt(np.mean(np.concatenate([sig_n**2, sig_e**2])))
+    if cres is None:
+        return rms, sigma
+    kc = int(np.argmin(np.abs(cres.t - t)))
+    assert cres.t[kc] == res.truth[k, 0]
+    return rms, sigma, np.sqrt(0.5 * (cres.P_ne[kc, 0, 0] + cres.P_ne[kc, 1, 1]))

@@ -168,3 +168,8 @@ class NavigationUKF(NavigationFilter):
     @property
     def P(self):
         return self._ukf.P
+
+    @property
+    def S(self):
+        """(m, m) the innovation covariance of the last update, from the sigma points."""
+        return self._ukf.S

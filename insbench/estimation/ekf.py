@@ -81,6 +81,7 @@ class TotalStateEKF(NavigationFilter):
         self._G = None
         self._ins = None
         self._delta = np.zeros(layout.n)
+        self._S = None  # the innovation covariance of the last update
 
     def propagate(self, interval):
         G_start = error_map(self.layout, interval.ins_start)
@@ -97,12 +98,17 @@ class TotalStateEKF(NavigationFilter):
 
     def update(self, z, H, R):
         Hx = H @ self._G
-        S = Hx @ self._P @ Hx.T + R
+        S = self._S = Hx @ self._P @ Hx.T + R
         K = np.linalg.solve(S, Hx @ self._P).T
         self._delta += K @ (z - Hx @ self._delta)
         IKH = np.eye(self.layout.n) - K @ Hx
         self._P = IKH @ self._P @ IKH.T + K @ R @ K.T
         return np.array(z, dtype=float)
+
+    @property
+    def S(self):
+        """(m, m) the innovation covariance of the last update, in the INS's error terms."""
+        return self._S
 
     def feedback(self):
         """The correction that makes the INS the updated estimate: phi of the INS against the

@@ -143,6 +143,20 @@ class NavigationFilter(ABC):
     def P(self):
         """(n, n) its covariance."""
 
+    @property
+    def S(self):
+        """(m, m) the innovation covariance of the last update, for a filter that keeps it
+        (as filterpy's filters keep ``y``, ``S``, ``K``): override this property and the
+        runner uses it for the NIS.  Not overridden, the runner computes H P H^T + R (R
+        scaled by the tuning) from ``P`` before the update (so a filter written without it
+        works unchanged)."""
+        return None
+
+
+def gives_S(filt):
+    """Whether ``filt`` keeps its innovation covariance (overrides ``NavigationFilter.S``)."""
+    return type(filt).S is not NavigationFilter.S
+
 
 class ErrorStateKF(NavigationFilter):
     """Closed-loop error-state Kalman filter (filterpy's ``KalmanFilter`` for P and K, P
@@ -190,6 +204,11 @@ class ErrorStateKF(NavigationFilter):
     @property
     def P(self):
         return self._kf.P
+
+    @property
+    def S(self):
+        """(m, m) filterpy's innovation covariance of the last update, H P H^T + R."""
+        return self._kf.S
 
     @property
     def F(self):

@@ -181,6 +181,7 @@ class _Driver:
         self.vertical, self.h_ref = strapdown.VerticalChannel(mode, tau), h_ref
         self.x_start = batch.x[r].copy()
         self.slots = _compensated_slots(filt.layout)
+        self.gives_S = filters.gives_S(filt)
 
     def propagate(self, t, Phi, Qd, mt, mv):
         x = self.batch.x[self.r]
@@ -525,10 +526,12 @@ def _navigate_driven(drv, models, Phi_f, Qd_f, index, t_up, step, dtheta, dv, na
         drv.propagate(t_up[j], Phi_f[index[j]], Qd_f[index[j]], mt, mv)
         got = [m.measure(t_up[j], x, None, None) for m in models]
         given = [g for g in got if g is not None]
-        if given and n_rec:  # the innovation covariance, from the filter's own P before the update
+        if given and n_rec and not drv.gives_S:  # S from the filter's own P before the update
             H = np.vstack([g[1] for g in given])
             S = H @ drv.filt.P @ H.T + drv.r_scale * scipy.linalg.block_diag(*[g[2] for g in given])
         nu = drv.update(given) if given else None
+        if given and n_rec and drv.gives_S:  # the filter's own (``NavigationFilter.S``)
+            S = drv.filt.S
         drv.feed_back()
         if n_rec:  # the record at this epoch, after the feedback
             nav_out[o] = _record(x[None], nav_out[o, strapdown.O_T])[0]

@@ -324,7 +324,7 @@ def test_a_long_gnss_aided_run_keeps_its_covariance_symmetric():
     singular: tilt and velocity at 1 - 1e-15) until S was not finite, 1.5 h in, and the run
     stopped with numpy's LinAlgError.  Now P is exactly symmetric at every record and the
     run ends on the truth within metres, as a 1.5 m GNSS holds it."""
-    from test_aided import CONFIG
+    from conftest import AIDED_CONFIG as CONFIG
     spec = ImuSpec.from_field_units(gyro_bias_dph=0.0011, arw_dpsh=0.0011, accel_bias_ug=30)
     gnss = aids.GnssSpec(rate_hz=1.0, sigma_white=(1.5, 1.5, 1.5))
     hours = 2.5
@@ -348,7 +348,7 @@ def test_a_filter_whose_covariance_breaks_stops_with_a_numerical_failure_naming_
     its S = H P H^T + R, stop being finite; the batch stops with ``NumericalHealthError``
     (the CLI's exit status 3, one line) naming the run and the interval, not with numpy's
     LinAlgError from inside the kernel."""
-    from test_aided import CONFIG
+    from conftest import AIDED_CONFIG as CONFIG
     from insbench.estimation.covariance import NumericalHealthError
     spec = ImuSpec.from_field_units(gyro_bias_dph=0.0011, arw_dpsh=0.0011, accel_bias_ug=30)
     traj = Trajectory(after_alignment(MotionProfile(lat=LAT), CONFIG.duration))

@@ -10,7 +10,7 @@ errors.
 import numpy as np
 import pytest
 
-from insbench import earth, units as u
+from insbench import units as u
 from insbench.estimation import alignment, closed_loop, errormodel, filters, measurements
 from insbench.ins import strapdown
 from insbench.runs import run
@@ -20,10 +20,8 @@ from insbench.timing import Timing
 from insbench.truth.motions import after_alignment
 from insbench.truth.trajectory import MotionProfile, Trajectory
 
-from conftest import LAT
-
-CONFIG = alignment.AlignmentConfig(duration=600.0, coarse=300.0, filter_states=None)
-
+from conftest import AIDED_CONFIG as CONFIG, aided_runs as _runs, LAT, rms_vs_sigma as _rms_vs_sigma
+from user_filters.minimal_filter import MinimalKF
 
 class ToldGnss(measurements.GnssPosition):
     """A noiseless record, with a filter told 1 cm (R must be positive)."""
@@ -31,30 +29,6 @@ class ToldGnss(measurements.GnssPosition):
     @property
     def R(self):
         return np.diag([0.01**2] * 3)
-
-
-def _runs(spec, gnss, hours, runs, rate_hz, interval, seed=0, told=None, config=CONFIG,
-          with_covariance=False, factory=None, tuning=filters.Tuning()):
-    traj = Trajectory(after_alignment(MotionProfile(lat=LAT), config.duration))
-    timing = Timing.for_alignment(config, 1.0 / rate_hz, 60.0, hours * 3600.0)
-    ss = np.random.SeedSequence(seed).spawn(runs)
-    imu = [np.random.default_rng(s.spawn(3)[0]) for s in ss]
-    aid = [np.random.default_rng(s.spawn(3)[1]) for s in ss]
-    span = (config.duration, config.duration + hours * 3600.0)
-    at = aids.truth_at_epochs(gnss.rate_hz, traj, *span)
-    recs = [aids.simulate_gnss(gnss, traj, np.random.default_rng(s.spawn(3)[2]), *span, at)
-            for s in ss]
-    model = told or measurements.GnssPosition
-    res = run.align_and_navigate(traj, spec, imu_errors.draw(spec, imu), imu, aid, config, timing,
-                                 navigation_aids=lambda r, lay: [model(lay, recs[r])],
-                                 navigation_interval=interval, filter_factory=factory,
-                                 tuning=tuning)
-    if not with_covariance:
-        return res
-    cres = closed_loop.aided_navigation(traj, errormodel.StateLayout.from_spec(spec), spec, res.seq,
-                                        timing, interval, [model(res.seq.layout_f, recs[0])],
-                                        strapdown.HOLD, tuning)
-    return res, cres
 
 
 def test_perfect_imu_and_gnss_stay_on_the_truth():
@@ -76,24 +50,6 @@ def outage():
     window = (CONFIG.duration + 600.0, CONFIG.duration + 1800.0)
     gnss = aids.GnssSpec(rate_hz=0.2, sigma_white=(3.0, 3.0, 3.0), outages=aids.Outages((window,)))
     return _runs(spec, gnss, 40 / 60, 250, 20.0, 5.0, seed=11, with_covariance=True), window
-
-
-def _rms_vs_sigma(res, t, cres=None):
-    """(Monte-Carlo RMS, the filter's RMS sigma, the covariance's) of the horizontal error
-    at t, north and east pooled [m]."""
-    k = int(np.argmin(np.abs(res.truth[:, 0] - t)))
-    e = res.errors()
-    lat = res.truth[k, 1]
-    R_N, R_E = earth.radii(lat)
-    sig_n = np.sqrt(res.nav_var[:, k, 0]) * R_N
-    sig_e = np.sqrt(res.nav_var[:, k, 1]) * R_E * np.cos(lat)
-    rms = np.sqrt(np.mean(np.concatenate([e["north"][:, k] ** 2, e["east"][:, k] ** 2])))
-    sigma = np.sqrt(np.mean(np.concatenate([sig_n**2, sig_e**2])))
-    if cres is None:
-        return rms, sigma
-    kc = int(np.argmin(np.abs(cres.t - t)))
-    assert cres.t[kc] == res.truth[k, 0]
-    return rms, sigma, np.sqrt(0.5 * (cres.P_ne[kc, 0, 0] + cres.P_ne[kc, 1, 1]))
 
 
 def test_the_filter_is_honest_through_an_outage_and_its_recovery(outage):
@@ -331,3 +287,44 @@ def test_the_position_error_after_a_1_h_gnss_outage_that_follows_6_h_of_aiding()
     assert rms == pytest.approx(predicted, rel=0.10), (rms, predicted)
     assert rms == pytest.approx(sigma, rel=0.10), (rms, sigma)
     assert rms > 50 * _rms_vs_sigma(res, window[0] - 60.0)[0]
+
+
+class _KeepsS(MinimalKF):
+    """The minimal user filter keeping its innovation covariance (``NavigationFilter.S``)."""
+
+    factor = 1.0
+
+    def update(self, z, H, R):
+        self._S = H @ self._P @ H.T + R
+        return super().update(z, H, R)
+
+    @property
+    def S(self):
+        return self.factor * self._S
+
+
+class _ClaimsFourTimesS(_KeepsS):
+    factor = 4.0
+
+
+def test_the_nis_is_the_filters_own_innovation_covariance_where_it_gives_one():
+    """A driven filter that gives S: the runner's NIS uses it, and computes H P H^T + R from
+    its P only for a filter that does not.  The same runs three times (the minimal filter
+    without S; the same keeping its S, whose NIS must agree to round-off; and one claiming
+    4 S, whose NIS must be a quarter of it exactly) -- the states are the same bit for bit."""
+    spec = ImuSpec.from_field_units(gyro_bias_dph=0.0011, arw_dpsh=0.0011, accel_bias_ug=30)
+    gnss = aids.GnssSpec(rate_hz=0.2, sigma_white=(3.0, 3.0, 3.0))
+    plain, keeps, claims = (_runs(spec, gnss, 10 / 60, 2, 20.0, 5.0, seed=3, factory=f)
+                            for f in (MinimalKF, _KeepsS, _ClaimsFourTimesS))
+    assert filters.gives_S(_KeepsS(*_layout_args())) and not filters.gives_S(MinimalKF(*_layout_args()))
+    np.testing.assert_array_equal(plain.nav, keeps.nav)
+    np.testing.assert_array_equal(keeps.nav, claims.nav)
+    have = np.isfinite(plain.nav_nis)
+    assert have.sum() >= 2 * 10 and np.array_equal(have, np.isfinite(keeps.nav_nis))
+    np.testing.assert_allclose(keeps.nav_nis[have], plain.nav_nis[have], rtol=1e-9)
+    np.testing.assert_allclose(claims.nav_nis[have], keeps.nav_nis[have] / 4.0, rtol=1e-12)
+
+
+def _layout_args():
+    layout = errormodel.StateLayout.from_spec(ImuSpec())
+    return layout, np.eye(layout.n), np.ones(layout.n, dtype=bool)

@@ -19,7 +19,7 @@ from insbench.runs import filter_choice
 from insbench.sensors import aids
 from insbench.sensors.imu_errors import ImuSpec
 
-from test_aided import _rms_vs_sigma, _runs, CONFIG
+from conftest import AIDED_CONFIG as CONFIG, aided_runs as _runs, rms_vs_sigma as _rms_vs_sigma
 
 ROOT = Path(__file__).resolve().parents[2]
 UKF = "examples/filters/ukf.py:NavigationUKF"

@@ -22,7 +22,7 @@ from insbench.studies import check
 from insbench.sensors import aids
 from insbench.sensors.imu_errors import ImuSpec
 
-from test_aided import _runs
+from conftest import aided_runs as _runs
 
 ALPHA, RUNS, BATCH = 0.05, 40, 20  # studies per simulated batch (800 runs at once)
 SPEC = ImuSpec.from_field_units(gyro_bias_dph=0.0011, arw_dpsh=0.0011, accel_bias_ug=30)
