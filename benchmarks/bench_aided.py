@@ -58,7 +58,7 @@ DT = 0.01
 
 def timed_filter(base):
     """``base`` with the time inside its own methods counted in ``spent``."""
-    class Timed(base):
+    class Timed(base):  # (not compiled: a subclass is driven unless it says otherwise)
         spent = 0.0
 
     for verb in ("predict", "propagate", "update", "feedback"):
@@ -78,7 +78,7 @@ def streams(runs, seed=3):
     return [[np.random.default_rng(s.spawn(3)[i]) for s in ss] for i in range(3)]
 
 
-def batch(traj, hours, runs=1, aided=True, factory=None, seed=3):
+def batch(traj, hours, runs=1, aided=True, factory=filters.ErrorStateKF, seed=3):
     timing = Timing.for_alignment(CONFIG, DT, 60.0, hours * 3600.0)
     imu, aid, gnss = streams(runs, seed)
     kw = dict(filter_factory=factory)
@@ -132,11 +132,11 @@ def main():
     traj = Trajectory(after_alignment(MotionProfile(lat=36 * u.DEG, speed=10 * u.KNOT,
                                                     heading=40 * u.DEG), CONFIG.duration))
     ukf = filter_choice.factory(str(ROOT / "examples/filters/ukf.py:NavigationUKF"))
-    for fac in (None, filters.ErrorStateKF, ukf):  # compile, and warm the caches
+    for fac in (filters.ErrorStateKF, filters.driven(filters.ErrorStateKF), ukf):  # compile, warm the caches
         batch(traj, 0.02, factory=fac)
     (free, _), t_free = timed(batch, traj, args.hours, aided=False)
     (res, _), t_run = timed(batch, traj, args.hours)
-    _, t_driven = timed(batch, traj, args.hours, factory=filters.ErrorStateKF)
+    _, t_driven = timed(batch, traj, args.hours, factory=filters.driven(filters.ErrorStateKF))
     _, t_free_ukf = timed(batch, traj, args.ukf_minutes / 60.0, aided=False)
     oh_eskf, own_eskf, _ = overhead(traj, args.hours, filters.ErrorStateKF, t_free)
     oh_ukf, own_ukf, t_ukf = overhead(traj, args.ukf_minutes / 60.0, ukf, t_free_ukf)

@@ -217,7 +217,7 @@ AIDED_CONFIG = alignment.AlignmentConfig(duration=600.0, coarse=300.0, filter_st
 
 
 def aided_runs(spec, gnss, hours, runs, rate_hz, interval, seed=0, told=None, config=AIDED_CONFIG,
-          with_covariance=False, factory=None, tuning=filters.Tuning()):
+          with_covariance=False, factory=filters.ErrorStateKF, tuning=filters.Tuning()):
     """``runs`` runs aligned (``config``) at rest at the paper's latitude, then navigated for
     ``hours`` at ``rate_hz`` aided by the GNSS of ``gnss`` (``told``: its measurement model,
     default ``GnssPosition``) every ``interval`` s, by the ES-KF or ``factory``'s filter; with

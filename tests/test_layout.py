@@ -266,3 +266,16 @@ def test_the_architecture_doc_counts_the_layouts_as_the_code_does():
     for name, (n, unit) in counts.items():
         row = [k for k in rows if k.startswith(name)]
         assert row and re.search(rf"\((\d+) {unit}\)", row[0]).group(1) == str(n), (name, row, n)
+
+
+def test_no_sub_package_holds_more_than_a_fifth_of_the_package():
+    """A room that grows past a fifth of the house is two rooms (issue 28: ``runs`` held
+    29 % when it was the engine and the studies together)."""
+    lines = {}
+    for path in PKG.rglob("*.py"):
+        rel = path.relative_to(PKG)
+        room = rel.parts[0] if len(rel.parts) > 1 else "(top level)"
+        lines[room] = lines.get(room, 0) + len(path.read_text().splitlines())
+    total = sum(lines.values())
+    big = {k: f"{100 * v / total:.1f} %" for k, v in lines.items() if k != "(top level)" and v > total / 5}
+    assert not big, f"sub-packages above a fifth of the package's {total} lines: {big}"

@@ -224,7 +224,7 @@ def filter_sequence(trajectory, layout, spec, P0, config: AlignmentConfig,
     layout_f, idx = filter_layout(layout, config)
     fed_back = filters.fed_back_mask(layout_f, ("b_g", "b_a") if config.feedback_biases else ())
     H, R = measurements.stacked(measurement_models(layout_f, config, trajectory.lat0, trajectory.h0))
-    R_f = tuning.measurement_noise_scale * R
+    R_f = tuning.R(R)
     loop = closed_loop.ClosedLoop(layout_f, idx, fed_back, P0=np.array(P0, dtype=float))
     kf = loop.kf
     out = {k: [] for k in ("Phi", "Qd", "K", "S", "P_f", "P_true")}
@@ -233,7 +233,7 @@ def filter_sequence(trajectory, layout, spec, P0, config: AlignmentConfig,
                                                    shares=shares, table=table):
         Qd_shares, Qd = (None, Qd) if shares is None else (Qd, Qd.sum(axis=0))
         Phi_f = Phi[:, idx][:, :, idx]  # the filter's, per distinct step
-        Qd_f = tuning.process_noise_scale * Qd[:, idx][:, :, idx]
+        Qd_f = tuning.Qd(Qd[:, idx][:, :, idx])
         for j in range(len(kin)):
             loop.predict(Phi[index[j]], Qd[index[j]], Phi_f[index[j]], Qd_f[index[j]])
             loop.update(H, R, R_f)  # the gain sequence does not depend on z

@@ -167,7 +167,7 @@ def aided_navigation(trajectory, layout, spec, seq, timing, interval, models, ve
         Qd_shares, Qd = (None, Qd) if shares is None else (Qd, Qd.sum(axis=0))
         Phi_t, Qd_t, index_f = covariance.discretise(layout, kin, spec, vertical,
                                                      filters.NAVIGATION_DISCRETISATION)
-        Phi_f, Qd_f = Phi_t[:, idx][:, :, idx], tuning.process_noise_scale * Qd_t[:, idx][:, :, idx]
+        Phi_f, Qd_f = Phi_t[:, idx][:, :, idx], tuning.Qd(Qd_t[:, idx][:, :, idx])
         for j in range(len(kin)):
             x = strapdown.initial_state(truth[k, truth_cols.LAT], truth[k, truth_cols.LON],
                                         truth[k, truth_cols.H], v[k], q[k])
@@ -178,7 +178,7 @@ def aided_navigation(trajectory, layout, spec, seq, timing, interval, models, ve
             if given:
                 loop.update(np.vstack([g[1] for g, _, _ in given]),
                             _block_diag([m.R_true for _, m, _ in given]),
-                            tuning.measurement_noise_scale * _block_diag([g[2] for g, _, _ in given]))
+                            tuning.R(_block_diag([g[2] for g, _, _ in given])))
             else:
                 loop.update(np.zeros((0, len(idx))), np.zeros((0, 0)))
             k += 1

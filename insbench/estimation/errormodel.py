@@ -86,6 +86,51 @@ JUDGED_SUB_STATES = (("position", (DLAT, DLON)), ("velocity", (DVN, DVE)),
 JUDGED_BLOCKS = ("b_g", "b_a")
 
 
+# --- the navigation errors' Jacobians, for the measurement models (compiled) -----------
+# A measurement of the INS's position or velocity is z = f(INS) - aid = H x + noise; the
+# error model gives the rows of H of each kind of quantity (the measurement code computes
+# z and names no state), in the error convention above (computed minus true, the phi-angle:
+# C_INS = (I - [phi x]) C, so C_INS a = C a + (C a) x phi).
+
+@njit(cache=True, nogil=True, inline="always")
+def skew_into(H, row, col, a):
+    """H[row:row+3, col:col+3] <- skew(a) (a x b = skew(a) b)."""
+    H[row, col + 1], H[row, col + 2] = -a[2], a[1]
+    H[row + 1, col], H[row + 1, col + 2] = a[2], -a[0]
+    H[row + 2, col], H[row + 2, col + 1] = -a[1], a[0]
+
+
+@njit(cache=True, nogil=True, inline="always")
+def position_jacobian_into(H, row, m_lat, m_lon, arm_n):
+    """H[row:row+3] <- the Jacobian of the north, east, down position [m] of a point at
+    ``arm_n`` = C_bn l_b from the INS: m_lat = R_N + h and m_lon = (R_E + h) cos lat [m/rad]
+    on dlat, dlon, -1 on dh (up), skew(arm_n) on phi."""
+    H[row, DLAT] = m_lat
+    H[row + 1, DLON] = m_lon
+    H[row + 2, DH] = -1.0
+    skew_into(H, row, PHIN, arm_n)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def ned_velocity_jacobian_into(H, row, arm_v):
+    """H[row:row+3] <- the Jacobian of the NED velocity [m/s] of a point moving with the
+    body at arm_v = C_bn (omega_eb x l_b) from the INS: I on dv, skew(arm_v) on phi."""
+    for i in range(3):
+        H[row + i, DVN + i] = 1.0
+    skew_into(H, row, PHIN, arm_v)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def body_velocity_jacobian_into(H, row, C, Sv, axes):
+    """H[row:row+axes] <- the Jacobian of the first ``axes`` body-frame components of the
+    velocity C_bn^T v: C_INS^T v = C^T (I + [phi x]) v = C^T v - C^T [v x] phi, so C^T on dv
+    and -C^T [v x] on phi (C (3, 3) C_bn, Sv (3, 3) skew(v_n))."""
+    for i in range(axes):
+        for c in range(3):
+            H[row + i, DVN + c] = C[c, i]
+            H[row + i, PHIN + c] = -(C[0, i] * Sv[0, c] + C[1, i] * Sv[1, c] + C[2, i] * Sv[2, c])
+
+
 def judged_states(layout):
     """(k,) int: the states of ``layout`` a consistency check judges, ``JUDGED`` then the
     slots of the ``JUDGED_BLOCKS`` it has."""

@@ -32,6 +32,13 @@ once for a batch (``alignment.filter_sequence``) and run the per-run state updat
 compiled loop: the same predict/update/feedback arithmetic on x alone, tested equal to
 driving the object (``tests/estimation/test_filters.py``).  Any other filter is driven through the
 verbs above, epoch by epoch.
+
+**Compiled or driven.**  Which of the two the runner does is one property of the filter's
+class, ``compiled``: True only for a class whose arithmetic has a compiled twin in the
+runner's loops (``ErrorStateKF``: ``kf_predict``, ``kf_update``), and only where the class
+says so itself (it is not inherited: a subclass may change the arithmetic, so it is driven
+unless it declares ``compiled = True`` again).  ``runs_compiled(factory)`` is the runner's
+one test; ``driven(cls)`` drives a compiled class through its verbs (as a check of the twin).
 """
 
 from abc import ABC, abstractmethod
@@ -63,6 +70,16 @@ class Tuning:
     def __post_init__(self):
         if not (self.process_noise_scale > 0 and self.measurement_noise_scale > 0):
             raise ValueError(f"Tuning: the scales must be > 0, got {self}")
+
+    def Qd(self, Qd):
+        """The filter's process noise from the truth's Q_d (any shape): the one place the
+        process-noise scale is applied (alignment, aided navigation, closed loops)."""
+        return self.process_noise_scale * Qd
+
+    def R(self, R):
+        """The filter's measurement noise from the truth's R (any shape, or R's diagonal):
+        the one place the measurement-noise scale is applied."""
+        return self.measurement_noise_scale * R
 
 
 @dataclass
@@ -115,6 +132,14 @@ class NavigationFilter(ABC):
 
     layout: StateLayout
     shares_gains = False
+    #: the runner runs this class's arithmetic in its compiled loops (module docstring);
+    #: declared by the class itself, never inherited (``__init_subclass__``)
+    compiled = False
+
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        if "compiled" not in vars(cls):
+            cls.compiled = False
 
     def propagate(self, interval: Interval):
         """Propagate over one interval; by default ``predict(interval.Phi, interval.Qd)``."""
@@ -153,6 +178,22 @@ class NavigationFilter(ABC):
         return None
 
 
+def runs_compiled(factory):
+    """Whether the runner runs ``factory``'s filters in its compiled loops: a
+    ``NavigationFilter`` class that declares ``compiled = True`` (any other factory, a class
+    or a callable, is driven through the verbs)."""
+    return isinstance(factory, type) and issubclass(factory, NavigationFilter) and factory.compiled
+
+
+def driven(cls):
+    """A factory of ``cls``'s filters that the runner drives through the verbs even where
+    ``cls`` is compiled (a check of the compiled twin, a timing of the Python object)."""
+    def make(layout, P0, fed_back):
+        return cls(layout, P0, fed_back)
+    make.__name__ = f"driven_{cls.__name__}"
+    return make
+
+
 def gives_S(filt):
     """Whether ``filt`` keeps its innovation covariance (overrides ``NavigationFilter.S``)."""
     return type(filt).S is not NavigationFilter.S
@@ -168,6 +209,7 @@ class ErrorStateKF(NavigationFilter):
     """
 
     shares_gains = True
+    compiled = True  # kf_predict, kf_update below: the runner's compiled loops
 
     def __init__(self, layout: StateLayout, P0, fed_back):
         n = layout.n
@@ -204,11 +246,6 @@ class ErrorStateKF(NavigationFilter):
     @property
     def P(self):
         return self._kf.P
-
-    @property
-    def S(self):
-        """(m, m) filterpy's innovation covariance of the last update, H P H^T + R."""
-        return self._kf.S
 
     @property
     def F(self):

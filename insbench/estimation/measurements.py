@@ -31,6 +31,9 @@ class MeasurementModel(ABC):
     ``size`` and their ``H``; the base keeps the outages."""
 
     size: int
+    #: its arithmetic runs in the runner's compiled aided loop (a recorded aid's kind of
+    #: ``measure_into``); any other model is asked through ``measure``, epoch by epoch
+    compiled = False
 
     def __init__(self, layout, outages=()):
         self.layout = layout
@@ -84,7 +87,9 @@ class ReferenceVelocity(_WhiteReference):
 
     def __init__(self, layout, sigma, outages=()):
         super().__init__(layout, sigma, outages)
-        self.H[0, errormodel.DVN] = self.H[1, errormodel.DVE] = 1.0
+        J = np.zeros((3, layout.n))  # the NED velocity's rows; north and east kept
+        errormodel.ned_velocity_jacobian_into(J, 0, np.zeros(3))
+        self.H[:] = J[:2]
 
     def _measure(self, ins, truth, rng):
         w = rng.standard_normal(2)
@@ -104,17 +109,16 @@ class ReferencePosition(_WhiteReference):
     def __init__(self, layout, sigma, lat0, h0, outages=()):
         super().__init__(layout, sigma, outages)
         R_N, R_E = earth.radii(lat0)
-        self.H[0, errormodel.DLAT] = R_N + h0
-        self.H[1, errormodel.DLON] = (R_E + h0) * np.cos(lat0)
+        self.m_lat, self.m_lon = R_N + h0, (R_E + h0) * np.cos(lat0)  # [m/rad]
+        J = np.zeros((3, layout.n))  # the NED position's rows; north and east kept
+        errormodel.position_jacobian_into(J, 0, self.m_lat, self.m_lon, np.zeros(3))
+        self.H[:] = J[:2]
 
     def _measure(self, ins, truth, rng):
         w = rng.standard_normal(2)
-        H = self.H
-        z = np.array([(ins[strapdown.LAT] - truth[truth_cols.LAT]) * H[0, errormodel.DLAT]
-                      - self.sigma * w[0],
-                      (ins[strapdown.LON] - truth[truth_cols.LON]) * H[1, errormodel.DLON]
-                      - self.sigma * w[1]])
-        return z, H, self.R
+        z = np.array([(ins[strapdown.LAT] - truth[truth_cols.LAT]) * self.m_lat - self.sigma * w[0],
+                      (ins[strapdown.LON] - truth[truth_cols.LON]) * self.m_lon - self.sigma * w[1]])
+        return z, self.H, self.R
 
 
 # --- the recorded aids' arithmetic, once, compiled (the Python models and the runner's
@@ -130,7 +134,7 @@ KIND_NAMES = (("gnss_N", "gnss_E", "gnss_D"), ("gnss_vN", "gnss_vE", "gnss_vD"),
 def innovation_names(models):
     """The names of the rows of ``models`` measured together: a recorded aid's by its kind,
     any other model's as ClassName_i."""
-    return tuple(n for m in models for n in (KIND_NAMES[m.kind] if hasattr(m, "kind") else
+    return tuple(n for m in models for n in (KIND_NAMES[m.kind] if m.compiled else
                                              [f"{type(m).__name__}_{i}" for i in range(m.size)]))
 
 
@@ -143,19 +147,11 @@ def _dcm(ins, C):
     C[2, 0], C[2, 1], C[2, 2] = 2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)
 
 
-@njit(cache=True, nogil=True, inline="always")
-def _skew_into(H, row, col, a):
-    """H[row:row+3, col:col+3] <- skew(a) (a x b = skew(a) b)."""
-    H[row, col + 1], H[row, col + 2] = -a[2], a[1]
-    H[row + 1, col], H[row + 1, col + 2] = a[2], -a[0]
-    H[row + 2, col], H[row + 2, col + 1] = -a[1], a[0]
-
-
 @njit(cache=True, nogil=True)
 def measure_into(kind, ins, value, lever, dt, z, H):
     """One recorded aid's measurement against the INS state ``ins``: z[:size] and
-    H[:size] (H zero on entry) in the error-state order of ``errormodel`` (see each model's
-    class for its equation).  value (3,): the record's entry (GNSS: lat, lon, h [rad, rad,
+    H[:size] (H zero on entry; its rows the error model's Jacobians, ``errormodel.*_jacobian_into``:
+    this code names no state) (see each model's class for its equation).  value (3,): the record's entry (GNSS: lat, lon, h [rad, rad,
     m]; GNSS velocity: v_n; speed log: speed, 0, 0; DVL: v_b) [SI]; lever (3,) the lever
     arm l_b [m]; dt [s]: the IMU interval (the body rate is the last gyro increment / dt)."""
     C = np.empty((3, 3))
@@ -164,13 +160,11 @@ def measure_into(kind, ins, value, lever, dt, z, H):
     if kind == GNSS_POSITION:
         arm = C @ lever
         R_N, R_E, _ = earth.radii_gravity(np.sin(lat), 0.0)
-        H[0, errormodel.DLAT] = R_N + h
-        H[1, errormodel.DLON] = (R_E + h) * np.cos(lat)
-        H[2, errormodel.DH] = -1.0
-        z[0] = (lat - value[0]) * H[0, errormodel.DLAT] + arm[0]
-        z[1] = (ins[strapdown.LON] - value[1]) * H[1, errormodel.DLON] + arm[1]
+        m_lat, m_lon = R_N + h, (R_E + h) * np.cos(lat)
+        z[0] = (lat - value[0]) * m_lat + arm[0]
+        z[1] = (ins[strapdown.LON] - value[1]) * m_lon + arm[1]
         z[2] = -(h - value[2]) + arm[2]
-        _skew_into(H, 0, errormodel.PHIN, arm)
+        errormodel.position_jacobian_into(H, 0, m_lat, m_lon, arm)
         return
     # velocities at the lever arm: v_l = v + C (omega_eb x l), omega_eb = dtheta/dt - C^T omega_ie
     v = ins[strapdown.VN:strapdown.VD + 1]
@@ -187,19 +181,16 @@ def measure_into(kind, ins, value, lever, dt, z, H):
         arm_v = C @ wl
         for i in range(3):
             z[i] = v[i] + arm_v[i] - value[i]
-            H[i, errormodel.DVN + i] = 1.0
-        _skew_into(H, 0, errormodel.PHIN, arm_v)
+        errormodel.ned_velocity_jacobian_into(H, 0, arm_v)
         return
-    # body-frame velocities: C_INS^T v = C^T (I + [phi x]) v = C^T v - C^T [v x] phi
+    # body-frame velocities (the speed log's fore axis, the DVL's three)
     Sv = np.zeros((3, 3))
-    _skew_into(Sv, 0, 0, v)
+    errormodel.skew_into(Sv, 0, 0, v)
     rows = 1 if kind == SPEED_LOG else 3
     for i in range(rows):
         vb = C[0, i] * v[0] + C[1, i] * v[1] + C[2, i] * v[2]
         z[i] = vb + wl[i] - value[i]
-        for c in range(3):
-            H[i, errormodel.DVN + c] = C[c, i]
-            H[i, errormodel.PHIN + c] = -(C[0, i] * Sv[0, c] + C[1, i] * Sv[1, c] + C[2, i] * Sv[2, c])
+    errormodel.body_velocity_jacobian_into(H, 0, C, Sv, rows)
 
 
 def _epoch_keys(t):
@@ -218,6 +209,7 @@ class _Recorded(MeasurementModel):
     and the record's ``values`` (K, 3) it compares with."""
 
     kind: int
+    compiled = True
 
     def __init__(self, layout, record, lever_arm=(0.0, 0.0, 0.0), dt=None, outages=()):
         super().__init__(layout, outages)

@@ -59,7 +59,7 @@ class Batch:
         x0 = strapdown.initial_state(t0[truth_cols.LAT], t0[truth_cols.LON], t0[truth_cols.H], t0[truth_cols.VEL], q0)
         self.x = np.tile(x0, (errors.runs, 1)) if initial is None else np.array(initial, dtype=float)
         self.err_state = np.stack([imu_errors.initial_state(errors, r) for r in range(errors.runs)])
-        self._kargs = [imu_errors.kernel_args(errors, r, self.dt) for r in range(errors.runs)]
+        self.kernel_args = [imu_errors.kernel_args(errors, r, self.dt) for r in range(errors.runs)]
         self._perfect = errors.is_perfect
         self._local = threading.local()
         #: sensor-bias compensation per run, [gyro, accel] (runs, 2, 3) [rad/s, m/s^2],
@@ -84,7 +84,7 @@ class Batch:
         if self._perfect:
             return dtheta, dv
         mt, mv = np.empty_like(dtheta), np.empty_like(dv)
-        imu_errors.corrupt_chunk(dtheta, dv, self.dt, *self._kargs[r], self.err_state[r],
+        imu_errors.corrupt_chunk(dtheta, dv, self.dt, *self.kernel_args[r], self.err_state[r],
                                 self.rngs[r], mt, mv)
         return mt, mv
 
@@ -102,7 +102,7 @@ class Batch:
         if self._perfect and not compensated:
             return dtheta, dv
         mt, mv = self._buffers(dtheta.shape[0])
-        imu_errors.corrupt_chunk(dtheta, dv, self.dt, *self._kargs[r], self.err_state[r],
+        imu_errors.corrupt_chunk(dtheta, dv, self.dt, *self.kernel_args[r], self.err_state[r],
                                 self.rngs[r], mt, mv)
         if compensated:
             mt -= self.compensation[r, 0] * self.dt

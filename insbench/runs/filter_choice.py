@@ -1,6 +1,7 @@
 """Which filter a run drives: a scenario's ``filter.type`` (or ``--filter``) to a factory.
 
-"eskf" is the closed-loop error-state filter on the compiled path (factory ``None``); "ekf"
+"eskf" is the closed-loop error-state filter (``ErrorStateKF``, on the runner's compiled
+path: ``filters.runs_compiled``); "ekf"
 the total-state EKF (``estimation.ekf.TotalStateEKF``); anything else names a user's
 ``estimation.filters.NavigationFilter`` subclass as "package.module:Class" (imported with
 the working directory on the path) or "path/to/file.py:Class" (a file, relative to the
@@ -23,9 +24,10 @@ class FilterChoiceError(UserError, ValueError):
 
 
 def factory(name):
-    """The filter factory of ``name`` (see the module docstring): None for "eskf"."""
+    """The filter class of ``name`` (see the module docstring): "eskf" the ``ErrorStateKF``
+    (compiled: ``filters.runs_compiled``), "ekf" the ``TotalStateEKF``, else the user's."""
     if name == "eskf":
-        return None
+        return filters.ErrorStateKF
     if name == "ekf":
         return ekf.TotalStateEKF
     where, _, cls_name = name.rpartition(":")

@@ -10,11 +10,11 @@ fine alignment (coarse, align], free inertial navigation (align, align + navigat
 Navigation errors and TRMS are counted from the end of the alignment.
 
 The fine alignment drives a filter behind ``estimation.filters.NavigationFilter`` with
-the measurement models of ``estimation.measurements``, one update per interval.  The
-default filter (``ErrorStateKF``) shares its gains over the batch, so its P and K are
-computed once (``alignment.filter_sequence``) and each run's state update runs in the
-compiled loop ``_fine_alignment``; a filter given by ``filter_factory`` is driven
-through the interface, epoch by epoch (``_fine_alignment_driven``).  Both do the same
+the measurement models of ``estimation.measurements``, one update per interval.  A
+compiled filter (``filters.runs_compiled``: the default ``ErrorStateKF``) shares its gains
+over the batch, so its P and K are computed once (``alignment.filter_sequence``) and each
+run's state update runs in the compiled loop ``_fine_alignment``; any other filter is
+driven through the interface, epoch by epoch (``_fine_alignment_driven``).  Both do the same
 arithmetic for the same filter (``tests/estimation/test_filters.py``).
 """
 
@@ -169,13 +169,12 @@ class _Driver:
     """Drives run r's filter through the interface (``filters.NavigationFilter``): one home
     for the verbs the runner calls, in both phases.  ``propagate`` hands the filter an
     ``Interval`` only if it overrides ``propagate`` (else ``predict(Phi, Qd)``: nothing else
-    to build); ``update`` stacks what the models gave (R block-diagonal, times the tuning's
-    measurement-noise scale); ``feed_back`` applies ``feedback()`` (``_feed_back``)."""
+    to build); ``update`` stacks what the models gave (R block-diagonal, the tuning's:
+    ``Tuning.R``); ``feed_back`` applies ``feedback()`` (``_feed_back``)."""
 
     def __init__(self, batch, r, filt, spec_f, tuning):
         self.batch, self.r, self.filt = batch, r, filt
         self.spec_f, self.tuning = spec_f, tuning
-        self.r_scale = tuning.measurement_noise_scale
         self.total = type(filt).propagate is not filters.NavigationFilter.propagate
         mode, h_ref, tau = batch.vert
         self.vertical, self.h_ref = strapdown.VerticalChannel(mode, tau), h_ref
@@ -200,7 +199,7 @@ class _Driver:
         else:
             z, H, R = (np.concatenate([g[0] for g in given]), np.vstack([g[1] for g in given]),
                        scipy.linalg.block_diag(*[g[2] for g in given]))
-        return self.filt.update(z, H, R * self.r_scale if self.r_scale != 1.0 else R)
+        return self.filt.update(z, H, self.tuning.R(R))
 
     def feed_back(self):
         _feed_back(self.batch, self.r, self.filt, self.slots)
@@ -266,7 +265,8 @@ def _record(x, t):
 
 def align_and_navigate(trajectory, spec: ImuSpec, errors: ImuErrors, imu_rngs, aid_rngs,
                        config: alignment.AlignmentConfig, timing: Timing, vertical=strapdown.HOLD,
-                       workers=None, layout=None, chunk_s=600.0, run_ids=None, filter_factory=None,
+                       workers=None, layout=None, chunk_s=600.0, run_ids=None,
+                       filter_factory=filters.ErrorStateKF,
                        aids=None, navigation_aids=None, navigation_interval=1.0,
                        tuning=filters.Tuning(), table=None):
     """Run the whole align-then-navigate sequence for a batch of runs (one filter per run).
@@ -295,18 +295,20 @@ def align_and_navigate(trajectory, spec: ImuSpec, errors: ImuErrors, imu_rngs, a
     run_ids : list of int, optional
         Labels of the runs in error messages.
     filter_factory : callable, optional
-        ``filter_factory(layout_f, P0_f, fed_back) -> NavigationFilter`` for each run,
-        driven through the interface; default: ``ErrorStateKF`` on the compiled path
-        with its gains shared over the batch.
+        ``filter_factory(layout_f, P0_f, fed_back) -> NavigationFilter`` for each run.  A
+        compiled class (``filters.runs_compiled``: the default ``ErrorStateKF``) runs on the
+        compiled path, its gains shared over the batch in the alignment, where every aid's
+        model is compiled too; any other factory (or ``filters.driven(cls)``) is driven
+        through the interface.
     aids : list of estimation.measurements.MeasurementModel, optional
         The fine alignment's measurement models in the filter's layout (``seq.layout_f``),
-        instead of the reference velocity (and position) of ``config``; needs
+        instead of the reference velocity (and position) of ``config``; needs a driven
         ``filter_factory`` (the shared sequence assumes the references at every update).
     navigation_aids : callable, optional
         ``navigation_aids(r, layout_f) -> [MeasurementModel]``: run r's aids after the
         alignment (e.g. ``measurements.GnssPosition`` on its simulated record).  The
-        navigation is then aided: the alignment's filter (driven; ``ErrorStateKF`` unless
-        ``filter_factory``) carries on, predicting every ``navigation_interval`` [s] and
+        navigation is then aided: the alignment's filter carries on, predicting every
+        ``navigation_interval`` [s] and
         updating with what the models give; ``RunResult.nav_var`` holds its variances.
     tuning : estimation.filters.Tuning
         The filter's process- and measurement-noise scales against the truth's (the truth,
@@ -329,9 +331,10 @@ def align_and_navigate(trajectory, spec: ImuSpec, errors: ImuErrors, imu_rngs, a
     if (timing.coarse_s, timing.update_s, timing.align_s) != (config.coarse, config.interval,
                                                              config.duration):
         raise ValueError("align_and_navigate: the timing's alignment differs from the config's")
-    if aids is not None and filter_factory is None:
+    if aids is not None and filters.runs_compiled(filter_factory):
         raise ValueError("align_and_navigate: aids other than the alignment's references need a "
-                         "filter driven through the interface (filter_factory)")
+                         "filter driven through the interface (filter_factory, e.g. "
+                         "filters.driven(ErrorStateKF))")
     if table is not None and (navigation_aids is not None or table.start < timing.coarse_s):
         raise ValueError("align_and_navigate: a turntable needs an unaided navigation and the "
                          "table stopped through the coarse window")
@@ -357,9 +360,10 @@ def align_and_navigate(trajectory, spec: ImuSpec, errors: ImuErrors, imu_rngs, a
     # fine alignment: truth of the whole phase (one record per update), then one filter per run
     lay_f = seq.layout_f
     run_models = None if navigation_aids is None else [navigation_aids(r, lay_f) for r in range(runs)]
-    if run_models is not None and filter_factory is None and not all(
-            hasattr(mod, "kind") for models_r in run_models for mod in models_r):
-        filter_factory = filters.ErrorStateKF  # a model of the user's: the filter object is driven
+    # the compiled path: a compiled filter, and every navigation aid's model compiled too (a
+    # model of the user's is asked through ``measure``: the filter object is then driven)
+    compiled = filters.runs_compiled(filter_factory) and (run_models is None or all(
+        mod.compiled for models_r in run_models for mod in models_r))
     models = aids if aids is not None else alignment.measurement_models(
         lay_f, config, trajectory.lat0, trajectory.h0)
     J, m = timing.n_updates, sum(model.size for model in models)
@@ -368,7 +372,7 @@ def align_and_navigate(trajectory, spec: ImuSpec, errors: ImuErrors, imu_rngs, a
                           innovation=np.empty((runs, J, m)))
     q_ins = np.empty((runs, J, 4))
     run_filters = None
-    if filter_factory is None:
+    if compiled:
         x_end = np.zeros((runs, lay_f.n))
         align_run = _compiled_alignment(batch, seq, config, block, dtheta, dv, truth, aid_rngs,
                                         q_ins, rec, x_end)
@@ -391,7 +395,7 @@ def align_and_navigate(trajectory, spec: ImuSpec, errors: ImuErrors, imu_rngs, a
     nav_end = _record(batch.x, truth_end[0, truth_cols.T])[:, None]
     # the filter at the end of the alignment, for the consistency checks
     judged = errormodel.judged_states(lay_f)
-    if filter_factory is None:
+    if compiled:
         align_x = x_end[:, judged]
         align_P = np.repeat(seq.P_f_end[np.ix_(judged, judged)][None], runs, axis=0)
     else:
@@ -402,7 +406,7 @@ def align_and_navigate(trajectory, spec: ImuSpec, errors: ImuErrors, imu_rngs, a
                      imu_errors=batch.errors)
     ts.out_every = timing.out_every
     if run_models is not None:
-        res = _aided(trajectory, layout, spec, timing, vertical, batch, ts, run_filters,
+        res = _aided(trajectory, layout, spec, timing, vertical, batch, ts, compiled, run_filters,
                      run_models, seq, rec, truth_end, nav_end, navigation_interval, chunk_s,
                      workers, labels, tuning)
         for key in ("align_x", "align_P", "align_comp"):
@@ -418,21 +422,20 @@ def align_and_navigate(trajectory, spec: ImuSpec, errors: ImuErrors, imu_rngs, a
                      seq=seq, align=rec, table=table, **align_end)
 
 
-def _aided(trajectory, layout, spec, timing, vertical, batch, ts, run_filters, run_models, seq, rec,
-           truth_end, nav_end, interval, chunk_s, workers, labels, tuning):
+def _aided(trajectory, layout, spec, timing, vertical, batch, ts, compiled, run_filters, run_models,
+           seq, rec, truth_end, nav_end, interval, chunk_s, workers, labels, tuning):
     """The aided navigation phase: per update interval, every run integrates its block, its
     filter predicts (Phi, Qd of the interval, shared: along the truth), asks its models and
     updates, and feeds back; records at the output interval after the feedback.
 
-    run_filters: per run a ``_Driver`` of its filter (``_navigate_driven``) or the
-    compiled ES-KF's (x, P) (``_aided_kernel``, the same arithmetic)."""
+    run_filters: per run the compiled ES-KF's (x, P) where ``compiled`` (``_aided_kernel``,
+    the same arithmetic), else a ``_Driver`` of its filter (``_navigate_driven``)."""
     step = whole(interval, timing.dt, "navigation_interval", "IMU samples")
     if timing.out_every % step:
         raise ValueError("aided navigation: the output interval must be a whole number of "
                          "navigation intervals")
     n_up = whole(timing.navigate_s, interval, "navigation duration", "navigation intervals", zero=True)
     runs, idx = batch.runs, seq.idx
-    compiled = isinstance(run_filters[0], tuple)
     var0 = np.array([np.diag(f[1] if compiled else f.filt.P)[:errormodel.N_NAV]
                      for f in run_filters])[:, None]
     fb_mask = np.asarray(seq.fed_back, dtype=bool)
@@ -443,25 +446,23 @@ def _aided(trajectory, layout, spec, timing, vertical, batch, ts, run_filters, r
     kj = len(judged)
     P0s = np.array([(f[1] if compiled else f.filt.P)[np.ix_(judged, judged)].ravel() for f in run_filters])
     x0s = np.array([(f[0] if compiled else f.filt.x)[judged] for f in run_filters])
-    xjs, comps = [x0s[:, None]], [batch.compensation.reshape(runs, 1, 6).copy()]
-    truths, navs, variances, innovations = [truth_end], [nav_end], [var0], [np.full((runs, 1, n_nu), np.nan)]
-    Ps, nises, nuns = [P0s[:, None]], [np.full((runs, 1, n_aids), np.nan)], [np.full((runs, 1, n_aids), np.nan)]
+    truths = [truth_end]
+    store = _Records(runs, dict(nav=strapdown.N_OUT, var=errormodel.N_NAV, nu=n_nu, P=kj * kj, x=kj,
+                                comp=6, nis=n_aids, nun=n_aids),
+                     first=dict(nav=nav_end, var=var0, nu=np.full((runs, 1, n_nu), np.nan),
+                                P=P0s[:, None], x=x0s[:, None],
+                                comp=batch.compensation.reshape(runs, 1, 6).copy(),
+                                nis=np.full((runs, 1, n_aids), np.nan),
+                                nun=np.full((runs, 1, n_aids), np.nan)))
     for k, kin, Phi, Qd, index in covariance.steps(
             trajectory, layout, spec, n_up, interval, timing.align_s, vertical,
             chunk_samples=max(1, int(chunk_s / interval)) * max(1, int(round(interval / 0.1))),
             method=filters.NAVIGATION_DISCRETISATION):
         n = len(kin)
-        Phi_f, Qd_f = Phi[:, idx][:, :, idx], tuning.process_noise_scale * Qd[:, idx][:, :, idx]
+        Phi_f, Qd_f = Phi[:, idx][:, :, idx], tuning.Qd(Qd[:, idx][:, :, idx])
         dtheta, dv, truth = ts.next(n * step)
         t_up = timing.align_s + interval * (k + 1 + np.arange(n))
-        nav = np.empty((runs, len(truth), strapdown.N_OUT))
-        var = np.empty((runs, len(truth), errormodel.N_NAV))
-        nu = np.empty((runs, len(truth), n_nu))
-        P_rec = np.empty((runs, len(truth), kj * kj))
-        xj = np.empty((runs, len(truth), kj))
-        cp = np.empty((runs, len(truth), 6))
-        nis = np.empty((runs, len(truth), n_aids))
-        nun = np.empty((runs, len(truth), n_aids))
+        c = store.chunk(len(truth))
 
         if compiled:
             Phi_c, Qd_c = np.ascontiguousarray(Phi_f), np.ascontiguousarray(Qd_f)
@@ -470,11 +471,10 @@ def _aided(trajectory, layout, spec, timing, vertical, batch, ts, run_filters, r
                 xf, Pf = run_filters[r]
                 try:
                     _aided_kernel(batch.x[r], dtheta, dv, batch.dt, step, timing.out_every,
-                                  *batch._kargs[r], batch.err_state[r], batch.rngs[r],
+                                  *batch.kernel_args[r], batch.err_state[r], batch.rngs[r],
                                   batch.compensation[r], Phi_c, Qd_c, index, xf, Pf, fb_mask, fb,
                                   *_compiled_aids(run_models[r], t_up, tuning), judged,
-                                  *batch.vert, nav[r], var[r], nu[r], P_rec[r], nis[r], nun[r],
-                                  xj[r], cp[r])
+                                  *batch.vert, *(c[f][r] for f in _Records.KERNEL_ORDER))
                 except np.linalg.LinAlgError as e:  # S = H P H^T + R not finite
                     raise covariance.NumericalHealthError(
                         f"run {labels[r]}: the filter's covariance is no longer finite in "
@@ -482,34 +482,52 @@ def _aided(trajectory, layout, spec, timing, vertical, batch, ts, run_filters, r
         else:
             def one(r):
                 _navigate_driven(run_filters[r], run_models[r], Phi_f, Qd_f, index, t_up, step,
-                                 dtheta, dv, nav[r], var[r], nu[r], P_rec[r], nis[r], nun[r], judged,
-                                 xj[r], cp[r])
+                                 dtheta, dv, {f: a[r] for f, a in c.items()}, judged)
         with ThreadPoolExecutor(max_workers=workers) as pool:
             list(pool.map(one, range(runs)))
-        _check_finite(nav, truth[:, truth_cols.T], labels, "navigation")
+        _check_finite(c["nav"], truth[:, truth_cols.T], labels, "navigation")
         truths.append(truth)
-        navs.append(nav)
-        variances.append(var)
-        innovations.append(nu)
-        Ps.append(P_rec)
-        xjs.append(xj)
-        comps.append(cp)
-        nises.append(nis)
-        nuns.append(nun)
-    return RunResult(truth=np.concatenate(truths), nav=np.concatenate(navs, axis=1), seq=seq,
-                     imu_errors=batch.errors,
-                     align=rec, nav_var=np.concatenate(variances, axis=1),
-                     nav_innovation=np.concatenate(innovations, axis=1),
+    r = store.joined()
+    return RunResult(truth=np.concatenate(truths), nav=r["nav"], seq=seq, imu_errors=batch.errors,
+                     align=rec, nav_var=r["var"], nav_innovation=r["nu"],
                      innovation_names=measurements.innovation_names(run_models[0]),
-                     nav_P=np.concatenate(Ps, axis=1), nav_nis=np.concatenate(nises, axis=1),
-                     nav_nun=np.concatenate(nuns, axis=1), judged=judged,
+                     nav_P=r["P"], nav_nis=r["nis"], nav_nun=r["nun"], judged=judged,
                      judged_blocks=tuple(b for b in errormodel.JUDGED_BLOCKS if b in seq.layout_f),
-                     nav_x=np.concatenate(xjs, axis=1), nav_comp=np.concatenate(comps, axis=1))
+                     nav_x=r["x"], nav_comp=r["comp"])
 
 
-def _navigate_driven(drv, models, Phi_f, Qd_f, index, t_up, step, dtheta, dv, nav_out, var_out,
-                     nu_out, P_out, nis_out, nun_out, judged, x_out, comp_out):
-    """Run r's aided navigation over one chunk of updates (see ``_aided``)."""
+class _Records:
+    """The aided navigation's per-run record store: for each field (``fields``: name ->
+    width) one array (runs, epochs, width), the record at the end of the alignment
+    (``first``) then a chunk of epochs at a time (``chunk``: the new arrays, filled in
+    place by the loops), joined in time at the end (``joined``).  The fields: ``nav`` the
+    INS record (``strapdown.OUT_COLUMNS``), ``var`` the filter's variances of the nine
+    navigation errors, ``nu`` the innovations (NaN where no aid measured), ``P`` and ``x``
+    the filter's covariance and estimate of the judged states, ``comp`` the IMU
+    compensation, ``nis`` and ``nun`` per aid its NIS and first normalised innovation."""
+
+    #: the fields in the order of ``_aided_kernel``'s output arguments
+    KERNEL_ORDER = ("nav", "var", "nu", "P", "nis", "nun", "x", "comp")
+
+    def __init__(self, runs, fields, first):
+        self.runs, self.fields = runs, fields
+        self.parts = {k: [first[k]] for k in fields}
+
+    def chunk(self, epochs):
+        c = {k: np.empty((self.runs, epochs, w)) for k, w in self.fields.items()}
+        for k, a in c.items():
+            self.parts[k].append(a)
+        return c
+
+    def joined(self):
+        return {k: np.concatenate(v, axis=1) for k, v in self.parts.items()}
+
+
+def _navigate_driven(drv, models, Phi_f, Qd_f, index, t_up, step, dtheta, dv, out, judged):
+    """Run r's aided navigation over one chunk of updates (see ``_aided``); out: its
+    arrays of the chunk, by field of ``_Records``."""
+    nav_out, var_out, nu_out, P_out = out["nav"], out["var"], out["nu"], out["P"]
+    nis_out, nun_out, x_out, comp_out = out["nis"], out["nun"], out["x"], out["comp"]
     batch, r = drv.batch, drv.r
     x = batch.x[r]
     out_every = batch.out_every
@@ -528,7 +546,7 @@ def _navigate_driven(drv, models, Phi_f, Qd_f, index, t_up, step, dtheta, dv, na
         given = [g for g in got if g is not None]
         if given and n_rec and not drv.gives_S:  # S from the filter's own P before the update
             H = np.vstack([g[1] for g in given])
-            S = H @ drv.filt.P @ H.T + drv.r_scale * scipy.linalg.block_diag(*[g[2] for g in given])
+            S = H @ drv.filt.P @ H.T + drv.tuning.R(scipy.linalg.block_diag(*[g[2] for g in given]))
         nu = drv.update(given) if given else None
         if given and n_rec and drv.gives_S:  # the filter's own (``NavigationFilter.S``)
             S = drv.filt.S
@@ -665,7 +683,7 @@ def _compiled_aids(models, t_up, tuning):
     levers = np.array([mod.lever_arm for mod in models], dtype=float).reshape(-1, 3)
     rdiag = np.zeros((len(models), 3))
     for a, mod in enumerate(models):
-        rdiag[a, :mod.size] = np.diag(mod.R) * tuning.measurement_noise_scale
+        rdiag[a, :mod.size] = tuning.R(np.diag(mod.R))
     cols = np.cumsum([0] + [mod.size for mod in models[:-1]]).astype(np.int64)
     return kinds, rows, values, offsets, levers, rdiag, cols
 
@@ -683,7 +701,7 @@ def _compiled_alignment(batch, seq, config, block, dtheta, dv, truth, aid_rngs, 
 
     def align_run(r):
         noise = aid_rngs[r].standard_normal((J, m))
-        _fine_alignment(batch.x[r], dtheta, dv, batch.dt, block, *batch._kargs[r],
+        _fine_alignment(batch.x[r], dtheta, dv, batch.dt, block, *batch.kernel_args[r],
                         batch.err_state[r], batch.rngs[r], batch.compensation[r], Phi, K, H, ref,
                         noise, sig, fb, *batch.vert, q_ins[r], rec.x_minus[r], rec.innovation[r],
                         x_end[r])

@@ -11,11 +11,11 @@ import numpy as np
 
 from insbench import earth, units as u
 from insbench.analysis import consistency, metrics
-from insbench.estimation import errormodel, measurements
+from insbench.estimation import errormodel
 from insbench.ins import strapdown
 from insbench.runs import filter_choice, run as run_mod, storage
-from insbench.runs.seeding import (DVL_STREAM, ENCODER_STREAM, GNSS_STREAM, purpose_stream,
-                                   run_streams, SPEED_LOG_STREAM)
+from insbench.runs.aid_registry import AIDS
+from insbench.runs.seeding import ENCODER_STREAM, purpose_stream, run_streams
 from insbench.scenario import Scenario
 from insbench.sensors import aids, imu_errors
 from insbench.truth import trajectory
@@ -27,19 +27,20 @@ FILTER_SERIES = ("sigma_north", "sigma_east")
 
 def series_unit(name):
     """The SI unit of a stored series, as it goes into a column name (``north_m``):
-    "m" (position errors, the filter's sigma, GNSS position innovations), "mps" (velocity
-    errors and velocity innovations), "rad" (attitude errors), "" (NEES, NIS and
-    normalised innovations: no unit)."""
+    "m" (position errors, the filter's sigma), "mps" (velocity errors), "rad" (attitude
+    errors), an aid's innovations ``nu_<row>`` its registry entry's unit
+    (``aid_registry``), "" (NEES, NIS and normalised innovations: no unit)."""
     if name.startswith(("nees_", "nis_", "nun_")):
         return ""
     if name in ("north", "east", "radial") or name in FILTER_SERIES:
         return "m"
     if name.startswith("phi_"):
         return "rad"
-    if name.startswith("v_") or name.startswith(("nu_gnss_v", "nu_speed_log", "nu_dvl")):
+    if name.startswith("v_"):
         return "mps"
-    if name.startswith("nu_gnss_"):
-        return "m"
+    for aid in AIDS.values():
+        if name.startswith("nu_") and name[3:] in aid.innovation_names:
+            return aid.unit
     raise KeyError(f"no unit for the series {name!r}")
 ALIGN_EVERY = 10  # alignment updates between stored attitude errors
 
@@ -125,11 +126,6 @@ def encoder_readings(sc: Scenario, t, run_ids):
                      for i in run_ids])
 
 
-#: the measurement model's kind of each aid a scenario names (``measurements.measure_into``)
-AID_KINDS = {"gnss": measurements.GNSS_POSITION, "speed_log": measurements.SPEED_LOG,
-             "dvl": measurements.DVL_VELOCITY}
-
-
 def nees_sub_states():
     """[(name, indices into ``errormodel.JUDGED``)]: the navigation errors whose NEES the
     batch files hold per run and record, ``nees_<name>``: all of them ("navigation"), then
@@ -141,7 +137,7 @@ def nees_sub_states():
 
 def aid_rows(name):
     """Rows of the aid's measurement (its NIS's degrees of freedom)."""
-    return measurements.KIND_SIZE[AID_KINDS[name]]
+    return AIDS[name].rows
 
 
 def aided_series(sc: Scenario):
@@ -156,37 +152,24 @@ def aided_series(sc: Scenario):
     if sc.aiding is None:
         return ()
     return (FILTER_SERIES + tuple(f"nu_{n}" for name in sc.aiding.present()
-                                  for n in measurements.KIND_NAMES[AID_KINDS[name]])
+                                  for n in AIDS[name].innovation_names)
             + tuple(f"{s}_{name}" for s in ("nis", "nun") for name in sc.aiding.present())
             + tuple(f"nees_{name}" for name, _ in nees_sub_states()))
 
 
-#: per aid of the scenario: its random stream, its simulator and its measurement model
-_AIDS = {
-    "gnss": (GNSS_STREAM, aids.simulate_gnss,
-             lambda sec, layout, rec, spec, dt: measurements.GnssPosition(layout, rec, spec.lever_arm)),
-    "speed_log": (SPEED_LOG_STREAM, aids.simulate_speed_log,
-                  lambda sec, layout, rec, spec, dt: measurements.SpeedLog(
-                      layout, rec, sec.filter_sigma_mps or sec.sigma_mps, spec.lever_arm, dt)),
-    "dvl": (DVL_STREAM, aids.simulate_dvl,
-            lambda sec, layout, rec, spec, dt: measurements.DvlVelocity(
-                layout, rec, sec.filter_sigma_mps or sec.sigma_mps, spec.lever_arm, dt)),
-}
-
-
 def aid_models(sc, traj, run_ids):
     """navigation_aids for ``run.align_and_navigate``: each run's record of every aid of the
-    scenario (its own stream per run and aid, ``seeding``) over the navigation phase, as
+    scenario (its own stream per run and aid, ``aid_registry``) over the navigation phase, as
     measurement models in the order of ``schema.AIDS``."""
     t_nav = sc.alignment.duration_h * u.HOUR
     made = []
     for name, sec in sc.aiding.present().items():
-        purpose, simulate, model = _AIDS[name]
+        aid = AIDS[name]
         spec = sec.to_spec(t_nav)
         at = aids.truth_at_epochs(spec.rate_hz, traj, t_nav, t_nav + sc.navigate_s)
-        records = [simulate(spec, traj, purpose_stream(sc.analysis.seed, i, purpose), t_nav,
-                            t_nav + sc.navigate_s, at) for i in run_ids]
-        made.append((sec, spec, records, model))
+        records = [aid.simulate(spec, traj, purpose_stream(sc.analysis.seed, i, aid.stream), t_nav,
+                                t_nav + sc.navigate_s, at) for i in run_ids]
+        made.append((sec, spec, records, aid.model))
     return lambda r, layout: [model(sec, layout, records[r], spec, sc.dt)
                               for sec, spec, records, model in made]
 

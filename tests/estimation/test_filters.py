@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from insbench import scenario, units as u
-from insbench.estimation import alignment, errormodel, measurements
+from insbench.estimation import alignment, errormodel, filters, measurements
 from insbench.estimation.filters import ErrorStateKF, fed_back_mask
 from insbench.ins import strapdown
 from insbench.runs import run
@@ -79,7 +79,7 @@ def test_compiled_path_is_the_filter_driven_through_the_interface(compiled):
     """The compiled shared-gain loop does ErrorStateKF's predict/update/feedback arithmetic on
     x alone: driving ErrorStateKF objects through the interface (each computing its own P and
     K) gives the same runs, to rounding (BLAS summation order)."""
-    driven = _batch(filter_factory=ErrorStateKF)
+    driven = _batch(filter_factory=filters.driven(ErrorStateKF))
     assert np.max(np.abs(compiled.align.phi)) > 1e-5  # the errors compared are not nothing
     _assert_same_run(compiled, driven, atol_phi=1e-11)
 
@@ -104,8 +104,8 @@ def test_feedback_reaches_the_imu_compensation():
     filter's last x of the bias blocks is zero (reset) and runs without feedback differ."""
     no_fb = alignment.AlignmentConfig(duration=900.0, coarse=300.0, position_sigma=3.0,
                                       filter_states=("b_g", "b_a"))
-    a = _batch(filter_factory=ErrorStateKF)
-    b = _batch(config=no_fb, filter_factory=ErrorStateKF)
+    a = _batch(filter_factory=filters.driven(ErrorStateKF))
+    b = _batch(config=no_fb, filter_factory=filters.driven(ErrorStateKF))
     lay = a.seq.layout_f
     assert np.all(b.align.x_minus[:, -1, lay["b_a"]] != 0.0)
     assert np.max(np.abs(a.align.phi[:, -1] - b.align.phi[:, -1])) > 1e-7
@@ -251,7 +251,7 @@ def test_compiled_aided_navigation_is_the_filter_driven_through_the_interface():
                 measurements.DvlVelocity(lay, d, 0.01, dvl.lever_arm, timing.dt)]
 
     out = []
-    for factory in (None, ErrorStateKF):
+    for factory in (ErrorStateKF, filters.driven(ErrorStateKF)):
         ss = np.random.SeedSequence(5).spawn(2)
         imu = [np.random.default_rng(s.spawn(2)[0]) for s in ss]
         aid = [np.random.default_rng(s.spawn(2)[1]) for s in ss]
@@ -362,3 +362,24 @@ def test_a_filter_whose_covariance_breaks_stops_with_a_numerical_failure_naming_
         run.align_and_navigate(traj, spec, imu_errors.draw(spec, [imu]), [imu], [aid], CONFIG,
                                timing, workers=1, navigation_interval=1.0,
                                navigation_aids=lambda r, lay: [measurements.GnssPosition(lay, rec)])
+
+
+def test_the_compiled_path_is_one_property_the_class_declares():
+    """``compiled`` decides compiled or driven, and only the class that declares it is
+    compiled: a subclass of the ES-KF that changes its update is driven (its update is
+    called), one that declares ``compiled = True`` again is not; a callable is driven."""
+    class Tweaked(ErrorStateKF):
+        calls = 0
+
+        def update(self, z, H, R):
+            Tweaked.calls += 1
+            return super().update(z, H, R)
+
+    class Declared(ErrorStateKF):
+        compiled = True
+    assert filters.runs_compiled(ErrorStateKF) and filters.runs_compiled(Declared)
+    assert not filters.runs_compiled(Tweaked) and not filters.runs_compiled(MinimalKF)
+    assert not filters.runs_compiled(filters.driven(ErrorStateKF))
+    assert not filters.runs_compiled(lambda layout, P0, fed_back: ErrorStateKF(layout, P0, fed_back))
+    _batch(filter_factory=Tweaked, runs=1)
+    assert Tweaked.calls == TIMING.n_updates

@@ -52,7 +52,7 @@ def small_errors():
     window = (CONFIG.duration + 600.0, CONFIG.duration + 1200.0)
     gnss = aids.GnssSpec(rate_hz=0.2, sigma_white=(3.0, 3.0, 3.0), outages=aids.Outages((window,)))
     out = {name: _runs(SPEC, gnss, 0.5, runs, 20.0, 5.0, seed=31, factory=fac)
-           for name, fac, runs in (("eskf", None, 40), ("ekf", ekf.TotalStateEKF, 40),
+           for name, fac, runs in (("eskf", filters.ErrorStateKF, 40), ("ekf", ekf.TotalStateEKF, 40),
                                    ("ukf", filter_choice.factory(str(ROOT / UKF)), 12))}
     return out, window
 

@@ -1,0 +1,42 @@
+"""The aids' registry against the scenario and the seeding: one entry per aid a scenario
+can name, each with its own random stream, its model of its own kind, its units."""
+
+import numpy as np
+
+from insbench.estimation import errormodel, measurements
+from insbench.runs import seeding, worker
+from insbench.runs.aid_registry import AIDS
+from insbench.scenario import schema
+from insbench.sensors.imu_errors import ImuSpec
+
+
+def test_one_entry_per_aid_the_scenario_names_in_its_order():
+    assert tuple(AIDS) == schema.AIDS
+    assert all(name in schema.Aiding.model_fields for name in AIDS)
+
+
+def test_each_aid_has_its_own_stream():
+    others = {seeding.IMU_STREAM, seeding.AIDING_STREAM, seeding.ENCODER_STREAM}
+    streams = [a.stream for a in AIDS.values()]
+    assert len(set(streams)) == len(streams) and not set(streams) & others
+
+
+def test_each_entrys_model_is_of_its_kind_and_its_series_have_its_unit(tmp_path):
+    """Each entry's model, made from its section's defaults on a tiny record, measures with
+    the entry's kind, rows and innovation names; the worker's units of those series are the
+    entry's."""
+    layout = errormodel.StateLayout.from_spec(ImuSpec())
+    for name, aid in AIDS.items():
+        section_type = schema.Aiding.model_fields[name].annotation.__args__[0]
+        section = section_type()
+        record = _record(aid, section.to_spec(0.0))
+        model = aid.model(section, layout, record, section.to_spec(0.0), 0.01)
+        assert model.kind == aid.kind and model.size == aid.rows == len(aid.innovation_names)
+        assert measurements.innovation_names([model]) == aid.innovation_names
+        assert {worker.series_unit(f"nu_{n}") for n in aid.innovation_names} == {aid.unit}
+
+
+def _record(aid, spec):
+    from insbench.truth.trajectory import MotionProfile, Trajectory
+    traj = Trajectory(MotionProfile(lat=0.6))
+    return aid.simulate(spec, traj, np.random.default_rng(0), 0.0, 10.0)
