@@ -606,7 +606,7 @@ def table4_cmd(args):
     if args.json:
         print(json.dumps({"rows": rows}))
     else:
-        print(table4.printed_table(args.reports))
+        print(table4.printed_table(rows))
         print(f"written {args.reports}/table4.md, table4.csv and the figures")
     return 0
 

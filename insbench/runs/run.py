@@ -19,6 +19,7 @@ arithmetic for the same filter (``tests/estimation/test_filters.py``).
 """
 
 from concurrent.futures import ThreadPoolExecutor
+from collections import namedtuple
 from dataclasses import dataclass
 
 import numpy as np
@@ -33,6 +34,26 @@ from insbench.sensors.imu_errors import ImuErrors, ImuSpec
 from insbench.timing import Timing, whole
 from insbench.truth import trajectory as truth_cols
 from insbench.truth.ideal_imu import TruthStream
+
+
+#: the compiled loops' arguments in named groups (numba takes named tuples of arrays):
+#: one run's IMU error kernel (``imu_errors.kernel_args``: K (2, 3, 3), b dt (2, 3), coef
+#: (2, 5, 3)), its error state and its bias compensation (2, 3) (``pipeline.Batch``)
+ImuRun = namedtuple("ImuRun", "K_err b_err coef err_state comp")
+#: the filter's model of a chunk of intervals: Phi, Qd (k, n, n) and each interval's index
+Model = namedtuple("Model", "Phi Qd index")
+#: the compiled ES-KF of one run: x (n,), P (n, n), fed_back (n,) bool, fb (2,) the first
+#: slot of the compensated bias blocks (-1: not fed back)
+FilterRun = namedtuple("FilterRun", "x P fed_back fb")
+#: a run's recorded aids at the update times (``_compiled_aids``)
+AidSchedule = namedtuple("AidSchedule", "kinds rows values offsets levers rdiag cols")
+#: the shared-gain fine alignment: the sequence's Phi, K and H, and the references
+#: (ref (J, 4) the truth z compares with, noise (J, m) the run's draws, sig (m,) their sigma)
+Gains = namedtuple("Gains", "Phi K H")
+References = namedtuple("References", "ref noise sig")
+#: the fine alignment's records of one run: q (J, 4), x_minus (J, n), innovation (J, m) and
+#: the filter state at the end (n,)
+AlignOut = namedtuple("AlignOut", "q x_minus innovation x_end")
 
 
 @dataclass
@@ -104,11 +125,12 @@ def _coarse(batch, dtheta, dv, truth_c, config, aid_rngs, block):
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _measure_block(dtheta, dv, dt, K_err, b_err, coef, err_state, rng, comp, mt, mv):
+def _measure_block(dtheta, dv, dt, imu, rng, mt, mv):
     """mt, mv (n, 3) <- one run's measured increments of a block of true ones: corrupted
-    (``imu_errors.corrupt_chunk``), less the bias compensation comp (2, 3) times dt (the
-    compiled twin of ``pipeline.Batch.measure``)."""
-    imu_errors.corrupt_chunk(dtheta, dv, dt, K_err, b_err, coef, err_state, rng, mt, mv)
+    (``imu_errors.corrupt_chunk``; imu an ``ImuRun``), less the bias compensation
+    imu.comp (2, 3) times dt (the compiled twin of ``pipeline.Batch.measure``)."""
+    imu_errors.corrupt_chunk(dtheta, dv, dt, imu.K_err, imu.b_err, imu.coef, imu.err_state, rng, mt, mv)
+    comp = imu.comp
     for i in range(3):
         for k in range(dtheta.shape[0]):
             mt[k, i] -= comp[0, i] * dt
@@ -116,16 +138,20 @@ def _measure_block(dtheta, dv, dt, K_err, b_err, coef, err_state, rng, comp, mt,
 
 
 @njit(cache=True, nogil=True)
-def _fine_alignment(x, dtheta, dv, dt, block, K_err, b_err, coef, err_state, rng, comp,
-                    Phi, K, H, ref, noise, sig, fb, vert_mode, h_ref, tau_v,
-                    q_out, x_minus_out, nu_out, x_end):
+def _fine_alignment(x, dtheta, dv, dt, block, imu, rng, gains, refs, fb, vert, out_):
     """Closed-loop fine alignment of one run with shared gains (``filters.ErrorStateKF``'s
     predict, update and feedback on x alone): per update j, corrupt and integrate a block of
     true increments, propagate the filter state, update with z = INS - reference (the
     ``ReferenceVelocity`` and ``ReferencePosition`` models: reference = truth ref[j] =
     (v_N, v_E, lat, lon) plus sig * noise[j]), feed the navigation estimate back into the
     strapdown state and reset it (sensor estimates too where fb >= 0); x_end (n_f,) <- the
-    filter state at the end (what aided navigation carries on from)."""
+    filter state at the end (what aided navigation carries on from).  imu an ``ImuRun``,
+    gains ``Gains``, refs ``References``, vert (mode, h_ref, tau), out_ an ``AlignOut``."""
+    Phi, K, H = gains.Phi, gains.K, gains.H
+    ref, noise, sig = refs.ref, refs.noise, refs.sig
+    vert_mode, h_ref, tau_v = vert
+    q_out, x_minus_out, nu_out, x_end = out_.q, out_.x_minus, out_.innovation, out_.x_end
+    comp = imu.comp
     n_f = Phi.shape[1]
     m = H.shape[0]
     mt = np.empty((block, 3))
@@ -135,8 +161,7 @@ def _fine_alignment(x, dtheta, dv, dt, block, K_err, b_err, coef, err_state, rng
     z = np.empty(m)
     for j in range(Phi.shape[0]):
         k0 = j * block
-        _measure_block(dtheta[k0:k0 + block], dv[k0:k0 + block], dt, K_err, b_err, coef, err_state,
-                       rng, comp, mt, mv)
+        _measure_block(dtheta[k0:k0 + block], dv[k0:k0 + block], dt, imu, rng, mt, mv)
         strapdown.integrate(x, mt, mv, dt, block, out, vert_mode, h_ref, tau_v)
         x_hat = Phi[j] @ x_hat
         z[0] = x[strapdown.VN] - ref[j, 0] - sig[0] * noise[j, 0]
@@ -471,10 +496,10 @@ def _aided(trajectory, layout, spec, timing, vertical, batch, ts, compiled, run_
                 xf, Pf = run_filters[r]
                 try:
                     _aided_kernel(batch.x[r], dtheta, dv, batch.dt, step, timing.out_every,
-                                  *batch.kernel_args[r], batch.err_state[r], batch.rngs[r],
-                                  batch.compensation[r], Phi_c, Qd_c, index, xf, Pf, fb_mask, fb,
-                                  *_compiled_aids(run_models[r], t_up, tuning), judged,
-                                  *batch.vert, *(c[f][r] for f in _Records.KERNEL_ORDER))
+                                  _imu_run(batch, r), batch.rngs[r], Model(Phi_c, Qd_c, index),
+                                  FilterRun(xf, Pf, fb_mask, fb),
+                                  AidSchedule(*_compiled_aids(run_models[r], t_up, tuning)), judged,
+                                  batch.vert, tuple(c[f][r] for f in _Records.KERNEL_ORDER))
                 except np.linalg.LinAlgError as e:  # S = H P H^T + R not finite
                     raise covariance.NumericalHealthError(
                         f"run {labels[r]}: the filter's covariance is no longer finite in "
@@ -574,10 +599,7 @@ def _navigate_driven(drv, models, Phi_f, Qd_f, index, t_up, step, dtheta, dv, ou
 
 
 @njit(cache=True, nogil=True)
-def _aided_kernel(x, dtheta, dv, dt, step, out_every, K_err, b_err, coef, err_state, rng, comp,
-                  Phi, Qd, index, xf, Pf, fb_mask, fb, kinds, rows, values, offsets, levers, rdiag,
-                  cols, judged, vert_mode, h_ref, tau_v, nav_out, var_out, nu_out, P_out, nis_out,
-                  nun_out, x_out, comp_out):
+def _aided_kernel(x, dtheta, dv, dt, step, out_every, imu, rng, model, filt, aid, judged, vert, out):
     """Run r's aided navigation over one chunk of updates on the compiled path: the same
     steps as ``_navigate_driven`` with ``ErrorStateKF``'s arithmetic (``filters.kf_predict``,
     ``filters.kf_update``) on the run's own x and P, and the recorded aids' models
@@ -591,7 +613,16 @@ def _aided_kernel(x, dtheta, dv, dt, step, out_every, K_err, b_err, coef, err_st
     the filter's covariance of the ``judged`` states, P_out (n_rec, k * k), its estimate of
     them, x_out (n_rec, k), and the compensation, comp_out (n_rec, 6); per aid its NIS
     nu_a^T S_aa^-1 nu_a and its first row normalised, nu / sqrt(S), nis_out and nun_out
-    (n_rec, n_aids))."""
+    (n_rec, n_aids)).  imu an ``ImuRun``, model a ``Model``, filt a ``FilterRun``, aid an
+    ``AidSchedule``, vert (mode, h_ref, tau), out the chunk's arrays of the run in the order
+    of ``_Records.KERNEL_ORDER``."""
+    Phi, Qd, index = model.Phi, model.Qd, model.index
+    xf, Pf, fb_mask, fb = filt.x, filt.P, filt.fed_back, filt.fb
+    kinds, rows, values, offsets = aid.kinds, aid.rows, aid.values, aid.offsets
+    levers, rdiag, cols = aid.levers, aid.rdiag, aid.cols
+    vert_mode, h_ref, tau_v = vert
+    nav_out, var_out, nu_out, P_out, nis_out, nun_out, x_out, comp_out = out
+    comp = imu.comp
     n_f = xf.shape[0]
     n_aids = kinds.shape[0]
     m_max = 0
@@ -609,8 +640,7 @@ def _aided_kernel(x, dtheta, dv, dt, step, out_every, K_err, b_err, coef, err_st
     o = 0
     for j in range(index.shape[0]):
         k0 = j * step
-        _measure_block(dtheta[k0:k0 + step], dv[k0:k0 + step], dt, K_err, b_err, coef, err_state,
-                       rng, comp, mt, mv)
+        _measure_block(dtheta[k0:k0 + step], dv[k0:k0 + step], dt, imu, rng, mt, mv)
         ks = int(x[strapdown.K_SAMPLE])
         n_rec = (ks + step) // out_every - ks // out_every  # strapdown.n_records
         strapdown.integrate(x, mt, mv, dt, out_every, nav_out[o:o + n_rec], vert_mode, h_ref, tau_v)
@@ -672,6 +702,11 @@ def _aided_kernel(x, dtheta, dv, dt, step, out_every, K_err, b_err, coef, err_st
             o += 1
 
 
+def _imu_run(batch, r):
+    """Run r's ``ImuRun`` of the batch (views: the kernels update its state in place)."""
+    return ImuRun(*batch.kernel_args[r], batch.err_state[r], batch.compensation[r])
+
+
 def _compiled_aids(models, t_up, tuning):
     """The arrays of ``_aided_kernel`` for a run's recorded aids at the update times t_up:
     (kinds, rows, values, offsets, levers, rdiag, cols); rdiag the filter's R (the tuning's),
@@ -701,10 +736,9 @@ def _compiled_alignment(batch, seq, config, block, dtheta, dv, truth, aid_rngs, 
 
     def align_run(r):
         noise = aid_rngs[r].standard_normal((J, m))
-        _fine_alignment(batch.x[r], dtheta, dv, batch.dt, block, *batch.kernel_args[r],
-                        batch.err_state[r], batch.rngs[r], batch.compensation[r], Phi, K, H, ref,
-                        noise, sig, fb, *batch.vert, q_ins[r], rec.x_minus[r], rec.innovation[r],
-                        x_end[r])
+        _fine_alignment(batch.x[r], dtheta, dv, batch.dt, block, _imu_run(batch, r), batch.rngs[r],
+                        Gains(Phi, K, H), References(ref, noise, sig), fb, batch.vert,
+                        AlignOut(q_ins[r], rec.x_minus[r], rec.innovation[r], x_end[r]))
     return align_run
 
 

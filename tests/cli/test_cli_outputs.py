@@ -94,3 +94,21 @@ def test_the_sea_state_recording_of_four_runs_is_small(tmp_path):
     s = study.run_scenario(sc, tmp_path / "o", workers=2, progress=False)
     size = Path(s["outputs"]["recording"]).stat().st_size
     assert size <= 10 * 2**20, size
+
+
+def test_table4_prints_the_table_it_wrote(tmp_path, capsys, monkeypatch):
+    """``insbench table4 --runs 0`` (Table 4 cut to its row 1, both error sets: the real
+    covariance analysis) prints the table of the table4.md it wrote, without its figures,
+    and says where it wrote them."""
+    from insbench.studies import table4
+    row1 = table4.table4_scenarios()[:1]
+    monkeypatch.setattr(table4, "table4_scenarios", lambda: row1)
+    reports = tmp_path / "reports"
+    code = cli.main(["table4", "--runs", "0", "--results", str(tmp_path / "t4"),
+                     "--reports", str(reports), "--quiet"])
+    out = capsys.readouterr().out
+    assert code == 0, out
+    written = (reports / "table4.md").read_text()
+    assert out.startswith(written.split("\n## Figures")[0].rstrip() + "\n"), out
+    assert "| 1 | section4 |" in out and "## Figures" not in out
+    assert out.rstrip().endswith(f"written {reports}/table4.md, table4.csv and the figures")

@@ -20,8 +20,14 @@ cd "$OUT"
 $PY -P -c "import insbench, sys; sys.exit(0 if insbench.__file__.startswith('$SRC/') else
           f'identity: insbench imported from {insbench.__file__}, not from $SRC')"
 cli() { $PY -P -c "import sys; from insbench.cli import main; sys.argv = ['insbench'] + sys.argv[1:]; sys.exit(main())" "$@"; }
+# a command that fails is said (its log) and makes the whole run fail: an identity check of
+# numbers written before a crash would otherwise pass (issue 28: a table4 that crashed
+# after writing table4.csv compared IDENTICAL)
+failed=0
+fail() { echo "FAIL $1"; tail -5 "$2"; failed=1; }
 for s in row5 row1 sea fog gnss dvl; do
-  cli run "$HERE/$s.yaml" --out "$OUT/$s" --workers 2 --quiet > "$OUT/$s.log" 2>&1 || { echo "FAIL $s"; cat "$OUT/$s.log"; }
+  cli run "$HERE/$s.yaml" --out "$OUT/$s" --workers 2 --quiet > "$OUT/$s.log" 2>&1 || fail "$s" "$OUT/$s.log"
 done
-cli table4 --runs 0 --reports "$OUT/rep" --out "$OUT/t4res" > "$OUT/t4.log" 2>&1 || echo "FAIL table4"
-cli covariance --motion turn90_every_2h --alignment filter --hours 6 --json > "$OUT/cov.json" 2>&1 || echo "FAIL covariance"
+cli table4 --runs 0 --reports "$OUT/rep" --out "$OUT/t4res" > "$OUT/t4.log" 2>&1 || fail table4 "$OUT/t4.log"
+cli covariance --motion turn90_every_2h --alignment filter --hours 6 --json > "$OUT/cov.json" 2>&1 || fail covariance "$OUT/cov.json"
+exit $failed
