@@ -111,7 +111,7 @@ def drop_stale_numba_cache(package=ROOT / "insbench"):
     """Delete numba's cache of ``package`` unless it was built from these very sources.
 
     numba keys a cached kernel on its own file only: after an edit of a function it calls in
-    another module (``filters.kf_update`` inside ``run._aided_kernel``), the cached caller
+    another module (``filters.kf_update`` inside ``navigator._navigate_kernel``), the cached caller
     still runs the old callee, and a test would judge code that is no longer there.  The
     cache is kept while the sha256 of every source file of the package matches the stamp
     left beside it (``__pycache__/numba-sources.sha256``), else removed and the stamp renewed."""

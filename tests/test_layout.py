@@ -13,7 +13,7 @@ PKG = Path(__file__).resolve().parent.parent / "insbench"
 #: one listed before it
 LAYERS = [
     {"insbench", "insbench.units", "insbench.earth", "insbench.attitude", "insbench.timing",
-     "insbench.paper", "insbench.atomic", "insbench.errors"},
+     "insbench.paper", "insbench.atomic", "insbench.errors", "insbench.plugins"},
     {"insbench.scenario"},
     {"insbench.truth"},
     {"insbench.sensors"},

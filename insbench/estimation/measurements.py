@@ -42,6 +42,11 @@ class MeasurementModel(ABC):
     def available(self, t):
         return not any(a <= t < b for a, b in self.outages)
 
+    @property
+    def names(self):
+        """The names of its rows (its innovation series): ClassName_i unless it says."""
+        return tuple(f"{type(self).__name__}_{i}" for i in range(self.size))
+
     def measure(self, t, ins, truth, rng):
         """(z (m,), H (m, n), R (m, m)) or None (no measurement at t)."""
         if not self.available(t):
@@ -132,10 +137,9 @@ KIND_NAMES = (("gnss_N", "gnss_E", "gnss_D"), ("gnss_vN", "gnss_vE", "gnss_vD"),
 
 
 def innovation_names(models):
-    """The names of the rows of ``models`` measured together: a recorded aid's by its kind,
-    any other model's as ClassName_i."""
-    return tuple(n for m in models for n in (KIND_NAMES[m.kind] if m.compiled else
-                                             [f"{type(m).__name__}_{i}" for i in range(m.size)]))
+    """The names of the rows of ``models`` measured together (each model's ``names``: a
+    recorded aid's by its kind, any other model's as it says, else ClassName_i)."""
+    return tuple(n for m in models for n in m.names)
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -225,6 +229,10 @@ class _Recorded(MeasurementModel):
         self._order = np.argsort(keys, kind="stable")
         self._keys = keys[self._order]
         self._R = None  # the told R, made at the first measurement (``at``)
+
+    @property
+    def names(self):
+        return KIND_NAMES[self.kind]
 
     def row(self, t):
         """The record entry measured at t, or -1 (no entry, invalid, or in an outage)."""

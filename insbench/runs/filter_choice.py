@@ -5,16 +5,11 @@ path: ``filters.runs_compiled``); "ekf"
 the total-state EKF (``estimation.ekf.TotalStateEKF``); anything else names a user's
 ``estimation.filters.NavigationFilter`` subclass as "package.module:Class" (imported with
 the working directory on the path) or "path/to/file.py:Class" (a file, relative to the
-working directory).  The class is called as ``Class(layout, P0, fed_back)`` once per run.
+working directory: ``insbench.plugins``).  The class is called as ``Class(layout, P0, fed_back)`` once per run.
 Worker processes resolve the name themselves, so a file must be reachable from theirs.
 """
 
-import importlib
-import importlib.util
-import os
-from pathlib import Path
-import sys
-
+from insbench import plugins
 from insbench.errors import UserError
 from insbench.estimation import ekf, filters
 
@@ -34,9 +29,9 @@ def factory(name):
     if not where or not cls_name:
         raise FilterChoiceError(f"{name!r}: expected eskf, ekf, module:Class or file.py:Class")
     try:
-        module = _module(where)
-    except FilterChoiceError:
-        raise
+        module = plugins.module(where)
+    except plugins.PluginError as e:
+        raise FilterChoiceError(str(e)) from None
     except Exception as e:  # the user's module failed to import: say why, in one line
         raise FilterChoiceError(f"{name!r}: cannot import {where!r} ({type(e).__name__}: "
                                 f"{str(e).splitlines()[0] if str(e) else ''})") from None
@@ -47,25 +42,3 @@ def factory(name):
         raise FilterChoiceError(f"{name!r}: {cls_name} is not an "
                                 f"insbench.estimation.filters.NavigationFilter subclass")
     return cls
-
-
-def _module(where):
-    if where.endswith(".py"):
-        path = Path(where)
-        if not path.is_file():
-            raise FilterChoiceError(f"{where!r}: no such file (paths are relative to the working "
-                                    f"directory, {os.getcwd()})")
-        key = "insbench_user_filter_" + str(abs(hash(str(path.resolve()))))
-        if key not in sys.modules:
-            spec = importlib.util.spec_from_file_location(key, path)
-            module = importlib.util.module_from_spec(spec)
-            sys.modules[key] = module
-            try:
-                spec.loader.exec_module(module)
-            except BaseException:
-                del sys.modules[key]
-                raise
-        return sys.modules[key]
-    if "" not in sys.path and os.getcwd() not in sys.path:
-        sys.path.insert(0, os.getcwd())
-    return importlib.import_module(where)

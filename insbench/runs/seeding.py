@@ -13,6 +13,9 @@ import numpy as np
 IMU_STREAM, AIDING_STREAM, GNSS_STREAM, SPEED_LOG_STREAM, DVL_STREAM = 0, 1, 2, 3, 4
 #: the turntable's encoders (``truth.turntable.Readout.read``)
 ENCODER_STREAM = 5
+#: purposes below this are insbench's; an aid plug-in takes one of its own above
+#: (``aid_registry.register``)
+RESERVED_STREAMS = 16
 
 
 def run_streams(seed, i):

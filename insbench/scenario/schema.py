@@ -22,9 +22,11 @@ guard: ``insbench.runs.cost``.
 import hashlib
 import json
 import math
+import re
 from typing import Annotated, Literal, Optional, Union
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import (BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, model_serializer,
+                      model_validator)
 
 from insbench import units as u
 from insbench.earth import MAX_LAT_DEG  # (the bound of every latitude; scenario.files too)
@@ -126,6 +128,7 @@ NOT_IDENTITY = {"analysis": ("workers", "scheduler", "batch_runs"), "outputs": (
 ADDED_DEFAULTS = {"navigation": {"vertical_channel": "hold", "vertical_tau_s": 100.0},
                   "alignment": {"heading_offset_deg": 0.0},
                   "motion": {"speed_segments": []},
+                  "aiding": {"plugins": []},
                   "": {"aiding": None, "filter": None, "turntable": None}}
 #: and settings that change no run's numbers (run i depends on i and these, not on how many
 #: runs there are or how they are summarised): left out of the run identity, so a study grows
@@ -595,29 +598,96 @@ class DvlSection(_VelocityAid):
                        lever_arm=tuple(self.lever_arm_m), outages=self.outages.to_outages(t_nav))
 
 
+class AidSection(_Model):
+    """The base of an aid plug-in's scenario section (``runs.aid_registry.register``): its
+    rate and outages, as every aid has; ``to_spec(t_nav)`` gives the spec its simulator
+    takes (SI units; t_nav [s] the start of navigation, for the outages)."""
+    rate_hz: _AID_RATE = 1.0
+    outages: OutagesSection = Field(OutagesSection(), description="when the aid has nothing")
+
+    def to_spec(self, t_nav):
+        raise NotImplementedError(f"{type(self).__name__}.to_spec")
+
+
+#: the aid plug-ins' sections, by the name a scenario gives them under ``aiding``
+#: (``register_aid_section``, called by ``runs.aid_registry.register``)
+AID_SECTIONS = {}
+
+
+def register_aid_section(name, section):
+    """A plug-in aid's section class (an ``AidSection``) under ``aiding.<name>``."""
+    if not (isinstance(section, type) and issubclass(section, AidSection)):
+        raise TypeError(f"aid {name!r}: its section must be an insbench.scenario.schema.AidSection")
+    if name in Aiding.model_fields or name in AID_SECTIONS:
+        raise ValueError(f"aid {name!r}: the name is taken")
+    AID_SECTIONS[name] = section
+
+
+_PLUGIN = Annotated[str, Field(pattern=r"^[A-Za-z0-9_./-]+$", max_length=300)]
+
+
 class Aiding(_Model):
     """The aids of the navigation phase (after the alignment), at least one: GNSS position,
-    the speed log, the DVL.  The error-state Kalman filter of the alignment
-    (``estimation.filters.ErrorStateKF``) carries on and updates every ``interval_s`` with
-    what the aids have then."""
+    the speed log, the DVL, or a plug-in's (a module of ``plugins`` registers it,
+    ``runs.aid_registry.register``; its section is then ``aiding.<name>``).  The
+    error-state Kalman filter of the alignment (``estimation.filters.ErrorStateKF``)
+    carries on and updates every ``interval_s`` with what the aids have then."""
     gnss: Optional[GnssSection] = Field(None, description="GNSS position fixes")
     speed_log: Optional[SpeedLogSection] = Field(None, description="EM speed log (speed through water)")
     dvl: Optional[DvlSection] = Field(None, description="Doppler velocity log (velocity over ground, body axes)")
     interval_s: float = _field(0.0, 600.0, "the filter's predict/update interval [s] (a whole "
                                "number of IMU samples; the aids' epochs fall on it)", True, 1.0)
+    plugins: list[_PLUGIN] = Field([], max_length=20, description="aid plug-ins to import first: "
+                                   "module names or .py files (``insbench.plugins``)")
+    _plugged: dict = PrivateAttr(default_factory=dict)
 
-    @model_validator(mode="after")
-    def _some(self):
-        if not self.present():
-            raise ValueError("give at least one aid: gnss, speed_log or dvl")
-        return self
+    @model_validator(mode="wrap")
+    @classmethod
+    def _with_plugins(cls, data, handler):
+        """Import the plug-ins, validate each plug-in aid's section with its own class (its
+        errors located under its key), the rest as usual; at least one aid."""
+        if not isinstance(data, dict):
+            return handler(data)
+        plugins = data.get("plugins", [])
+        if isinstance(plugins, list):
+            from insbench import plugins as user_modules
+            for where in plugins:
+                if isinstance(where, str) and re.fullmatch(r"[A-Za-z0-9_./-]+", where):
+                    try:
+                        user_modules.imported(where)
+                    except user_modules.PluginError as e:
+                        raise ValueError(f"plugins: {e}") from None
+        plugged, errors = {}, []
+        for name, value in data.items():
+            if name in AID_SECTIONS:
+                try:
+                    plugged[name] = AID_SECTIONS[name].model_validate(value)
+                except ValidationError as e:
+                    errors += [dict(type=d["type"], loc=(name,) + tuple(d["loc"]), input=d["input"],
+                                    ctx=d.get("ctx", {})) for d in e.errors()]
+        if errors:
+            raise ValidationError.from_exception_data(cls.__name__, errors)
+        aiding = handler({k: v for k, v in data.items() if k not in plugged})
+        aiding._plugged.update(plugged)
+        if not aiding.present():
+            raise ValueError("give at least one aid: gnss, speed_log or dvl"
+                             + "".join(f", {n}" for n in AID_SECTIONS))
+        return aiding
+
+    @model_serializer(mode="wrap")
+    def _with_plugged(self, handler):
+        d = handler(self)
+        d.update({k: v.model_dump() for k, v in self._plugged.items()})
+        return d
 
     def present(self):
-        """{name: section} of the aids given, in the order of ``AIDS``."""
-        return {k: getattr(self, k) for k in AIDS if getattr(self, k) is not None}
+        """{name: section} of the aids given: the built-ins in the order of ``AIDS``, then
+        the plug-ins' in the order they registered."""
+        built_in = {k: getattr(self, k) for k in AIDS if getattr(self, k) is not None}
+        return built_in | {k: self._plugged[k] for k in AID_SECTIONS if k in self._plugged}
 
 
-#: the aids a scenario can name, in the order their models are asked
+#: the built-in aids a scenario can name, in the order their models are asked
 AIDS = ("gnss", "speed_log", "dvl")
 
 
@@ -906,6 +976,8 @@ class Scenario(_Model):
         d = self.model_dump(mode="json")
         for section, defaults in ADDED_DEFAULTS.items():
             part = d[section] if section else d
+            if part is None:  # an optional section not given
+                continue
             for k, v in defaults.items():
                 if k in part and part[k] == v:
                     del part[k]

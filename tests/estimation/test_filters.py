@@ -221,7 +221,7 @@ def test_vertical_channel_reaches_the_integrator():
 
 
 def test_compiled_aided_navigation_is_the_filter_driven_through_the_interface():
-    """Aided navigation on the compiled path (``run._aided_kernel``: ``filters.kf_predict``,
+    """Aided navigation on the compiled path (``navigator._navigate_kernel``: ``filters.kf_predict``,
     ``kf_update`` and ``measurements.measure_into``) against ``ErrorStateKF`` (filterpy)
     driven through the interface with the Python models, on the same runs: GNSS position
     and velocity, a speed log and a DVL, each with its lever arm, at different rates and with

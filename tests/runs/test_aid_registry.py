@@ -1,5 +1,6 @@
 """The aids' registry against the scenario and the seeding: one entry per aid a scenario
-can name, each with its own random stream, its model of its own kind, its units."""
+can name, each with its own random stream, its model of its own kind, its units (the
+plug-ins': ``test_aid_plugin.py``)."""
 
 import numpy as np
 
@@ -11,14 +12,22 @@ from insbench.sensors.imu_errors import ImuSpec
 
 
 def test_one_entry_per_aid_the_scenario_names_in_its_order():
-    assert tuple(AIDS) == schema.AIDS
-    assert all(name in schema.Aiding.model_fields for name in AIDS)
+    """The built-ins first, in the schema's order, each entry's section the ``Aiding``
+    field's; then any plug-in registered in this process (``test_aid_plugin``), its section
+    the one the schema validates it with."""
+    built_in = tuple(AIDS)[:len(schema.AIDS)]
+    assert built_in == schema.AIDS
+    for name in built_in:
+        assert schema.Aiding.model_fields[name].annotation.__args__[0] is AIDS[name].section
+    for name in tuple(AIDS)[len(schema.AIDS):]:
+        assert schema.AID_SECTIONS[name] is AIDS[name].section and AIDS[name].kind is None
 
 
 def test_each_aid_has_its_own_stream():
     others = {seeding.IMU_STREAM, seeding.AIDING_STREAM, seeding.ENCODER_STREAM}
     streams = [a.stream for a in AIDS.values()]
     assert len(set(streams)) == len(streams) and not set(streams) & others
+    assert max(streams[:len(schema.AIDS)] + [seeding.ENCODER_STREAM]) < seeding.RESERVED_STREAMS
 
 
 def test_each_entrys_model_is_of_its_kind_and_its_series_have_its_unit(tmp_path):
@@ -26,9 +35,9 @@ def test_each_entrys_model_is_of_its_kind_and_its_series_have_its_unit(tmp_path)
     the entry's kind, rows and innovation names; the worker's units of those series are the
     entry's."""
     layout = errormodel.StateLayout.from_spec(ImuSpec())
-    for name, aid in AIDS.items():
-        section_type = schema.Aiding.model_fields[name].annotation.__args__[0]
-        section = section_type()
+    for name in schema.AIDS:
+        aid = AIDS[name]
+        section = aid.section()
         record = _record(aid, section.to_spec(0.0))
         model = aid.model(section, layout, record, section.to_spec(0.0), 0.01)
         assert model.kind == aid.kind and model.size == aid.rows == len(aid.innovation_names)

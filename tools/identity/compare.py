@@ -4,7 +4,7 @@ from pathlib import Path
 import pandas as pd
 a, b = Path(sys.argv[1]), Path(sys.argv[2])
 bad = 0
-for s in ("row5", "row1", "sea", "fog", "gnss", "dvl"):
+for s in ("row5", "row1", "sea", "fog", "gnss", "dvl", "ekf"):
     for f in ("runs.parquet", "envelopes.parquet"):
         x, y = pd.read_parquet(a / s / f), pd.read_parquet(b / s / f)
         try:

@@ -5,7 +5,8 @@
 #
 # Runs the small scenarios beside this script (row 5 all errors with position aiding, bias
 # feedback and two filter blocks; row 1; the sea-state and FOG examples; GNSS-aided navigation
-# through an outage and DVL-aided navigation with lock losses: the compiled aided loop; each
+# through an outage and DVL-aided navigation with lock losses: the compiled aided loop; the
+# same GNSS study with the total-state EKF: the driven loops; each
 # shortened),
 # `insbench table4 --runs 0` and `insbench covariance --alignment filter`, all through the
 # CLI of SRC (so any layout of the package works), with its own numba cache.
@@ -25,7 +26,7 @@ cli() { $PY -P -c "import sys; from insbench.cli import main; sys.argv = ['insbe
 # after writing table4.csv compared IDENTICAL)
 failed=0
 fail() { echo "FAIL $1"; tail -5 "$2"; failed=1; }
-for s in row5 row1 sea fog gnss dvl; do
+for s in row5 row1 sea fog gnss dvl ekf; do
   cli run "$HERE/$s.yaml" --out "$OUT/$s" --workers 2 --quiet > "$OUT/$s.log" 2>&1 || fail "$s" "$OUT/$s.log"
 done
 cli table4 --runs 0 --reports "$OUT/rep" --out "$OUT/t4res" > "$OUT/t4.log" 2>&1 || fail table4 "$OUT/t4.log"

@@ -1,0 +1,55 @@
+"""A user's module, named in a scenario or on the command line: a filter's ("module:Class",
+``runs.filter_choice``) or an aid plug-in's (``aiding.plugins``, ``runs.aid_registry``).
+
+``where`` is a dotted module importable with the working directory on the path
+("package.module") or a Python file ("path/to/file.py", relative to the working directory
+or absolute).  A file is imported once per process under a name of its own; worker
+processes import it themselves, so it must be reachable from theirs.
+"""
+
+import importlib
+import importlib.util
+import os
+from pathlib import Path
+import sys
+
+from insbench.errors import UserError
+
+
+class PluginError(UserError, ValueError):
+    """A user's module that cannot be found or imported; the message is one line."""
+
+
+def module(where):
+    """The module ``where`` (see the module docstring); PluginError if there is no such file.
+    An exception raised by the module's own code while it is imported propagates."""
+    if where.endswith(".py"):
+        path = Path(where)
+        if not path.is_file():
+            raise PluginError(f"{where!r}: no such file (paths are relative to the working "
+                              f"directory, {os.getcwd()})")
+        key = "insbench_user_module_" + str(abs(hash(str(path.resolve()))))
+        if key not in sys.modules:
+            spec = importlib.util.spec_from_file_location(key, path)
+            mod = importlib.util.module_from_spec(spec)
+            sys.modules[key] = mod
+            try:
+                spec.loader.exec_module(mod)
+            except BaseException:
+                del sys.modules[key]
+                raise
+        return sys.modules[key]
+    if "" not in sys.path and os.getcwd() not in sys.path:
+        sys.path.insert(0, os.getcwd())
+    return importlib.import_module(where)
+
+
+def imported(where):
+    """``module(where)``, any failure of the import said in one line as a PluginError."""
+    try:
+        return module(where)
+    except PluginError:
+        raise
+    except Exception as e:  # the user's module failed to import: say why, in one line
+        raise PluginError(f"cannot import {where!r} ({type(e).__name__}: "
+                          f"{str(e).splitlines()[0] if str(e) else ''})") from None
