@@ -88,7 +88,7 @@ _nonnegative_int = _number(int, lambda x: 0 <= x <= 100_000, "a whole number in 
 
 
 def _seed(text):
-    from insbench.scenario.schema import MAX_SEED
+    from insbench.scenario.fields import MAX_SEED
     try:
         x = int(text)
     except ValueError:

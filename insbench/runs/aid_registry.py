@@ -11,7 +11,7 @@ The built-in aids (GNSS position, speed log, DVL) are below; their arithmetic is
 (``measurements.measure_into``, a row per ``kind``), so they run on the compiled aided loop.
 
 A plug-in aid is one module and one call, ``register(AidType(...))``, in that module: its
-section (a ``schema.AidSection`` subclass with ``to_spec``), its simulator and its
+section (an ``aiding.AidSection`` subclass with ``to_spec``), its simulator and its
 ``MeasurementModel`` (asked through ``measure``: the filter is then driven through the
 interface).  A scenario names the module in ``aiding.plugins`` and its section as
 ``aiding.<name>`` (``tests/runs/heading_reference_aid.py``, a toy heading reference).
@@ -22,7 +22,7 @@ from typing import Callable, Optional
 
 from insbench.estimation import measurements
 from insbench.runs.seeding import DVL_STREAM, GNSS_STREAM, SPEED_LOG_STREAM, RESERVED_STREAMS
-from insbench.scenario import schema
+from insbench.scenario import aiding
 from insbench.sensors import aids
 
 
@@ -75,17 +75,17 @@ def _told_sigma(section):
     return section.filter_sigma_mps or section.sigma_mps
 
 
-#: every aid a scenario can name: the built-ins in the order of ``scenario.schema.AIDS``,
+#: every aid a scenario can name: the built-ins in the order of ``scenario.aiding.AIDS``,
 #: then the plug-ins in the order they registered
 AIDS = {a.name: a for a in (
-    AidType("gnss", GNSS_STREAM, schema.GnssSection, aids.simulate_gnss,
+    AidType("gnss", GNSS_STREAM, aiding.GnssSection, aids.simulate_gnss,
             lambda sec, layout, rec, spec, dt: measurements.GnssPosition(layout, rec, spec.lever_arm),
             "m", measurements.GNSS_POSITION),
-    AidType("speed_log", SPEED_LOG_STREAM, schema.SpeedLogSection, aids.simulate_speed_log,
+    AidType("speed_log", SPEED_LOG_STREAM, aiding.SpeedLogSection, aids.simulate_speed_log,
             lambda sec, layout, rec, spec, dt: measurements.SpeedLog(
                 layout, rec, _told_sigma(sec), spec.lever_arm, dt),
             "mps", measurements.SPEED_LOG),
-    AidType("dvl", DVL_STREAM, schema.DvlSection, aids.simulate_dvl,
+    AidType("dvl", DVL_STREAM, aiding.DvlSection, aids.simulate_dvl,
             lambda sec, layout, rec, spec, dt: measurements.DvlVelocity(
                 layout, rec, _told_sigma(sec), spec.lever_arm, dt),
             "mps", measurements.DVL_VELOCITY),
@@ -94,7 +94,7 @@ AIDS = {a.name: a for a in (
 
 def register(aid: AidType):
     """Add a plug-in aid (see the module docstring): its name and stream its own (a stream
-    below ``seeding.RESERVED_STREAMS`` is insbench's), its section a ``schema.AidSection``;
+    below ``seeding.RESERVED_STREAMS`` is insbench's), its section an ``aiding.AidSection``;
     registering the same entry again (a module imported twice) changes nothing."""
     if AIDS.get(aid.name) == aid:
         return aid
@@ -111,6 +111,6 @@ def register(aid: AidType):
                          "(kind None); a compiled kind is a row of measurements.measure_into")
     if len(aid.names) < 1:
         raise ValueError(f"aid {aid.name!r}: name its innovation rows (names)")
-    schema.register_aid_section(aid.name, aid.section)
+    aiding.register_aid_section(aid.name, aid.section)
     AIDS[aid.name] = aid
     return aid

@@ -144,7 +144,7 @@ def aided_series(sc: Scenario):
     """The series an aided scenario's batch files hold beside ``SERIES``: the filter's sigma
     (``FILTER_SERIES``), each aid's innovation at the records, ``nu_<row>`` (units of the
     aid's z: m, m/s; NaN where the aid gave nothing), and per aid its NIS ``nis_<aid>`` and
-    first innovation row over sqrt(S) ``nun_<aid>``, in the order of ``schema.AIDS``.  (The
+    first innovation row over sqrt(S) ``nun_<aid>``, in the order of ``aiding.AIDS``.  (The
     batch files also hold ``P_judged``, ``x_judged`` and ``comp``: the filter's covariance and
     estimate of the judged states, ``errormodel.judged_states``, and the IMU compensation), and
     ``nees_<name>``: each run's NEES of those errors, and of each sub-state
@@ -160,7 +160,7 @@ def aided_series(sc: Scenario):
 def aid_models(sc, traj, run_ids):
     """navigation_aids for ``run.align_and_navigate``: each run's record of every aid of the
     scenario (its own stream per run and aid, ``aid_registry``) over the navigation phase, as
-    measurement models in the order of ``schema.AIDS``."""
+    measurement models in the order of ``aiding.AIDS``."""
     t_nav = sc.alignment.duration_h * u.HOUR
     made = []
     for name, sec in sc.aiding.present().items():

@@ -14,7 +14,8 @@ import yaml
 from pydantic import ValidationError
 
 from insbench import units as u
-from insbench.scenario.schema import MAX_LAT_DEG, RENAMED, Scenario, ScenarioDeprecation, ScenarioError
+from insbench.scenario.fields import RENAMED
+from insbench.scenario.schema import MAX_LAT_DEG, Scenario, ScenarioDeprecation, ScenarioError
 
 def _describe(value):
     text = repr(value)
@@ -140,7 +141,7 @@ def loads(text, path="<string>"):
 
 
 def renamed(data, path):
-    """The scenario mapping with the keys of ``schema.RENAMED`` under their new names and
+    """The scenario mapping with the keys of ``fields.RENAMED`` under their new names and
     units, each old one announced by a ``ScenarioDeprecation`` (one line: file, field, the
     value as read); both names at once is a ScenarioError."""
     import warnings

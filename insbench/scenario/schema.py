@@ -15,110 +15,29 @@ heading and speed; the heading segments start when navigation starts.
 
 Every field is bounded by what a ship, an IMU and a run of this bench can be, and where the
 error models hold (the constants below, each with its reason); types are strict (a number
-is a number, a boolean a boolean).  Reading files: ``insbench.scenario.files``; the cost
-guard: ``insbench.runs.cost``.
+is a number, a boolean a boolean): ``scenario.fields``; the aids' section:
+``scenario.aiding``.  Reading files: ``insbench.scenario.files``; the cost guard:
+``insbench.runs.cost``.
 """
 
 import hashlib
 import json
 import math
-import re
 from typing import Annotated, Literal, Optional, Union
 
-from pydantic import (BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, model_serializer,
-                      model_validator)
+from pydantic import Field, model_validator
 
 from insbench import units as u
 from insbench.earth import MAX_LAT_DEG  # (the bound of every latitude; scenario.files too)
 from insbench.errors import UserError
+from insbench.scenario.aiding import Aiding
+from insbench.scenario.fields import (
+    ANGLE_DEG, DURATION_H, GM_TAU_S, MAX_ACCEL_UG, MAX_ALIGN_H, MAX_ARW_DPSH, MAX_GYRO_BIAS_DPH,
+    MAX_HEAVE_ACCEL, MAX_HEAVE_M, MAX_MISALIGNMENT_ARCSEC, MAX_PIECES, MAX_PITCH_DEG, MAX_RATE_DPS,
+    MAX_ROLL_DEG, MAX_ROTATION_PER_SAMPLE, MAX_SF_PPM, MAX_SHIP_ACCEL, MAX_SINES, MAX_SPEED_KN,
+    MIN_SAMPLES_PER_PERIOD, PERCENT, POSITION_SIGMA_M, TURN_RATE_DPS, VELOCITY_SIGMA_MPS,
+    VERTICAL_TAU_S, MAX_SEED, Model, bounded, bounded_field)
 from insbench.timing import Timing, whole
-
-# ------------------------------------------------------------------ bounds, with their reasons
-# Physics: what a ship, its IMU and a run of this bench can be, and where the models hold.
-#: fastest rotation [deg/s] of any kind (turn, swing, roll, pitch): a ship turns at a few deg/s
-#: and rolls at up to about 20 deg/s; 60 deg/s leaves room for turntable-like test manoeuvres
-#: (the paper's 13 deg/s turns)
-MAX_RATE_DPS = 60.0
-#: rotation per IMU sample [rad]: the two-sample coning/sculling corrections and the
-#: strapdown's small-angle series are accurate to well below the IMU errors only for small
-#: rotations per sample
-MAX_ROTATION_PER_SAMPLE = 0.1
-#: samples per period of any sea-state sinusoid: fewer alias the motion (Nyquist is 2)
-#: and break the two-sample coning/sculling algorithm
-MIN_SAMPLES_PER_PERIOD = 10
-#: summed roll amplitudes [deg]: ships capsize well before 45 deg
-MAX_ROLL_DEG = 45.0
-#: summed pitch amplitudes [deg]: ships pitch below 15 deg; 30 deg keeps the ZYX Euler angles
-#: far from their +-90 deg pitch singularity
-MAX_PITCH_DEG = 30.0
-#: summed heave amplitudes [m]: the largest ocean waves (30 m crest to trough)
-MAX_HEAVE_M = 20.0
-#: peak heave acceleration [m/s^2], sum of A (2 pi / T)^2: beyond 1 g the ship leaves the water
-MAX_HEAVE_ACCEL = 9.80665
-#: gyro bias and Gauss-Markov sigma [deg/h]: gyrocompassing resolves heading to about
-#: eps / (omega_ie cos L); beyond 0.1 omega_ie (1.5 deg/h) the heading error (~7 deg at 36 N)
-#: leaves the small-angle error model that the filter and the covariance analysis linearise
-MAX_GYRO_BIAS_DPH = 1.5
-#: angle random walk [deg/sqrt(h)]: the same gyrocompassing limit over a 1 h alignment
-MAX_ARW_DPSH = 1.0
-#: accelerometer bias, Gauss-Markov sigma and VRW [ug, ug/sqrt(Hz)]: levelling tilts by b/g;
-#: 1e4 ug (10 mg) keeps the tilt at 0.01 rad, inside the small-angle model
-MAX_ACCEL_UG = 1.0e4
-#: scale factor [ppm] and misalignment [arcsec]: first-order error model (1 % and 1 deg)
-MAX_SF_PPM = 1.0e4
-MAX_MISALIGNMENT_ARCSEC = 3600.0
-#: Gauss-Markov correlation time [s]: below 1 s it is white noise (give it as ARW/VRW);
-#: above 1e7 s (four months) a bias
-GM_TAU_S = (1.0, 1.0e7)
-#: durations [h]: navigation up to 30 days (the schema's long-endurance limit), alignment up
-#: to 3 days (a ship's alignment at the quay takes hours)
-MAX_NAV_H, MAX_ALIGN_H = 24.0 * 30, 72.0
-#: zero-velocity / reference velocity noise [m/s]: a quay to a drifting ship
-VELOCITY_SIGMA_MPS = (1.0e-6, 10.0)
-#: reference position noise [m] (0: no position aiding): millimetres to 10 km
-POSITION_SIGMA_M = (1.0e-3, 1.0e4)
-#: pieces a heading profile may expand to (repeats and swing legs counted): the truth keeps
-#: every piece in memory
-#: the damped vertical loop's time constant [s]: faster than a few IMU samples is not a loop,
-#: slower than the vertical instability's sqrt(R/2g) ~ 570 s by far does not damp it
-VERTICAL_TAU_S = (1.0, 1.0e4)
-#: lever arms within a ship's length
-MAX_LEVER_ARM_M = 300.0
-#: aid rates: from one fix in an hour to a fast receiver
-AID_RATE_HZ = (1.0 / 3600.0, 100.0)
-#: GNSS position sigma: up to a coarse, degraded fix
-MAX_GNSS_SIGMA_M = 1.0e3
-#: ship speed [kn]: the fastest craft; and acceleration [m/s^2]: a planing craft reaches
-#: about 1 m/s^2, a ship far less
-MAX_SPEED_KN = 60.0
-MAX_SHIP_ACCEL = 2.0
-#: sea currents: the strongest tidal streams are about 10 kn
-MAX_CURRENT_KN = 12.0
-MAX_PIECES = 100_000
-MAX_SINES = 16  #: sinusoids per sea-state axis
-MAX_SEED = 2**63 - 1
-
-def _field(lo, hi, description, lo_open=False, default=...):
-    """A float field in [lo, hi] (or (lo, hi]), finite, with its JSON Schema description."""
-    lower = {"gt": lo} if lo_open else {"ge": lo}
-    return Field(default, le=hi, allow_inf_nan=False, description=description, **lower)
-
-
-def _range(lo, hi, description, lo_open=False):
-    """The type of such a field, for fields that share it."""
-    return Annotated[float, _field(lo, hi, description, lo_open)]
-
-
-DURATION_H = _range(0.0, MAX_NAV_H, "duration [h]", lo_open=True)
-TURN_RATE_DPS = _range(-MAX_RATE_DPS, MAX_RATE_DPS, "turn rate [deg/s], positive clockwise "
-                       "seen from above")
-#: keys renamed for one unit per kind (turn rates in deg/s): (segment type, old key) ->
-#: (new key, factor from the old unit to the new); the old names are read with a
-#: deprecation notice (``files.renamed``)
-RENAMED = {("turn", "rate_dph"): ("rate_dps", 1.0 / 3600.0),
-           ("swing", "drift_dph"): ("drift_dps", 1.0 / 3600.0)}
-ANGLE_DEG = _range(-360.0, 360.0, "angle [deg]")
-PERCENT = _range(0.0, 100.0, "percentile [%]")
 
 
 #: settings that change no number (where and how fast to compute): left out of the identity
@@ -144,23 +63,17 @@ class ScenarioDeprecation(FutureWarning):
     """A scenario file that says something in an old way (a renamed key); one line."""
 
 
-class _Model(BaseModel):
-    # strict: numbers are numbers (an int is a float; a string or a boolean is neither),
-    # booleans are booleans
-    model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
-
-
 # ------------------------------------------------------------------ site, IMU
 
-class Site(_Model):
-    lat_deg: float = _field(-MAX_LAT_DEG, MAX_LAT_DEG, "geodetic latitude [deg]")
-    lon_deg: float = _field(-180.0, 360.0, "longitude [deg]", default=0.0)
-    height_m: float = _field(-500.0, 10_000.0, "height above the ellipsoid [m]", default=0.0)
+class Site(Model):
+    lat_deg: float = bounded_field(-MAX_LAT_DEG, MAX_LAT_DEG, "geodetic latitude [deg]")
+    lon_deg: float = bounded_field(-180.0, 360.0, "longitude [deg]", default=0.0)
+    height_m: float = bounded_field(-500.0, 10_000.0, "height above the ellipsoid [m]", default=0.0)
 
 
-class Imu(_Model):
-    rate_hz: float = _field(1.0, 10_000.0, "IMU sample rate [Hz]", default=100.0)
-    output_interval_s: float = _field(0.0, 3600.0, "navigation output interval [s], a whole number of "
+class Imu(Model):
+    rate_hz: float = bounded_field(1.0, 10_000.0, "IMU sample rate [Hz]", default=100.0)
+    output_interval_s: float = bounded_field(0.0, 3600.0, "navigation output interval [s], a whole number of "
                               "samples", lo_open=True, default=60.0)
 
     @model_validator(mode="after")
@@ -172,7 +85,7 @@ class Imu(_Model):
 
 # ------------------------------------------------------------------ motion
 
-class HoldSegment(_Model):
+class HoldSegment(Model):
     type: Literal["hold"] = Field(description="hold the heading (or speed) for duration_h")
     duration_h: DURATION_H
 
@@ -181,7 +94,7 @@ class HoldSegment(_Model):
         return trajectory.Hold(self.duration_h * u.HOUR)
 
 
-class TurnSegment(_Model):
+class TurnSegment(Model):
     """Constant-rate turn; positive rate turns clockwise seen from above (to starboard)."""
     type: Literal["turn"] = Field(description="turn at rate_dps for duration_h")
     rate_dps: TURN_RATE_DPS
@@ -192,21 +105,21 @@ class TurnSegment(_Model):
         return trajectory.Turn(self.rate_dps * u.DPS, self.duration_h * u.HOUR)
 
 
-class TurnBySegment(_Model):
+class TurnBySegment(Model):
     """TurnSegment by angle_deg (positive: clockwise) at rate_dps [deg/s]."""
     type: Literal["turn_by"] = Field(description="turn by angle_deg at rate_dps")
-    angle_deg: float = _field(-3600.0, 3600.0, "turn angle [deg], up to ten full turns")
-    rate_dps: float = _field(0.0, MAX_RATE_DPS, "turn rate [deg/s]", lo_open=True)
+    angle_deg: float = bounded_field(-3600.0, 3600.0, "turn angle [deg], up to ten full turns")
+    rate_dps: float = bounded_field(0.0, MAX_RATE_DPS, "turn rate [deg/s]", lo_open=True)
 
     def to_segment(self):
         from insbench.truth import trajectory
         return trajectory.TurnBy(self.angle_deg * u.DEG, self.rate_dps * u.DPS)
 
 
-class SwingSegment(_Model):
+class SwingSegment(Model):
     """Heading swing of +-amplitude about the base course, optionally drifting at drift_dps."""
     type: Literal["swing"] = Field(description="swing the heading about the base course")
-    amplitude_deg: float = _field(0.0, 180.0, "swing amplitude [deg]", lo_open=True)
+    amplitude_deg: float = bounded_field(0.0, 180.0, "swing amplitude [deg]", lo_open=True)
     period_h: DURATION_H
     duration_h: DURATION_H
     wave: Literal["triangle", "sine"] = Field("triangle", description="the heading's wave form: "
@@ -233,7 +146,7 @@ class SwingSegment(_Model):
         return self
 
 
-class RepeatSegment(_Model):
+class RepeatSegment(Model):
     type: Literal["repeat"] = Field(description="repeat the segments count times")
     count: Annotated[int, Field(ge=1, le=100_000, description="repetitions")]
     segments: list["Segment"] = Field(description="the heading segments repeated")
@@ -247,10 +160,10 @@ Segment = Annotated[Union[HoldSegment, TurnSegment, TurnBySegment, SwingSegment,
 RepeatSegment.model_rebuild()
 
 
-class AccelerateSegment(_Model):
+class AccelerateSegment(Model):
     """Change the speed over ground linearly to speed_kn over duration_h (speed segments only)."""
     type: Literal["accelerate"] = Field(description="change speed linearly to speed_kn over duration_h")
-    speed_kn: float = _field(0.0, MAX_SPEED_KN, "speed over ground at the end [kn]")
+    speed_kn: float = bounded_field(0.0, MAX_SPEED_KN, "speed over ground at the end [kn]")
     duration_h: DURATION_H
 
     def to_segment(self):
@@ -292,9 +205,9 @@ def _peak_rate_dps(segments):
     return max(rates)
 
 
-class SineTerm(_Model):
-    amplitude: float = _field(0.0, 1.0e3, "amplitude: deg for roll and pitch, m for heave")
-    period_s: float = _field(0.0, 3600.0, "period [s], at least "
+class SineTerm(Model):
+    amplitude: float = bounded_field(0.0, 1.0e3, "amplitude: deg for roll and pitch, m for heave")
+    period_s: float = bounded_field(0.0, 3600.0, "period [s], at least "
                      f"{MIN_SAMPLES_PER_PERIOD} IMU samples", lo_open=True)
     phase_deg: ANGLE_DEG = 0.0
 
@@ -308,7 +221,7 @@ def _sines(description):
     return Field([], max_length=MAX_SINES, description=description)
 
 
-class SeaStateSection(_Model):
+class SeaStateSection(Model):
     roll_deg: list[SineTerm] = _sines(f"roll sinusoids; amplitudes sum to at most {MAX_ROLL_DEG:g} deg")
     pitch_deg: list[SineTerm] = _sines(f"pitch sinusoids; amplitudes sum to at most {MAX_PITCH_DEG:g} deg")
     heave_m: list[SineTerm] = _sines(f"heave sinusoids; amplitudes sum to at most {MAX_HEAVE_M:g} m")
@@ -342,12 +255,12 @@ class SeaStateSection(_Model):
         return self
 
 
-class Motion(_Model):
+class Motion(Model):
     """The ship's motion: initial heading and speed, held through the alignment; then the
     heading segments and the speed segments, both starting when navigation starts; the sea
     state throughout."""
     heading_deg: ANGLE_DEG = 0.0
-    speed_kn: float = _field(0.0, MAX_SPEED_KN, "speed over ground [kn], held while aligning",
+    speed_kn: float = bounded_field(0.0, MAX_SPEED_KN, "speed over ground [kn], held while aligning",
                              default=0.0)
     heading_segments: list[Segment] = Field([], description="heading profile from the start of "
                                             "navigation: hold, turn, turn_by, swing, repeat")
@@ -390,23 +303,23 @@ class Motion(_Model):
 
 # ------------------------------------------------------------------ errors
 
-_GYRO = _range(0.0, MAX_GYRO_BIAS_DPH, "per-axis 1-sigma [deg/h]")
-_ACCEL = _range(0.0, MAX_ACCEL_UG, "per-axis 1-sigma [ug]")
-_TAU = _range(*GM_TAU_S, "Gauss-Markov correlation time [s]")
-_SF = _range(0.0, MAX_SF_PPM, "scale factor [ppm]")
-_MA = _range(0.0, MAX_MISALIGNMENT_ARCSEC, "misalignment [arcsec]")
+_GYRO = bounded(0.0, MAX_GYRO_BIAS_DPH, "per-axis 1-sigma [deg/h]")
+_ACCEL = bounded(0.0, MAX_ACCEL_UG, "per-axis 1-sigma [ug]")
+_TAU = bounded(*GM_TAU_S, "Gauss-Markov correlation time [s]")
+_SF = bounded(0.0, MAX_SF_PPM, "scale factor [ppm]")
+_MA = bounded(0.0, MAX_MISALIGNMENT_ARCSEC, "misalignment [arcsec]")
 
 
-class ErrorTerms(_Model):
+class ErrorTerms(Model):
     """Per-axis 1-sigma values in the field's units (the same on every axis)."""
     gyro_bias_dph: _GYRO = 0.0
-    arw_dpsh: float = _field(0.0, MAX_ARW_DPSH, "angle random walk [deg/sqrt(h)]", default=0.0)
+    arw_dpsh: float = bounded_field(0.0, MAX_ARW_DPSH, "angle random walk [deg/sqrt(h)]", default=0.0)
     gyro_gm_dph: _GYRO = 0.0
     gyro_gm_tau_s: _TAU = 3600.0
     gyro_sf_ppm: _SF = 0.0
     gyro_misalignment_arcsec: _MA = 0.0
     accel_bias_ug: _ACCEL = 0.0
-    vrw_ug_rthz: float = _field(0.0, MAX_ACCEL_UG, "velocity random walk [ug/sqrt(Hz)]",
+    vrw_ug_rthz: float = bounded_field(0.0, MAX_ACCEL_UG, "velocity random walk [ug/sqrt(Hz)]",
                                 default=0.0)
     accel_gm_ug: _ACCEL = 0.0
     accel_gm_tau_s: _TAU = 3600.0
@@ -420,7 +333,7 @@ PRESETS = {
 }
 
 
-class Errors(_Model):
+class Errors(Model):
     """``set``: "section4" uses the ``section4`` terms (or the preset); "all" adds the terms
     given in ``additional`` (scale factors, misalignments, ...)."""
     set: Literal["section4", "all"] = Field("section4", description="section4: the section-4 terms alone; all: with the additional terms")
@@ -449,21 +362,21 @@ class Errors(_Model):
 
 # ------------------------------------------------------------------ alignment, analysis, outputs
 
-class Alignment(_Model):
+class Alignment(Model):
     method: Literal["analytic", "inertial"] = Field("analytic", description="coarse alignment: analytic (levelling and gyrocompassing at rest) or inertial (inertial-frame, on a moving ship)")
-    duration_h: float = _field(0.0, MAX_ALIGN_H, "alignment duration [h]", True, 1.0)
-    coarse_s: float = _field(0.0, MAX_ALIGN_H * 3600, "coarse window [s]", True, 300.0)
-    interval_s: float = _field(0.0, 600.0, "fine-alignment update interval [s]", True, 1.0)
-    velocity_sigma_mps: float = _field(*VELOCITY_SIGMA_MPS, "reference velocity noise [m/s]",
+    duration_h: float = bounded_field(0.0, MAX_ALIGN_H, "alignment duration [h]", True, 1.0)
+    coarse_s: float = bounded_field(0.0, MAX_ALIGN_H * 3600, "coarse window [s]", True, 300.0)
+    interval_s: float = bounded_field(0.0, 600.0, "fine-alignment update interval [s]", True, 1.0)
+    velocity_sigma_mps: float = bounded_field(*VELOCITY_SIGMA_MPS, "reference velocity noise [m/s]",
                                        default=0.01)
-    position_sigma_m: float = _field(0.0, POSITION_SIGMA_M[1], "reference position noise [m] (0: "
+    position_sigma_m: float = bounded_field(0.0, POSITION_SIGMA_M[1], "reference position noise [m] (0: "
                              f"none; else at least {POSITION_SIGMA_M[0]:g} m)", default=0.0)
     feedback_biases: bool = Field(False, description="feed the estimated biases back into the IMU compensation at the end of the alignment")
     filter_states: list[Literal["b_g", "gm_g", "sf_g", "ma_g", "b_a", "gm_a", "sf_a", "ma_a"]] = Field(
         ["b_g"], description="sensor-error states the fine filter estimates besides the navigation errors")
     #: added to every run's coarse heading: a gross initial heading error for a filter study
     #: (the fine filter is told of it: its initial heading variance grows by its square)
-    heading_offset_deg: float = _field(-180.0, 180.0, "heading offset after the coarse "
+    heading_offset_deg: float = bounded_field(-180.0, 180.0, "heading offset after the coarse "
                                        "alignment [deg]", default=0.0)
 
     @model_validator(mode="after")
@@ -477,227 +390,13 @@ class Alignment(_Model):
         return self
 
 
-# ------------------------------------------------------------------ aiding
-
-_LEVER = Annotated[list[Annotated[float, Field(ge=-MAX_LEVER_ARM_M, le=MAX_LEVER_ARM_M)]],
-                   Field(min_length=3, max_length=3,
-                         description=f"lever arm from the IMU [m], body axes (forward, right, down), "
-                                     f"each within +-{MAX_LEVER_ARM_M:g} m")]
-
-
-class OutagesSection(_Model):
-    """When an aid has nothing, in hours from the start of navigation (the end of the
-    alignment), as the motion's segments count: windows [start, end), and a periodic gap of
-    length_h every period_h from start_h (period_h 0: none)."""
-    windows_h: list[Annotated[list[Annotated[float, Field(ge=0.0, le=MAX_NAV_H)]],
-                              Field(min_length=2, max_length=2)]] = Field(
-        [], max_length=1000, description="outage windows [start, end) [h] from the start of navigation")
-    period_h: float = _field(0.0, MAX_NAV_H, "period of the periodic gaps [h] (0: none)", default=0.0)
-    length_h: float = _field(0.0, MAX_NAV_H, "length of each periodic gap [h]", default=0.0)
-    start_h: float = _field(0.0, MAX_NAV_H, "start of the first periodic gap [h]", default=0.0)
-
-    @model_validator(mode="after")
-    def _ordered(self):
-        for i, (a, b) in enumerate(self.windows_h):
-            if not a < b:
-                raise ValueError(f"windows_h.{i}: the start {a:g} h must come before the end {b:g} h")
-        if self.period_h and not 0.0 < self.length_h < self.period_h:
-            raise ValueError(f"length_h = {self.length_h:g} h must be inside the period "
-                             f"({self.period_h:g} h)")
-        return self
-
-    def to_outages(self, t_nav):
-        """``sensors.aids.Outages`` with times [s] from t = 0; t_nav [s] the start of navigation."""
-        from insbench.sensors.aids import Outages
-        return Outages(windows=tuple((t_nav + a * u.HOUR, t_nav + b * u.HOUR) for a, b in self.windows_h),
-                       period=self.period_h * u.HOUR, length=self.length_h * u.HOUR,
-                       start=t_nav + self.start_h * u.HOUR)
-
-
-_AID_RATE = _range(*AID_RATE_HZ, "measurement rate [Hz]")
-
-
-class GnssSection(_Model):
-    rate_hz: _AID_RATE = 1.0
-    position_sigma_m: Annotated[list[Annotated[float, Field(ge=0.0, le=MAX_GNSS_SIGMA_M)]],
-                                Field(min_length=3, max_length=3)] = Field(
-        [1.5, 1.5, 3.0], description="white position noise (north, east, down) [m]")
-    position_gm_sigma_m: Annotated[list[Annotated[float, Field(ge=0.0, le=MAX_GNSS_SIGMA_M)]],
-                                   Field(min_length=3, max_length=3)] = Field(
-        [0.0, 0.0, 0.0], description="Gauss-Markov position error (north, east, down) [m]")
-    position_gm_tau_s: float = _field(*GM_TAU_S, "Gauss-Markov correlation time [s]", default=300.0)
-    lever_arm_m: _LEVER = [0.0, 0.0, 0.0]
-    outlier_probability: float = _field(0.0, 0.5, "probability of an outlier epoch", default=0.0)
-    outlier_sigma_m: float = _field(0.0, 1.0e4, "outlier sigma [m]", default=0.0)
-    reported_sigma_scale: float = _field(0.01, 100.0, "the sigma the receiver reports / the true "
-                                         "sigma (1: honest)", default=1.0)
-    outages: OutagesSection = Field(OutagesSection(), description="when the aid has nothing")
-
-    def to_spec(self, t_nav):
-        from insbench.sensors.aids import GnssSpec
-        return GnssSpec(rate_hz=self.rate_hz, sigma_white=tuple(self.position_sigma_m),
-                        sigma_gm=tuple(self.position_gm_sigma_m), tau_gm=self.position_gm_tau_s,
-                        lever_arm=tuple(self.lever_arm_m), outlier_probability=self.outlier_probability,
-                        outlier_sigma=self.outlier_sigma_m, reported_scale=self.reported_sigma_scale,
-                        outages=self.outages.to_outages(t_nav))
-
-
-class _VelocityAid(_Model):
-    """What the speed log and the DVL share: rate, lever arm, the sigma the filter is told
-    and the outages (``sigma_mps``, the true noise, is each one's own)."""
-    rate_hz: _AID_RATE = 1.0
-    lever_arm_m: _LEVER = [0.0, 0.0, 0.0]
-    filter_sigma_mps: Optional[float] = _field(1.0e-4, 10.0, "the sigma the filter is told "
-                                               "[m/s] (default: sigma_mps)", default=None)
-    outages: OutagesSection = Field(OutagesSection(), description="when the aid has nothing")
-
-    @model_validator(mode="after")
-    def _told(self):
-        if self.sigma_mps == 0.0 and self.filter_sigma_mps is None:
-            raise ValueError("sigma_mps is 0: give filter_sigma_mps, the sigma the filter is told "
-                             "(it must be > 0)")
-        return self
-
-
-class SpeedLogSection(_VelocityAid):
-    """EM log: speed through water along the fore axis (the sea current is what it cannot see)."""
-    sigma_mps: float = _field(0.0, 10.0, "white noise [m/s]", default=0.05)
-    bias_sigma_mps: float = _field(0.0, 10.0, "bias, drawn once per run [m/s]", default=0.0)
-    scale_factor_sigma_ppm: float = _field(0.0, 1.0e5, "scale-factor error, drawn once per run "
-                                           "[ppm]", default=0.0)
-    current_kn: Annotated[list[Annotated[float, Field(ge=-MAX_CURRENT_KN, le=MAX_CURRENT_KN)]],
-                          Field(min_length=2, max_length=2)] = Field(
-        [0.0, 0.0], description="constant sea current (north, east) [kn], which the log cannot see")
-    current_gm_sigma_kn: float = _field(0.0, MAX_CURRENT_KN, "current Gauss-Markov sigma per "
-                                        "axis [kn]", default=0.0)
-    current_gm_tau_s: float = _field(*GM_TAU_S, "current correlation time [s]", default=3600.0)
-
-    def to_spec(self, t_nav):
-        from insbench.sensors.aids import SpeedLogSpec
-        return SpeedLogSpec(rate_hz=self.rate_hz, sigma=self.sigma_mps, bias_sigma=self.bias_sigma_mps,
-                            scale_factor_sigma=self.scale_factor_sigma_ppm * u.PPM,
-                            current=tuple(c * u.KNOT for c in self.current_kn),
-                            current_gm_sigma=self.current_gm_sigma_kn * u.KNOT,
-                            current_gm_tau=self.current_gm_tau_s, lever_arm=tuple(self.lever_arm_m),
-                            outages=self.outages.to_outages(t_nav))
-
-
-class DvlSection(_VelocityAid):
-    """DVL bottom track: body-frame velocity over ground; outages are losses of bottom lock."""
-    sigma_mps: float = _field(0.0, 10.0, "white noise per axis [m/s]", default=0.01)
-    scale_factor_sigma_ppm: float = _field(0.0, 1.0e5, "scale-factor error, drawn once per run "
-                                           "[ppm]", default=0.0)
-    misalignment_sigma_deg: float = _field(0.0, 10.0, "mounting misalignment per axis, drawn "
-                                           "once per run [deg]", default=0.0)
-
-    def to_spec(self, t_nav):
-        from insbench.sensors.aids import DvlSpec
-        return DvlSpec(rate_hz=self.rate_hz, sigma=self.sigma_mps,
-                       scale_factor_sigma=self.scale_factor_sigma_ppm * u.PPM,
-                       misalignment_sigma=self.misalignment_sigma_deg * u.DEG,
-                       lever_arm=tuple(self.lever_arm_m), outages=self.outages.to_outages(t_nav))
-
-
-class AidSection(_Model):
-    """The base of an aid plug-in's scenario section (``runs.aid_registry.register``): its
-    rate and outages, as every aid has; ``to_spec(t_nav)`` gives the spec its simulator
-    takes (SI units; t_nav [s] the start of navigation, for the outages)."""
-    rate_hz: _AID_RATE = 1.0
-    outages: OutagesSection = Field(OutagesSection(), description="when the aid has nothing")
-
-    def to_spec(self, t_nav):
-        raise NotImplementedError(f"{type(self).__name__}.to_spec")
-
-
-#: the aid plug-ins' sections, by the name a scenario gives them under ``aiding``
-#: (``register_aid_section``, called by ``runs.aid_registry.register``)
-AID_SECTIONS = {}
-
-
-def register_aid_section(name, section):
-    """A plug-in aid's section class (an ``AidSection``) under ``aiding.<name>``."""
-    if not (isinstance(section, type) and issubclass(section, AidSection)):
-        raise TypeError(f"aid {name!r}: its section must be an insbench.scenario.schema.AidSection")
-    if name in Aiding.model_fields or name in AID_SECTIONS:
-        raise ValueError(f"aid {name!r}: the name is taken")
-    AID_SECTIONS[name] = section
-
-
-_PLUGIN = Annotated[str, Field(pattern=r"^[A-Za-z0-9_./-]+$", max_length=300)]
-
-
-class Aiding(_Model):
-    """The aids of the navigation phase (after the alignment), at least one: GNSS position,
-    the speed log, the DVL, or a plug-in's (a module of ``plugins`` registers it,
-    ``runs.aid_registry.register``; its section is then ``aiding.<name>``).  The
-    error-state Kalman filter of the alignment (``estimation.filters.ErrorStateKF``)
-    carries on and updates every ``interval_s`` with what the aids have then."""
-    gnss: Optional[GnssSection] = Field(None, description="GNSS position fixes")
-    speed_log: Optional[SpeedLogSection] = Field(None, description="EM speed log (speed through water)")
-    dvl: Optional[DvlSection] = Field(None, description="Doppler velocity log (velocity over ground, body axes)")
-    interval_s: float = _field(0.0, 600.0, "the filter's predict/update interval [s] (a whole "
-                               "number of IMU samples; the aids' epochs fall on it)", True, 1.0)
-    plugins: list[_PLUGIN] = Field([], max_length=20, description="aid plug-ins to import first: "
-                                   "module names or .py files (``insbench.plugins``)")
-    _plugged: dict = PrivateAttr(default_factory=dict)
-
-    @model_validator(mode="wrap")
-    @classmethod
-    def _with_plugins(cls, data, handler):
-        """Import the plug-ins, validate each plug-in aid's section with its own class (its
-        errors located under its key), the rest as usual; at least one aid."""
-        if not isinstance(data, dict):
-            return handler(data)
-        plugins = data.get("plugins", [])
-        if isinstance(plugins, list):
-            from insbench import plugins as user_modules
-            for where in plugins:
-                if isinstance(where, str) and re.fullmatch(r"[A-Za-z0-9_./-]+", where):
-                    try:
-                        user_modules.imported(where)
-                    except user_modules.PluginError as e:
-                        raise ValueError(f"plugins: {e}") from None
-        plugged, errors = {}, []
-        for name, value in data.items():
-            if name in AID_SECTIONS:
-                try:
-                    plugged[name] = AID_SECTIONS[name].model_validate(value)
-                except ValidationError as e:
-                    errors += [dict(type=d["type"], loc=(name,) + tuple(d["loc"]), input=d["input"],
-                                    ctx=d.get("ctx", {})) for d in e.errors()]
-        if errors:
-            raise ValidationError.from_exception_data(cls.__name__, errors)
-        aiding = handler({k: v for k, v in data.items() if k not in plugged})
-        aiding._plugged.update(plugged)
-        if not aiding.present():
-            raise ValueError("give at least one aid: gnss, speed_log or dvl"
-                             + "".join(f", {n}" for n in AID_SECTIONS))
-        return aiding
-
-    @model_serializer(mode="wrap")
-    def _with_plugged(self, handler):
-        d = handler(self)
-        d.update({k: v.model_dump() for k, v in self._plugged.items()})
-        return d
-
-    def present(self):
-        """{name: section} of the aids given: the built-ins in the order of ``AIDS``, then
-        the plug-ins' in the order they registered."""
-        built_in = {k: getattr(self, k) for k in AIDS if getattr(self, k) is not None}
-        return built_in | {k: self._plugged[k] for k in AID_SECTIONS if k in self._plugged}
-
-
-#: the built-in aids a scenario can name, in the order their models are asked
-AIDS = ("gnss", "speed_log", "dvl")
-
-
 #: the built-in filters a scenario names (``runs.filter_choice``); any other filter is
 #: "module:Class" (a dotted module importable from the working directory) or
 #: "path/to/file.py:Class" (relative to the working directory)
 BUILT_IN_FILTERS = ("eskf", "ekf")
 
 
-class FilterSection(_Model):
+class FilterSection(Model):
     """The navigation filter of the whole run (fine alignment, then aided navigation) and its
     tuning against the truth: ``type`` one of ``BUILT_IN_FILTERS`` ("eskf": the closed-loop
     error-state filter, on the compiled path; "ekf": the total-state EKF) or a user's class
@@ -707,11 +406,11 @@ class FilterSection(_Model):
     type: Annotated[str, Field(pattern=r"^(eskf|ekf|[A-Za-z0-9_./-]+:[A-Za-z_][A-Za-z0-9_]*)$",
                                max_length=300)] = Field("eskf", description="eskf, ekf, module:Class "
                                                         "or file.py:Class")
-    process_noise_scale: float = _field(0.0, 1e6, "the filter's Q_d / the truth's", True, 1.0)
-    measurement_noise_scale: float = _field(0.0, 1e6, "the filter's R / the truth's", True, 1.0)
+    process_noise_scale: float = bounded_field(0.0, 1e6, "the filter's Q_d / the truth's", True, 1.0)
+    measurement_noise_scale: float = bounded_field(0.0, 1e6, "the filter's R / the truth's", True, 1.0)
 
 
-class TurntableSection(_Model):
+class TurntableSection(Model):
     """The IMU on a turntable (rotation modulation), stopped at its zero position for the
     coarse alignment (levelling and gyrocompassing take fixed biases) and turning from the
     start of the fine alignment on, so that the fine filter's heading and tilt see the
@@ -729,26 +428,26 @@ class TurntableSection(_Model):
     encoders read, with their bias and noise) or the IMU's own; the navigation errors and
     the alignment's attitude errors are the IMU's either way."""
     scheme: Literal["continuous", "alternating", "indexed"] = Field(description="continuous, alternating or indexed")
-    rate_dps: float = _field(-MAX_RATE_DPS, MAX_RATE_DPS, "table rate [deg/s] (continuous: "
+    rate_dps: float = bounded_field(-MAX_RATE_DPS, MAX_RATE_DPS, "table rate [deg/s] (continuous: "
                              "signed; alternating: its magnitude)", default=0.0)
-    angle_deg: float = _field(0.0, 3600.0, "alternating: the angle of each leg [deg]", True, 360.0)
+    angle_deg: float = bounded_field(0.0, 3600.0, "alternating: the angle of each leg [deg]", True, 360.0)
     positions: Optional[Literal["4pos", "dual_8pos", "dual_16pos"]] = Field(
         None, description="indexed: a named sequence (4pos: 0, 180, 90, 270 deg; dual_8pos, "
                           "dual_16pos: outer and inner axes)")
     positions_deg: Optional[list[Union[float, Annotated[list[float], Field(min_length=2, max_length=2)]]]] = Field(
         None, min_length=2, max_length=64, description="indexed: the stops [deg], angles (single "
         "axis) or (outer, inner) pairs (dual axis)")
-    dwell_s: float = _field(0.0, 86_400.0, "indexed: dwell at each stop [s]", default=300.0)
-    slew_rate_dps: float = _field(0.0, MAX_RATE_DPS, "indexed: slew rate of each axis [deg/s]",
+    dwell_s: float = bounded_field(0.0, 86_400.0, "indexed: dwell at each stop [s]", default=300.0)
+    slew_rate_dps: float = bounded_field(0.0, MAX_RATE_DPS, "indexed: slew rate of each axis [deg/s]",
                                   True, 10.0)
-    accel_dps2: float = _field(0.0, 1000.0, "peak angular acceleration of every start and stop "
+    accel_dps2: float = bounded_field(0.0, 1000.0, "peak angular acceleration of every start and stop "
                                "[deg/s^2]", True, 10.0)
     attitude: Literal["ship", "imu"] = Field(
         "ship", description="the attitude the INS reports: ship (the IMU's turned back by the "
         "encoders' angles) or imu (the IMU's own)")
-    encoder_bias_arcsec: float = _field(0.0, 3600.0, "each table encoder's bias, 1 sigma, one "
+    encoder_bias_arcsec: float = bounded_field(0.0, 3600.0, "each table encoder's bias, 1 sigma, one "
                                         "draw per run [arcsec]", default=0.0)
-    encoder_noise_arcsec: float = _field(0.0, 3600.0, "each table encoder's white noise per "
+    encoder_noise_arcsec: float = bounded_field(0.0, 3600.0, "each table encoder's white noise per "
                                          "reading, 1 sigma [arcsec]", default=0.0)
 
     @model_validator(mode="after")
@@ -791,19 +490,19 @@ class TurntableSection(_Model):
         return s.starting_at(start)
 
 
-class Navigation(_Model):
+class Navigation(Model):
     duration_h: DURATION_H = 24.0
     #: the vertical channel: "hold" (marine: height held at the reference, v_D = 0), "damped"
     #: (a critically damped loop to the reference height, time constant vertical_tau_s) or
     #: "free" (pure inertial, unstable: only for short runs)
     vertical_channel: Literal["hold", "damped", "free"] = Field(
         "hold", description="hold (height held, v_D = 0), damped (a loop to the reference height) or free")
-    vertical_tau_s: float = _field(*VERTICAL_TAU_S, "damped vertical loop time constant [s]",
+    vertical_tau_s: float = bounded_field(*VERTICAL_TAU_S, "damped vertical loop time constant [s]",
                                    default=100.0)
 
 
-class Analysis(_Model):
-    covariance_step_s: float = _field(0.1, 3600.0, "covariance analysis step [s]", default=10.0)
+class Analysis(Model):
+    covariance_step_s: float = bounded_field(0.1, 3600.0, "covariance analysis step [s]", default=10.0)
     runs: Annotated[int, Field(ge=0, le=100_000)] = Field(100, description="Monte-Carlo runs (0: covariance only)")
     seed: Annotated[int, Field(ge=0, le=MAX_SEED)] = Field(0, description="the study's seed: run i "
                                                             "depends on it and i only")
@@ -818,16 +517,16 @@ class Analysis(_Model):
                                        description="percentiles of the envelopes over runs [%]")
 
 
-class Outputs(_Model):
+class Outputs(Model):
     #: default: results/<scenario name>; no control characters
     dir: Optional[Annotated[str, Field(pattern=r"^[^\x00-\x1f\x7f]+$", max_length=1024)]] = Field(
         None, description="results folder (default: results/<name>)")
     recording: bool = Field(True, description="write recording.rrd (Rerun)")
-    decimation_s: float = _field(0.0, 86_400.0, "decimation of the stored histories [s]",
+    decimation_s: float = bounded_field(0.0, 86_400.0, "decimation of the stored histories [s]",
                                  lo_open=True, default=60.0)
 
 
-class Scenario(_Model):
+class Scenario(Model):
     #: a safe identifier: the default output directory is results/<name>
     name: Annotated[str, Field(pattern=r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$", max_length=100)] = Field(
         description="a safe identifier: the default output folder is results/<name>")

@@ -22,13 +22,13 @@ from insbench import attitude, units as u
 from insbench.estimation import errormodel, measurements
 from insbench.ins import strapdown
 from insbench.runs import aid_registry
-from insbench.scenario import schema
+from insbench.scenario import aiding
 from insbench.sensors import aids
 from insbench.truth import trajectory as truth_cols
 
 
-class HeadingReferenceSection(schema.AidSection):
-    """aiding.heading_reference: rate_hz, outages (``schema.AidSection``) and its noise."""
+class HeadingReferenceSection(aiding.AidSection):
+    """aiding.heading_reference: rate_hz, outages (``aiding.AidSection``) and its noise."""
     sigma_deg: float = Field(0.01, gt=0.0, le=10.0, description="white heading noise [deg]")
 
     def to_spec(self, t_nav):

@@ -18,7 +18,7 @@ from scipy import stats
 from insbench import plugins
 from insbench.estimation import errormodel
 from insbench.runs import aid_registry, worker
-from insbench.scenario import files, schema
+from insbench.scenario import aiding, files, schema
 from insbench.studies import study
 
 PLUGIN = Path(__file__).with_name("heading_reference_aid.py")
@@ -58,7 +58,7 @@ def test_a_new_aid_is_one_module_and_one_registration():
     string, its classes) -- a docstring may point at it as the example."""
     mod = plugins.imported(str(PLUGIN))
     aid = aid_registry.AIDS["heading_reference"]
-    assert aid is mod.AID and schema.AID_SECTIONS["heading_reference"] is mod.HeadingReferenceSection
+    assert aid is mod.AID and aiding.AID_SECTIONS["heading_reference"] is mod.HeadingReferenceSection
     for part in (aid.section, aid.simulate, aid.model):
         assert part.__module__ == mod.__name__
     assert len(re.findall(r"aid_registry\.register\(", PLUGIN.read_text())) == 1

@@ -7,7 +7,7 @@ import numpy as np
 from insbench.estimation import errormodel, measurements
 from insbench.runs import seeding, worker
 from insbench.runs.aid_registry import AIDS
-from insbench.scenario import schema
+from insbench.scenario import aiding
 from insbench.sensors.imu_errors import ImuSpec
 
 
@@ -15,19 +15,19 @@ def test_one_entry_per_aid_the_scenario_names_in_its_order():
     """The built-ins first, in the schema's order, each entry's section the ``Aiding``
     field's; then any plug-in registered in this process (``test_aid_plugin``), its section
     the one the schema validates it with."""
-    built_in = tuple(AIDS)[:len(schema.AIDS)]
-    assert built_in == schema.AIDS
+    built_in = tuple(AIDS)[:len(aiding.AIDS)]
+    assert built_in == aiding.AIDS
     for name in built_in:
-        assert schema.Aiding.model_fields[name].annotation.__args__[0] is AIDS[name].section
-    for name in tuple(AIDS)[len(schema.AIDS):]:
-        assert schema.AID_SECTIONS[name] is AIDS[name].section and AIDS[name].kind is None
+        assert aiding.Aiding.model_fields[name].annotation.__args__[0] is AIDS[name].section
+    for name in tuple(AIDS)[len(aiding.AIDS):]:
+        assert aiding.AID_SECTIONS[name] is AIDS[name].section and AIDS[name].kind is None
 
 
 def test_each_aid_has_its_own_stream():
     others = {seeding.IMU_STREAM, seeding.AIDING_STREAM, seeding.ENCODER_STREAM}
     streams = [a.stream for a in AIDS.values()]
     assert len(set(streams)) == len(streams) and not set(streams) & others
-    assert max(streams[:len(schema.AIDS)] + [seeding.ENCODER_STREAM]) < seeding.RESERVED_STREAMS
+    assert max(streams[:len(aiding.AIDS)] + [seeding.ENCODER_STREAM]) < seeding.RESERVED_STREAMS
 
 
 def test_each_entrys_model_is_of_its_kind_and_its_series_have_its_unit(tmp_path):
@@ -35,7 +35,7 @@ def test_each_entrys_model_is_of_its_kind_and_its_series_have_its_unit(tmp_path)
     the entry's kind, rows and innovation names; the worker's units of those series are the
     entry's."""
     layout = errormodel.StateLayout.from_spec(ImuSpec())
-    for name in schema.AIDS:
+    for name in aiding.AIDS:
         aid = AIDS[name]
         section = aid.section()
         record = _record(aid, section.to_spec(0.0))
