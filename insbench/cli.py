@@ -84,6 +84,11 @@ def _positive(kind):
 
 
 _nonnegative = _number(float, lambda x: x >= 0, "a number >= 0")
+
+
+def _workers(text):
+    from insbench.scenario.fields import MAX_WORKERS
+    return _number(int, lambda x: 1 <= x <= MAX_WORKERS, f"a whole number in 1..{MAX_WORKERS}")(text)
 _nonnegative_int = _number(int, lambda x: 0 <= x <= 100_000, "a whole number in 0..100000")
 
 
@@ -434,12 +439,32 @@ def _load(path, allow_large=False, runs=None, workers=None):
     return sc
 
 
+def _ready(sc, path, out=None, cluster="processes", scheduler_option=False, mc=True):
+    """What ``run`` checks before any work, each named by where it came from: where the
+    results go (``study.results_dir``: --out, outputs.dir or results/<name>) can be written,
+    and a dask scheduler answers (with a Monte-Carlo).  Returns (results folder, cluster);
+    writes nothing."""
+    from insbench.studies import study
+    from insbench.runs.montecarlo import check_scheduler
+    from insbench.runs.storage import check_output_dir
+    out, out_from = study.results_dir(sc, path, out)
+    cluster = study.cluster_for(sc, cluster)
+    with _at(out_from):
+        check_output_dir(out)
+    if mc and cluster not in ("processes", "local"):
+        with _at("--scheduler" if scheduler_option else f"{path}: analysis.scheduler"):
+            check_scheduler(cluster)
+    return out, cluster
+
+
 def validate(args):
-    """Check scenario files; one line per file (each bad one said, then exit 2)."""
+    """Check scenario files as ``run`` would before any work (the file, its cost, its filter,
+    where its results go, its scheduler); one line per file (each bad one said, then exit 2)."""
     bad = 0
     for f in args.files:
         try:
-            sc = _load(f, args.allow_large)
+            sc = _with_filter(_load(f, args.allow_large), None, f"{f}: filter.type")
+            _ready(sc, f, mc=sc.analysis.runs > 0)
             print(f"{f}: ok ({sc.name}, sha256 {sc.sha256()})")
         except UserError as e:
             _say(f"insbench validate: error: {e}")
@@ -515,16 +540,8 @@ def run_cmd(args):
         sc = sc.with_analysis(seed=args.seed)
     sc = _with_filter(sc, args.filter, f"{args.scenario}: filter.type")
     from insbench.studies import study
-    from insbench.runs.montecarlo import check_scheduler
-    from insbench.runs.storage import check_output_dir
-    # before any work: where the results go and the scheduler, each named by where it came from
-    out, out_from = study.results_dir(sc, args.scenario, args.out)
-    cluster = study.cluster_for(sc, _cluster(args))
-    with _at(out_from):
-        check_output_dir(out)
-    if not args.no_mc and cluster not in ("processes", "local"):
-        with _at("--scheduler" if args.scheduler else f"{args.scenario}: analysis.scheduler"):
-            check_scheduler(cluster)
+    out, cluster = _ready(sc, args.scenario, args.out, _cluster(args), bool(args.scheduler),
+                          mc=not args.no_mc)
     s = study.run_scenario(sc, out, mc=not args.no_mc, workers=args.workers, cluster=cluster,
                            progress=not args.quiet, force=args.force,
                            recording=not args.no_recording)
@@ -653,7 +670,7 @@ def export_cmd(args):
 
 
 def _add_mc_args(p):
-    p.add_argument("--workers", type=_positive(int), default=None,
+    p.add_argument("--workers", type=_workers, default=None,
                    help="worker processes, at least 1 (default: all cores)")
     p.add_argument("--cluster", choices=("processes", "local"), default="processes",
                    help="local worker processes, or a dask LocalCluster on 127.0.0.1")
@@ -738,7 +755,7 @@ def parser():
                    "Monte-Carlo of each scenario on its table, with RUNS runs, beside the covariance")
     b.add_argument("--results", default="results/rotation", help="with --rotation --runs: where the "
                    "runs go, one folder per scenario (default results/rotation)")
-    b.add_argument("--workers", type=_positive(int), default=None, help="with --runs: worker processes")
+    b.add_argument("--workers", type=_workers, default=None, help="with --runs: worker processes")
     b.add_argument("--force", action="store_true", help="with --runs: replace results of another "
                    "scenario in those folders")
     b.add_argument("--at-hours", type=_positive(float), default=None,
@@ -757,7 +774,7 @@ def parser():
                      help="the TRMS over [0, T], T [h after the alignment] (default: the end)")
     sc_.add_argument("--latitudes", default="0,10,20,30,40,50,60,70,80",
                      help="latitudes of the scan [deg], comma separated (default every 10 deg, 0 to 80)")
-    sc_.add_argument("--workers", type=_positive(int), default=None,
+    sc_.add_argument("--workers", type=_workers, default=None,
                      help="worker processes of the latitude scan (default: the cores)")
     sc_.add_argument("--out", default=None, help="where the figures and scan.json go "
                      "(default results/<name>/scan)")

@@ -71,6 +71,15 @@ class GnssSection(Model):
                                          "sigma (1: honest)", default=1.0)
     outages: OutagesSection = Field(OutagesSection(), description="when the aid has nothing")
 
+    @model_validator(mode="after")
+    def _told_sigma(self):
+        for i, axis in enumerate(("north", "east", "down")):
+            if self.position_sigma_m[i] == 0.0 and self.position_gm_sigma_m[i] == 0.0:
+                raise ValueError(f"position_sigma_m: the {axis} sigma is 0 with no Gauss-Markov "
+                                 f"error: the filter is told R = sigma^2 and divides by it (give "
+                                 f"a sigma > 0, 0.01 m for a nearly perfect fix)")
+        return self
+
     def to_spec(self, t_nav):
         from insbench.sensors.aids import GnssSpec
         return GnssSpec(rate_hz=self.rate_hz, sigma_white=tuple(self.position_sigma_m),

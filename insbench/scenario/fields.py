@@ -83,6 +83,9 @@ MAX_CURRENT_KN = 12.0
 MAX_PIECES = 100_000
 MAX_SINES = 16  #: sinusoids per sea-state axis
 MAX_SEED = 2**63 - 1
+#: local worker processes of one study (a scenario's analysis.workers, --workers): far more
+#: than any machine has cores; each process holds its own copy of a batch
+MAX_WORKERS = 1024
 
 def bounded_field(lo, hi, description, lo_open=False, default=...):
     """A float field in [lo, hi] (or (lo, hi]), finite, with its JSON Schema description."""

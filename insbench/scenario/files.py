@@ -114,7 +114,11 @@ def _extended(data, path, chain=()):
         raise ScenarioError(f"{path}: extends: expected the path of a base scenario file, found "
                             f"{_describe(ref)}")
     here = Path(path).parent if path != "<string>" else Path.cwd()
-    base_path = (here / ref).resolve()
+    try:
+        base_path = (here / ref).resolve(strict=False)
+    except (OSError, RuntimeError) as e:  # a symlink loop (ELOOP), an unreadable link
+        raise ScenarioError(f"{path}: extends: {ref}: cannot resolve the path "
+                            f"({'a symlink loop' if 'loop' in str(e).lower() else e})") from None
     chain = chain + (Path(path).resolve() if path != "<string>" else path,)
     if base_path in chain:
         raise ScenarioError(f"{path}: extends: {ref} extends this file again (a cycle)")

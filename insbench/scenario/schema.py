@@ -36,7 +36,7 @@ from insbench.scenario.fields import (
     MAX_HEAVE_ACCEL, MAX_HEAVE_M, MAX_MISALIGNMENT_ARCSEC, MAX_PIECES, MAX_PITCH_DEG, MAX_RATE_DPS,
     MAX_ROLL_DEG, MAX_ROTATION_PER_SAMPLE, MAX_SF_PPM, MAX_SHIP_ACCEL, MAX_SINES, MAX_SPEED_KN,
     MIN_SAMPLES_PER_PERIOD, PERCENT, POSITION_SIGMA_M, TURN_RATE_DPS, VELOCITY_SIGMA_MPS,
-    VERTICAL_TAU_S, MAX_SEED, Model, bounded, bounded_field)
+    VERTICAL_TAU_S, MAX_SEED, MAX_WORKERS, Model, bounded, bounded_field)
 from insbench.timing import Timing, whole
 
 
@@ -506,7 +506,7 @@ class Analysis(Model):
     runs: Annotated[int, Field(ge=0, le=100_000)] = Field(100, description="Monte-Carlo runs (0: covariance only)")
     seed: Annotated[int, Field(ge=0, le=MAX_SEED)] = Field(0, description="the study's seed: run i "
                                                             "depends on it and i only")
-    workers: Optional[Annotated[int, Field(ge=1, le=1024)]] = Field(
+    workers: Optional[Annotated[int, Field(ge=1, le=MAX_WORKERS)]] = Field(
         None, description="local worker processes (default: every core)")
     scheduler: Optional[Annotated[str, Field(pattern=r"^(tcp|tls)://[A-Za-z0-9_.\[\]:-]+$",
                                              max_length=300)]] = Field(
@@ -515,6 +515,16 @@ class Analysis(Model):
         None, description="runs per batch file (default: runs / workers, at most 64)")
     percentiles: list[PERCENT] = Field([5.0, 50.0, 95.0], max_length=20,
                                        description="percentiles of the envelopes over runs [%]")
+
+    @model_validator(mode="after")
+    def _distinct_percentiles(self):
+        names = [f"p{p:g}" for p in self.percentiles]  # the envelopes' columns (runs.summary)
+        for i, n in enumerate(names):
+            if n in names[:i]:
+                raise ValueError(f"percentiles.{i}: {self.percentiles[i]!r} is the column {n} again "
+                                 f"(percentiles {self.percentiles[names.index(n)]!r} and "
+                                 f"{self.percentiles[i]!r} print alike); give distinct values")
+        return self
 
 
 class Outputs(Model):

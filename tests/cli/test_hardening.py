@@ -42,16 +42,21 @@ def _cli(*args, cwd=None):
 
 
 def _generated_cases(d):
-    """Cases that are files no repository should hold: a name with a newline in it, and a
-    file over the size limit."""
+    """Cases that are files no repository should hold: a name with a newline in it, a file
+    over the size limit, a base that is a symlink loop."""
     from insbench.scenario.yaml_reader import MAX_BYTES
     d.mkdir()
     odd = d / "bad\nname.yaml"
     odd.write_text("name: bad\nsite: {lat_deg: 95}\nerrors: {preset: paper_section4}\n")
     big = d / "big.yaml"
     big.write_text("# padding\n" * (MAX_BYTES // 10 + 1))
+    (d / "loop_a.yaml").symlink_to("loop_b.yaml")  # a symlink loop, which no checkout should hold
+    (d / "loop_b.yaml").symlink_to("loop_a.yaml")
+    loop = d / "extends_a_symlink_loop.yaml"
+    loop.write_text("extends: loop_a.yaml\nname: bad\n")
     return [(odd, "site.lat_deg: Input should be less than or equal to 89", ["validate", "run"]),
-            (big, "larger than 1024 KiB", ["validate", "run"])]
+            (big, "larger than 1024 KiB", ["validate", "run"]),
+            (loop, "extends: loop_a.yaml: cannot resolve the path (a symlink loop)", ["validate", "run"])]
 
 
 def test_corpus_has_at_least_80_cases():
@@ -102,12 +107,12 @@ def test_bad_scenarios_through_the_command_line(tmp_path):
 
 def test_bad_scenarios_through_the_process(tmp_path):
     """The same through ``python -m insbench.cli`` as its own process, for a case of each
-    kind of refusal (the YAML reader's, the schema's bounds, one that only ``run`` refuses,
-    a name with a newline in it): the exit status, the one line and no traceback survive
+    kind of refusal (the YAML reader's, the schema's bounds, a check made before any work --
+    the scheduler, which ``validate`` makes too --, a name with a newline in it): the exit status, the one line and no traceback survive
     the interpreter."""
     cases = _corpus()
     sample = [cases[0], next(c for c in cases if "Input should be" in c[1]),
-              next(c for c in cases if c[2] == ["run"]), _generated_cases(tmp_path / "generated")[0]]
+              next(c for c in cases if "no dask scheduler" in c[1]), _generated_cases(tmp_path / "generated")[0]]
     problems = []
     for i, (path, fragment, which) in enumerate(sample):
         cwd = tmp_path / f"cwd_{i}"
@@ -326,3 +331,23 @@ def test_every_option_says_what_it_is():
     missing = [f"{name} {a.dest}" for name, sp in subs.choices.items() for a in sp._actions
                if not isinstance(a, argparse._HelpAction) and not a.help]
     assert not missing, missing
+
+
+def test_validate_imports_the_filter_and_the_workers_are_bounded(tmp_path):
+    """``validate`` imports the scenario's filter as ``run`` does before any work: a filter
+    file that does not parse is one line naming the file's field, exit 2, nothing written;
+    ``--workers`` above ``fields.MAX_WORKERS`` is refused by the parser (it was accepted)."""
+    from insbench.scenario.fields import MAX_WORKERS
+    (tmp_path / "broken.py").write_text("def (:\n")
+    sc = tmp_path / "sc.yaml"
+    sc.write_text(f"extends: {ROOT}/scenarios/aided/check_gnss_outage.yaml\nname: ok\n"
+                  f"filter: {{type: 'broken.py:Filt'}}\n")
+    r = _cli("validate", str(sc), cwd=tmp_path)
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 2 and len(lines) == 1 and "Traceback" not in r.stderr
+    assert f"{sc}: filter.type: 'broken.py:Filt': cannot import 'broken.py' (SyntaxError" in lines[0]
+    for workers in (str(MAX_WORKERS + 1), "5000"):
+        r = _cli("run", str(ROOT / "scenarios/aided/check_gnss_outage.yaml"), "--workers", workers,
+                 cwd=tmp_path)
+        assert r.returncode == 2 and f"1..{MAX_WORKERS}" in r.stderr, r.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["broken.py", "sc.yaml"]
