@@ -20,6 +20,10 @@ class PluginError(UserError, ValueError):
     """A user's module that cannot be found or imported; the message is one line."""
 
 
+class ImportFailed(PluginError):
+    """The user's module was found, and its own code failed while it was imported."""
+
+
 def module(where):
     """The module ``where`` (see the module docstring); PluginError if there is no such file.
     An exception raised by the module's own code while it is imported propagates."""
@@ -51,5 +55,5 @@ def imported(where):
     except PluginError:
         raise
     except Exception as e:  # the user's module failed to import: say why, in one line
-        raise PluginError(f"cannot import {where!r} ({type(e).__name__}: "
+        raise ImportFailed(f"cannot import {where!r} ({type(e).__name__}: "
                           f"{str(e).splitlines()[0] if str(e) else ''})") from None

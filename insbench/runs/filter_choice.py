@@ -29,12 +29,11 @@ def factory(name):
     if not where or not cls_name:
         raise FilterChoiceError(f"{name!r}: expected eskf, ekf, module:Class or file.py:Class")
     try:
-        module = plugins.module(where)
-    except plugins.PluginError as e:
+        module = plugins.imported(where)
+    except plugins.ImportFailed as e:  # its own code failed: say which filter
+        raise FilterChoiceError(f"{name!r}: {e}") from None
+    except plugins.PluginError as e:  # no such file: the message names it
         raise FilterChoiceError(str(e)) from None
-    except Exception as e:  # the user's module failed to import: say why, in one line
-        raise FilterChoiceError(f"{name!r}: cannot import {where!r} ({type(e).__name__}: "
-                                f"{str(e).splitlines()[0] if str(e) else ''})") from None
     cls = getattr(module, cls_name, None)
     if cls is None:
         raise FilterChoiceError(f"{name!r}: {where!r} has no {cls_name!r}")

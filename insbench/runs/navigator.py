@@ -38,7 +38,7 @@ import numpy as np
 from numba import njit
 import scipy.linalg
 
-from insbench.estimation import alignment, covariance, errormodel, filters, measurements
+from insbench.estimation import covariance, errormodel, filters, measurements
 from insbench.ins import strapdown
 from insbench.sensors import imu_errors
 from insbench.truth import trajectory as truth_cols
@@ -76,20 +76,19 @@ Chunk = namedtuple("Chunk", "t_up Phi Qd index step dtheta dv out")
 COMPENSATED = ("b_g", "b_a")
 
 
-def for_batch(filter_factory, batch, seq, P0, spec, tuning, config, phase, alignment_models,
+def for_batch(filter_factory, batch, seq, P0, spec, tuning, config, phase, models, references,
               run_models):
     """The navigator of a batch: compiled where the filter class runs compiled
-    (``filters.runs_compiled``) and every navigation aid's model is compiled
-    (``MeasurementModel.compiled``; a model of the user's is asked through ``measure``),
-    else driven.  ``alignment_models``: the fine alignment's models in the filter's layout
-    (None: the references of ``config``, which the compiled path needs); ``run_models``: per
-    run its navigation aids' models (None: free inertial after the alignment)."""
-    compiled = (filters.runs_compiled(filter_factory) and alignment_models is None and (
+    (``filters.runs_compiled``), the alignment measures the ``references`` of ``config``
+    (the shared gains assume them at every update) and every navigation aid's model is
+    compiled (``MeasurementModel.compiled``; a model of the user's is asked through
+    ``measure``), else driven.  ``models``: the fine alignment's models in the filter's
+    layout; ``run_models``: per run its navigation aids' models (None: free inertial after
+    the alignment)."""
+    compiled = (filters.runs_compiled(filter_factory) and references and (
         run_models is None or all(mod.compiled for models_r in run_models for mod in models_r)))
     if compiled:
         return CompiledNavigator(batch, seq, tuning, config, phase, run_models)
-    models = alignment_models if alignment_models is not None else alignment.measurement_models(
-        seq.layout_f, config, batch.trajectory.lat0, batch.trajectory.h0)
     P0_f = P0[np.ix_(seq.idx, seq.idx)]
     return DrivenNavigator(batch, seq, [filter_factory(seq.layout_f, P0_f, seq.fed_back)
                                         for _ in range(batch.runs)], spec, tuning, phase,
@@ -350,6 +349,9 @@ class CompiledNavigator:
         self.fed_back = np.asarray(seq.fed_back, dtype=bool)
         self.fb = _bias_slots(seq.layout_f, self.fed_back)
         self.shape = (J, m)
+        self.judged = errormodel.judged_states(seq.layout_f)
+        # each run's recorded aids, fixed over the navigation (the rows per chunk: ``navigate``)
+        self.aids = None if run_models is None else [_compiled_aids(mods, tuning) for mods in run_models]
 
     def imu_run(self, r):
         """Run r's ``ImuRun`` of the batch (views: the kernels update its state in place)."""
@@ -382,8 +384,7 @@ class CompiledNavigator:
             _navigate_kernel(b.x[r], chunk.dtheta, chunk.dv, b.dt, chunk.step, b.out_every,
                              self.imu_run(r), b.rngs[r], Model(chunk.Phi, chunk.Qd, chunk.index),
                              FilterRun(self.x[r], self.P[r], self.fed_back, self.fb),
-                             AidSchedule(*_compiled_aids(self.run_models[r], chunk.t_up, self.tuning)),
-                             errormodel.judged_states(self.seq.layout_f), b.vert,
+                             _schedule(self.aids[r], self.run_models[r], chunk.t_up), self.judged, b.vert,
                              tuple(chunk.out[f][r] for f in Records.KERNEL_ORDER))
         except np.linalg.LinAlgError as e:  # S = H P H^T + R not finite
             raise covariance.NumericalHealthError(
@@ -391,12 +392,11 @@ class CompiledNavigator:
                 f"between t = {chunk.t_up[0]:.1f} and {chunk.t_up[-1]:.1f} s ({e})") from None
 
 
-def _compiled_aids(models, t_up, tuning):
-    """The ``AidSchedule`` arrays for a run's recorded aids at the update times t_up:
-    (kinds, rows, values, offsets, levers, rdiag, cols); rdiag the filter's R (the tuning's),
-    cols each aid's first column in the innovation record."""
+def _compiled_aids(models, tuning):
+    """The ``AidSchedule`` arrays of a run's recorded aids but their rows (``_schedule``):
+    (kinds, values, offsets, levers, rdiag, cols); rdiag the filter's R (the tuning's), cols
+    each aid's first column in the innovation record."""
     kinds = np.array([mod.kind for mod in models], dtype=np.int64)
-    rows = np.array([mod.rows(t_up) for mod in models], dtype=np.int64).reshape(len(models), len(t_up))
     values = np.ascontiguousarray(np.concatenate([mod.values for mod in models]))
     offsets = np.cumsum([0] + [len(mod.values) for mod in models[:-1]]).astype(np.int64)
     levers = np.array([mod.lever_arm for mod in models], dtype=float).reshape(-1, 3)
@@ -404,7 +404,21 @@ def _compiled_aids(models, t_up, tuning):
     for a, mod in enumerate(models):
         rdiag[a, :mod.size] = tuning.R(np.diag(mod.R))
     cols = np.cumsum([0] + [mod.size for mod in models[:-1]]).astype(np.int64)
-    return kinds, rows, values, offsets, levers, rdiag, cols
+    return kinds, values, offsets, levers, rdiag, cols
+
+
+def _schedule(arrays, models, t_up):
+    """The ``AidSchedule`` of a run's recorded aids at the update times t_up: each aid's
+    record row at each (``_Recorded.rows``, -1: none) with the run's ``_compiled_aids``."""
+    kinds, values, offsets, levers, rdiag, cols = arrays
+    rows = np.array([mod.rows(t_up) for mod in models], dtype=np.int64).reshape(len(models), len(t_up))
+    return AidSchedule(kinds, rows, values, offsets, levers, rdiag, cols)
+
+
+def given_columns(models, got):
+    """(m,) bool: the innovation columns of the models that gave a measurement (got: each
+    model's answer, None where it gave nothing), in the order the update stacks them."""
+    return np.concatenate([np.full(m.size, g is not None) for m, g in zip(models, got)])
 
 
 class RunDriver:
@@ -488,9 +502,7 @@ class RunDriver:
         out["nu"][o] = out["nis"][o] = out["nun"][o] = np.nan
         if nu is None:
             return
-        cols = np.cumsum([0] + [m.size for m in models])
-        used = np.concatenate([np.arange(cols[a], cols[a + 1]) for a, g in enumerate(got) if g is not None])
-        out["nu"][o, used] = nu
+        out["nu"][o, given_columns(models, got)] = nu
         i = 0
         for a, g in enumerate(got):
             if g is not None:
@@ -510,6 +522,7 @@ class DrivenNavigator:
         self.batch, self.seq, self.phase = batch, seq, phase
         self.models, self.run_models = models, run_models
         self.drivers = [RunDriver(batch, r, f, spec, tuning) for r, f in enumerate(run_filters)]
+        self.judged = errormodel.judged_states(seq.layout_f)
 
     def align(self, r):
         """Run r's fine alignment: per update j ``ins_step``, ``propagate``, every model
@@ -528,8 +541,7 @@ class DrivenNavigator:
             nu_out[j] = np.nan
             given = [g for g in got if g is not None]
             if given:
-                cols = np.concatenate([np.full(m.size, g is not None) for m, g in zip(self.models, got)])
-                nu_out[j, cols] = drv.update(given)[0]
+                nu_out[j, given_columns(self.models, got)] = drv.update(given)[0]
             drv.feed_back()
             ph.q[r, j] = x[strapdown.Q]
 
@@ -548,7 +560,6 @@ class DrivenNavigator:
         drv, models = self.drivers[r], self.run_models[r]
         x = self.batch.x[r]
         out = {f: a[r] for f, a in chunk.out.items()}
-        judged = errormodel.judged_states(self.seq.layout_f)
         raw_t, raw_v = self.batch.corrupt(r, chunk.dtheta, chunk.dv)  # the chunk at once
         o = 0
         for j, t in enumerate(chunk.t_up):
@@ -559,5 +570,5 @@ class DrivenNavigator:
             nu, S = drv.update([g for g in got if g is not None], with_S=bool(n_rec))
             drv.feed_back()
             if n_rec:
-                drv.record(o, out, judged, models, got, nu, S)
+                drv.record(o, out, self.judged, models, got, nu, S)
                 o += 1

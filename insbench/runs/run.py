@@ -206,14 +206,15 @@ def align_and_navigate(trajectory, spec: ImuSpec, errors: ImuErrors, imu_rngs, a
     lay_f = seq.layout_f
     run_models = None if navigation_aids is None else [navigation_aids(r, lay_f) for r in range(runs)]
     J = timing.n_updates
-    m = sum(model.size for model in (aids if aids is not None else alignment.measurement_models(
-        lay_f, config, trajectory.lat0, trajectory.h0)))
+    models = aids if aids is not None else alignment.measurement_models(
+        lay_f, config, trajectory.lat0, trajectory.h0)
+    m = sum(model.size for model in models)
     dtheta, dv, truth = ts.next(J * block)
     rec = AlignmentRecord(phi=np.empty((runs, J, 3)), x_minus=np.empty((runs, J, lay_f.n)),
                           innovation=np.empty((runs, J, m)))
     phase = navigator.AlignmentPhase(block, dtheta, dv, truth, aid_rngs, np.empty((runs, J, 4)), rec)
-    nav = navigator.for_batch(filter_factory, batch, seq, P0, spec, tuning, config, phase, aids,
-                              run_models)
+    nav = navigator.for_batch(filter_factory, batch, seq, P0, spec, tuning, config, phase, models,
+                              aids is None, run_models)
     with ThreadPoolExecutor(max_workers=workers) as pool:
         list(pool.map(nav.align, range(runs)))
     rec.phi[:] = attitude.attitude_error(phase.q, pipeline.true_attitude(truth, table)[None])

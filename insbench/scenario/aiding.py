@@ -170,7 +170,9 @@ def register_aid_section(name, section):
     AID_SECTIONS[name] = section
 
 
-_PLUGIN = Annotated[str, Field(pattern=r"^[A-Za-z0-9_./-]+$", max_length=300)]
+#: a plug-in's module name or file path (``insbench.plugins``)
+PLUGIN_PATTERN = r"^[A-Za-z0-9_./-]+$"
+_PLUGIN = Annotated[str, Field(pattern=PLUGIN_PATTERN, max_length=300)]
 
 
 class Aiding(Model):
@@ -199,7 +201,7 @@ class Aiding(Model):
         if isinstance(plugins, list):
             from insbench import plugins as user_modules
             for where in plugins:
-                if isinstance(where, str) and re.fullmatch(r"[A-Za-z0-9_./-]+", where):
+                if isinstance(where, str) and len(where) <= 300 and re.fullmatch(PLUGIN_PATTERN, where):
                     try:
                         user_modules.imported(where)
                     except user_modules.PluginError as e:
