@@ -887,11 +887,19 @@ def _notice(message, category, filename, lineno, file=None, line=None):
     print(f"warning: {message}", file=sys.stderr)
 
 
+def _json_error(args, message, kind, status):
+    """With ``--json``, a failure is one JSON object on stdout too, ``{"error": ..., "kind":
+    ..., "exit_status": ...}`` (never a verdict: no ``"pass"``), so that a pipeline reading
+    stdout tells a crash from a result."""
+    if getattr(args, "json", False):
+        print(json.dumps({"error": message, "kind": kind, "exit_status": status}), flush=True)
+
+
 def main(argv=None):
     """The command line's one handler: an insbench failure (``insbench.errors``) becomes one
     line, ``insbench COMMAND: error: ...``, and its exit status (2 a user's mistake, 3 a
-    numerical failure, 4 a step after the Monte-Carlo, 130 stopped); an interrupt or SIGTERM
-    one line and 130."""
+    numerical failure, 4 a step after the Monte-Carlo, 5 a filter that failed, 130 stopped);
+    an interrupt or SIGTERM one line and 130; with ``--json`` a JSON line too (``_json_error``)."""
     args = parser().parse_args(argv)
     import signal
     import threading
@@ -908,9 +916,11 @@ def main(argv=None):
         return args.func(args)
     except InsbenchError as e:
         _say(f"insbench {args.command}: {e.word}: {e}")
+        _json_error(args, str(e), e.word, e.exit_status)
         return e.exit_status
     except KeyboardInterrupt:
         _say(f"insbench {args.command}: interrupted")
+        _json_error(args, "interrupted", "stopped", 130)
         return 130
     finally:
         if here:

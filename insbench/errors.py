@@ -13,6 +13,9 @@ class                 exit   what happened
                              innovation covariance not finite); nothing wrong with the input
 ``FinishingFailure``  4      a step after the Monte-Carlo (a report, a recording) failed;
                              the results are complete on disk
+``FilterFailure``     5      a filter the runner drives raised, broke its contract
+                             (``runs.filter_contract``) or exceeded its time limit; the
+                             finished runs are kept, its traceback saved beside them
 ``Stopped``           130    interrupted (a signal, or a worker that went away); finished
                              runs are kept
 ====================  =====  ==========================================================
@@ -55,6 +58,13 @@ class FinishingFailure(InsbenchError):
     """A step after the Monte-Carlo failed; the results are complete: exit status 4."""
 
     exit_status = 4
+
+
+class FilterFailure(InsbenchError):
+    """A driven filter raised, broke its contract or ran out of time: exit status 5."""
+
+    exit_status = 5
+    word = "filter failed"
 
 
 class Stopped(InsbenchError):

@@ -7,6 +7,7 @@ from contextlib import redirect_stderr, redirect_stdout
 from dataclasses import dataclass
 import hashlib
 import io
+import json
 import os
 from pathlib import Path
 import socket
@@ -34,12 +35,13 @@ class Completed:
     stderr: str
 
 
-def cli_process(*args, cwd=None, timeout=300):
+def cli_process(*args, cwd=None, timeout=300, env=None):
     """``insbench ARGS`` as its own process (``python -m insbench.cli``): for the tests whose
     point is the process boundary (exit statuses through the interpreter, signals, locks,
-    killed workers)."""
-    return subprocess.run(CLI + list(args), capture_output=True, text=True, timeout=timeout,
-                          cwd=cwd, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    killed workers); ``env``: variables added to this process's environment."""
+    return subprocess.run([*CLI, *map(str, args)], capture_output=True, text=True,
+                          timeout=timeout, cwd=cwd,
+                          env={**os.environ, "PYTHONPATH": str(ROOT), **(env or {})})
 
 
 def cli_in_process(*args, cwd=None):
@@ -146,11 +148,64 @@ def pytest_sessionstart(session):
         warm_compiled_kernels()
 
 
+#: each test's measured seconds (setup, call and teardown), by node id: the order in which the
+#: xdist workers are handed their work (``order_by_cost``); rewritten by a run with
+#: ``--store-durations``.  A test not in it counts ``DEFAULT_COST_S``.
+DURATIONS = ROOT / "tests" / "durations.json"
+DEFAULT_COST_S = 1.0
+
+
+def pytest_addoption(parser):
+    parser.addoption("--store-durations", action="store_true",
+                     help=f"write each test's measured seconds to {DURATIONS.relative_to(ROOT)} "
+                          f"(the order of the xdist workers' work: conftest.order_by_cost)")
+
+
+_measured = {}
+
+
+def pytest_runtest_logreport(report):
+    """Each test's seconds, summed over its phases (for ``--store-durations``)."""
+    nodeid = report.nodeid.split("@", 1)[0]  # (xdist names a grouped test "<id>@<group>")
+    _measured[nodeid] = _measured.get(nodeid, 0.0) + report.duration
+
+
+def pytest_sessionfinish(session):
+    """With ``--store-durations``, in the controlling process: the measured seconds written."""
+    config = session.config
+    if config.getoption("store_durations") and getattr(config, "workerinput", None) is None:
+        DURATIONS.write_text(json.dumps({k: round(v, 2) for k, v in sorted(_measured.items())},
+                                        indent=0) + "\n")
+
+
+def order_by_cost(items, durations):
+    """``items`` reordered so that the xdist workers take the most expensive work first (the
+    longest-processing-time rule: with the long tests handed out first, the last ones to
+    finish are short, and neither worker idles at the end while the other runs a 70 s test).
+    A unit of work is an xdist group (its tests stay together, in their order) or a test;
+    its cost the sum of its tests' ``durations``.  The order changes no test's result: each
+    test is independent of the others (and of the worker it lands on)."""
+    cost, first = {}, {}
+    for i, item in enumerate(items):
+        unit = _work_unit(item)
+        cost[unit] = cost.get(unit, 0.0) + durations.get(item.nodeid, DEFAULT_COST_S)
+        first.setdefault(unit, i)
+    return sorted(items, key=lambda item: (-cost[_work_unit(item)], first[_work_unit(item)]))
+
+
+def _work_unit(item):
+    mark = item.get_closest_marker("xdist_group")
+    return f"@{mark.args[0]}" if mark is not None else item.nodeid
+
+
 def pytest_collection_modifyitems(config, items):
     """Tests that share a module- or session-scoped fixture of this suite run on one
     pytest-xdist worker (``--dist loadgroup``; the README's test command), so that the
     fixture's study is computed once, not once per worker; every other test goes wherever
-    there is room.  Without xdist the marks do nothing."""
+    there is room.  In an xdist worker (which collects for the scheduler) the most
+    expensive work first (``order_by_cost``; the scheduler keeps this order:
+    ``--no-loadscope-reorder``).  Without xdist the marks do nothing and the order is
+    the files'."""
     for item in items:
         info = getattr(item, "_fixtureinfo", None)
         if info is None:
@@ -162,6 +217,9 @@ def pytest_collection_modifyitems(config, items):
             and str(getattr(defs[-1].func, "__module__", "")).startswith(("test_", "conftest")))
         if shared:
             item.add_marker(pytest.mark.xdist_group(shared[0]))
+    if getattr(config, "workerinput", None) is not None:
+        durations = json.loads(DURATIONS.read_text()) if DURATIONS.is_file() else {}
+        items[:] = order_by_cost(items, durations)
 
 
 @pytest.fixture
@@ -217,11 +275,13 @@ AIDED_CONFIG = alignment.AlignmentConfig(duration=600.0, coarse=300.0, filter_st
 
 
 def aided_runs(spec, gnss, hours, runs, rate_hz, interval, seed=0, told=None, config=AIDED_CONFIG,
-          with_covariance=False, factory=filters.ErrorStateKF, tuning=filters.Tuning()):
+          with_covariance=False, factory=filters.ErrorStateKF, tuning=filters.Tuning(),
+          contract=None, workers=None):
     """``runs`` runs aligned (``config``) at rest at the paper's latitude, then navigated for
     ``hours`` at ``rate_hz`` aided by the GNSS of ``gnss`` (``told``: its measurement model,
-    default ``GnssPosition``) every ``interval`` s, by the ES-KF or ``factory``'s filter; with
-    the closed-loop covariance too (``with_covariance``).  Shared by the aided tests."""
+    default ``GnssPosition``) every ``interval`` s, by the ES-KF or ``factory``'s filter (held
+    to ``contract``, on ``workers`` threads); with the closed-loop covariance too
+    (``with_covariance``).  Shared by the aided tests."""
     traj = Trajectory(after_alignment(MotionProfile(lat=LAT), config.duration))
     timing = Timing.for_alignment(config, 1.0 / rate_hz, 60.0, hours * 3600.0)
     ss = np.random.SeedSequence(seed).spawn(runs)
@@ -235,7 +295,7 @@ def aided_runs(spec, gnss, hours, runs, rate_hz, interval, seed=0, told=None, co
     res = run.align_and_navigate(traj, spec, imu_errors.draw(spec, imu), imu, aid, config, timing,
                                  navigation_aids=lambda r, lay: [model(lay, recs[r])],
                                  navigation_interval=interval, filter_factory=factory,
-                                 tuning=tuning)
+                                 tuning=tuning, contract=contract, workers=workers)
     if not with_covariance:
         return res
     cres = closed_loop.aided_navigation(traj, errormodel.StateLayout.from_spec(spec), spec, res.seq,

@@ -12,6 +12,7 @@ import multiprocessing
 import os
 import time
 
+from insbench.errors import FilterFailure
 from insbench.runs.storage import OutputError
 from insbench.runs.worker import run_and_save, run_batch
 
@@ -91,8 +92,18 @@ def pool_execute(ex, tasks, finish):
     while pending:
         done, pending = wait(pending, return_when=FIRST_COMPLETED)
         for f in done:
-            f.result()  # raises what the worker raised
+            _result(f, futures[f][0])  # raises what the worker raised
             finish(*futures.pop(f))
+
+
+def _result(future, job):
+    """The future's result; a filter's failure in it told which job's folder it is of
+    (``FilterFailure.out``: ``montecarlo`` writes its traceback there)."""
+    try:
+        return future.result()
+    except FilterFailure as e:
+        e.out = str(job.out)
+        raise
 
 
 class ClusterLost(Exception):
@@ -126,7 +137,8 @@ def dask_execute(client, tasks, finish):
                     raise ClusterLost(f"no dask worker for {NO_WORKER_S:g} s") from None
                 continue
             for f in done:
-                finish(*index.pop(f), f.result())
+                job, ids = index.pop(f)
+                finish(job, ids, _result(f, job))
     except lost as e:  # the scheduler or its workers went away
         raise ClusterLost(type(e).__name__) from None
 

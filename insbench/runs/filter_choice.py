@@ -9,6 +9,8 @@ working directory: ``insbench.plugins``).  The class is called as ``Class(layout
 Worker processes resolve the name themselves, so a file must be reachable from theirs.
 """
 
+import inspect
+
 from insbench import plugins
 from insbench.errors import UserError
 from insbench.estimation import ekf, filters
@@ -40,4 +42,8 @@ def factory(name):
     if not (isinstance(cls, type) and issubclass(cls, filters.NavigationFilter)):
         raise FilterChoiceError(f"{name!r}: {cls_name} is not an "
                                 f"insbench.estimation.filters.NavigationFilter subclass")
+    if inspect.isabstract(cls):
+        raise FilterChoiceError(f"{name!r}: {cls_name} does not implement "
+                                f"{', '.join(sorted(cls.__abstractmethods__))} (abstract in "
+                                f"NavigationFilter)")
     return cls

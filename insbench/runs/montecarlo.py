@@ -16,7 +16,8 @@ from dataclasses import dataclass
 import os
 from pathlib import Path
 
-from insbench.errors import Stopped
+from insbench.atomic import write_atomic
+from insbench.errors import FilterFailure, Stopped
 from insbench.runs import executors, storage
 from insbench.runs.progress import runs as runs_progress
 from insbench.runs.executors import check_scheduler
@@ -24,6 +25,9 @@ from insbench.runs.storage import OutputError
 from insbench.runs.summary import MonteCarloResult, summarise
 from insbench.runs.worker import run_batch
 from insbench.scenario import Scenario
+
+#: the file of a results folder that holds the traceback of the filter that broke its run
+FILTER_TRACEBACK = "filter-error.txt"
 
 __all__ = ["Job", "MonteCarloResult", "RunInterrupted", "check_scheduler", "execute",
            "finish_job", "held", "load_result", "prepare_job", "simulate"]
@@ -119,7 +123,12 @@ def execute(jobs, workers, cluster="processes", progress=True):
     try:
         if ex is None:
             for job, ids in tasks:
-                finish(job, ids, run_batch(job.text, ids, threads=workers))
+                try:
+                    res = run_batch(job.text, ids, threads=workers)
+                except FilterFailure as e:  # (which folder its traceback goes to)
+                    e.out = str(job.out)
+                    raise
+                finish(job, ids, res)
                 # (the batch is saved and let go before the next one is computed)
         elif cluster == "processes":
             executors.pool_execute(ex, tasks, finish)
@@ -132,9 +141,30 @@ def execute(jobs, workers, cluster="processes", progress=True):
         raise _interrupted("a worker process died", jobs) from None
     except executors.ClusterLost as e:
         raise _interrupted(f"lost the dask cluster ({e})", jobs) from None
+    except FilterFailure as e:
+        raise _filter_failed(e, jobs, tasks) from None
     finally:
         bar.close()
         executors.close(ex, cluster, ok)
+
+
+def _filter_failed(e, jobs, tasks):
+    """A driven filter's failure (``filter_contract.FilterBroke``) as one line that says where
+    its traceback is and how many runs are kept: the traceback written into the results
+    folder of the scenario whose filter failed (``e.out``, set by the executor; the first
+    job's where none says)."""
+    out = Path(getattr(e, "out", jobs[0].out))
+    where = ""
+    if getattr(e, "detail", ""):
+        path = out / FILTER_TRACEBACK
+        write_atomic(path, lambda p: p.write_text(e.detail))
+        where = f"; its traceback is in {path}"
+    kept = sum(j.kept() for j in jobs)
+    total = sum(j.sc.analysis.runs for j in jobs)
+    failed = type(e)(f"{e}{where}; {kept} of {total} runs are kept in {out}; fix the filter and "
+                     f"run the same command again to resume")
+    failed.detail = getattr(e, "detail", "")
+    return failed
 
 
 def _interrupted(why, jobs):
@@ -186,10 +216,8 @@ def load_result(out, complete=True):
     sc = storage.load_scenario(out)
     ident = sc.run_identity()
     selected, missing = storage.select(storage.scan(out, ident), sc.analysis.runs)
-    if complete and missing:
-        raise OutputError(f"{out}: the batch files hold {sc.analysis.runs - len(missing)} of "
-                          f"{sc.analysis.runs} runs; run `insbench run` on "
-                          f"{out / 'scenario.yaml'} to complete them")
+    if complete:
+        storage.complete(out, sc, selected, missing)
     return sc, (summarise(sc, out, selected, ident) if selected else None)
 
 

@@ -77,22 +77,23 @@ COMPENSATED = ("b_g", "b_a")
 
 
 def for_batch(filter_factory, batch, seq, P0, spec, tuning, config, phase, models, references,
-              run_models):
+              run_models, contract, run_ids):
     """The navigator of a batch: compiled where the filter class runs compiled
     (``filters.runs_compiled``), the alignment measures the ``references`` of ``config``
     (the shared gains assume them at every update) and every navigation aid's model is
     compiled (``MeasurementModel.compiled``; a model of the user's is asked through
-    ``measure``), else driven.  ``models``: the fine alignment's models in the filter's
-    layout; ``run_models``: per run its navigation aids' models (None: free inertial after
-    the alignment)."""
+    ``measure``), else driven, each run's filter held to ``contract``
+    (``filter_contract.Contract``; run_ids (runs,) the runs' numbers, for its messages).
+    ``models``: the fine alignment's models in the filter's layout; ``run_models``: per run
+    its navigation aids' models (None: free inertial after the alignment)."""
     compiled = (filters.runs_compiled(filter_factory) and references and (
         run_models is None or all(mod.compiled for models_r in run_models for mod in models_r)))
     if compiled:
         return CompiledNavigator(batch, seq, tuning, config, phase, run_models)
     P0_f = P0[np.ix_(seq.idx, seq.idx)]
-    return DrivenNavigator(batch, seq, [filter_factory(seq.layout_f, P0_f, seq.fed_back)
-                                        for _ in range(batch.runs)], spec, tuning, phase,
-                           models, run_models)
+    held = [contract.for_run(i) for i in run_ids]
+    return DrivenNavigator(batch, seq, [(c.construct(filter_factory, seq.layout_f, P0_f, seq.fed_back), c)
+                                        for c in held], spec, tuning, phase, models, run_models)
 
 
 def nav_record(x, t):
@@ -423,13 +424,15 @@ def given_columns(models, got):
 
 class RunDriver:
     """Drives run r's filter through the interface (``filters.NavigationFilter``), the verbs
-    as methods.  ``propagate`` hands the filter an ``Interval`` only if it overrides
+    as methods, every call held to the contract (``filter_contract.RunContract``: bounded in
+    time, its results and the filter's x and P checked after each verb, P in full at each
+    record).  ``propagate`` hands the filter an ``Interval`` only if it overrides
     ``propagate`` (else ``predict(Phi, Qd)``: nothing else to build); ``update`` stacks what
     the models gave (R block-diagonal, the tuning's: ``Tuning.R``); ``feed_back`` applies
-    ``feedback()``."""
+    ``feedback()``.  ``x`` and ``P``: the filter's, as checked after the last verb."""
 
-    def __init__(self, batch, r, filt, spec_f, tuning):
-        self.batch, self.r, self.filt = batch, r, filt
+    def __init__(self, batch, r, filt, spec_f, tuning, contract):
+        self.batch, self.r, self.filt, self.contract = batch, r, filt, contract
         self.spec_f, self.tuning = spec_f, tuning
         self.total = type(filt).propagate is not filters.NavigationFilter.propagate
         mode, h_ref, tau = batch.vert
@@ -438,6 +441,7 @@ class RunDriver:
         self.slots = [(s, filt.layout[name]) for s, name in enumerate(COMPENSATED)
                       if name in filt.layout]
         self.gives_S = filters.gives_S(filt)
+        self.x, self.P = contract.state(filt, "construction", None)
 
     def ins_step(self, raw_t, raw_v, k0, n, out_every, out):
         """Samples k0 .. k0 + n of the run's corrupted increments compensated and integrated,
@@ -449,55 +453,64 @@ class RunDriver:
         return mt, mv, n_rec
 
     def propagate(self, t, Phi, Qd, mt, mv):
-        x = self.batch.x[self.r]
+        x, c = self.batch.x[self.r], self.contract
         if self.total:
-            self.filt.propagate(filters.Interval(t, self.batch.dt, Phi, Qd, self.x_start, x.copy(),
-                                                 mt, mv, self.filt.layout, self.spec_f,
-                                                 self.vertical, self.h_ref,
-                                                 self.tuning.process_noise_scale))
+            c.call("propagate", t, self.filt.propagate, filters.Interval(
+                t, self.batch.dt, Phi, Qd, self.x_start, x.copy(), mt, mv, self.filt.layout,
+                self.spec_f, self.vertical, self.h_ref, self.tuning.process_noise_scale))
+            self.x, self.P = c.state(self.filt, "propagate", t)
         else:
-            self.filt.predict(Phi, Qd)
+            c.call("predict", t, self.filt.predict, Phi, Qd)
+            self.x, self.P = c.state(self.filt, "predict", t)
 
-    def update(self, given, with_S=False):
+    def update(self, given, t, with_S=False):
         """given: the models' (z, H, R) at this epoch (None left out).  Returns the
         innovation (None without a measurement) and, ``with_S``, its covariance: the
         filter's own (``NavigationFilter.S``) where it gives one, else H P H^T + R from
         its P before the update."""
         if not given:
             return None, None
-        S = None
-        if with_S and not self.gives_S:
-            H = np.vstack([g[1] for g in given])
-            S = H @ self.filt.P @ H.T + self.tuning.R(scipy.linalg.block_diag(*[g[2] for g in given]))
+        c, S = self.contract, None
         if len(given) == 1:
             z, H, R = given[0]
         else:
             z, H, R = (np.concatenate([g[0] for g in given]), np.vstack([g[1] for g in given]),
                        scipy.linalg.block_diag(*[g[2] for g in given]))
-        nu = self.filt.update(z, H, self.tuning.R(R))
+        R = self.tuning.R(R)
+        if with_S and not self.gives_S:
+            S = H @ self.P @ H.T + R
+        nu = c.innovation(c.call("update", t, self.filt.update, z, H, R), len(z), t)
+        self.x, self.P = c.state(self.filt, "update", t)
         if with_S and self.gives_S:
-            S = self.filt.S
+            S = c.innovation_covariance(c.call("S", t, getattr, self.filt, "S"), len(z), t)
         return nu, S
 
-    def feed_back(self):
+    def feed_back(self, t):
         """The filter's ``feedback()`` into the run: navigation errors out of the strapdown
         state, the bias blocks into the IMU compensation."""
-        b, fb = self.batch, self.filt.feedback()
+        b, c = self.batch, self.contract
+        fb = c.correction(c.call("feedback", t, self.filt.feedback), t)
+        self.x, self.P = c.state(self.filt, "feedback", t)
         strapdown.correct_state(b.x[self.r], fb[errormodel.ATT], fb[errormodel.VEL], fb[errormodel.POS])
         for s, block in self.slots:
             b.compensation[self.r, s] += fb[block]
         if self.total:
             self.x_start[:] = b.x[self.r]
 
-    def record(self, o, out, judged, models, got, nu, S):
+    def checked_P(self, t):
+        """The filter's P now, checked in full (symmetric, positive semi-definite)."""
+        self.P = self.contract.covariance(self.filt, "feedback", t)
+        return self.P
+
+    def record(self, o, t, out, judged, models, got, nu, S):
         """The aided navigation's records at row o of the run's chunk (out: by field of
-        ``Records``), after the feedback; got: each model's answer (None where it gave
+        ``Records``), after the feedback at t; got: each model's answer (None where it gave
         nothing), nu and S the update's (None: no update)."""
-        x, P = self.batch.x[self.r], self.filt.P
+        x, P = self.batch.x[self.r], self.checked_P(t)
         out["nav"][o] = nav_record(x[None], out["nav"][o, strapdown.O_T])[0]
         out["var"][o] = np.diag(P)[:errormodel.N_NAV]
         out["P"][o] = P[np.ix_(judged, judged)].ravel()
-        out["x"][o] = self.filt.x[judged]
+        out["x"][o] = self.x[judged]
         out["comp"][o] = self.batch.compensation[self.r].ravel()
         out["nu"][o] = out["nis"][o] = out["nun"][o] = np.nan
         if nu is None:
@@ -519,9 +532,11 @@ class DrivenNavigator:
     compiled = False
 
     def __init__(self, batch, seq, run_filters, spec, tuning, phase, models, run_models):
+        """run_filters: per run (its filter, its ``filter_contract.RunContract``)."""
         self.batch, self.seq, self.phase = batch, seq, phase
         self.models, self.run_models = models, run_models
-        self.drivers = [RunDriver(batch, r, f, spec, tuning) for r, f in enumerate(run_filters)]
+        self.drivers = [RunDriver(batch, r, f, spec, tuning, c)
+                        for r, (f, c) in enumerate(run_filters)]
         self.judged = errormodel.judged_states(seq.layout_f)
 
     def align(self, r):
@@ -536,20 +551,20 @@ class DrivenNavigator:
         for j in range(len(seq.t)):
             mt, mv, _ = drv.ins_step(raw_t, raw_v, j * ph.block, ph.block, ph.block, out)
             drv.propagate(seq.t[j], seq.Phi[j], seq.Qd[j], mt, mv)
-            ph.rec.x_minus[r, j] = drv.filt.x
+            ph.rec.x_minus[r, j] = drv.x
             got = [m.measure(seq.t[j], x, ph.truth[j], ph.rngs[r]) for m in self.models]
             nu_out[j] = np.nan
             given = [g for g in got if g is not None]
             if given:
-                nu_out[j, given_columns(self.models, got)] = drv.update(given)[0]
-            drv.feed_back()
+                nu_out[j, given_columns(self.models, got)] = drv.update(given, seq.t[j])[0]
+            drv.feed_back(seq.t[j])
             ph.q[r, j] = x[strapdown.Q]
 
     def filter_x(self, r):
-        return self.drivers[r].filt.x
+        return self.drivers[r].x
 
     def filter_P(self, r):
-        return self.drivers[r].filt.P
+        return self.drivers[r].checked_P(self.seq.t[-1])
 
     def start_navigation(self):
         """The alignment's filters carry on."""
@@ -567,8 +582,8 @@ class DrivenNavigator:
                                          self.batch.out_every, out["nav"][o:])
             drv.propagate(t, chunk.Phi[chunk.index[j]], chunk.Qd[chunk.index[j]], mt, mv)
             got = [m.measure(t, x, None, None) for m in models]
-            nu, S = drv.update([g for g in got if g is not None], with_S=bool(n_rec))
-            drv.feed_back()
+            nu, S = drv.update([g for g in got if g is not None], t, with_S=bool(n_rec))
+            drv.feed_back(t)
             if n_rec:
-                drv.record(o, out, self.judged, models, got, nu, S)
+                drv.record(o, t, out, self.judged, models, got, nu, S)
                 o += 1

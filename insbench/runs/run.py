@@ -24,7 +24,7 @@ import numpy as np
 from insbench import attitude
 from insbench.estimation import alignment, covariance, errormodel, filters, measurements
 from insbench.ins import coarse as coarse_alignment, pipeline, strapdown
-from insbench.runs import navigator
+from insbench.runs import filter_contract, navigator
 from insbench.sensors.imu_errors import ImuErrors, ImuSpec
 from insbench.timing import Timing, whole
 from insbench.truth import trajectory as truth_cols
@@ -99,6 +99,17 @@ def _coarse(batch, dtheta, dv, truth_c, config, aid_rngs, block):
     return q
 
 
+def each_run(workers, fn, runs):
+    """fn(r) for every run r of a batch, on ``workers`` threads; on the calling thread for
+    one (so that a driven filter's time limit can interrupt it: ``filter_contract``)."""
+    if workers == 1 or runs == 1:
+        for r in range(runs):
+            fn(r)
+        return
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        list(pool.map(fn, range(runs)))
+
+
 def _check_finite(values, t, labels, phase):
     """values (runs, epochs, k): raise NumericalHealthError at the first non-finite entry."""
     bad = ~np.isfinite(values).all(axis=2)
@@ -113,7 +124,7 @@ def align_and_navigate(trajectory, spec: ImuSpec, errors: ImuErrors, imu_rngs, a
                        workers=None, layout=None, chunk_s=600.0, run_ids=None,
                        filter_factory=filters.ErrorStateKF,
                        aids=None, navigation_aids=None, navigation_interval=1.0,
-                       tuning=filters.Tuning(), table=None):
+                       tuning=filters.Tuning(), table=None, contract=None):
     """Run the whole align-then-navigate sequence for a batch of runs (one filter per run).
 
     Parameters
@@ -163,6 +174,9 @@ def align_and_navigate(trajectory, spec: ImuSpec, errors: ImuErrors, imu_rngs, a
         the fine alignment's filter sees the sensor errors through it (``filter_sequence``),
         and the attitude errors are the IMU's.  It must be stopped through the coarse
         window (the coarse methods take the IMU for the ship); unaided only.
+    contract : runs.filter_contract.Contract, optional
+        What a driven filter is held to (its name in messages, its time limit); default
+        ``Contract.of(filter_factory)``.  A breach raises ``filter_contract.FilterBroke``.
 
     Returns
     -------
@@ -213,13 +227,13 @@ def align_and_navigate(trajectory, spec: ImuSpec, errors: ImuErrors, imu_rngs, a
     rec = AlignmentRecord(phi=np.empty((runs, J, 3)), x_minus=np.empty((runs, J, lay_f.n)),
                           innovation=np.empty((runs, J, m)))
     phase = navigator.AlignmentPhase(block, dtheta, dv, truth, aid_rngs, np.empty((runs, J, 4)), rec)
+    labels = list(range(runs)) if run_ids is None else list(run_ids)
     nav = navigator.for_batch(filter_factory, batch, seq, P0, spec, tuning, config, phase, models,
-                              aids is None, run_models)
-    with ThreadPoolExecutor(max_workers=workers) as pool:
-        list(pool.map(nav.align, range(runs)))
+                              aids is None, run_models,
+                              contract or filter_contract.Contract.of(filter_factory), labels)
+    each_run(workers, nav.align, runs)
     rec.phi[:] = attitude.attitude_error(phase.q, pipeline.true_attitude(truth, table)[None])
     truth_end = truth[-1:]
-    labels = list(range(runs)) if run_ids is None else list(run_ids)
     _check_finite(np.concatenate([rec.x_minus.reshape(runs, -1), batch.x], axis=1)[:, None], truth_end[:, truth_cols.T], labels, "alignment")
     nav_end = navigator.nav_record(batch.x, truth_end[0, truth_cols.T])[:, None]
     # the filter at the end of the alignment, for the consistency checks
@@ -283,8 +297,7 @@ def _aided(trajectory, layout, spec, timing, vertical, batch, ts, nav, run_model
         dtheta, dv, truth = ts.next(n * step)
         t_up = timing.align_s + interval * (k + 1 + np.arange(n))
         chunk = navigator.Chunk(t_up, Phi_f, Qd_f, index, step, dtheta, dv, store.chunk(len(truth)))
-        with ThreadPoolExecutor(max_workers=workers) as pool:
-            list(pool.map(lambda r: nav.navigate(r, chunk, labels), range(runs)))
+        each_run(workers, lambda r: nav.navigate(r, chunk, labels), runs)
         _check_finite(chunk.out["nav"], truth[:, truth_cols.T], labels, "navigation")
         truths.append(truth)
     r = store.joined()

@@ -212,6 +212,17 @@ def scan(out: Path, ident):
     return found
 
 
+def complete(out: Path, sc, selected, missing):
+    """``selected`` (as ``select`` returns it) if no run of ``sc`` is ``missing``, else
+    OutputError, one line: how many runs the folder holds and how to complete them (what
+    reads results whole, ``record``, ``report``, ``export``, refuses a part of them)."""
+    if missing:
+        raise OutputError(f"{out}: the batch files hold {sc.analysis.runs - len(missing)} of "
+                          f"{sc.analysis.runs} runs; run `insbench run` on "
+                          f"{Path(out) / 'scenario.yaml'} to complete them")
+    return selected
+
+
 def select(found, runs):
     """Batch files covering each run id in ``0..runs-1`` at most once, and the ids none covers.
 

@@ -141,15 +141,18 @@ def export(out: Path, dest=None):
     import pyarrow.parquet as pq
     out = Path(out)
     sc = storage.load_scenario(out)
-    selected, _ = storage.select(storage.scan(out, sc.run_identity()), sc.analysis.runs)
-    if not selected:
-        raise OutputError(f"{out}: no finished runs to export")
+    selected = storage.complete(out, sc, *storage.select(storage.scan(out, sc.run_identity()),
+                                                         sc.analysis.runs))
+    dest = Path(dest) if dest is not None else out / "series.parquet"
+    if dest.is_dir():
+        raise OutputError(f"--out {dest}: is a folder; expected the file to write (.parquet)")
+    if not dest.parent.is_dir():
+        raise OutputError(f"--out {dest}: no folder {dest.parent} to write it in")
     series = SERIES + aided_series(sc)
     columns = [f"{n}_{series_unit(n)}" if series_unit(n) else n for n in series]
     units = {"run": "", "t_h": "h"} | {c: series_unit(n) or "1" for n, c in zip(series, columns)}
     meta = {"units": json.dumps(units), "t_h": "hours from the end of the alignment",
             "scenario": sc.name, "sha256": sc.sha256()}
-    dest = Path(dest) if dest is not None else out / "series.parquet"
     shape = {}
 
     def write(tmp):

@@ -13,7 +13,7 @@ from insbench import earth, units as u
 from insbench.analysis import consistency, metrics
 from insbench.estimation import errormodel
 from insbench.ins import strapdown
-from insbench.runs import filter_choice, run as run_mod, storage
+from insbench.runs import filter_choice, filter_contract, run as run_mod, storage
 from insbench.runs.aid_registry import AIDS
 from insbench.runs.seeding import ENCODER_STREAM, purpose_stream, run_streams
 from insbench.scenario import Scenario
@@ -63,6 +63,8 @@ def run_batch(scenario_json, run_ids, threads=1, chunk_s=600.0):
     res = run_mod.align_and_navigate(traj, spec, errors, imu, aid, config, timing, sc.vertical(),
                                      workers=threads, chunk_s=chunk_s, run_ids=run_ids,
                                      filter_factory=filter_choice.factory(sc.filter_name),
+                                     contract=filter_contract.Contract(sc.filter_name,
+                                                                       sc.filter_time_limit_s),
                                      tuning=sc.tuning(), table=sc.table_schedule(), **aided)
     e = res.errors(encoder_readings(sc, res.truth[:, trajectory.T], run_ids))
     every = timing.decimate

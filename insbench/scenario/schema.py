@@ -41,7 +41,8 @@ from insbench.timing import Timing, whole
 
 
 #: settings that change no number (where and how fast to compute): left out of the identity
-NOT_IDENTITY = {"analysis": ("workers", "scheduler", "batch_runs"), "outputs": ("dir", "recording")}
+NOT_IDENTITY = {"analysis": ("workers", "scheduler", "batch_runs"), "outputs": ("dir", "recording"),
+                "filter": ("time_limit_s",)}
 #: fields added after results were first stored: left out of both identities while at their
 #: default, so that the results of a scenario that does not use them keep their identity
 ADDED_DEFAULTS = {"navigation": {"vertical_channel": "hold", "vertical_tau_s": 100.0},
@@ -52,7 +53,7 @@ ADDED_DEFAULTS = {"navigation": {"vertical_channel": "hold", "vertical_tau_s": 1
 #: and settings that change no run's numbers (run i depends on i and these, not on how many
 #: runs there are or how they are summarised): left out of the run identity, so a study grows
 NOT_RUN_IDENTITY = {"": ("description",), "analysis": NOT_IDENTITY["analysis"] + ("runs", "percentiles"),
-                    "outputs": NOT_IDENTITY["outputs"]}
+                    "outputs": NOT_IDENTITY["outputs"], "filter": NOT_IDENTITY["filter"]}
 
 
 class ScenarioError(UserError, ValueError):
@@ -402,12 +403,16 @@ class FilterSection(Model):
     error-state filter, on the compiled path; "ekf": the total-state EKF) or a user's class
     by "module:Class" / "file.py:Class" (an ``estimation.filters.NavigationFilter``); the
     filter's process noise Q_d and measurement noise R are the truth's times the scales.
-    The states it estimates are ``alignment.filter_states``."""
+    The states it estimates are ``alignment.filter_states``.  ``time_limit_s``: a driven
+    filter's call that takes longer stops the run (``runs.filter_contract``; no number
+    depends on it, so it is not part of the scenario's identity)."""
     type: Annotated[str, Field(pattern=r"^(eskf|ekf|[A-Za-z0-9_./-]+:[A-Za-z_][A-Za-z0-9_]*)$",
                                max_length=300)] = Field("eskf", description="eskf, ekf, module:Class "
                                                         "or file.py:Class")
     process_noise_scale: float = bounded_field(0.0, 1e6, "the filter's Q_d / the truth's", True, 1.0)
     measurement_noise_scale: float = bounded_field(0.0, 1e6, "the filter's R / the truth's", True, 1.0)
+    time_limit_s: float = bounded_field(0.0, 3600.0, "the longest one call of a driven filter "
+                                        "(update, predict, ...) may take [s]", True, 10.0)
 
 
 class TurntableSection(Model):
@@ -661,6 +666,12 @@ class Scenario(Model):
         return Tuning(f.process_noise_scale, f.measurement_noise_scale)
 
     @property
+    def filter_time_limit_s(self):
+        """[s] the longest one call of a driven filter may take (``filter.time_limit_s``:
+        ``runs.filter_contract``)."""
+        return (self.filter or FilterSection()).time_limit_s
+
+    @property
     def filter_name(self):
         """The filter's name as the scenario gives it ("eskf" by default)."""
         return (self.filter or FilterSection()).type
@@ -691,8 +702,9 @@ class Scenario(Model):
                 if k in part and part[k] == v:
                     del part[k]
         for section, keys in leave_out.items():
-            for k in keys:
-                (d[section] if section else d).pop(k, None)
+            part = d.get(section) if section else d
+            for k in keys if part is not None else ():
+                part.pop(k, None)
         text = json.dumps(d, sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(text.encode()).hexdigest()
 

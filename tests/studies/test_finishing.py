@@ -197,3 +197,40 @@ def test_report_without_results_leaves_a_committed_table4_untouched(tmp_path, ca
     assert {p.name: p.read_bytes() for p in committed.iterdir() if p.is_file()} == before
     from insbench.studies import table4
     assert table4.REPORTS == "results/table4/reports"
+
+
+def _tree(folder):
+    """{relative path: bytes} of every file below ``folder``."""
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def test_export_reads_whole_results_only_and_writes_nothing_else(tmp_path):
+    """``insbench export`` of a folder missing a batch, and of one whose batch file is damaged:
+    exit 2, one line saying how many runs are there and how to complete them, and not a byte
+    written (the folder compared before and after); ``--out`` a folder, or in a folder that
+    does not exist: the same, naming ``--out``; on the whole results it writes the file."""
+    sc, path = _tiny(tmp_path)
+    out = tmp_path / "out"
+    assert _cli("run", str(path), "--out", str(out), "--quiet", "--workers", "1",
+                "--no-recording").returncode == 0
+    assert _cli("export", str(out), "--out", str(tmp_path / "whole.parquet")).returncode == 0
+    last = sorted((out / "runs").glob("batch_*.npz"))[-1]
+    whole = last.read_bytes()
+    for damage in ("missing", "damaged"):
+        if damage == "missing":
+            last.unlink()
+        else:
+            last.write_bytes(whole[:len(whole) // 2])
+        before = _tree(tmp_path)
+        r = _cli("export", str(out))
+        lines = r.stderr.strip().splitlines()
+        assert r.returncode == 2 and len(lines) == 1 and "Traceback" not in r.stderr, (damage, r.stderr)
+        assert f"2 of {RUNS} runs" in lines[0] and "insbench run" in lines[0], lines[0]
+        assert _tree(tmp_path) == before, damage
+    last.write_bytes(whole)
+    for dest, says in ((tmp_path, "is a folder"), (tmp_path / "nowhere" / "s.parquet", "no folder")):
+        before = _tree(tmp_path)
+        r = _cli("export", str(out), "--out", str(dest))
+        lines = r.stderr.strip().splitlines()
+        assert r.returncode == 2 and len(lines) == 1 and "--out" in lines[0] and says in lines[0], r.stderr
+        assert _tree(tmp_path) == before
