@@ -7,8 +7,10 @@ or absolute).  A file is imported once per process under a name of its own; work
 processes import it themselves, so it must be reachable from theirs.
 """
 
+import contextlib
 import importlib
 import importlib.util
+import io
 import os
 from pathlib import Path
 import sys
@@ -49,11 +51,26 @@ def module(where):
 
 
 def imported(where):
-    """``module(where)``, any failure of the import said in one line as a PluginError."""
+    """``module(where)``, any failure of the import said in one line as a PluginError.
+
+    The module is imported with ``sys.argv = [where]`` (none of insbench's command line: a
+    module that parses its arguments at import finds none) and its standard error held back
+    while it imports: a module that fails or exits at import (``sys.exit``, an argparse
+    usage error) is one line, its own last line of stderr in it; one that imports is
+    given its stderr back, as written."""
+    argv, err = sys.argv, io.StringIO()
     try:
-        return module(where)
+        sys.argv = [where]
+        with contextlib.redirect_stderr(err):
+            mod = module(where)
     except PluginError:
         raise
-    except Exception as e:  # the user's module failed to import: say why, in one line
-        raise ImportFailed(f"cannot import {where!r} ({type(e).__name__}: "
-                          f"{str(e).splitlines()[0] if str(e) else ''})") from None
+    except (Exception, SystemExit) as e:  # the user's module failed (or exited) at import: say why
+        said = [line for line in err.getvalue().splitlines() if line.strip()]
+        why = str(e).splitlines()[0] if str(e) else ""
+        raise ImportFailed(f"cannot import {where!r} ({type(e).__name__}: {why}"
+                           + (f"; it wrote: {said[-1].strip()}" if said else "") + ")") from None
+    finally:
+        sys.argv = argv
+    sys.stderr.write(err.getvalue())
+    return mod

@@ -25,6 +25,14 @@ class Model(BaseModel):
 #: and rolls at up to about 20 deg/s; 60 deg/s leaves room for turntable-like test manoeuvres
 #: (the paper's 13 deg/s turns)
 MAX_RATE_DPS = 60.0
+#: a turntable's stop angles [deg]: within one turn of the zero position either way (a
+#: sequence's stops are positions of the table, not turns to make: 1e300 deg validated and ran)
+MAX_TABLE_ANGLE_DEG = 360.0
+#: the shortest mean duration [s] of a turntable's pieces (its ramps, coasts and dwells) over
+#: one period of its sequence: a real table's legs last seconds; shorter pieces split each
+#: IMU sample of the truth into many (it integrates every smooth piece exactly), and an
+#: alternating swing of 1e-9 deg validated and then ran for hours
+MIN_TABLE_PIECE_S = 0.1
 #: rotation per IMU sample [rad]: the two-sample coning/sculling corrections and the
 #: strapdown's small-angle series are accurate to well below the IMU errors only for small
 #: rotations per sample

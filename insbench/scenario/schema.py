@@ -35,8 +35,9 @@ from insbench.scenario.fields import (
     ANGLE_DEG, DURATION_H, GM_TAU_S, MAX_ACCEL_UG, MAX_ALIGN_H, MAX_ARW_DPSH, MAX_GYRO_BIAS_DPH,
     MAX_HEAVE_ACCEL, MAX_HEAVE_M, MAX_MISALIGNMENT_ARCSEC, MAX_PIECES, MAX_PITCH_DEG, MAX_RATE_DPS,
     MAX_ROLL_DEG, MAX_ROTATION_PER_SAMPLE, MAX_SF_PPM, MAX_SHIP_ACCEL, MAX_SINES, MAX_SPEED_KN,
-    MIN_SAMPLES_PER_PERIOD, PERCENT, POSITION_SIGMA_M, TURN_RATE_DPS, VELOCITY_SIGMA_MPS,
-    VERTICAL_TAU_S, MAX_SEED, MAX_WORKERS, Model, bounded, bounded_field)
+    MIN_SAMPLES_PER_PERIOD, MIN_TABLE_PIECE_S, PERCENT, POSITION_SIGMA_M, MAX_TABLE_ANGLE_DEG,
+    TURN_RATE_DPS, VELOCITY_SIGMA_MPS, VERTICAL_TAU_S, MAX_SEED, MAX_WORKERS, Model, bounded,
+    bounded_field)
 from insbench.timing import Timing, whole
 
 
@@ -466,6 +467,17 @@ class TurntableSection(Model):
                 raise ValueError("indexed: give positions or positions_deg, one of them")
             if self.positions_deg is not None and len({isinstance(p, list) for p in self.positions_deg}) > 1:
                 raise ValueError("positions_deg: all angles (single axis) or all pairs (dual axis)")
+            for i, p in enumerate(self.positions_deg or ()):
+                for a in (p if isinstance(p, list) else [p]):
+                    if not abs(a) <= MAX_TABLE_ANGLE_DEG:
+                        raise ValueError(f"positions_deg.{i}: {a:g} deg is not a stop within one "
+                                         f"turn (|angle| <= {MAX_TABLE_ANGLE_DEG:g} deg)")
+        s = self.schedule(0.0)
+        mean = s.period / len(s.pieces.t0)
+        if mean < MIN_TABLE_PIECE_S:
+            raise ValueError(f"the {self.scheme} sequence changes its motion every {mean:.3g} s on "
+                             f"average (at least {MIN_TABLE_PIECE_S:g} s: longer legs or "
+                             f"dwells)")
         return self
 
     @property

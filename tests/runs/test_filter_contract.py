@@ -188,3 +188,20 @@ def test_the_time_limit_is_not_part_of_the_scenarios_identity(tmp_path):
     assert a.sha256() == b.sha256() and a.run_identity() == b.run_identity()
     assert b.filter_time_limit_s == 60.0 and a.filter_time_limit_s == filter_contract.DEFAULT_TIME_LIMIT_S
     assert os.environ.get(misbehaving.SLEEP_ENV) in (None, "0")  # nothing leaked here
+
+
+@pytest.mark.parametrize("body, says", [
+    ("import sys\nsys.exit(0)\n", "(SystemExit: 0)"),
+    ("import argparse\np = argparse.ArgumentParser()\np.add_argument('x')\np.parse_args()\n",
+     "(SystemExit: 2; it wrote: "),
+])
+def test_a_filter_file_that_exits_or_parses_argv_at_import_is_one_line(tmp_path, monkeypatch, body, says):
+    """A filter file that calls sys.exit, or parses its command line, at import: ``validate``
+    (and so ``run``) exit 2 with one line naming the file (it had ended the command with
+    exit 0, or printed its own usage line); it is imported with sys.argv = [its path]."""
+    (tmp_path / "exits.py").write_text(body)
+    monkeypatch.chdir(tmp_path)
+    r = cli_in_process("validate", _study(tmp_path, "exits.py:F"))
+    err = r.stderr.strip().splitlines()
+    assert r.returncode == 2 and len(err) == 1, r.stderr
+    assert "filter.type: 'exits.py:F': cannot import 'exits.py'" in err[0] and says in err[0], err

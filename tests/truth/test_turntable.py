@@ -280,6 +280,12 @@ def test_a_gyro_scale_factor_alone_on_a_continuous_table_runs():
     ("{scheme: continuous, rate_dps: 59}\nmotion: {heading_segments: [{type: turn_by, angle_deg: 90, rate_dps: 13}]}",
      "turns at up to 72 deg/s (ship and table)"),
     ("{scheme: continuous, rate_dps: 6}\naiding: {gnss: {}}", "turntable with aiding"),
+    # absurd but finite (issue 37): a swing of 1e-9 deg ran for hours, stops of 1e300 deg ran
+    ("{scheme: alternating, rate_dps: 10, angle_deg: 1.0e-9}",
+     "changes its motion every 8.36e-06 s on average (at least 0.1 s"),
+    ("{scheme: indexed, positions_deg: [0, 1.0e-9], dwell_s: 0}", "at least 0.1 s: longer legs or dwells"),
+    ("{scheme: indexed, positions_deg: [0, 1.0e300]}", "positions_deg.1: 1e+300 deg is not a stop within one turn"),
+    ("{scheme: indexed, positions_deg: [[0, 0], [90, -400]]}", "positions_deg.1: -400 deg is not a stop"),
 ])
 def test_bad_turntable_sections_are_one_line(section, says):
     from insbench import scenario
