@@ -142,7 +142,7 @@ def main():
     oh_ukf, own_ukf, t_ukf = overhead(traj, args.ukf_minutes / 60.0, ukf, t_free_ukf)
     workers = os.cpu_count() or 1
     sc = scenario.load(ROOT / "scenarios/aided/gnss_24h_outage_1h_at_6h.yaml")
-    sc = sc.model_copy(update={"navigation": sc.navigation.model_copy(update={"duration_h": args.hours})})
+    sc = sc.with_navigation(args.hours)
     with tempfile.TemporaryDirectory() as d:
         _, t_mc = timed(montecarlo.simulate, sc.with_analysis(runs=args.mc_runs), Path(d) / "out",
                         workers=workers, progress=False)

@@ -597,6 +597,8 @@ def check_cmd(args):
     studies = []
     for path in args.scenarios:
         sc = _load(path, args.allow_large, args.runs, args.workers)
+        with _at(f"{path}: analysis.runs (or --runs)", check.TooFewRuns):
+            check.enough_runs(sc)
         studies.append(_with_filter(sc, args.filter, f"{path}: filter.type"))
     out = []
     for sc in studies:

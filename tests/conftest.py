@@ -102,9 +102,7 @@ def warm_compiled_kernels():
         align = sc.alignment.model_copy(update={"duration_h": 600 / 3600, "coarse_s": 300})
         sc = sc.model_copy(update={
             "imu": sc.imu.model_copy(update={"rate_hz": 10.0}), "alignment": align,
-            "navigation": sc.navigation.model_copy(update={"duration_h": 600 / 3600}),
-            "analysis": sc.analysis.model_copy(update={"runs": 1})})
-        sc = scenario.Scenario.model_validate(sc.model_dump())
+            "analysis": sc.analysis.model_copy(update={"runs": 1})}).with_navigation(600 / 3600)
         worker.run_batch(sc.canonical_json(), [0])
         study.covariance_trms(sc)
 

@@ -44,6 +44,28 @@ class OutagesSection(Model):
                              f"({self.period_h:g} h)")
         return self
 
+    def beyond(self, hours):
+        """The first outage that starts after a navigation of ``hours`` ends, said as
+        ``key: what`` (it would simulate nothing: a user who wrote it believes an outage was
+        run), or None.  A window that starts inside the run and ends after it is the run's
+        last part without the aid: kept."""
+        for i, (a, _) in enumerate(self.windows_h):
+            if a >= hours:
+                return (f"windows_h.{i}: the outage starts at {a:g} h, when the run has ended "
+                        f"(navigation.duration_h = {hours:g} h)")
+        if self.period_h and self.start_h >= hours:
+            return (f"start_h: the first periodic outage starts at {self.start_h:g} h, when the "
+                    f"run has ended (navigation.duration_h = {hours:g} h)")
+        return None
+
+    def within(self, hours):
+        """These outages for a navigation of ``hours``: those that start after its end left
+        out (``Scenario.with_navigation``)."""
+        periodic = {} if not self.period_h or self.start_h < hours else dict(
+            period_h=0.0, length_h=0.0, start_h=0.0)
+        return self.model_copy(update=dict(windows_h=[w for w in self.windows_h if w[0] < hours],
+                                           **periodic))
+
     def to_outages(self, t_nav):
         """``sensors.aids.Outages`` with times [s] from t = 0; t_nav [s] the start of navigation."""
         from insbench.sensors.aids import Outages

@@ -30,7 +30,7 @@ from pydantic import Field, model_validator
 from insbench import units as u
 from insbench.earth import MAX_LAT_DEG  # (the bound of every latitude; scenario.files too)
 from insbench.errors import UserError
-from insbench.scenario.aiding import Aiding
+from insbench.scenario.aiding import Aiding, OutagesSection
 from insbench.scenario.fields import (
     ANGLE_DEG, DURATION_H, GM_TAU_S, MAX_ACCEL_UG, MAX_ALIGN_H, MAX_ARW_DPSH, MAX_GYRO_BIAS_DPH,
     MAX_HEAVE_ACCEL, MAX_HEAVE_M, MAX_MISALIGNMENT_ARCSEC, MAX_PIECES, MAX_PITCH_DEG, MAX_RATE_DPS,
@@ -601,6 +601,9 @@ class Scenario(Model):
                             "aiding intervals"),
                            ("alignment.duration_h", self.alignment.duration_h * 3600.0,
                             1.0 / aid.rate_hz, f"aiding.{name} intervals")]
+                late = aid.outages.beyond(self.navigation.duration_h)
+                if late:
+                    raise ValueError(f"aiding.{name}.outages.{late}; shorten or drop it")
         for name, x, unit, what in checks:
             whole(x, unit, name, f"{what} ({unit:g} s)")
         sea = self.motion.sea_state
@@ -732,6 +735,18 @@ class Scenario(Model):
         """Identity of each run's numbers: the sha256 without the settings that change no
         run (the description, the number of runs, the percentiles summarised)."""
         return self._digest(NOT_RUN_IDENTITY)
+
+    def with_navigation(self, hours):
+        """The scenario navigating for ``hours`` instead, every aid's outages that would start
+        after that end left out (``OutagesSection.within``; a shortened study keeps the
+        outages it still holds), validated."""
+        d = self.model_dump(mode="json")
+        d["navigation"]["duration_h"] = hours
+        for section in (d.get("aiding") or {}).values():
+            if isinstance(section, dict) and "outages" in section:
+                section["outages"] = OutagesSection.model_validate(
+                    section["outages"]).within(hours).model_dump()
+        return Scenario.model_validate(d)
 
     def with_analysis(self, **changes):
         return self.model_copy(update={"analysis": self.analysis.model_copy(update=changes)})

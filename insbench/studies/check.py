@@ -67,6 +67,19 @@ class TooFewRuns(UserError, ValueError):
     """A study with fewer runs than its tests need (each test its own, at least 2)."""
 
 
+#: the fewest runs any study can be judged on: its smallest plan, a study without aids, has
+#: two tests (``plan``), each on its own runs, at least 2 of them (``consistency``); how many
+#: a given study needs is known once its records are (its outages), after the Monte-Carlo
+MIN_RUNS = 4
+
+
+def enough_runs(sc):
+    """Refuse, before any work, a study with fewer than ``MIN_RUNS`` runs (TooFewRuns)."""
+    if sc.analysis.runs < MIN_RUNS:
+        raise TooFewRuns(f"a check needs at least {MIN_RUNS} runs (two tests of 2 runs each, in "
+                         f"its smallest study), got {sc.analysis.runs}")
+
+
 def plan(t, available, aids):
     """[(phase, statistic, record index, aid or None)]: the study's tests, in order."""
     tests = []

@@ -207,3 +207,19 @@ def test_speed_segments_from_yaml():
     with pytest.raises(ScenarioError, match=r"motion: speed_segments.0: 0 kn to 30 kn "
                                             r"in 0.001 h accelerates at 4.29 m/s\^2"):
         scenario.loads(BASE + "motion: {speed_segments: [{type: accelerate, speed_kn: 30, duration_h: 0.001}]}\n")
+
+
+def test_a_shortened_study_keeps_the_outages_it_still_holds():
+    """``Scenario.with_navigation``: the DVL study (lock lost 12-13 h, and 10 min every 2 h
+    from 1 h) cut to 3 h keeps the periodic losses and drops the window after its end, which
+    a scenario written that way is refused for (the window would simulate nothing); cut to
+    1 h, the periodic losses go too."""
+    from insbench import scenario
+    sc = scenario.load(Path(__file__).resolve().parents[2] / "scenarios/aided/dvl_24h_lock_loss.yaml")
+    short = sc.with_navigation(3.0)
+    o = short.aiding.dvl.outages
+    assert short.navigation.duration_h == 3.0 and o.windows_h == [] and o.period_h == 2.0
+    assert sc.aiding.dvl.outages.beyond(3.0).startswith("windows_h.0: the outage starts at 12 h")
+    o = sc.with_navigation(1.0).aiding.dvl.outages
+    assert o.windows_h == [] and o.period_h == 0.0 and o.beyond(1.0) is None
+    assert sc.with_navigation(24.0) == sc

@@ -219,3 +219,17 @@ def test_the_pytest_helper_passes_a_correct_filter_and_raises_with_the_table(tmp
     with pytest.raises(AssertionError, match="NIS gnss") as e:
         assert_consistent(told_4R, runs=40, out=tmp_path)
     assert "FAIL" in str(e.value)
+
+
+@pytest.mark.parametrize("runs", ["0", "1", "3"])
+def test_too_few_runs_are_refused_before_any_work(tmp_path, runs):
+    """``check --runs 0/1/3``: one line, exit 2, and no results folder made (it had written
+    one and then refused, after the Monte-Carlo)."""
+    from pathlib import Path
+    from conftest import cli_in_process
+    path = Path(__file__).resolve().parents[2] / "scenarios/aided/check_gnss_outage.yaml"
+    r = cli_in_process("check", path, "--runs", runs, "--out", tmp_path / "c", "--quiet")
+    err = r.stderr.strip().splitlines()
+    assert r.returncode == 2 and len(err) == 1, r.stderr
+    assert f"analysis.runs (or --runs): a check needs at least 4 runs" in err[0] and f"got {runs}" in err[0], err
+    assert not (tmp_path / "c").exists()
