@@ -579,6 +579,9 @@ def compare_cmd(args):
     names = [n.strip() for n in args.filters.split(",") if n.strip()]
     if not names:
         raise UserError("--filters: give at least one filter name")
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:
+        raise UserError(f"--filters: {', '.join(twice)} given twice (each filter once)")
     for name in names:
         _with_filter(sc, name, "--filters")
     from insbench.studies import compare

@@ -30,6 +30,26 @@ def label(name):
     return name if ":" not in name else name.rpartition(":")[2]
 
 
+def labels(names):
+    """{name: directory name} for the filters of one comparison, each its own: ``label``, and
+    where two share it (two files' classes of one name) the module's or file's stem before
+    it, then a number (they would have written one folder, the second run resuming the
+    first's runs as its own)."""
+    base = {n: label(n) for n in names}
+    out = dict(base)
+    for n in names:
+        if list(base.values()).count(base[n]) > 1 and ":" in n:
+            where, _, cls = n.rpartition(":")
+            stem = Path(where).stem if where.endswith(".py") else where.rpartition(".")[2]
+            out[n] = f"{stem}_{cls}"
+    seen = {}
+    for n in names:
+        k = seen[out[n]] = seen.get(out[n], 0) + 1
+        if k > 1:
+            out[n] = f"{out[n]}_{k}"
+    return out
+
+
 def out_dir(sc: Scenario, given=None):
     """Where a comparison's studies go: ``given``, else results/<name>_compare."""
     return given or f"results/{sc.name}_compare"
@@ -63,11 +83,11 @@ def compare(sc: Scenario, filter_names, out, workers=None, cluster="processes", 
     P_end = seq.P_end
     predicted = {"alignment_tilt_sigma_deg": float(np.sqrt(0.5 * (P_end[PHIN, PHIN] + P_end[PHIE, PHIE])))
                  / u.DEG, "alignment_heading_sigma_deg": float(np.sqrt(P_end[PHID, PHID])) / u.DEG}
-    rows = []
+    rows, dirs = [], labels(filter_names)
     for name in filter_names:
         section = FilterSection(**{**(sc.filter.model_dump() if sc.filter else {}), "type": name})
         sc_f = sc.model_copy(update={"filter": section})
-        o = out / label(name)
+        o = out / dirs[name]
         t0 = time.perf_counter()
         s = study.run_scenario(sc_f, o, workers=workers, cluster=cluster, progress=progress,
                                force=force, recording=recording)

@@ -205,3 +205,20 @@ def test_a_filter_file_that_exits_or_parses_argv_at_import_is_one_line(tmp_path,
     err = r.stderr.strip().splitlines()
     assert r.returncode == 2 and len(err) == 1, r.stderr
     assert "filter.type: 'exits.py:F': cannot import 'exits.py'" in err[0] and says in err[0], err
+
+
+def test_two_filters_of_one_class_name_from_two_files_get_two_folders(tmp_path):
+    """``compare``'s folders: a class name shared by two files is told apart by the file's
+    stem (it was one folder: the second filter resumed the first's runs as its own); one
+    filter named twice is refused, one line, nothing written."""
+    from insbench.studies import compare
+    r = cli_in_process("compare", _study(tmp_path, "eskf"), "--filters", "eskf,ekf,eskf",
+                       "--out", tmp_path / "cmp", "--quiet")
+    assert r.returncode == 2 and r.stderr.strip() == ("insbench compare: error: --filters: eskf "
+                                                      "given twice (each filter once)"), r.stderr
+    assert not (tmp_path / "cmp").exists()
+    names = ["eskf", "a/kf.py:KF", "b/other.py:KF", "pkg.mod:KF", "ukf.py:NavigationUKF"]
+    dirs = compare.labels(names)
+    assert dirs == {"eskf": "eskf", "a/kf.py:KF": "kf_KF", "b/other.py:KF": "other_KF",
+                    "pkg.mod:KF": "mod_KF", "ukf.py:NavigationUKF": "NavigationUKF"}
+    assert len(set(compare.labels(["a/kf.py:KF", "b/kf.py:KF"]).values())) == 2
