@@ -7,6 +7,7 @@ process dies (a watchdog on the parent PID).  A local dask cluster stays on loop
 no dashboard.
 """
 
+import contextlib
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 import multiprocessing
 import os
@@ -96,14 +97,21 @@ def pool_execute(ex, tasks, finish):
             finish(*futures.pop(f))
 
 
-def _result(future, job):
-    """The future's result; a filter's failure in it told which job's folder it is of
-    (``FilterFailure.out``: ``montecarlo`` writes its traceback there)."""
+@contextlib.contextmanager
+def of_job(job):
+    """A filter's failure in the block told which job's folder it is of (``FilterFailure.out``:
+    ``montecarlo`` writes its traceback there)."""
     try:
-        return future.result()
+        yield
     except FilterFailure as e:
         e.out = str(job.out)
         raise
+
+
+def _result(future, job):
+    """The future's result (raising what the worker raised, ``of_job``)."""
+    with of_job(job):
+        return future.result()
 
 
 class ClusterLost(Exception):

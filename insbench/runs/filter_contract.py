@@ -129,7 +129,14 @@ def _disarm():
 
 
 def _shape(a):
-    return getattr(a, "shape", None) if isinstance(a, np.ndarray) else np.shape(a)
+    """a's array shape, or "(not an array)" (None, a ragged list, an object: what a filter's
+    verb may return)."""
+    if isinstance(a, np.ndarray):
+        return a.shape
+    try:
+        return np.shape(a)
+    except ValueError:
+        return "(not an array)"
 
 
 @dataclass(frozen=True)
@@ -192,6 +199,14 @@ class RunContract:
         except (Exception, SystemExit) as e:
             raise self.raised(f"{name} after {verb}", t, e) from None
 
+    def floats(self, a, verb, t, noun):
+        """a (of the right shape) as a float array; one that holds no numbers (strings,
+        objects) a ``FilterBroke``."""
+        try:
+            return np.asarray(a, dtype=float)
+        except (TypeError, ValueError):
+            raise self.broke(verb, t, f"{noun} holds no numbers ({np.asarray(a).dtype})") from None
+
     def construct(self, factory, layout, P0, fed_back):
         """The run's filter, ``factory(layout, P0, fed_back)``, checked."""
         filt = self.call("construction", None, factory, layout, P0, fed_back)
@@ -212,7 +227,7 @@ class RunContract:
         x = self.read(filt, "x", verb, t)
         if _shape(x) != (self.n,):
             raise self.broke(verb, t, f"x has shape {_shape(x)}, expected ({self.n},)")
-        x = np.asarray(x, dtype=float)
+        x = self.floats(x, verb, t, "x")
         if not np.isfinite(x).all():
             raise self.broke(verb, t, f"x is not finite in state {self._state(_first_bad(x))}")
         return x
@@ -222,7 +237,7 @@ class RunContract:
         P = self.read(filt, "P", verb, t)
         if _shape(P) != (self.n, self.n):
             raise self.broke(verb, t, f"P has shape {_shape(P)}, expected ({self.n}, {self.n})")
-        P = np.asarray(P, dtype=float)
+        P = self.floats(P, verb, t, "P")
         if not np.isfinite(P).all():
             raise self.broke(verb, t, f"P is not finite in row {self._state(_first_bad(P) // self.n)}")
         d = P.diagonal()
@@ -268,7 +283,7 @@ class RunContract:
         if _shape(nu) != (m,):
             raise self.broke("update", t, f"returned an innovation of shape {_shape(nu)}, "
                                           f"expected ({m},) (the measurement's rows)")
-        nu = np.asarray(nu, dtype=float)
+        nu = self.floats(nu, "update", t, "the innovation")
         if not math.isfinite(nu.sum()):
             raise self.broke("update", t, f"returned an innovation not finite in row {_first_bad(nu)}")
         return nu
@@ -277,7 +292,7 @@ class RunContract:
         """What ``feedback`` returned, checked: (n,), finite."""
         if _shape(fb) != (self.n,):
             raise self.broke("feedback", t, f"returned shape {_shape(fb)}, expected ({self.n},)")
-        fb = np.asarray(fb, dtype=float)
+        fb = self.floats(fb, "feedback", t, "the correction")
         if not math.isfinite(fb.sum()):
             raise self.broke("feedback", t, f"returned a correction not finite in state "
                                             f"{self._state(_first_bad(fb))}")
@@ -287,7 +302,7 @@ class RunContract:
         """The filter's own S, checked: (m, m), finite."""
         if _shape(S) != (m, m):
             raise self.broke("S", t, f"has shape {_shape(S)}, expected ({m}, {m})")
-        S = np.asarray(S, dtype=float)
+        S = self.floats(S, "S", t, "S")
         if not np.isfinite(S).all():
             raise self.broke("S", t, "is not finite")
         return S

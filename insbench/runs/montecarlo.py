@@ -21,7 +21,6 @@ from insbench.errors import FilterFailure, Stopped
 from insbench.runs import executors, storage
 from insbench.runs.progress import runs as runs_progress
 from insbench.runs.executors import check_scheduler
-from insbench.runs.storage import OutputError
 from insbench.runs.summary import MonteCarloResult, summarise
 from insbench.runs.worker import run_batch
 from insbench.scenario import Scenario
@@ -123,11 +122,8 @@ def execute(jobs, workers, cluster="processes", progress=True):
     try:
         if ex is None:
             for job, ids in tasks:
-                try:
+                with executors.of_job(job):
                     res = run_batch(job.text, ids, threads=workers)
-                except FilterFailure as e:  # (which folder its traceback goes to)
-                    e.out = str(job.out)
-                    raise
                 finish(job, ids, res)
                 # (the batch is saved and let go before the next one is computed)
         elif cluster == "processes":
@@ -142,13 +138,13 @@ def execute(jobs, workers, cluster="processes", progress=True):
     except executors.ClusterLost as e:
         raise _interrupted(f"lost the dask cluster ({e})", jobs) from None
     except FilterFailure as e:
-        raise _filter_failed(e, jobs, tasks) from None
+        raise _filter_failed(e, jobs) from None
     finally:
         bar.close()
         executors.close(ex, cluster, ok)
 
 
-def _filter_failed(e, jobs, tasks):
+def _filter_failed(e, jobs):
     """A driven filter's failure (``filter_contract.FilterBroke``) as one line that says where
     its traceback is and how many runs are kept: the traceback written into the results
     folder of the scenario whose filter failed (``e.out``, set by the executor; the first
@@ -211,7 +207,7 @@ def simulate(sc: Scenario, out: Path, workers=None, cluster="processes", batch_s
 def load_result(out, complete=True):
     """(Scenario, MonteCarloResult or None) of the finished runs in ``out``, read only.
 
-    ``complete``: raise OutputError (one line) unless every run of the scenario is there."""
+    ``complete``: raise ``storage.OutputError`` (one line) unless every run of the scenario is there."""
     out = Path(out)
     sc = storage.load_scenario(out)
     ident = sc.run_identity()

@@ -57,6 +57,17 @@ class InnovationOneLonger(MinimalKF):
         return np.append(super().update(z, H, R), 0.0)
 
 
+class InnovationOfStrings(MinimalKF):
+    def update(self, z, H, R):
+        return np.array(["nu"] * len(super().update(z, H, R)))
+
+
+class InnovationRagged(MinimalKF):
+    def update(self, z, H, R):
+        nu = super().update(z, H, R)
+        return [nu[0], list(nu[1:])]
+
+
 class FeedbackOneShorter(MinimalKF):
     def feedback(self):
         return super().feedback()[:-1]
