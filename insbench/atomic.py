@@ -11,20 +11,29 @@ sees half a file.  A writer that dies leaves only its temporary, which
 import os
 from pathlib import Path
 
+from insbench.errors import WriteFailure
+
 #: the names of the temporaries :func:`write_atomic` writes (a glob)
 TEMPORARIES = ".*.tmp*"
 
 
 def write_atomic(path, write):
     """Write ``path`` through ``write(tmp)`` to a temporary name, then rename it; on any
-    failure (or interrupt) the temporary is removed and ``path`` is left as it was."""
+    failure (or interrupt) the temporary is removed and ``path`` is left as it was.  The
+    system refusing the write (``OSError``: no space, no permission) is raised as
+    ``errors.WriteFailure``, one line naming ``path``."""
     path = Path(path)
     tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
     try:
         write(tmp)
         os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
+    except BaseException as e:
+        try:
+            tmp.unlink(missing_ok=True)
+        except OSError:
+            pass
+        if isinstance(e, OSError):  # a full disk, a folder gone read-only: one line
+            raise WriteFailure(f"cannot write {path}: {e.strerror or e}") from None
         raise
 
 

@@ -21,7 +21,7 @@ def _say(message):
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message):  # one line, exit status 2, no usage dump
-        _say(f"insbench: error: {message}")
+        _say(f"{self.prog}: error: {message}")  # (the sub-command's: "insbench run")
         sys.exit(2)
 
 
@@ -280,8 +280,9 @@ def scan(args):
     if not all(abs(x) <= MAX_LAT_DEG for x in lats):
         raise UserError(f"--latitudes: expected latitudes between -{MAX_LAT_DEG:g} and "
                         f"{MAX_LAT_DEG:g} deg")
-    with _at(args.scenario):
+    with _at("--out" if args.out else f"{args.scenario}: name"):  # (default results/<name>/scan)
         check_output_dir(str(out))
+    with _at(args.scenario):
         b = budgets.scenario_budget(sc)
         doc = budgets.document(sc, b, args.at_hours)
         doc_scan = scans.run(sc, doc, lats, args.workers, out)
@@ -387,12 +388,14 @@ def covariance(args):
     from insbench.sensors.imu_errors import ImuSpec
     if args.scenario is not None:
         sc = _load(args.scenario, args.allow_large)
+        if args.out:  # before the work: a folder that cannot take the table is refused at once
+            from insbench.runs.storage import check_output_dir
+            with _at("--out"):
+                check_output_dir(args.out)
         with step(f"covariance analysis of {sc.name}"):
             out, cres = study.scenario_covariance(sc)
         if args.out:
             from pathlib import Path
-            from insbench.runs.storage import check_output_dir
-            check_output_dir(args.out)
             Path(args.out).mkdir(parents=True, exist_ok=True)
             study.write_covariance(Path(args.out), sc, cres)
             out["outputs"] = {"covariance": str(Path(args.out) / "covariance.parquet")}
@@ -504,13 +507,27 @@ def schema(args):
     return 0
 
 
+def _mc_ready(args, outs):
+    """What a Monte-Carlo command checks before any work: each results folder of ``outs``,
+    [(folder, where it came from)], can be written, and the ``--scheduler`` answers."""
+    from insbench.runs.montecarlo import check_scheduler
+    from insbench.runs.storage import check_output_dir
+    for out, where in outs:
+        with _at(where):
+            check_output_dir(out)
+    if args.scheduler:
+        with _at("--scheduler"):
+            check_scheduler(args.scheduler)
+
+
 def _cluster(args):
     return args.scheduler or ("local" if args.cluster == "local" else "processes")
 
 
-def _with_filter(sc, name, where):
-    """The scenario with its filter replaced by ``name`` (``--filter``), and checked: the
-    filter resolves to a class (``runs.filter_choice``); else a UserError said at ``where``."""
+def _with_filter(sc, name, where, option="--filter"):
+    """The scenario with its filter replaced by ``name`` (given with ``option``), and
+    checked: the filter resolves to a class (``runs.filter_choice``); else a UserError said
+    at ``where`` (the scenario's field), or at ``option`` for a name the user gave."""
     from insbench.runs.filter_choice import factory
     if name is not None:
         from pydantic import ValidationError
@@ -518,10 +535,10 @@ def _with_filter(sc, name, where):
         try:
             section = FilterSection(**{**(sc.filter.model_dump() if sc.filter else {}), "type": name})
         except ValidationError:
-            raise UserError(f"--filter: {name!r}: expected eskf, ekf, module:Class or "
+            raise UserError(f"{option}: {name!r}: expected eskf, ekf, module:Class or "
                             f"file.py:Class") from None
         sc = sc.model_copy(update={"filter": section})
-        where = "--filter"
+        where = option
     with _at(where):
         factory(sc.filter_name)
     return sc
@@ -583,9 +600,13 @@ def compare_cmd(args):
     if twice:
         raise UserError(f"--filters: {', '.join(twice)} given twice (each filter once)")
     for name in names:
-        _with_filter(sc, name, "--filters")
+        _with_filter(sc, name, None, "--filters")
+    if sc.analysis.runs < 1:
+        raise UserError(f"{args.scenario}: analysis.runs (or --runs): a comparison needs at "
+                        f"least 1 run, got 0")
     from insbench.studies import compare
     out = compare.out_dir(sc, args.out)
+    _mc_ready(args, [(out, "--out" if args.out else f"{args.scenario}: name")])
     table = compare.compare(sc, names, out, workers=args.workers, cluster=_cluster(args),
                             progress=not args.quiet, force=args.force)
     print(json.dumps(table) if args.json else compare.markdown(table))
@@ -603,6 +624,7 @@ def check_cmd(args):
         with _at(f"{path}: analysis.runs (or --runs)", check.TooFewRuns):
             check.enough_runs(sc)
         studies.append(_with_filter(sc, args.filter, f"{path}: filter.type"))
+    _mc_ready(args, [(check.out_dir(sc, args.out), "--out") for sc in studies])
     out = []
     for sc in studies:
         with _at(f"{sc.name}: analysis.runs (or --runs)", check.TooFewRuns):
@@ -623,6 +645,8 @@ def table4_cmd(args):
     for path, flag in ((args.out, "--results"), (args.reports, "--reports")):
         with _at(flag):
             check_output_dir(path)
+    if args.runs > 0:
+        _mc_ready(args, [])
     rows = table4.table4(runs=args.runs, out=args.out, reports=args.reports, workers=args.workers,
                          cluster=_cluster(args), progress=not args.quiet, force=args.force)
     if args.json:

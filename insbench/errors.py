@@ -16,6 +16,9 @@ class                 exit   what happened
 ``FilterFailure``     5      a filter the runner drives raised, broke its contract
                              (``runs.filter_contract``) or exceeded its time limit; the
                              finished runs are kept, its traceback saved beside them
+``WriteFailure``      6      a file could not be written once the work had begun (a full
+                             disk, a folder made read-only); the finished runs are kept and
+                             the same command resumes them
 ``Stopped``           130    interrupted (a signal, or a worker that went away); finished
                              runs are kept
 ====================  =====  ==========================================================
@@ -65,6 +68,13 @@ class FilterFailure(InsbenchError):
 
     exit_status = 5
     word = "filter failed"
+
+
+class WriteFailure(InsbenchError):
+    """A file could not be written once the work had begun (``atomic.write_atomic``): exit
+    status 6.  (An output location refused before any work is a ``UserError``.)"""
+
+    exit_status = 6
 
 
 class Stopped(InsbenchError):

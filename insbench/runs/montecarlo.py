@@ -17,7 +17,7 @@ import os
 from pathlib import Path
 
 from insbench.atomic import write_atomic
-from insbench.errors import FilterFailure, Stopped
+from insbench.errors import FilterFailure, Stopped, WriteFailure
 from insbench.runs import executors, storage
 from insbench.runs.progress import runs as runs_progress
 from insbench.runs.executors import check_scheduler
@@ -139,6 +139,8 @@ def execute(jobs, workers, cluster="processes", progress=True):
         raise _interrupted(f"lost the dask cluster ({e})", jobs) from None
     except FilterFailure as e:
         raise _filter_failed(e, jobs) from None
+    except WriteFailure as e:
+        raise _unwritten(e, jobs) from None
     finally:
         bar.close()
         executors.close(ex, cluster, ok)
@@ -153,21 +155,34 @@ def _filter_failed(e, jobs):
     where = ""
     if getattr(e, "detail", ""):
         path = out / FILTER_TRACEBACK
-        write_atomic(path, lambda p: p.write_text(e.detail))
-        where = f"; its traceback is in {path}"
-    kept = sum(j.kept() for j in jobs)
-    total = sum(j.sc.analysis.runs for j in jobs)
+        try:
+            write_atomic(path, lambda p: p.write_text(e.detail))
+            where = f"; its traceback is in {path}"
+        except WriteFailure:
+            where = "; its traceback could not be written"
+    kept, total, _ = _kept(jobs)
     failed = type(e)(f"{e}{where}; {kept} of {total} runs are kept in {out}; fix the filter and "
                      f"run the same command again to resume")
     failed.detail = getattr(e, "detail", "")
     return failed
 
 
-def _interrupted(why, jobs):
+def _unwritten(e, jobs):
+    """A batch file that could not be written (a full disk): one line with the runs kept."""
+    kept, total, where = _kept(jobs)
+    return WriteFailure(f"{e}; {kept} of {total} runs are kept in {where}; make room (or fix "
+                        f"the folder) and run the same command again to resume")
+
+
+def _kept(jobs):
+    """(runs kept, runs in all, the folders: the first three) of ``jobs``."""
     kept = sum(j.kept() for j in jobs)
     total = sum(j.sc.analysis.runs for j in jobs)
-    return RunInterrupted(why, kept, total, ", ".join(str(j.out) for j in jobs[:3])
-                          + (" ..." if len(jobs) > 3 else ""))
+    return kept, total, (", ".join(str(j.out) for j in jobs[:3]) + (" ..." if len(jobs) > 3 else ""))
+
+
+def _interrupted(why, jobs):
+    return RunInterrupted(why, *_kept(jobs))
 
 
 def simulate(sc: Scenario, out: Path, workers=None, cluster="processes", batch_size=None,
@@ -204,21 +219,27 @@ def simulate(sc: Scenario, out: Path, workers=None, cluster="processes", batch_s
         job.release()
 
 
-def load_result(out, complete=True):
-    """(Scenario, MonteCarloResult or None) of the finished runs in ``out``, read only.
-
-    ``complete``: raise ``storage.OutputError`` (one line) unless every run of the scenario is there."""
+def load_result(out):
+    """(Scenario, MonteCarloResult or None) of the runs in ``out``, read only; raises
+    ``storage.OutputError`` (one line) unless every run of the scenario is there and sound
+    (``storage.complete``): nothing is drawn from a part of the results."""
     out = Path(out)
     sc = storage.load_scenario(out)
     ident = sc.run_identity()
     selected, missing = storage.select(storage.scan(out, ident), sc.analysis.runs)
-    if complete:
-        storage.complete(out, sc, selected, missing)
+    storage.complete(out, sc, selected, missing)
     return sc, (summarise(sc, out, selected, ident) if selected else None)
 
 
 def finish_job(job: Job, shown=5):
-    """Summarise a finished job from its batch files and write the parquet files."""
-    return summarise(job.sc, job.out, job.done, job.ident, write=True, shown=shown)
+    """Summarise a finished job from its batch files and write the parquet files (a file
+    that cannot be written: one line, every run kept)."""
+    try:
+        return summarise(job.sc, job.out, job.done, job.ident, write=True, shown=shown)
+    except WriteFailure as e:
+        kept, total, where = _kept([job])
+        raise WriteFailure(f"{e}; {kept} of {total} runs are kept in {where}; make room (or fix the folder) and run the "
+                           f"same command again: it summarises them without running them "
+                           f"again") from None
 
 

@@ -2,8 +2,8 @@
 
 Layout of ``out/``::
 
-    .lock                      held (flock) by the command that owns the folder; holds its
-                               PID, start time and command line
+    .lock                      held (flock) by the command that owns the folder, there only
+                               while it does; holds its PID, start time and command line
     scenario.yaml              the scenario of the last command (its full sha256 in
     scenario.sha256            scenario.sha256), and its run identity in run_identity.sha256
     run_identity.sha256        (what makes run i's numbers: ``Scenario.run_identity``)
@@ -35,7 +35,7 @@ import zipfile
 
 import numpy as np
 
-from insbench.errors import UserError
+from insbench.errors import UserError, WriteFailure
 from insbench.atomic import remove_temporaries, write_atomic
 
 FORMAT = 3  #: batch file format (3: keyed by the run identity)
@@ -55,31 +55,54 @@ class OutputError(UserError, RuntimeError):
 class FolderLock:
     """Exclusive ownership of a results folder while this object is held (or the process
     lives).  Creating it creates the folder and takes the lock, or raises OutputError
-    naming the owner."""
+    naming the owner.
+
+    The lock file ``.lock`` exists only while the folder is owned: the owner removes it as
+    it lets go (while still holding the flock), so a command that refuses, or finishes,
+    leaves none behind.  A taker that wins the flock on a file its owner has just removed
+    (opened before the removal) sees that the path no longer names its file and tries
+    again: two owners never hold one folder (``_take``)."""
+
+    #: how many times a taker tries again when the lock file it won was removed meanwhile
+    RETRIES = 20
 
     def __init__(self, out):
         self.out = Path(out)
+        self.path = self.out / ".lock"
         try:
             self.out.mkdir(parents=True, exist_ok=True)
-            fd = os.open(self.out / ".lock", os.O_RDWR | os.O_CREAT, 0o644)
         except OSError as e:
             raise OutputError(f"{self.out}: cannot write the results: {e.strerror or e}") from None
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            owner = os.pread(fd, 4096, 0).decode(errors="replace")
-            os.close(fd)
-            raise OutputError(f"{self.out}: in use by another insbench command ({_owner(owner)}); "
-                              f"wait for it to finish or choose another --out") from None
-        self.fd = fd
-        os.ftruncate(fd, 0)
-        os.pwrite(fd, json.dumps({"pid": os.getpid(), "started": time.strftime(
+        self.fd = self._take()
+        os.ftruncate(self.fd, 0)
+        os.pwrite(self.fd, json.dumps({"pid": os.getpid(), "started": time.strftime(
             "%Y-%m-%d %H:%M:%S %Z"), "command": " ".join(sys.argv)[:300]}).encode(), 0)
         for d in (self.out, self.out / "runs"):
             remove_temporaries(d)
 
+    def _take(self):
+        for _ in range(self.RETRIES):
+            try:
+                fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+            except OSError as e:
+                raise OutputError(f"{self.out}: cannot write the results: {e.strerror or e}") from None
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                owner = os.pread(fd, 4096, 0).decode(errors="replace")
+                os.close(fd)
+                raise OutputError(f"{self.out}: in use by another insbench command ({_owner(owner)}); "
+                                  f"wait for it to finish or choose another --out") from None
+            if _same_file(fd, self.path):
+                return fd
+            os.close(fd)  # its owner removed it as it let go: take the new one
+        raise OutputError(f"{self.out}: the lock file keeps changing; another program is "
+                          f"taking and leaving the folder")
+
     def release(self):
         if self.fd is not None:
+            if _same_file(self.fd, self.path):
+                self.path.unlink(missing_ok=True)  # (still held: no taker can win it now)
             os.close(self.fd)  # closing the descriptor releases the flock
             self.fd = None
 
@@ -88,6 +111,15 @@ class FolderLock:
 
     def __exit__(self, *exc):
         self.release()
+
+
+def _same_file(fd, path):
+    """Whether ``path`` still names the open file ``fd``."""
+    try:
+        a, b = os.fstat(fd), os.stat(path)
+    except OSError:
+        return False
+    return (a.st_dev, a.st_ino) == (b.st_dev, b.st_ino)
 
 
 def _owner(text):
@@ -122,6 +154,8 @@ def prepare(out: Path, sc, force=False):
         write_atomic(marker, lambda p: p.write_text(ident + "\n"))
     except OSError as e:
         raise OutputError(f"{out}: cannot write the results: {e.strerror or e}") from None
+    except WriteFailure as e:  # before any work: the output location's fault, exit 2
+        raise OutputError(str(e)) from None
     return ident
 
 
@@ -218,8 +252,8 @@ def complete(out: Path, sc, selected, missing):
     reads results whole, ``record``, ``report``, ``export``, refuses a part of them)."""
     if missing:
         raise OutputError(f"{out}: the batch files hold {sc.analysis.runs - len(missing)} of "
-                          f"{sc.analysis.runs} runs; run `insbench run` on "
-                          f"{Path(out) / 'scenario.yaml'} to complete them")
+                          f"{sc.analysis.runs} runs; complete them with `insbench run "
+                          f"{Path(out) / 'scenario.yaml'} --out {out}`")
     return selected
 
 
@@ -298,7 +332,8 @@ def run_ranges(ids):
 def check_output_dir(out):
     """Refuse, before any work, an output directory that cannot be created or written:
     ``out`` must be a directory or not exist, and its nearest existing ancestor a writable
-    directory.  Raises OutputError (one line); writes nothing."""
+    directory in which a folder can be made (``_probe``).  Raises OutputError (one line);
+    leaves nothing behind."""
     out = Path(out)
     try:
         path = out.resolve()
@@ -313,3 +348,16 @@ def check_output_dir(out):
         raise OutputError(f"{out}: cannot create the output directory: {parent} is not a directory")
     if not os.access(parent, os.W_OK | os.X_OK):
         raise OutputError(f"{out}: cannot create the output directory: {parent} is not writable")
+    _probe(out, parent)
+
+
+def _probe(out, parent):
+    """Make and remove an empty folder in ``parent``: what ``os.access`` cannot tell (a
+    read-only or virtual file system such as /proc, where even root cannot create files)
+    refused before any work, and nothing left behind."""
+    import tempfile
+    try:
+        os.rmdir(tempfile.mkdtemp(prefix=".insbench-probe-", dir=parent))
+    except OSError as e:
+        raise OutputError(f"{out}: cannot create the output directory in {parent}: "
+                          f"{e.strerror or e}") from None

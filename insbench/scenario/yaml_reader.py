@@ -1,6 +1,7 @@
 """A bounded, strict YAML reader for scenario files (PyYAML's safe loader underneath).
 
-What it refuses, each with one line naming the line of the file:
+What it refuses, each with one line naming the line of the file (and, for a number, its
+field: ``line 4: analysis.seed: an integer of more than 20 digits``):
 
 * documents larger than ``MAX_BYTES``, nesting deeper than ``MAX_DEPTH`` levels (checked
   while composing, before Python's recursion limit is near);
@@ -63,8 +64,9 @@ _Loader.add_implicit_resolver(
     list("-+0123456789."))
 
 
-def _check(node, depth, memo, active):
-    """Expanded size of ``node``; raises YamlLimitError on the first problem."""
+def _check(node, depth, memo, active, path=()):
+    """Expanded size of ``node``; raises YamlLimitError on the first problem.  ``path``: the
+    keys and indices that lead to ``node`` (a scalar's refusal names its field by them)."""
     key = id(node)
     if key in memo:
         return memo[key]
@@ -75,10 +77,11 @@ def _check(node, depth, memo, active):
                              f"(with aliases expanded)")
     active.add(key)
     if isinstance(node, yaml.ScalarNode):
-        _check_scalar(node)
+        _check_scalar(node, path)
         n = 1
     elif isinstance(node, yaml.SequenceNode):
-        n = 1 + sum(_check(c, depth + 1, memo, active) for c in node.value)
+        n = 1 + sum(_check(c, depth + 1, memo, active, path + (str(i),))
+                    for i, c in enumerate(node.value))
     else:
         seen = {}
         n = 1
@@ -88,7 +91,9 @@ def _check(node, depth, memo, active):
                     raise YamlLimitError(f"{_line(k)}: key {k.value!r} given twice (lines "
                                          f"{seen[k.value]} and {k.start_mark.line + 1})")
                 seen[k.value] = k.start_mark.line + 1
-            n += _check(k, depth + 1, memo, active) + _check(v, depth + 1, memo, active)
+            inner = path + ((k.value,) if isinstance(k, yaml.ScalarNode)
+                            and k.tag != "tag:yaml.org,2002:merge" else ())
+            n += _check(k, depth + 1, memo, active, path) + _check(v, depth + 1, memo, active, inner)
     active.discard(key)
     if n > MAX_NODES:
         raise YamlLimitError(f"{_line(node)}: more than {MAX_NODES} values with aliases "
@@ -97,16 +102,19 @@ def _check(node, depth, memo, active):
     return n
 
 
-def _check_scalar(node):
+def _check_scalar(node, path):
+    """Refuse a number YAML reads as something else than it looks, naming its line and its
+    field (``line 4: analysis.seed: ...``)."""
     v = node.value
+    at = _line(node) + (f": {'.'.join(path)}" if path else "")
     if node.tag == _INT:
         if _ZERO_PADDED.match(v):
-            raise YamlLimitError(f"{_line(node)}: zero-padded number {v!r} (YAML reads it as "
+            raise YamlLimitError(f"{at}: zero-padded number {v!r} (YAML reads it as "
                                  f"octal); write it without leading zeros")
         if len(v.lstrip("+-").replace("_", "")) > MAX_DIGITS:
-            raise YamlLimitError(f"{_line(node)}: an integer of more than {MAX_DIGITS} digits")
+            raise YamlLimitError(f"{at}: an integer of more than {MAX_DIGITS} digits")
     if node.tag in (_INT, _FLOAT) and _SEXAGESIMAL.match(v):
-        raise YamlLimitError(f"{_line(node)}: {v!r} is a base-60 number in YAML "
+        raise YamlLimitError(f"{at}: {v!r} is a base-60 number in YAML "
                              f"({v.replace(':', ' ')}); write a plain number")
 
 

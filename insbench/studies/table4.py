@@ -99,8 +99,9 @@ def table4_report(results="results/table4", reports=REPORTS, draw=True, force=Fa
             sc, mc = base.with_errors_set(which), None
             out = None if results is None else Path(results) / f"row{row}_{which}"
             if out is not None and (out / "scenario.yaml").exists():
-                # each run id counted once, whatever the splits on disk; runs = those found
-                sc, mc = montecarlo.load_result(out, complete=False)
+                # each run id counted once, whatever the splits on disk; a row whose runs
+                # are not all there (an interrupted table4, a damaged batch) is refused
+                sc, mc = montecarlo.load_result(out)
             with step(f"covariance analysis of Table 4 row {row}, {which} errors"):
                 cov_m, cres, _ = covariance_trms(sc)
             published = paper.TABLE4_NMI[row][which == "all"]

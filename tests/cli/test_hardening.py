@@ -351,3 +351,31 @@ def test_validate_imports_the_filter_and_the_workers_are_bounded(tmp_path):
                  cwd=tmp_path)
         assert r.returncode == 2 and f"1..{MAX_WORKERS}" in r.stderr, r.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == ["broken.py", "sc.yaml"]
+
+
+def test_each_sub_command_names_the_option_it_refuses_before_any_work(tmp_path):
+    """A bad value of each Monte-Carlo command's options (found by sweeping every option of
+    every sub-command with -1, 0, abc, 1e400 and /proc/x): one line that names the option the
+    user typed, with the sub-command, exit 2, no traceback, nothing written, before any work.
+    They were: a traceback (``table4 --scheduler abc``, ``compare --runs 0``, ``budget --out
+    /proc/x``), late and unnamed (``--out /proc/x`` of run, check, compare, table4), or named
+    wrongly (``compare --filters`` said ``--filter``; parser errors said ``insbench``, not
+    ``insbench spec``).  /proc/x: a folder no one can create, root included."""
+    sc = _tiny(tmp_path, runs=4, nav_h=0.5, rate=10.0)[1]
+    cases = [(["compare", sc, "--filters", "abc"], "insbench compare: error: --filters: 'abc'"),
+             (["compare", sc, "--runs", "0"], "analysis.runs (or --runs): a comparison needs at least 1 run"),
+             (["table4", "--scheduler", "abc", "--quiet"], "insbench table4: error: --scheduler: "),
+             (["check", sc, "--scheduler", "abc"], "insbench check: error: --scheduler: "),
+             (["compare", sc, "--scheduler", "abc"], "insbench compare: error: --scheduler: "),
+             (["spec", sc, "--hours", "-1"], "insbench spec: error: argument --hours: "),
+             (["check", sc, "--alpha", "abc"], "insbench check: error: argument --alpha: ")]
+    for cmd, flag in (("run", "--out"), ("check", "--out"), ("compare", "--out"), ("scan", "--out"),
+                      ("budget", "--out"), ("covariance", "--out"), ("table4", "--results")):
+        args = [cmd] + ([] if cmd == "table4" else [sc]) + [flag, "/proc/x"]
+        cases.append((args, f"insbench {cmd}: error: {flag}: /proc/x"))
+    for argv, says in cases:
+        r = _cli(*argv, cwd=tmp_path)
+        lines = r.stderr.strip().splitlines()
+        assert r.returncode == 2 and len(lines) == 1 and "Traceback" not in r.stderr, (argv, r.stderr)
+        assert says in lines[0], (argv, lines[0])
+        assert sorted(p.name for p in tmp_path.iterdir()) == ["tiny.yaml"], argv

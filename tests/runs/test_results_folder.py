@@ -109,6 +109,69 @@ def test_stale_temporaries_are_removed_by_the_next_owner(tmp_path):
     assert (out / "recording.rrd").is_file()
 
 
+def test_no_lock_file_is_left_behind(tmp_path):
+    """The lock file is there while a command owns the folder and gone when it lets go
+    (finished or refused): a command leaves no byte it did not mean to."""
+    sc, path = tiny_scenario(tmp_path, runs=2, nav_h=0.5, rate=10.0, batch=1)
+    out = tmp_path / "out"
+    with storage.FolderLock(out):
+        assert (out / ".lock").is_file()
+        r = cli_in_process("run", path, "--out", out, "--quiet", "--workers", "1")
+        assert r.returncode == 2 and "in use by another insbench command" in r.stderr
+        assert (out / ".lock").is_file()  # the refused command took nothing away
+    assert not (out / ".lock").exists()
+    assert cli_in_process("run", path, "--out", out, "--quiet", "--workers", "1").returncode == 0
+    assert not (out / ".lock").exists()
+    with storage.FolderLock(out):  # and the folder can be taken again
+        pass
+
+
+def _limited(limit_bytes):
+    """A ``preexec_fn`` that caps every file the command (and its workers: limits are
+    inherited) writes at ``limit_bytes``, as a full disk would: the write fails (EFBIG)
+    instead of the process being killed (SIGXFSZ ignored)."""
+    import resource
+
+    def limit():
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit_bytes, limit_bytes))
+    return limit
+
+
+def test_a_full_disk_mid_run_is_one_line_that_keeps_the_runs_and_resumes(tmp_path):
+    """4 runs are done (two batch files of 2 runs); the study grows to 12 on a "disk" that
+    takes no file longer than those (the new 4-run batch files are longer): through the
+    worker pool and the serial path, one line, exit 6 (``errors.WriteFailure``), saying that
+    4 of 12 runs are kept and how to resume, no temporary left; then, with room again, the
+    same command finishes and its results are those of a fresh 12-run study."""
+    sc, path = tiny_scenario(tmp_path, runs=4, nav_h=0.5, rate=10.0, batch=None)
+    out = tmp_path / "out"
+    assert cli_in_process("run", path, "--out", out, "--quiet", "--workers", "2",
+                          "--no-recording").returncode == 0
+    kept = _batch_files(out)
+    assert len(kept) == 2
+    limit = max(f.stat().st_size for f in (out / "runs").glob("batch_*.npz")) + 16
+    for workers in ("2", "1"):
+        r = subprocess.run(CLI + ["run", str(path), "--out", str(out), "--runs", "12", "--quiet",
+                                  "--workers", workers, "--no-recording"], capture_output=True,
+                           text=True, timeout=300, env=ENV, preexec_fn=_limited(limit))
+        lines = r.stderr.strip().splitlines()
+        assert r.returncode == 6 and len(lines) == 1, r.stderr
+        assert "cannot write" in lines[0] and "File too large" in lines[0]
+        assert f"4 of 12 runs are kept in {out}; make room" in lines[0]
+        assert "run the same command again to resume" in lines[0]
+        assert _batch_files(out) == kept
+        assert not list(out.glob(".*.tmp*")) + list((out / "runs").glob(".*.tmp*"))
+        assert not (out / ".lock").exists()
+    r = _cli("run", str(path), "--out", str(out), "--runs", "12", "--quiet", "--workers", "2",
+             "--no-recording")
+    assert r.returncode == 0, r.stderr
+    assert {k: v for k, v in _batch_files(out).items() if k in kept} == kept
+    fresh = tmp_path / "fresh"
+    montecarlo.simulate(sc.with_analysis(runs=12), fresh, workers=1, batch_size=12, progress=False)
+    _same(out, fresh)
+
+
 # ------------------------------------------------------------------ runs keyed by run id
 
 def test_another_split_recomputes_nothing_and_counts_each_run_once(tmp_path):

@@ -15,6 +15,7 @@ import pandas as pd
 
 from conftest import cli_in_process, tiny_scenario
 from insbench.outputs import recording
+from insbench.runs import montecarlo
 
 ROOT = Path(__file__).resolve().parents[2]
 RUNS = 3
@@ -122,15 +123,20 @@ def test_rerun_api_error_in_the_recording_step_is_one_line(tmp_path, monkeypatch
 
 
 def test_record_refuses_incomplete_results(tmp_path):
+    """``insbench record`` of a folder missing a batch, and of one whose batch is damaged:
+    exit 2, one line with the runs there and how to complete them, and not a byte written
+    (the folder compared before and after, hidden files included: no lock file left)."""
     sc, path = _tiny(tmp_path)
     out = tmp_path / "out"
     assert _cli("run", str(path), "--out", str(out), "--quiet", "--workers", "1",
                 "--no-recording").returncode == 0
     assert not (out / "recording.rrd").exists()
-    sorted((out / "runs").glob("batch_*.npz"))[-1].unlink()
-    r = _cli("record", str(out))
-    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
-    assert f"2 of {RUNS} runs" in r.stderr and "insbench run" in r.stderr
+    for damage in _spoiled(out):
+        before = _tree(tmp_path)
+        r = _cli("record", str(out))
+        assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
+        assert f"2 of {RUNS} runs" in r.stderr and "insbench run" in r.stderr
+        assert _tree(tmp_path) == before, damage
     r = _cli("record", str(tmp_path / "nothing"))
     assert r.returncode == 2 and "no results here" in r.stderr, r.stderr
 
@@ -173,6 +179,31 @@ def test_failed_report_says_how_to_rebuild(tmp_path, monkeypatch):
             assert all(line.startswith("insbench: covariance analysis of Table 4 row 1") for line in lines[:4])
 
 
+def test_report_refuses_a_row_whose_runs_are_not_all_there(tmp_path, monkeypatch):
+    """``insbench report`` of Table 4 results (cut to row 1; each error set's folder holds a
+    tiny study's runs, which the report reads as the row's) with a batch missing or damaged in
+    one row: exit 2, one line naming that row's folder and the command that completes it,
+    and not a byte written anywhere (an interrupted ``table4`` is not reported as a table
+    of fewer runs)."""
+    from insbench.studies import table4
+    row1 = table4.table4_scenarios()[:1]
+    monkeypatch.setattr(table4, "table4_scenarios", lambda: row1)
+    sc, _ = _tiny(tmp_path)
+    results = tmp_path / "results"
+    for which in table4.ERROR_SETS:
+        montecarlo.simulate(sc, results / f"row1_{which}", workers=1, progress=False)
+    row = results / f"row1_{table4.ERROR_SETS[-1]}"
+    for damage in _spoiled(row):
+        before = _tree(tmp_path)
+        r = _cli("report", "--results", str(results), "--reports", str(tmp_path / "reports"),
+                 "--quiet")
+        lines = r.stderr.strip().splitlines()
+        assert r.returncode == 2 and len(lines) == 1 and "Traceback" not in r.stderr, r.stderr
+        assert f"{row}: the batch files hold 2 of {RUNS} runs" in lines[0], lines[0]
+        assert f"`insbench run {row / 'scenario.yaml'} --out {row}`" in lines[0], lines[0]
+        assert _tree(tmp_path) == before, damage
+
+
 def test_report_without_results_leaves_a_committed_table4_untouched(tmp_path, capsys):
     """``insbench report`` in a clone with no results: by default it writes to
     results/table4/reports, and told ``--reports`` a folder holding the committed 100-run
@@ -199,6 +230,18 @@ def test_report_without_results_leaves_a_committed_table4_untouched(tmp_path, ca
     assert table4.REPORTS == "results/table4/reports"
 
 
+def _spoiled(out):
+    """The results folder ``out`` with its last batch file cut in half ("damaged"), then
+    removed ("missing"): yields the damage after doing it; puts the file back at the end."""
+    last = sorted((out / "runs").glob("batch_*.npz"))[-1]
+    whole = last.read_bytes()
+    last.write_bytes(whole[:len(whole) // 2])
+    yield "damaged"
+    last.unlink()
+    yield "missing"
+    last.write_bytes(whole)
+
+
 def _tree(folder):
     """{relative path: bytes} of every file below ``folder``."""
     return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
@@ -214,20 +257,13 @@ def test_export_reads_whole_results_only_and_writes_nothing_else(tmp_path):
     assert _cli("run", str(path), "--out", str(out), "--quiet", "--workers", "1",
                 "--no-recording").returncode == 0
     assert _cli("export", str(out), "--out", str(tmp_path / "whole.parquet")).returncode == 0
-    last = sorted((out / "runs").glob("batch_*.npz"))[-1]
-    whole = last.read_bytes()
-    for damage in ("missing", "damaged"):
-        if damage == "missing":
-            last.unlink()
-        else:
-            last.write_bytes(whole[:len(whole) // 2])
+    for damage in _spoiled(out):
         before = _tree(tmp_path)
         r = _cli("export", str(out))
         lines = r.stderr.strip().splitlines()
         assert r.returncode == 2 and len(lines) == 1 and "Traceback" not in r.stderr, (damage, r.stderr)
         assert f"2 of {RUNS} runs" in lines[0] and "insbench run" in lines[0], lines[0]
         assert _tree(tmp_path) == before, damage
-    last.write_bytes(whole)
     for dest, says in ((tmp_path, "is a folder"), (tmp_path / "nowhere" / "s.parquet", "no folder")):
         before = _tree(tmp_path)
         r = _cli("export", str(out), "--out", str(dest))
