@@ -480,7 +480,7 @@ RRD_MAGIC = b"RRF2"
 
 
 def view(args):
-    """Open FILE.rrd in the viewer where a display exists; otherwise say how."""
+    """Open FILE.rrd in the viewer where a display exists; otherwise say how, exit 2."""
     import os
     import shutil
     import subprocess
@@ -495,10 +495,11 @@ def view(args):
     viewer = shutil.which("rerun") or str(Path(sys.executable).with_name("rerun"))
     if os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"):
         return subprocess.call([viewer, args.file])
-    print(f"no display here. Open it with `rerun {args.file}` on a machine with a display, or "
-          f"serve it with `rerun {args.file} --web-viewer --bind 127.0.0.1` and open the printed "
-          f"address in a browser (map tiles need a network).")
-    return 0
+    # nothing was opened: a refusal (exit 2), so that a script can tell, with how to see it
+    raise UserError(f"{args.file}: no display here (neither DISPLAY nor WAYLAND_DISPLAY is set); "
+                    f"open it with `rerun {args.file}` on a machine with a display, or serve it "
+                    f"with `rerun {args.file} --web-viewer --bind 127.0.0.1` and open the printed "
+                    f"address in a browser (map tiles need a network)")
 
 
 def schema(args):

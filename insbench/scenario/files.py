@@ -9,6 +9,7 @@ own on top (mappings merge key by key; a list or a value replaces).
 import difflib
 import math
 from pathlib import Path
+import re
 
 import yaml
 from pydantic import ValidationError
@@ -139,9 +140,51 @@ def loads(text, path="<string>"):
     try:
         sc = Scenario.model_validate(data)
     except ValidationError as e:
+        base_of = _extended_by(path) if "name" not in data else []
+        if base_of:
+            raise ScenarioError(
+                f"{path}: a base that scenarios extend, not a scenario (it has no name; "
+                f"{len(base_of)} file{'s' if len(base_of) > 1 else ''} extend it, such as "
+                f"{base_of[0]}): run one of those") from None
         raise ScenarioError(_one_line(path, e)) from None
     _check_track(sc, path)
     return sc
+
+
+#: how many files ``_extended_by`` reads at most (the folder of a base and the one above)
+MAX_LOOKED_AT = 200
+_EXTENDS_LINE = re.compile(r"^extends:\s*['\"]?([^'\"#\s]+)", re.MULTILINE)
+_NAME_LINE = re.compile(r"^name:", re.MULTILINE)
+
+
+def _extended_by(path):
+    """The scenario files beside ``path`` or in the folder above it that say ``extends:``
+    naming it, read as text (a hint for a user who runs a base file): those with a name
+    first, then by path."""
+    from insbench.scenario.yaml_reader import MAX_BYTES
+    if path == "<string>":
+        return []
+    target = Path(path).resolve()
+    here = target.parent
+    found = []
+    candidates = sorted(set(here.glob("*.yaml")) | set(here.parent.glob("*.yaml")))
+    for f in candidates[:MAX_LOOKED_AT]:
+        try:
+            text = f.read_text(errors="replace") if f.stat().st_size <= MAX_BYTES else ""
+            m = _EXTENDS_LINE.search(text)
+            if m and (f.parent / m.group(1)).resolve() == target:
+                found.append((_NAME_LINE.search(text) is None, _shown(f)))
+        except (OSError, RuntimeError):
+            continue
+    return [f for _, f in sorted(found)]  # scenarios (with a name) before other bases
+
+
+def _shown(f):
+    """``f`` relative to the working directory where it is below it."""
+    try:
+        return str(f.relative_to(Path.cwd()))
+    except ValueError:
+        return str(f)
 
 
 def renamed(data, path):

@@ -379,3 +379,30 @@ def test_each_sub_command_names_the_option_it_refuses_before_any_work(tmp_path):
         assert r.returncode == 2 and len(lines) == 1 and "Traceback" not in r.stderr, (argv, r.stderr)
         assert says in lines[0], (argv, lines[0])
         assert sorted(p.name for p in tmp_path.iterdir()) == ["tiny.yaml"], argv
+
+
+def test_a_base_file_run_by_mistake_says_which_files_to_run(tmp_path, monkeypatch):
+    """Running a base (``scenarios/table4/base/table4.yaml``) said "name: Field required";
+    now one line, exit 2, that says it is a base and names a scenario that extends it (one
+    with a name before another base).  A file without a name that nothing extends keeps the
+    schema's message.  ``view`` with no display opened nothing and exited 0: now exit 2 and
+    one line that says how to see the recording."""
+    base = ROOT / "scenarios/table4/base/table4.yaml"
+    r = _cli("validate", str(base), cwd=ROOT)
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 2 and len(lines) == 1, r.stderr
+    assert "a base that scenarios extend, not a scenario" in lines[0]
+    assert "such as scenarios/table4/row1_stationary.yaml" in lines[0], lines[0]
+    lone = tmp_path / "lone.yaml"
+    lone.write_text("site: {lat_deg: 36.0}\nerrors: {preset: paper_section4}\n")
+    r = _cli("validate", str(lone), cwd=tmp_path)
+    assert r.returncode == 2 and "name: Field required" in r.stderr, r.stderr
+    from insbench.cli import RRD_MAGIC
+    rrd = tmp_path / "x.rrd"
+    rrd.write_bytes(RRD_MAGIC + b"\0" * 16)
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    r = _cli("view", str(rrd), cwd=tmp_path)
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 2 and len(lines) == 1 and "no display here" in lines[0], r.stderr
+    assert f"rerun {rrd} --web-viewer --bind 127.0.0.1" in lines[0]
