@@ -5,7 +5,6 @@ fixture onto one pytest-xdist worker (``pytest_collection_modifyitems``)."""
 
 from contextlib import redirect_stderr, redirect_stdout
 from dataclasses import dataclass
-import hashlib
 import io
 import json
 import os
@@ -115,16 +114,15 @@ def drop_stale_numba_cache(package=ROOT / "insbench"):
     still runs the old callee, and a test would judge code that is no longer there.  The
     cache is kept while the sha256 of every source file of the package matches the stamp
     left beside it (``__pycache__/numba-sources.sha256``), else removed and the stamp renewed."""
-    digest = hashlib.sha256()
-    for path in sorted(package.rglob("*.py")):
-        digest.update(str(path.relative_to(package)).encode() + b"\0" + path.read_bytes())
+    from insbench.studies.covariance_cache import sources_sha256
+    digest = sources_sha256(package)
     stamp = package / "__pycache__" / "numba-sources.sha256"
-    if stamp.is_file() and stamp.read_text() == digest.hexdigest():
+    if stamp.is_file() and stamp.read_text() == digest:
         return
     for path in list(package.rglob("*.nbi")) + list(package.rglob("*.nbc")):
         path.unlink(missing_ok=True)
     stamp.parent.mkdir(exist_ok=True)
-    stamp.write_text(digest.hexdigest())
+    stamp.write_text(digest)
 
 
 def pytest_sessionstart(session):

@@ -9,6 +9,8 @@ Layout of ``out/``::
     run_identity.sha256        (what makes run i's numbers: ``Scenario.run_identity``)
     runs/batch_<a>_<b>.npz     runs a..b: arrays, meta (format, run identity, checksum)
     runs.parquet, envelopes.parquet, summary.json, recording.rrd
+    covariance.npz             the covariance analysis a report drew, keyed by its identity
+                               (``studies.covariance_cache``): a resumed table4 reads it
 
 Ownership: :class:`FolderLock` takes an exclusive ``flock`` on ``.lock`` before anything
 is written; the kernel releases it when the owner dies, however it dies.  A second

@@ -18,7 +18,7 @@ from insbench.atomic import write_atomic
 from insbench.analysis import index, metrics
 from insbench.estimation import alignment
 from insbench.runs import montecarlo, run, storage
-from insbench.runs.progress import step as timed_step
+from insbench.runs.progress import Series, step as timed_step
 from insbench.scenario import Scenario
 from insbench.timing import whole
 from insbench.attitude import euler_to_dcm
@@ -251,8 +251,9 @@ def run_scenarios(scenarios, outs, mc=True, workers=None, cluster="processes", p
         if live:
             montecarlo.execute(live, workers, cluster, progress)
         summaries, failed = [], []
+        series = Series(len(scenarios))
         for sc, out, job in zip(scenarios, outs, jobs):
-            with timed_step(f"covariance analysis of {sc.name}"):
+            with (series.step if len(scenarios) > 1 else timed_step)(f"covariance analysis of {sc.name}"):
                 cov_m, cres, seq = covariance_trms(sc)
             write_covariance(out, sc, cres)
             res = None

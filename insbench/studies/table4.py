@@ -14,11 +14,13 @@ from pathlib import Path
 import numpy as np
 
 from insbench import earth, paper, units as u
+from insbench.errors import WriteFailure
 from insbench.analysis import index
 from insbench.estimation import covariance, errormodel
 from insbench.outputs import figures, tables
 from insbench.runs import montecarlo
-from insbench.runs.progress import step
+from insbench.runs.progress import Series, step
+from insbench.studies import covariance_cache
 from insbench.studies.study import finishing, covariance_trms
 from insbench.scenario import load
 from insbench.sensors.imu_errors import ImuSpec
@@ -93,8 +95,8 @@ def table4_report(results="results/table4", reports=REPORTS, draw=True, force=Fa
     if results is None or not all((Path(results) / f"row{row}_{w}" / "scenario.yaml").exists()
                                   for row, _ in table4_scenarios() for w in ERROR_SETS):
         check_reports(rep, 0, force)  # some row has no Monte-Carlo: refuse before the work
-    rows, drawn = [], []
-    for row, base in table4_scenarios():
+    cases = []
+    for row, base in table4_scenarios():  # every row's results read (or refused) first
         for which in ERROR_SETS:
             sc, mc = base.with_errors_set(which), None
             out = None if results is None else Path(results) / f"row{row}_{which}"
@@ -102,22 +104,46 @@ def table4_report(results="results/table4", reports=REPORTS, draw=True, force=Fa
                 # each run id counted once, whatever the splits on disk; a row whose runs
                 # are not all there (an interrupted table4, a damaged batch) is refused
                 sc, mc = montecarlo.load_result(out)
-            with step(f"covariance analysis of Table 4 row {row}, {which} errors"):
-                cov_m, cres, _ = covariance_trms(sc)
-            published = paper.TABLE4_NMI[row][which == "all"]
-            rows.append({"row": row, "errors": which, "paper_nmi": published,
-                         "covariance_nmi": cov_m / u.NMI,
-                         "monte_carlo_nmi": None if mc is None else mc.trms_m / u.NMI,
-                         "monte_carlo_stderr_nmi": None if mc is None else mc.trms_stderr_m / u.NMI,
-                         "runs": 0 if mc is None else mc.n,
-                         "covariance_vs_paper": cov_m / u.NMI / published - 1.0, "scenario": sc.name})
-            if draw and which == "section4":
-                drawn.append((row, sc, cres, mc))
-    check_reports(rep, min(r["runs"] for r in rows), force)
+            else:
+                out = None  # (no results folder: nothing to cache the covariance in)
+            cases.append((row, which, sc, mc, out))
+    check_reports(rep, min(0 if mc is None else mc.n for *_, mc, _ in cases), force)
+    keys = [covariance_cache.key(sc) for _, _, sc, _, _ in cases]
+    cached = [out is not None and covariance_cache.holds(out, key)
+              for (*_, out), key in zip(cases, keys)]
+    series = Series(cached.count(False))  # (the covariances read one at a time, below)
+    rows, drawn = [], []
+    for (row, which, sc, mc, out), key, ready in zip(cases, keys, cached):
+        cres = covariance_cache.load(out, key) if ready else None
+        if cres is None:
+            series.total += ready  # (a cache file that turned out unreadable)
+            with series.step(f"covariance analysis of Table 4 row {row}, {which} errors"):
+                _, cres, _ = covariance_trms(sc)
+            cache_covariance(out, key, cres)
+        cov_m = cres.trms
+        published = paper.TABLE4_NMI[row][which == "all"]
+        rows.append({"row": row, "errors": which, "paper_nmi": published,
+                     "covariance_nmi": cov_m / u.NMI,
+                     "monte_carlo_nmi": None if mc is None else mc.trms_m / u.NMI,
+                     "monte_carlo_stderr_nmi": None if mc is None else mc.trms_stderr_m / u.NMI,
+                     "runs": 0 if mc is None else mc.n,
+                     "covariance_vs_paper": cov_m / u.NMI / published - 1.0, "scenario": sc.name})
+        if draw and which == "section4":
+            drawn.append((row, sc, cres, mc))
     rep.mkdir(parents=True, exist_ok=True)
     with step(f"figures and table in {rep}"):
         _draw(rep, drawn, rows, draw)
     return rows
+
+
+def cache_covariance(out, key, cres):
+    """Keep ``cres`` in the results folder ``out`` (if any) for the next report; a folder
+    that takes no more is left alone (the next report computes it again)."""
+    if out is not None:
+        try:
+            covariance_cache.save(out, key, cres)
+        except WriteFailure:
+            pass
 
 
 def _draw(rep, drawn, rows, draw):
