@@ -585,10 +585,28 @@ def run_cmd(args):
         file_sha = scenario.load(args.scenario).sha256()
         print(f"  scenario sha256 {s['sha256']}" + ("" if file_sha == s["sha256"] else
               f" (as run; the file's is {file_sha}: --runs, --no-mc, --seed or --filter change it)"))
-        if s["outputs"]:
-            print(f"  results in {out}/")
+        _say_written(out, s["outputs"])
     print(json.dumps(s)) if args.json else None
     return 0
+
+
+#: the outputs of a study (``summary.json``'s "outputs") said on their own lines
+SHOWN_ALONE = {"recording": "recording", "figure": "figures", "consistency_figure": "figures"}
+
+
+def _say_written(out, outputs):
+    """The files a study wrote (``outputs``: name -> path), its last lines: the results
+    folder and its tables, then the recording (and how to open it) and the figures."""
+    if not outputs:
+        return
+    from pathlib import Path
+    tables = [Path(p).name for k, p in outputs.items() if k not in SHOWN_ALONE]
+    print(f"  results in {out}/: {', '.join(tables)}")
+    if "recording" in outputs:
+        print(f"  recording {outputs['recording']} (insbench view {outputs['recording']})")
+    figures = [p for k, p in outputs.items() if SHOWN_ALONE.get(k) == "figures"]
+    if figures:
+        print(f"  figures {', '.join(figures)}")
 
 
 def compare_cmd(args):
@@ -611,6 +629,9 @@ def compare_cmd(args):
     table = compare.compare(sc, names, out, workers=args.workers, cluster=_cluster(args),
                             progress=not args.quiet, force=args.force)
     print(json.dumps(table) if args.json else compare.markdown(table))
+    if not args.json:
+        print(f"written {out}/compare.md and compare.json; each filter's results in "
+              + ", ".join(f"{r['results']}/" for r in table["filters"]))
     return 0
 
 
@@ -633,6 +654,8 @@ def check_cmd(args):
                                    cluster=_cluster(args), progress=not args.quiet, force=args.force))
     report = {"pass": all(d["pass"] for d in out), "alpha": args.alpha, "studies": out}
     print(json.dumps(report) if args.json else check.table(report))
+    if not args.json:
+        print("results in " + ", ".join(f"{d['results']}/" for d in out))
     return 0 if report["pass"] else 1
 
 

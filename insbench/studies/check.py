@@ -287,14 +287,16 @@ def out_dir(sc, root):
 
 def check(sc, out, alpha, workers=None, cluster="processes", progress=True, force=False):
     """Run the study of ``sc`` into ``out`` (resumed where it is there) and judge it: the
-    JSON-able {"scenario", "filter", "runs", "pass", "tests", "diagnostics"}."""
+    JSON-able {"scenario", "filter", "runs", "pass", "results" (the folder), "tests",
+    "diagnostics"}."""
     from insbench.studies import study
     s = study.run_scenario(sc, out, workers=workers, cluster=cluster, progress=progress,
                            force=force, recording=False)
     judged = from_results_dir(sc, out, alpha)
     v = consistency.verdict(judged.tests, alpha)
     return {"scenario": sc.name, "filter": sc.filter_name, "runs": s["runs"], "pass": v["pass"],
-            "tests": v["tests"], "diagnostics": [d.as_dict() for d in judged.diagnostics]}
+            "results": str(out), "tests": v["tests"],
+            "diagnostics": [d.as_dict() for d in judged.diagnostics]}
 
 
 def table(report):

@@ -112,3 +112,41 @@ def test_table4_prints_the_table_it_wrote(tmp_path, capsys, monkeypatch):
     assert out.startswith(written.split("\n## Figures")[0].rstrip() + "\n"), out
     assert "| 1 | section4 |" in out and "## Figures" not in out
     assert out.rstrip().endswith(f"written {reports}/table4.md, table4.csv and the figures")
+
+
+def test_run_says_every_file_it_wrote(tmp_path, capsys):
+    """``insbench run``'s last lines name what it wrote: the results folder and its tables,
+    the recording with the command that opens it, and (an aided study) its figures; each
+    named file exists."""
+    for path, figures in ((tiny_scenario(tmp_path, runs=2, nav_h=1.0, rate=10.0, batch=2)[1], False),
+                          (ROOT / "scenarios/aided/check_gnss_outage.yaml", True)):
+        out = tmp_path / ("aided" if figures else "tiny")
+        assert cli.main(["run", str(path), "--out", str(out), "--quiet", "--workers", "1",
+                         "--runs", "2"]) == 0
+        lines = capsys.readouterr().out.strip().splitlines()
+        tables = next(line for line in lines if line.startswith(f"  results in {out}/: "))
+        names = tables.split(": ", 1)[1].split(", ")
+        assert {"runs.parquet", "envelopes.parquet", "summary.json"} <= set(names)
+        assert all((out / n).is_file() for n in names)
+        rrd = out / "recording.rrd"
+        assert f"  recording {rrd} (insbench view {rrd})" in lines and rrd.is_file()
+        shown = [line for line in lines if line.startswith("  figures ")]
+        if figures:
+            pngs = shown[0].split(" ", 3)[3].split(", ")
+            assert {Path(p).name for p in pngs} == {"aided.png", "consistency.png"}
+            assert all(Path(p).is_file() for p in pngs)
+        else:
+            assert not shown
+
+
+def test_compare_says_where_it_wrote(tmp_path, capsys):
+    """``insbench compare``'s last line names its table files and each filter's results
+    folder, and they exist."""
+    path = tiny_scenario(tmp_path, runs=2, nav_h=1.0, rate=10.0, batch=2)[1]
+    out = tmp_path / "cmp"
+    assert cli.main(["compare", str(path), "--filters", "eskf", "--out", str(out), "--quiet",
+                     "--workers", "1"]) == 0
+    last = capsys.readouterr().out.strip().splitlines()[-1]
+    assert last == f"written {out}/compare.md and compare.json; each filter's results in {out / 'eskf'}/"
+    assert (out / "compare.md").is_file() and (out / "compare.json").is_file()
+    assert (out / "eskf" / "summary.json").is_file()

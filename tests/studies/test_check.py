@@ -118,6 +118,7 @@ def test_insbench_check_through_the_command_line(tmp_path, capsys):
     (study,) = doc["studies"]
     assert (study["scenario"], study["filter"], study["runs"], study["pass"]) == (
         "check_gnss_outage", "eskf", 40, True)
+    assert study["results"] == str(tmp_path / "a" / "check_gnss_outage_eskf")
     assert {"phase", "statistic", "value", "low", "high", "pass"} <= set(study["tests"][0])
     assert {"NEES position", "NEES b_a", "whiteness gnss lag 3", "coverage 3 sigma"} <= {
         d["statistic"] for d in study["diagnostics"]}
@@ -130,6 +131,7 @@ def test_insbench_check_through_the_command_line(tmp_path, capsys):
                      "--workers", "2"])
     text = capsys.readouterr().out
     assert code == 1 and "FAIL" in text and "NIS gnss" in text
+    assert text.strip().splitlines()[-1] == f"results in {tmp_path / 'b' / 'check_gnss_outage_eskf'}/"
     assert "diagnostics" in text and "NEES position" in text  # the told R inflates its sigma
     with _exit2() as e:
         e.code = cli.main(["check", str(path), "--alpha", "0.7", "--out", str(tmp_path / "c")])
