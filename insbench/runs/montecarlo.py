@@ -167,11 +167,12 @@ def _filter_failed(e, jobs):
     return failed
 
 
-def _unwritten(e, jobs):
-    """A batch file that could not be written (a full disk): one line with the runs kept."""
+def _unwritten(e, jobs, then="to resume"):
+    """A file that could not be written (a full disk): one line with the runs kept and what
+    the same command does ``then``."""
     kept, total, where = _kept(jobs)
     return WriteFailure(f"{e}; {kept} of {total} runs are kept in {where}; make room (or fix "
-                        f"the folder) and run the same command again to resume")
+                        f"the folder) and run the same command again {then}")
 
 
 def _kept(jobs):
@@ -237,9 +238,6 @@ def finish_job(job: Job, shown=5):
     try:
         return summarise(job.sc, job.out, job.done, job.ident, write=True, shown=shown)
     except WriteFailure as e:
-        kept, total, where = _kept([job])
-        raise WriteFailure(f"{e}; {kept} of {total} runs are kept in {where}; make room (or fix the folder) and run the "
-                           f"same command again: it summarises them without running them "
-                           f"again") from None
+        raise _unwritten(e, [job], "(it summarises them without running them again)") from None
 
 

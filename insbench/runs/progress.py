@@ -4,8 +4,9 @@ A step says one line when it starts and one with its elapsed time when it ends
 (``insbench: covariance analysis of row3 ... done in 12.3 s``), on a terminal or not (a CI
 log keeps them); a series of steps (``Series``) numbers them, k/N, and says the time left.
 The Monte-Carlo's runs: a bar on a terminal (tqdm's, with its estimate of the time left),
-else a line per tenth of the runs with the time left at the mean rate so far (``runs``).  Off unless a command turns it on (``enable``): the library is quiet,
-and ``--quiet`` keeps a command so.
+else a line per tenth of the runs with the time left at the mean rate so far (``runs``).
+Off unless a command turns it on (``enable``): the library is quiet, and ``--quiet`` keeps
+a command so.
 """
 
 from contextlib import contextmanager

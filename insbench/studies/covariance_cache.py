@@ -17,6 +17,7 @@ import zipfile
 import numpy as np
 
 from insbench.atomic import write_atomic
+from insbench.errors import WriteFailure
 
 #: a results folder's cached covariance analysis (``save``): what a report draws
 #: from it, so that a rerun or a resumed ``table4`` does not compute it again
@@ -56,6 +57,15 @@ def save(out, key, cres):
             np.savez(f, meta=meta, t=cres.t, P_ne=cres.P_ne, var_v=cres.var_v,
                      var_phi=cres.var_phi, full_t=np.array(times, dtype=float), full_P=full)
     write_atomic(Path(out) / FILE, write)
+
+
+def keep(out, key, cres):
+    """``save``, for the next report; a folder that takes no more is left alone (a cache:
+    the next report computes it again)."""
+    try:
+        save(out, key, cres)
+    except WriteFailure:
+        pass
 
 
 def holds(out, key):

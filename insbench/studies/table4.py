@@ -14,7 +14,6 @@ from pathlib import Path
 import numpy as np
 
 from insbench import earth, paper, units as u
-from insbench.errors import WriteFailure
 from insbench.analysis import index
 from insbench.estimation import covariance, errormodel
 from insbench.outputs import figures, tables
@@ -119,7 +118,8 @@ def table4_report(results="results/table4", reports=REPORTS, draw=True, force=Fa
             series.total += ready  # (a cache file that turned out unreadable)
             with series.step(f"covariance analysis of Table 4 row {row}, {which} errors"):
                 _, cres, _ = covariance_trms(sc)
-            cache_covariance(out, key, cres)
+            if out is not None:
+                covariance_cache.keep(out, key, cres)
         cov_m = cres.trms
         published = paper.TABLE4_NMI[row][which == "all"]
         rows.append({"row": row, "errors": which, "paper_nmi": published,
@@ -134,16 +134,6 @@ def table4_report(results="results/table4", reports=REPORTS, draw=True, force=Fa
     with step(f"figures and table in {rep}"):
         _draw(rep, drawn, rows, draw)
     return rows
-
-
-def cache_covariance(out, key, cres):
-    """Keep ``cres`` in the results folder ``out`` (if any) for the next report; a folder
-    that takes no more is left alone (the next report computes it again)."""
-    if out is not None:
-        try:
-            covariance_cache.save(out, key, cres)
-        except WriteFailure:
-            pass
 
 
 def _draw(rep, drawn, rows, draw):
