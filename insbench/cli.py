@@ -336,6 +336,26 @@ def _rotation_budget(args):
     return 0
 
 
+def _gravity_budget(args):
+    from insbench.studies import budget as budgets
+    from insbench.runs.progress import step
+
+    def compute():
+        with step("budgets and gyro specs of scenarios/gravity, with and without the field"):
+            return budgets.gravity_rows()
+    path, rows = _budget_report(args, "gravity.md", compute, budgets.gravity_markdown)
+    if args.json:
+        print(json.dumps([{k: r[k] for k in ("name", "hours", "gravity_share", "gyro_on", "gyro_off")}
+                          | {"with": r["on"]["total_trms_nmi"], "without": r["off"]["total_trms_nmi"]}
+                          for r in rows]))
+    else:
+        for r in rows:
+            print(f"{r['name']:<40} TRMS {r['off']['total_trms_nmi']:.4f} -> {r['on']['total_trms_nmi']:.4f} "
+                  f"nmi; field {100 * r['gravity_share']:.1f} % of TRMS^2")
+        print(f"written: {path}")
+    return 0
+
+
 def _table4_budget(args):
     from insbench.studies import budget as budgets
     path, docs = _budget_report(args, "table4_budget.md", lambda: budgets.table4_budgets(args.at_hours),
@@ -356,14 +376,16 @@ def budget(args):
     """The error budget of a scenario: each source's share of the TRMS and of the position error."""
     from pathlib import Path
     from insbench.studies import budget as budgets
-    if args.table4 + args.rotation + (args.scenario is not None) != 1:
-        raise UserError("expected a SCENARIO, --table4 or --rotation (one of them)")
+    if args.table4 + args.rotation + args.gravity + (args.scenario is not None) != 1:
+        raise UserError("expected a SCENARIO, --table4, --rotation or --gravity (one of them)")
     if args.runs and not args.rotation:
         raise UserError("--runs: only with --rotation (a budget is the covariance's)")
     if args.table4:
         return _table4_budget(args)
     if args.rotation:
         return _rotation_budget(args)
+    if args.gravity:
+        return _gravity_budget(args)
     sc = _load(args.scenario, allow_large=True)
     if args.out:  # before the work: a folder that cannot take the budget is refused at once
         from insbench.runs.storage import check_output_dir
@@ -801,9 +823,12 @@ def parser():
                    "sets, written to REPORTS/table4_budget.md (instead of a SCENARIO)")
     b.add_argument("--rotation", action="store_true", help="every scenario of scenarios/rotation "
                    "with and without its turntable, written to REPORTS/rotation.md")
+    b.add_argument("--gravity", action="store_true", help="every scenario of scenarios/gravity with "
+                   "and without its gravity field, and the gyro each leaves for 1 nmi, written to "
+                   "REPORTS/gravity.md")
     b.add_argument("--quiet", action="store_true", help="no progress lines")
-    b.add_argument("--reports", default="reports", help="with --table4 or --rotation: where the report "
-                   "goes (default reports)")
+    b.add_argument("--reports", default="reports", help="with --table4, --rotation or --gravity: where "
+                   "the report goes (default reports)")
     b.add_argument("--runs", type=_positive(int), default=None, help="with --rotation: also the "
                    "Monte-Carlo of each scenario on its table, with RUNS runs, beside the covariance")
     b.add_argument("--results", default="results/rotation", help="with --rotation --runs: where the "

@@ -27,3 +27,5 @@ PPM = 1e-6  #: part per million -> dimensionless
 KNOT = 1852.0 / 3600.0  #: knot -> m/s
 NMI = 1852.0  #: nautical mile -> m
 URAD = 1e-6  #: micro-radian -> rad
+MGAL = 1e-5  #: milligal -> m/s^2 (gravity anomaly)
+KM = 1000.0  #: kilometre -> m

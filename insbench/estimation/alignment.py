@@ -94,13 +94,14 @@ def coarse_sensitivity(lat):
     return A
 
 
-def coarse_covariance(layout: errormodel.StateLayout, spec: ImuSpec, lat, C_bn, window):
+def coarse_covariance(layout: errormodel.StateLayout, spec: ImuSpec, lat, C_bn, window, lon=0.0):
     """Error covariance after the analytic coarse alignment, with its sensor cross-covariances.
 
     Sensor errors averaged over the window: biases and Gauss-Markov states (taken as
     constant over the window) plus white noise N^2 / window.  Scale factors and
     misalignments are neglected in the coarse map (their effect at rest is the
-    corresponding tiny bias).
+    corresponding tiny bias).  The gravity field's residual at the site (lat, lon) [rad]
+    acts as an accelerometer error (``errormodel``).
     """
     P = covariance.initial_covariance(layout, spec)
     A = coarse_sensitivity(lat)
@@ -111,6 +112,11 @@ def coarse_covariance(layout: errormodel.StateLayout, spec: ImuSpec, lat, C_bn, 
                         ("b_g", slice(3, 6)), ("gm_g", slice(3, 6))):
         if block in layout:
             M[rows, layout[block]] = C_bn
+    # the gravity residual acts as the accelerometer error -delta_g_n (``errormodel``): the
+    # levelling absorbs the field where the ship aligns
+    M[:3] -= layout.gravity_outputs()
+    if errormodel.GRAVITY_FIELD in layout:
+        M[:3, layout[errormodel.GRAVITY_FIELD]] = -spec.gravity.deterministic(lat, lon).T
     W = np.zeros((6, 6))
     W[:3, :3] = C_bn @ np.diag(spec.accel.noise ** 2 / window) @ C_bn.T
     W[3:, 3:] = C_bn @ np.diag(spec.gyro.noise ** 2 / window) @ C_bn.T
@@ -135,7 +141,9 @@ def measurement_models(layout: errormodel.StateLayout, config: AlignmentConfig, 
 def filter_layout(layout: errormodel.StateLayout, config: AlignmentConfig):
     """The filter's own state layout (navigation + the sensor blocks it estimates) and the
     indices of its states in the full error state."""
-    keep = [b for b in layout.blocks if config.filter_states is None or b[0] in config.filter_states]
+    truth_only = errormodel.GRAVITY_BLOCKS + (errormodel.GRAVITY_FIELD,)
+    keep = [b for b in layout.blocks if b[0] not in truth_only and (
+        config.filter_states is None or b[0] in config.filter_states)]
     blocks, idx, start = [], list(range(errormodel.N_NAV)), errormodel.N_NAV
     for name, s0, size in keep:
         blocks.append((name, start, size))
@@ -252,7 +260,8 @@ def filter_sequence(trajectory, layout, spec, P0, config: AlignmentConfig,
 def initial_covariance(layout, spec, trajectory, config: AlignmentConfig):
     """Covariance at the start of fine alignment (after the coarse one)."""
     if config.method == "analytic":
-        P = coarse_covariance(layout, spec, trajectory.lat0, trajectory.C_bn0, config.coarse)
+        P = coarse_covariance(layout, spec, trajectory.lat0, trajectory.C_bn0, config.coarse,
+                              trajectory.lon0)
         if config.heading_offset:
             P[errormodel.PHID, errormodel.PHID] += config.heading_offset**2
         return P

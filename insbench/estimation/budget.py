@@ -28,7 +28,8 @@ sources' TRMS^2 add up to the total's too.
 Names: a source is named by the scenario's error key and the axis (``gyro_bias_dph x``,
 ``accel_misalignment_arcsec xy``, ``arw_dpsh z``), or by what the alignment settings give
 (``alignment reference noise``, ``alignment heading offset``, ``coarse alignment tilt``,
-``coarse alignment heading``).
+``coarse alignment heading``), the gravity field's by its component (``gravity dov north``,
+``gravity dov east``, ``gravity anomaly``, ``gravity field`` for its deterministic residual).
 """
 
 from dataclasses import dataclass, replace
@@ -39,6 +40,7 @@ from insbench.analysis import metrics
 from insbench.estimation import alignment, closed_loop, covariance, errormodel, filters, measurements
 from insbench.ins import strapdown
 from insbench.sensors.imu_errors import ImuSpec, SensorSpec
+from insbench.truth import gravity
 
 #: the scenario's error key of each sensor block's term, and of each triad's white noise
 BLOCK_KEYS = {"b_g": "gyro_bias_dph", "gm_g": "gyro_gm_dph", "sf_g": "gyro_sf_ppm",
@@ -50,6 +52,8 @@ REFERENCE_NOISE = "alignment reference noise"
 ALIGNMENT = "alignment"  #: the tag of the alignment reference's measurement noise
 HEADING_OFFSET = "alignment heading offset"
 COARSE_TILT, COARSE_HEADING = "coarse alignment tilt", "coarse alignment heading"
+#: the key of the gravity field's sources (their names start with it)
+GRAVITY_KEY = "gravity"
 _SIGMA_FIELDS = ("bias", "noise", "gm_sigma", "scale_factor", "misalignment")
 
 
@@ -104,6 +108,7 @@ def sources(layout: errormodel.StateLayout, spec: ImuSpec, config: alignment.Ali
             if getattr(spec, triad).noise[j] != 0.0:
                 out.append(Source(f"{NOISE_KEYS[triad]} {axis}", NOISE_KEYS[triad],
                                   _alone(spec, triad, "noise", j), quiet))
+    out += _gravity_sources(layout, spec, quiet)
     out += [Source(f"{aid} noise", f"{aid} noise", none, quiet, noise_of=aid) for aid in aids]
     if align != "filter":
         return out
@@ -114,6 +119,23 @@ def sources(layout: errormodel.StateLayout, spec: ImuSpec, config: alignment.Ali
         out.append(Source(COARSE_TILT, COARSE_TILT, none, replace(quiet, moving_tilt_sigma=config.moving_tilt_sigma)))
         out.append(Source(COARSE_HEADING, COARSE_HEADING, none,
                           replace(quiet, moving_heading_sigma=config.moving_heading_sigma)))
+    return out
+
+
+def _gravity_sources(layout, spec: ImuSpec, quiet):
+    """The gravity field's sources (``truth.gravity``): each random component of the field
+    (``gravity dov north``, ``gravity dov east``, ``gravity anomaly``) and its
+    deterministic residual (``gravity field``: a constant, a grid, a compensation grid,
+    one source: its components' errors add coherently)."""
+    none = ImuSpec(gyro=_zero(spec.gyro), accel=_zero(spec.accel))
+    out = []
+    for c, block in enumerate(errormodel.GRAVITY_BLOCKS):
+        if block in layout:
+            out.append(Source(f"{GRAVITY_KEY} {gravity.COMPONENTS[c]}", GRAVITY_KEY,
+                              replace(none, gravity=spec.gravity.with_only(component=c)), quiet))
+    if errormodel.GRAVITY_FIELD in layout:
+        out.append(Source(f"{GRAVITY_KEY} field", GRAVITY_KEY,
+                          replace(none, gravity=spec.gravity.with_only(deterministic=True)), quiet))
     return out
 
 
@@ -173,7 +195,7 @@ class Budget:
 def _driven(source: Source):
     """The source has process or measurement noise (it is carried as a covariance)."""
     s = source.spec
-    return source.noise_of is not None or any(
+    return source.noise_of is not None or s.gravity.has_random or any(
         np.any(getattr(s, t).noise) or np.any(getattr(s, t).gm_sigma) for t in ("gyro", "accel"))
 
 

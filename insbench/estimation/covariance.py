@@ -280,7 +280,7 @@ def initial_covariance(layout: errormodel.StateLayout, spec: ImuSpec, nav_sigma=
     ``P_nav`` may instead give a full (n, n) covariance whose non-zero entries
     (cross-covariances included) replace those of the diagonal.
     """
-    P0 = np.diag(layout.sensor_sigma(spec) ** 2)
+    P0 = np.diag(layout.sensor_sigma(spec) ** 2) + layout.gravity_covariance(spec)
     if nav_sigma is not None:
         P0[:errormodel.N_NAV, :errormodel.N_NAV] += np.diag(np.asarray(nav_sigma, dtype=float) ** 2)
     if P_nav is not None:
@@ -319,7 +319,7 @@ def steps(trajectory, layout, spec, n_steps, step, t_start=0.0, vertical=strapdo
     """Yield (k, kinematics, Phi, Qd, index) for chunks of steps k .. k + len(kinematics) - 1
     (``discretise`` by ``method``, with its ``shares``); ``table``: the IMU's turntable
     schedule (``errormodel.KinematicsStream``)."""
-    kin_stream = errormodel.KinematicsStream(trajectory, step, t_start, sub_dt, table)
+    kin_stream = errormodel.KinematicsStream(trajectory, step, t_start, sub_dt, table, spec.gravity)
     k = 0
     while k < n_steps:
         kin = kin_stream.next(min(max(1, chunk_samples // kin_stream.m), n_steps - k))

@@ -68,7 +68,7 @@ from insbench.earth import OMEGA_IE
 from insbench.ins import strapdown
 from insbench.sensors.imu_errors import OFFDIAG, ImuSpec
 from insbench.timing import whole
-from insbench.truth import trajectory as truth_cols
+from insbench.truth import gravity, trajectory as truth_cols
 from insbench.truth.ideal_imu import TruthStream
 
 NAV_STATES = ("dlat", "dlon", "dh", "dv_N", "dv_E", "dv_D", "phi_N", "phi_E", "phi_D")
@@ -145,6 +145,12 @@ SENSOR_BLOCKS = (
     ("sf_a", 3, "scale_factor", "accel"), ("ma_a", 6, "misalignment", "accel"),
 )
 _AXES = "xyz"
+#: the gravity field's blocks (``truth.gravity``): per NED component of a Gauss-Markov field
+#: its ``gravity.ORDER`` states (value, scaled slope and curvature in distance) [m/s^2], and
+#: one unit-amplitude state of the deterministic residual (a constant or a grid left in, a
+#: compensation grid): the truth's, never a filter's
+GRAVITY_BLOCKS = ("grav_N", "grav_E", "grav_D")
+GRAVITY_FIELD = "grav_det"
 
 
 def _sigmas(spec: ImuSpec, attr, triad):
@@ -170,6 +176,14 @@ class StateLayout:
             if wanted:
                 out.append((name, start, size))
                 start += size
+        g = spec.gravity
+        for c, name in enumerate(GRAVITY_BLOCKS):
+            if g.has_random and g.random.sigma[c] != 0.0 if blocks is None else name in blocks:
+                out.append((name, start, gravity.ORDER))
+                start += gravity.ORDER
+        if g.has_deterministic if blocks is None else GRAVITY_FIELD in blocks:
+            out.append((GRAVITY_FIELD, start, 1))
+            start += 1
         return cls(tuple(out), start)
 
     def __contains__(self, name):
@@ -185,7 +199,9 @@ class StateLayout:
     def names(self):
         names = list(NAV_STATES)
         for b, _, size in self.blocks:
-            if size == 3:
+            if b in GRAVITY_BLOCKS or b == GRAVITY_FIELD:
+                names += [b] if size == 1 else [f"{b}_{k}" for k in range(size)]
+            elif size == 3:
                 names += [f"{b}_{a}" for a in _AXES]
             else:
                 names += [f"{b}_{_AXES[i]}{_AXES[j]}" for i, j in OFFDIAG]
@@ -199,18 +215,43 @@ class StateLayout:
         themselves acts on them, so the discrete process noise lives in this block.
         """
         idx = list(range(N_NAV))
-        for name in ("gm_g", "gm_a"):
+        for name in ("gm_g", "gm_a") + GRAVITY_BLOCKS:
             if name in self:
                 idx += list(range(self[name].start, self[name].stop))
         return np.array(idx)
 
     def sensor_sigma(self, spec: ImuSpec):
-        """Standard deviation of every state from the spec (zero for the navigation states)."""
+        """Standard deviation of every sensor state from the spec (zero for the navigation
+        and the gravity states: ``gravity_covariance``)."""
         sigma = np.zeros(self.n)
         for name, size, attr, triad in SENSOR_BLOCKS:
             if name in self:
                 sigma[self[name]] = _sigmas(spec, attr, triad)
         return sigma
+
+    def gravity_covariance(self, spec: ImuSpec):
+        """(n, n): the gravity states' covariance where the track starts: each Gauss-Markov
+        component's stationary covariance (sigma^2 times ``unit_stationary``, scaled by the
+        residual fraction squared), and a unit variance of the deterministic residual's
+        amplitude (its coupling carries the residual itself: ``system_matrices``)."""
+        P = np.zeros((self.n, self.n))
+        g = spec.gravity
+        for c, name in enumerate(GRAVITY_BLOCKS):
+            if name in self and g.random is not None:
+                s = self[name]
+                P[s, s] = (g.fraction * g.random.sigma[c]) ** 2 * g.random.unit_stationary()
+        if GRAVITY_FIELD in self and g.has_deterministic:
+            P[self[GRAVITY_FIELD], self[GRAVITY_FIELD]] = 1.0
+        return P
+
+    def gravity_outputs(self):
+        """(3, n): the residual disturbance delta_g_n of the Gauss-Markov states (their
+        value states; the deterministic part is ``Kinematics.dg_n`` times its amplitude)."""
+        T = np.zeros((3, self.n))
+        for c, name in enumerate(GRAVITY_BLOCKS):
+            if name in self:
+                T[c, self[name].start] = 1.0
+        return T
 
 
 @dataclass
@@ -220,7 +261,9 @@ class Kinematics:
     lat, h [rad, m]; v_n (N, 3) [m/s]; C_bn (N, 3, 3); f_n (N, 3) [m/s^2];
     W_g[k, :, i, j] = mean of C_bn[:, i] omega_ib_b[j]; W_a the same with f_b;
     C2_bn[k, j] (N, 3, 3, 3): the mean over the step of c_j c_j^T, c_j = C_bn[:, j] the body
-    axis j resolved in n (the PSD of a white noise on that axis, ``process_noise``).
+    axis j resolved in n (the PSD of a white noise on that axis, ``process_noise``);
+    speed (N,) [m/s] the mean speed over ground (the gravity field's distance per second);
+    dg_n (N, 3) [m/s^2] the mean deterministic gravity residual (``truth.gravity``).
     """
     t0: np.ndarray
     step: float
@@ -232,11 +275,13 @@ class Kinematics:
     W_g: np.ndarray
     W_a: np.ndarray
     C2_bn: np.ndarray
+    speed: np.ndarray
+    dg_n: np.ndarray
 
     def __len__(self):
         return self.lat.shape[0]
 
-    _FIELDS = ("lat", "h", "v_n", "C_bn", "f_n", "W_g", "W_a", "C2_bn")
+    _FIELDS = ("lat", "h", "v_n", "C_bn", "f_n", "W_g", "W_a", "C2_bn", "speed", "dg_n")
 
     @classmethod
     def from_ins(cls, ins_start, ins_end, dtheta, dv, dt):
@@ -251,7 +296,8 @@ class Kinematics:
         return cls(t0=np.zeros(1), step=T, lat=mid[None, strapdown.LAT], h=mid[None, strapdown.HGT],
                    v_n=mid[None, strapdown.V], C_bn=C[None], f_n=(C @ f)[None],
                    W_g=(C[:, :, None] * w[None, None, :])[None],
-                   W_a=(C[:, :, None] * f[None, None, :])[None], C2_bn=axis_moments(C)[None])
+                   W_a=(C[:, :, None] * f[None, None, :])[None], C2_bn=axis_moments(C)[None],
+                   speed=np.hypot(mid[None, strapdown.VN], mid[None, strapdown.VE]), dg_n=np.zeros((1, 3)))
 
     def distinct(self, rtol=1e-12):
         """(first, index): steps that start a run of unchanged kinematics, and each step's run.
@@ -280,17 +326,22 @@ class KinematicsStream:
 
     The trajectory is sampled with exact increments every ``sub_dt`` (rounded so a
     whole number fits in a step), starting at ``t_start``; the attitude of a
-    sub-sample is taken at its midpoint, C_bn(end) (I - [dtheta/2 x]).
+    sub-sample is taken at its midpoint, C_bn(end) (I - [dtheta/2 x]) + [omega_in dt/2 x] C_bn(end)
+    (the body turns by dtheta against inertial space, the navigation frame by omega_in dt).
 
     ``table`` (a ``truth.turntable.Schedule``): the IMU turns on a table, so the sensor
     errors are the IMU frame's.  C_bn, W_g and W_a are then those of the IMU, at each
     sub-sample's midpoint: C_in = C_bn C_bi, omega_ib_i = C_bi^T omega_ib_b + omega_bi_i,
     f_i = C_bi^T f_b, with C_bi taken at the midpoint (an error of (turn per sub-sample)^2 / 24
     relative, 1.5e-4 at 6 deg per sub-sample).  The table's time is the trajectory's.
+
+    ``gravity`` (a ``truth.gravity.GravityField``): its deterministic residual is averaged
+    over each step at the sub-samples' positions (``Kinematics.dg_n``).
     """
 
-    def __init__(self, trajectory, step, t_start=0.0, sub_dt=0.1, table=None):
+    def __init__(self, trajectory, step, t_start=0.0, sub_dt=0.1, table=None, gravity_field=None):
         self.table = table
+        self.gravity = gravity_field if gravity_field is not None and gravity_field.has_deterministic else None
         self.step = float(step)
         self.m = max(1, int(np.ceil(step / sub_dt - 1e-9)))
         self.sub = self.step / self.m
@@ -304,7 +355,10 @@ class KinematicsStream:
         m, sub = self.m, self.sub
         dtheta, dv, truth = self._stream.next(n_steps * m)
         C_end = euler_to_dcm(truth[:, truth_cols.YAW], truth[:, truth_cols.PITCH], truth[:, truth_cols.ROLL])
-        C = C_end - 0.5 * C_end @ skew(dtheta)
+        # half a sub-sample back: dC_bn/dt = C_bn [omega_ib x] - [omega_in x] C_bn
+        w_in = earth.omega_ie_n(truth[:, truth_cols.LAT]) + earth.omega_en_n(
+            truth[:, truth_cols.LAT], truth[:, truth_cols.H], truth[:, truth_cols.VEL])
+        C = C_end - 0.5 * C_end @ skew(dtheta) + 0.5 * skew(w_in * sub) @ C_end
         w = dtheta / sub
         f = dv / sub
         if self.table is not None:  # the IMU's frame: C_in = C_bn C_bi, rates and forces in i
@@ -324,6 +378,9 @@ class KinematicsStream:
             W_g=mean(C[:, :, :, None] * w[:, None, None, :]),
             W_a=mean(C[:, :, :, None] * f[:, None, None, :]),
             C2_bn=mean(axis_moments(C)),
+            speed=mean(np.hypot(truth[:, truth_cols.VN], truth[:, truth_cols.VE])),
+            dg_n=(np.zeros((n_steps, 3)) if self.gravity is None else
+                  mean(self.gravity.deterministic(truth[:, truth_cols.LAT], truth[:, truth_cols.LON]))),
         )
         self.t += n_steps * self.step
         return kin
@@ -420,10 +477,25 @@ def system_matrices(layout: StateLayout, kin: Kinematics, spec: ImuSpec,
             s = layout[f"ma_{name}"].start
             for c, (i, j) in enumerate(OFFDIAG):
                 F[:, rows, s + c] = sign * W[:, :, i, j]
+    _gravity_dynamics(F, layout, kin, spec.gravity)
     if vertical.mode == strapdown.VERT_HOLD:  # h and v_D are reset every step: no error dynamics
         F[:, DH, :] = 0.0
         F[:, DVD, :] = 0.0
     return F
+
+
+def _gravity_dynamics(F, layout, kin, field):
+    """The gravity field's rows and columns of F (``truth.gravity``): the residual
+    disturbance delta_g enters the velocity errors as d_g = -delta_g; a Gauss-Markov
+    component's states move with the distance travelled, d x / dt = speed A x; the
+    deterministic residual's amplitude is constant, its column -dg_n of the step."""
+    for name in GRAVITY_BLOCKS:
+        if name in layout:
+            s = layout[name]
+            F[:, DVN + GRAVITY_BLOCKS.index(name), s.start] = -1.0
+            F[:, s, s] = kin.speed[:, None, None] * field.random.A
+    if GRAVITY_FIELD in layout:
+        F[:, VEL, layout[GRAVITY_FIELD].start] = -kin.dg_n
 
 
 def process_noise(layout: StateLayout, kin: Kinematics, spec: ImuSpec,
@@ -439,6 +511,11 @@ def process_noise(layout: StateLayout, kin: Kinematics, spec: ImuSpec,
         if block in layout:
             s = layout[block]
             Q[:, s, s] = np.diag(2.0 * triad.gm_sigma ** 2 / triad.gm_tau)
+    g = spec.gravity
+    for c, block in enumerate(GRAVITY_BLOCKS):
+        if block in layout and g.random is not None:  # the drive in distance, per second
+            last = layout[block].stop - 1
+            Q[:, last, last] = kin.speed * (g.fraction * g.random.sigma[c]) ** 2 * g.random.unit_drive
     if vertical.mode == strapdown.VERT_HOLD:
         Q[:, DVD, :] = 0.0
         Q[:, :, DVD] = 0.0

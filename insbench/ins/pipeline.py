@@ -39,8 +39,11 @@ class Batch:
     """A batch of runs on one trajectory: the integrator states and the error states."""
 
     def __init__(self, trajectory: Trajectory, errors: imu_errors.ImuErrors, rngs, dt,
-                 out_every=1, vertical=strapdown.HOLD, initial=None, table=None):
+                 out_every=1, vertical=strapdown.HOLD, initial=None, table=None, gravity=None):
         self.trajectory = trajectory
+        #: the gravity field each run sees (``truth.gravity.AlongTrack``) or None: its
+        #: increments join each run's true ones (``true_dv``)
+        self.gravity = gravity
         #: the IMU's turntable (``truth.turntable.Schedule``) or None: the truth's increments
         #: are the IMU's, and the strapdown's attitude is the IMU's (``nav_errors``)
         self.table = table
@@ -77,6 +80,14 @@ class Batch:
             self._local.buf = b
         return b[0][:n], b[1][:n]
 
+    def true_dv(self, r, dv, k0, frames):
+        """Run r's true velocity increments of samples k0 .. (dv (n, 3), the ones every run
+        shares): with a gravity field, plus its increments, -C^T delta_g dt at the IMU's
+        attitudes ``frames`` (n, 3, 3) (``TruthStream.next_with_frames``); else dv itself."""
+        if self.gravity is None:
+            return dv
+        return dv + self.gravity.increments(r, k0, self.dt, frames)
+
     def corrupt(self, r, dtheta, dv):
         """Run r's corrupted increments (n, 3) of true ones, new arrays, *not* compensated (a
         loop that compensates block by block, ``compensate``, corrupts a chunk at once: the
@@ -109,9 +120,10 @@ class Batch:
             mv -= self.compensation[r, 1] * self.dt
         return mt, mv
 
-    def step_run(self, r, dtheta, dv, out):
-        """Corrupt and integrate one chunk of true increments for run r."""
-        mt, mv = self.measure(r, dtheta, dv)
+    def step_run(self, r, dtheta, dv, out, k0=0, frames=None):
+        """Corrupt and integrate one chunk of true increments for run r (samples k0 ..,
+        the IMU's attitudes ``frames`` for a gravity field: ``true_dv``)."""
+        mt, mv = self.measure(r, dtheta, self.true_dv(r, dv, k0, frames))
         strapdown.integrate(self.x[r], mt, mv, self.dt, self.out_every, out, *self.vert)
 
 
@@ -128,20 +140,22 @@ def stream(batch: Batch, duration, chunk_s=600.0, workers=None, truth_stream=Non
                          f"{dt:g} s")
     n_chunk = max(1, int(round(chunk_s / dt)))
     if truth_stream is None:
-        truth_stream = TruthStream(batch.trajectory, dt, batch.out_every, table=batch.table)
+        truth_stream = TruthStream(batch.trajectory, dt, batch.out_every, table=batch.table,
+                                   frames=batch.gravity is not None)
     k_start = truth_stream.k
     workers = workers or default_workers()
     with ThreadPoolExecutor(max_workers=max(1, workers)) as pool:
         k = 0
-        pending = pool.submit(truth_stream.next, min(n_chunk, n_total)) if n_total else None
+        pending = pool.submit(truth_stream.next_with_frames, min(n_chunk, n_total)) if n_total else None
         while k < n_total:
             n = min(n_chunk, n_total - k)
-            dtheta, dv, truth = pending.result()
+            dtheta, dv, truth, frames = pending.result()
             if k + n < n_total:
-                pending = pool.submit(truth_stream.next, min(n_chunk, n_total - k - n))
+                pending = pool.submit(truth_stream.next_with_frames, min(n_chunk, n_total - k - n))
             m = strapdown.n_records(k_start + k, n, batch.out_every)
             nav = np.empty((batch.runs, m, strapdown.N_OUT))
-            list(pool.map(lambda r: batch.step_run(r, dtheta, dv, nav[r]), range(batch.runs)))
+            list(pool.map(lambda r: batch.step_run(r, dtheta, dv, nav[r], k_start + k, frames),
+                          range(batch.runs)))
             k += n
             yield Chunk(truth=truth, nav=nav)
 

@@ -132,6 +132,51 @@ def rotation_markdown(rows, mc_runs=None):
     return "\n".join(lines) + "\n"
 
 
+GRAVITY_NOTES = """The field is part of the truth and of the covariance's true errors, never of the
+filter's model (`docs/error-model.md`, the gravity field): each deflection acts on the INS
+as a horizontal accelerometer error g xi resolved in n (10 arcsec = 48.5 ug, more than the
+paper's whole 30 ug accelerometer budget), the anomaly only through the vertical channel
+(held here, so it has no share). The fields' parameters and their sources or assumptions
+are in the scenario files (`scenarios/gravity/`). "Gyro for the target" is `insbench spec`
+on the scenario (gyro bias and angle random walk tied, the same number in deg/h and
+deg/sqrt(h), as the paper's section 4): the largest gyro that meets the target over the
+scenario's navigation, with every other term as the scenario gives it; where the field and
+the accelerometers alone already exceed the target, no gyro does."""
+
+
+def _gyro(values):
+    if isinstance(values, str):
+        return "none: " + values.split(" alone give ")[-1].split(",")[0] if " alone give " in values else values
+    return f"{values['gyro_bias_dph']:.3g} deg/h"
+
+
+def gravity_markdown(rows, target_nmi):
+    """reports/gravity.md.  rows (``studies.budget.gravity_rows``): per scenario its name, the
+    budgets ``on`` (with the field) and ``off`` (without), the field's share of TRMS^2 and
+    the gyro for the target with and without the field (``gyro_on``, ``gyro_off``)."""
+    lines = ["# The gravity field as an error source: TRMS, its share and the gyro it leaves", "",
+             "Made by `insbench budget --gravity` from `scenarios/gravity/`: the covariance analysis",
+             "with the field and the same scenario without it (normal gravity the truth).", "",
+             GRAVITY_NOTES, "",
+             f"| scenario | hours | TRMS without field [nmi] | with field [nmi] | field's share of TRMS^2 "
+             f"| gyro for {target_nmi:g} nmi, without field | with field |",
+             "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['name']} | {r['hours']:g} | {r['off']['total_trms_nmi']:.4f} | "
+                     f"{r['on']['total_trms_nmi']:.4f} | {100 * r['gravity_share']:.1f} % | "
+                     f"{_gyro(r['gyro_off'])} | {_gyro(r['gyro_on'])} |")
+    lines += ["", "## What the paper's conclusion becomes", "",
+              "The paper sizes the gyro at 0.0011 deg/h (and deg/sqrt(h)) for 1 nmi TRMS in 24 h at 30 ug;",
+              "in a field that no model compensates, the deflections take the share above of the error",
+              "budget, and the gyro the target leaves is the last column: where it reads \"none\", no",
+              "gyro meets the target on that route unless the INS compensates the deflection.", "",
+              "## The largest sources with the field", ""]
+    for r in rows:
+        top = ", ".join(f"{s['name']} {100 * s['share']:.0f} %" for s in r["on"]["sources"][:5])
+        lines.append(f"- {r['name']}: {top}")
+    return "\n".join(lines) + "\n"
+
+
 def check_text(report):
     """The verdicts as text: a table per study (phase, statistic, band, value, pass), then
     its diagnostics outside their bands (all of them are in the JSON document)."""

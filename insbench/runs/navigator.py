@@ -65,12 +65,15 @@ AlignOut = namedtuple("AlignOut", "q x_minus innovation x_end")
 #: the fine alignment phase of a batch: ``block`` IMU samples per update, the true
 #: increments (J * block, 3) and the truth at each update (J, 10) (``TruthStream``), per run
 #: its aiding Generator, and the records it fills: q (runs, J, 4) the INS attitude after each
-#: feedback, rec the ``run.AlignmentRecord`` (x_minus, innovation)
-AlignmentPhase = namedtuple("AlignmentPhase", "block dtheta dv truth rngs q rec")
+#: feedback, rec the ``run.AlignmentRecord`` (x_minus, innovation); k0 the phase's first
+#: sample and frames the IMU's attitudes at its samples (a gravity field's, else None:
+#: ``pipeline.Batch.true_dv``)
+AlignmentPhase = namedtuple("AlignmentPhase", "block dtheta dv truth rngs q rec k0 frames")
 #: one chunk of the aided navigation: the update times t_up (k,), the filter's Phi and Qd
 #: (the tuning's) and each update's index into them, ``step`` IMU samples per update, the
-#: true increments (k * step, 3) and the ``Records`` chunk the runs fill (``Records.chunk``)
-Chunk = namedtuple("Chunk", "t_up Phi Qd index step dtheta dv out")
+#: true increments (k * step, 3) and the ``Records`` chunk the runs fill (``Records.chunk``);
+#: k0 and frames as the ``AlignmentPhase``'s
+Chunk = namedtuple("Chunk", "t_up Phi Qd index step dtheta dv out k0 frames")
 
 #: the sensor blocks whose fed-back estimate compensates the IMU: Batch.compensation rows
 COMPENSATED = ("b_g", "b_a")
@@ -363,7 +366,8 @@ class CompiledNavigator:
         """Run r's fine alignment (``_align_kernel``) against the references of the config."""
         b, ph = self.batch, self.phase
         noise = ph.rngs[r].standard_normal(self.shape)
-        _align_kernel(b.x[r], ph.dtheta, ph.dv, b.dt, ph.block, self.imu_run(r), b.rngs[r],
+        _align_kernel(b.x[r], ph.dtheta, b.true_dv(r, ph.dv, ph.k0, ph.frames), b.dt, ph.block,
+                      self.imu_run(r), b.rngs[r],
                       self.gains, References(self.ref, noise, self.sig), self.fb, self.fed_back,
                       b.vert,
                       AlignOut(ph.q[r], ph.rec.x_minus[r], ph.rec.innovation[r], self.x[r]))
@@ -382,7 +386,8 @@ class CompiledNavigator:
         """Run r's chunk of aided navigation (``_navigate_kernel``)."""
         b = self.batch
         try:
-            _navigate_kernel(b.x[r], chunk.dtheta, chunk.dv, b.dt, chunk.step, b.out_every,
+            _navigate_kernel(b.x[r], chunk.dtheta, b.true_dv(r, chunk.dv, chunk.k0, chunk.frames),
+                             b.dt, chunk.step, b.out_every,
                              self.imu_run(r), b.rngs[r], Model(chunk.Phi, chunk.Qd, chunk.index),
                              FilterRun(self.x[r], self.P[r], self.fed_back, self.fb),
                              _schedule(self.aids[r], self.run_models[r], chunk.t_up), self.judged, b.vert,
@@ -546,7 +551,8 @@ class DrivenNavigator:
         drv, ph, seq = self.drivers[r], self.phase, self.seq
         x = self.batch.x[r]
         out = np.empty((1, strapdown.N_OUT))
-        raw_t, raw_v = self.batch.corrupt(r, ph.dtheta, ph.dv)  # the phase at once (one compiled call)
+        raw_t, raw_v = self.batch.corrupt(  # the phase at once (one compiled call)
+            r, ph.dtheta, self.batch.true_dv(r, ph.dv, ph.k0, ph.frames))
         nu_out = ph.rec.innovation[r]
         for j in range(len(seq.t)):
             mt, mv, _ = drv.ins_step(raw_t, raw_v, j * ph.block, ph.block, ph.block, out)
@@ -575,7 +581,8 @@ class DrivenNavigator:
         drv, models = self.drivers[r], self.run_models[r]
         x = self.batch.x[r]
         out = {f: a[r] for f, a in chunk.out.items()}
-        raw_t, raw_v = self.batch.corrupt(r, chunk.dtheta, chunk.dv)  # the chunk at once
+        raw_t, raw_v = self.batch.corrupt(  # the chunk at once
+            r, chunk.dtheta, self.batch.true_dv(r, chunk.dv, chunk.k0, chunk.frames))
         o = 0
         for j, t in enumerate(chunk.t_up):
             mt, mv, n_rec = drv.ins_step(raw_t, raw_v, j * chunk.step, chunk.step,

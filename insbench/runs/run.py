@@ -27,7 +27,7 @@ from insbench.ins import coarse as coarse_alignment, pipeline, strapdown
 from insbench.runs import filter_contract, navigator
 from insbench.sensors.imu_errors import ImuErrors, ImuSpec
 from insbench.timing import Timing, whole
-from insbench.truth import trajectory as truth_cols
+from insbench.truth import gravity, trajectory as truth_cols
 from insbench.truth.ideal_imu import TruthStream
 
 
@@ -83,11 +83,12 @@ class RunResult:
         return pipeline.nav_errors(self.truth, self.nav, self.table, read)
 
 
-def _coarse(batch, dtheta, dv, truth_c, config, aid_rngs, block):
-    """Coarse attitude (runs, 4) of every run from its measured increments over the window."""
+def _coarse(batch, dtheta, dv, truth_c, config, aid_rngs, block, frames=None):
+    """Coarse attitude (runs, 4) of every run from its measured increments over the window
+    (from sample 0; ``frames`` the IMU's attitudes, for a gravity field)."""
     q = np.empty((batch.runs, 4))
     for r in range(batch.runs):
-        mt, mv = batch.measure(r, dtheta, dv)
+        mt, mv = batch.measure(r, dtheta, batch.true_dv(r, dv, 0, frames))
         if config.method == "analytic":
             C = coarse_alignment.coarse_analytic(mv.sum(axis=0), mt.sum(axis=0))
         else:
@@ -124,7 +125,7 @@ def align_and_navigate(trajectory, spec: ImuSpec, errors: ImuErrors, imu_rngs, a
                        workers=None, layout=None, chunk_s=600.0, run_ids=None,
                        filter_factory=filters.ErrorStateKF,
                        aids=None, navigation_aids=None, navigation_interval=1.0,
-                       tuning=filters.Tuning(), table=None, contract=None):
+                       tuning=filters.Tuning(), table=None, contract=None, gravity_rngs=None):
     """Run the whole align-then-navigate sequence for a batch of runs (one filter per run).
 
     Parameters
@@ -177,6 +178,10 @@ def align_and_navigate(trajectory, spec: ImuSpec, errors: ImuErrors, imu_rngs, a
     contract : runs.filter_contract.Contract, optional
         What a driven filter is held to (its name in messages, its time limit); default
         ``Contract.of(filter_factory)``.  A breach raises ``filter_contract.FilterBroke``.
+    gravity_rngs : list of numpy.random.Generator, optional
+        One per run, the gravity field's stream (``seeding.GRAVITY_STREAM``): needed when
+        ``spec.gravity`` has a random part.  The field's increments join every run's true
+        ones (``truth.gravity.AlongTrack``, ``pipeline.Batch.true_dv``).
 
     Returns
     -------
@@ -203,13 +208,20 @@ def align_and_navigate(trajectory, spec: ImuSpec, errors: ImuErrors, imu_rngs, a
     P0 = alignment.initial_covariance(layout, spec, trajectory, config)
     seq = alignment.filter_sequence(trajectory, layout, spec, P0, config, vertical, tuning,
                                     table=table)
-    batch = pipeline.Batch(trajectory, errors, imu_rngs, dt, timing.out_every, vertical, table=table)
+    along = None
+    if not spec.gravity.is_null:
+        if spec.gravity.has_random and gravity_rngs is None:
+            raise ValueError("align_and_navigate: a random gravity field needs gravity_rngs")
+        along = gravity.AlongTrack(spec.gravity, trajectory, timing.align_s + timing.navigate_s,
+                                   gravity_rngs or [])
+    batch = pipeline.Batch(trajectory, errors, imu_rngs, dt, timing.out_every, vertical, table=table,
+                           gravity=along)
     runs = batch.runs
     # coarse window: the truth at every interval is the reference of the inertial method
-    ts = TruthStream(trajectory, dt, out_every=block, table=table)
-    dtheta, dv, truth = ts.next(timing.coarse)
+    ts = TruthStream(trajectory, dt, out_every=block, table=table, frames=along is not None)
+    dtheta, dv, truth, frames = ts.next_with_frames(timing.coarse)
     truth_c = np.vstack([trajectory.at([0.0]), truth])
-    q = _coarse(batch, dtheta, dv, truth_c, config, aid_rngs, block)
+    q = _coarse(batch, dtheta, dv, truth_c, config, aid_rngs, block, frames)
     if config.heading_offset:  # C_bn <- Rz(offset) C_bn: the heading grows by the offset
         q = attitude.quat_mult(attitude.rotvec_to_quat(np.array([0.0, 0.0, config.heading_offset])), q)
     for r in range(runs):
@@ -223,10 +235,12 @@ def align_and_navigate(trajectory, spec: ImuSpec, errors: ImuErrors, imu_rngs, a
     models = aids if aids is not None else alignment.measurement_models(
         lay_f, config, trajectory.lat0, trajectory.h0)
     m = sum(model.size for model in models)
-    dtheta, dv, truth = ts.next(J * block)
+    k0 = ts.k
+    dtheta, dv, truth, frames = ts.next_with_frames(J * block)
     rec = AlignmentRecord(phi=np.empty((runs, J, 3)), x_minus=np.empty((runs, J, lay_f.n)),
                           innovation=np.empty((runs, J, m)))
-    phase = navigator.AlignmentPhase(block, dtheta, dv, truth, aid_rngs, np.empty((runs, J, 4)), rec)
+    phase = navigator.AlignmentPhase(block, dtheta, dv, truth, aid_rngs, np.empty((runs, J, 4)), rec,
+                                     k0, frames)
     labels = list(range(runs)) if run_ids is None else list(run_ids)
     nav = navigator.for_batch(filter_factory, batch, seq, P0, spec, tuning, config, phase, models,
                               aids is None, run_models,
@@ -294,9 +308,11 @@ def _aided(trajectory, layout, spec, timing, vertical, batch, ts, nav, run_model
         n = len(kin)
         Phi_f = np.ascontiguousarray(Phi[:, idx][:, :, idx])
         Qd_f = np.ascontiguousarray(tuning.Qd(Qd[:, idx][:, :, idx]))
-        dtheta, dv, truth = ts.next(n * step)
+        k0 = ts.k
+        dtheta, dv, truth, frames = ts.next_with_frames(n * step)
         t_up = timing.align_s + interval * (k + 1 + np.arange(n))
-        chunk = navigator.Chunk(t_up, Phi_f, Qd_f, index, step, dtheta, dv, store.chunk(len(truth)))
+        chunk = navigator.Chunk(t_up, Phi_f, Qd_f, index, step, dtheta, dv, store.chunk(len(truth)),
+                                k0, frames)
         each_run(workers, lambda r: nav.navigate(r, chunk, labels), runs)
         _check_finite(chunk.out["nav"], truth[:, truth_cols.T], labels, "navigation")
         truths.append(truth)

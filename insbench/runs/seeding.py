@@ -13,6 +13,8 @@ import numpy as np
 IMU_STREAM, AIDING_STREAM, GNSS_STREAM, SPEED_LOG_STREAM, DVL_STREAM = 0, 1, 2, 3, 4
 #: the turntable's encoders (``truth.turntable.Readout.read``)
 ENCODER_STREAM = 5
+#: the gravity field's random part along the track (``truth.gravity.AlongTrack``)
+GRAVITY_STREAM = 6
 #: purposes below this are insbench's; an aid plug-in takes one of its own above
 #: (``aid_registry.register``)
 RESERVED_STREAMS = 16

@@ -15,7 +15,7 @@ from insbench.estimation import errormodel
 from insbench.ins import strapdown
 from insbench.runs import filter_choice, filter_contract, run as run_mod, storage
 from insbench.runs.aid_registry import AIDS
-from insbench.runs.seeding import ENCODER_STREAM, purpose_stream, run_streams
+from insbench.runs.seeding import ENCODER_STREAM, GRAVITY_STREAM, purpose_stream, run_streams
 from insbench.scenario import Scenario
 from insbench.sensors import aids, imu_errors
 from insbench.truth import trajectory
@@ -65,7 +65,9 @@ def run_batch(scenario_json, run_ids, threads=1, chunk_s=600.0):
                                      filter_factory=filter_choice.factory(sc.filter_name),
                                      contract=filter_contract.Contract(sc.filter_name,
                                                                        sc.filter_time_limit_s),
-                                     tuning=sc.tuning(), table=sc.table_schedule(), **aided)
+                                     tuning=sc.tuning(), table=sc.table_schedule(),
+                                     gravity_rngs=[purpose_stream(sc.analysis.seed, i, GRAVITY_STREAM)
+                                                   for i in run_ids], **aided)
     e = res.errors(encoder_readings(sc, res.truth[:, trajectory.T], run_ids))
     every = timing.decimate
     phi = e["phi"]

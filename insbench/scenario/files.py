@@ -229,20 +229,39 @@ TRACK_CHECK_S = 60.0
 
 def _check_track(sc, path):
     """|lat| <= MAX_LAT_DEG along the whole track (alignment and navigation), not only at
-    the start: the NED mechanization fails near the poles."""
-    if not sc.motion.moves:
+    the start: the NED mechanization fails near the poles; and a gravity grid covers it."""
+    if not sc.motion.moves and not (sc.gravity and sc.gravity.files()):
         return
     import numpy as np
-    from insbench.truth.trajectory import LAT
+    from insbench.truth.trajectory import LAT, LON
     end = (sc.alignment.duration_h + sc.navigation.duration_h) * u.HOUR
     times = np.append(np.arange(0.0, end, TRACK_CHECK_S), end)
-    lat = sc.trajectory().at(times, max_step=TRACK_CHECK_S)[:, LAT] / u.DEG
+    track = sc.trajectory().at(times, max_step=TRACK_CHECK_S)
+    if sc.gravity is not None:
+        _check_grid_covers(sc, path, times, track[:, LAT], track[:, LON])
+    lat = track[:, LAT] / u.DEG
     over = np.abs(lat) > MAX_LAT_DEG
     if over.any():
         k = int(np.argmax(over))
         raise ScenarioError(f"{path}: motion: the track reaches latitude {lat[k]:.3f} deg at "
                             f"t = {times[k] / u.HOUR:.1f} h, beyond +-{MAX_LAT_DEG:g} deg "
                             f"(the NED mechanization divides by cos lat)")
+
+
+def _check_grid_covers(sc, path, times, lat, lon):
+    """Every gravity grid of the scenario covers the track (lat, lon [rad] at ``times``)."""
+    import numpy as np
+    from insbench.truth.gravity import read_grid
+    for key, grid_path in sc.gravity.files().items():
+        grid = read_grid(grid_path, f"gravity.{key}")
+        inside = grid.covers(lat, lon)
+        if not inside.all():
+            k = int(np.argmin(inside))
+            raise ScenarioError(
+                f"{path}: gravity.{key}: {grid_path} does not cover the track: at t = "
+                f"{times[k] / u.HOUR:.2f} h the ship is at {lat[k] / u.DEG:.4f} deg, {lon[k] / u.DEG:.4f} deg, "
+                f"outside the grid's {grid.lat[0] / u.DEG:g}..{grid.lat[-1] / u.DEG:g} deg latitude, "
+                f"{grid.lon[0] / u.DEG:g}..{grid.lon[-1] / u.DEG:g} deg longitude")
 
 
 def _reject_non_finite(x, path, loc):

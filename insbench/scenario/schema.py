@@ -31,6 +31,7 @@ from insbench import units as u
 from insbench.earth import MAX_LAT_DEG  # (the bound of every latitude; scenario.files too)
 from insbench.errors import UserError
 from insbench.scenario.aiding import Aiding, OutagesSection
+from insbench.scenario.gravity import GravitySection
 from insbench.scenario.fields import (
     ANGLE_DEG, DURATION_H, GM_TAU_S, MAX_ACCEL_UG, MAX_ALIGN_H, MAX_ARW_DPSH, MAX_GYRO_BIAS_DPH,
     MAX_HEAVE_ACCEL, MAX_HEAVE_M, MAX_MISALIGNMENT_ARCSEC, MAX_PIECES, MAX_PITCH_DEG, MAX_RATE_DPS,
@@ -50,7 +51,7 @@ ADDED_DEFAULTS = {"navigation": {"vertical_channel": "hold", "vertical_tau_s": 1
                   "alignment": {"heading_offset_deg": 0.0},
                   "motion": {"speed_segments": []},
                   "aiding": {"plugins": []},
-                  "": {"aiding": None, "filter": None, "turntable": None}}
+                  "": {"aiding": None, "filter": None, "turntable": None, "gravity": None}}
 #: and settings that change no run's numbers (run i depends on i and these, not on how many
 #: runs there are or how they are summarised): left out of the run identity, so a study grows
 NOT_RUN_IDENTITY = {"": ("description",), "analysis": NOT_IDENTITY["analysis"] + ("runs", "percentiles"),
@@ -568,6 +569,9 @@ class Scenario(Model):
     turntable: Optional[TurntableSection] = Field(None, description="the IMU on a turntable (rotation "
                                                   "modulation), turning from the fine alignment on")
     filter: Optional[FilterSection] = Field(None, description="the navigation filter and its tuning")
+    gravity: Optional[GravitySection] = Field(None, description="the true gravity field along the track "
+                                              "(deflection of the vertical, anomaly) and the INS's "
+                                              "model of it (none: normal gravity is the truth)")
     analysis: Analysis = Field(Analysis(), description="covariance step, Monte-Carlo runs, seed, workers")
     outputs: Outputs = Field(Outputs(), description="results folder, recording, decimation")
 
@@ -648,8 +652,14 @@ class Scenario(Model):
         return Trajectory(self.profile())
 
     def imu_spec(self):
+        """The ``sensors.imu_errors.ImuSpec``: the IMU's errors and the gravity field's
+        residual (``gravity``)."""
+        from dataclasses import replace
         from insbench.sensors.imu_errors import ImuSpec
-        return ImuSpec.from_field_units(**self.errors.terms().model_dump())
+        spec = ImuSpec.from_field_units(**self.errors.terms().model_dump())
+        if self.gravity is None:
+            return spec
+        return replace(spec, gravity=self.gravity.field(self.site.lat_deg * u.DEG))
 
     def alignment_config(self):
         from insbench.estimation.alignment import AlignmentConfig
@@ -720,6 +730,8 @@ class Scenario(Model):
             part = d.get(section) if section else d
             for k in keys if part is not None else ():
                 part.pop(k, None)
+        if self.gravity is not None and self.gravity.files():  # the grids' content is the field
+            d["gravity_files_sha256"] = self.gravity.file_digests()
         text = json.dumps(d, sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(text.encode()).hexdigest()
 

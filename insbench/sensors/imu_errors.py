@@ -31,6 +31,7 @@ import numpy as np
 from numba import njit
 
 from insbench import units
+from insbench.truth.gravity import GravityField
 
 #: layout of the per-run corruption state
 N_ERR_STATE = 12  # 0-2 gyro GM, 3-5 accel GM, 6-8 gyro quantisation residual, 9-11 accel residual
@@ -81,8 +82,15 @@ def _per_axis(x, n, name):
 
 @dataclass(frozen=True)
 class ImuSpec:
+    """The error specification of what the INS senses: its gyros' and accelerometers'
+    errors, and the gravity field's residual (``truth.gravity.GravityField``: the true
+    gravity less the INS's model of it, which the INS cannot tell from an accelerometer
+    error).  The field rides with the IMU's errors because every consumer of the one needs
+    the other in the same place: the error state's layout, its dynamics and noise, the
+    per-run draws, the budget's sources and the spec solver's terms."""
     gyro: SensorSpec = field(default_factory=SensorSpec)
     accel: SensorSpec = field(default_factory=SensorSpec)
+    gravity: GravityField = field(default_factory=GravityField)
 
     @classmethod
     def from_field_units(cls, gyro_bias_dph=0.0, arw_dpsh=0.0, gyro_gm_dph=0.0, gyro_gm_tau_s=3600.0,

@@ -234,3 +234,54 @@ def rotation_markdown(items, top=4, mc=None):
             r["mc"] = {**m, "ratio": m["monte_carlo"] / m["covariance"]}
         rows.append(r)
     return reports.rotation_markdown(rows, next(iter(mc.values()))["runs"] if mc else None)
+
+
+def gravity_scenarios():
+    """[(file name, scenario)] of scenarios/gravity, in name order."""
+    from insbench.studies.table4 import SCENARIO_DIR
+    from insbench.scenario import load
+    return [(p.name, load(p)) for p in sorted((SCENARIO_DIR / "gravity").glob("*.yaml"))]
+
+
+#: the gyro terms the gravity report solves for (tied, as the paper: the same number in deg/h
+#: and deg/sqrt(h))
+GRAVITY_SPEC_KEYS = ("gyro_bias_dph", "arw_dpsh")
+
+
+def _gyro_for(sc, target_nmi):
+    """The gyro (``GRAVITY_SPEC_KEYS``, tied) that meets ``target_nmi`` TRMS over the
+    scenario's navigation (``studies.spec.solve``), or the one line saying why none does."""
+    from insbench.studies import spec
+    try:
+        return spec.solve(sc, target_nmi * u.NMI, sc.navigation.duration_h, GRAVITY_SPEC_KEYS)["values"]
+    except spec.SpecError as e:
+        return str(e)
+
+
+def gravity_rows(items=None, target_nmi=1.0):
+    """Per scenario of scenarios/gravity (or ``items``, [(name, scenario)]) a dict: its budget
+    with the field (``on``) and the same scenario without it (``off``: normal gravity the
+    truth), the field's share of TRMS^2 (the sources keyed ``gravity``), and the gyro that
+    meets ``target_nmi`` over its navigation with and without the field (``gyro_on``,
+    ``gyro_off``: values, or why there is none)."""
+    rows, off_cache = [], {}
+    for name, sc in (gravity_scenarios() if items is None else items):
+        off = sc.model_copy(update={"gravity": None})
+        key = off.model_copy(update={"name": "", "description": ""}).sha256()  # the numbers
+        if key not in off_cache:  # a compensated scenario shares its field-free twin
+            off_cache[key] = (document(off, scenario_budget(off)), _gyro_for(off, target_nmi))
+        on = document(sc, scenario_budget(sc))
+        share = sum(s["trms2_nmi2"] for s in on["sources"] if s["key"] == budget.GRAVITY_KEY)
+        rows.append({"name": name, "scenario": sc.name, "hours": sc.navigation.duration_h,
+                     "field": sc.gravity.model_dump(mode="json"),
+                     "on": on, "off": off_cache[key][0],
+                     "gravity_share": share / on["total_trms_nmi"] ** 2,
+                     "gravity_trms2_nmi2": share,
+                     "gyro_on": _gyro_for(sc, target_nmi), "gyro_off": off_cache[key][1]})
+    return rows
+
+
+def gravity_markdown(rows, target_nmi=1.0):
+    """reports/gravity.md (``outputs.reports.gravity_markdown``) of ``gravity_rows``."""
+    from insbench.outputs import reports
+    return reports.gravity_markdown(rows, target_nmi)

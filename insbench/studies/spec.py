@@ -81,7 +81,8 @@ def solve(sc: Scenario, target_m, hours, keys, ratios=None, align="filter", rtol
         if b <= 0:
             raise SpecError(f"the TRMS does not grow with {', '.join(keys)}: no largest spec")
         if a >= target_m ** 2:
-            raise SpecError(f"the scenario's other error terms alone give {np.sqrt(a) / u.NMI:.4g} "
+            others = "other error terms" + (" and its gravity field" if sc.gravity is not None else "")
+            raise SpecError(f"the scenario's {others} alone give {np.sqrt(a) / u.NMI:.4g} "
                             f"nmi TRMS in {hours:g} h, more than the target {target_m / u.NMI:.4g} nmi")
         k = float(np.sqrt((target_m ** 2 - a) / b))
         t = trms(k)

@@ -114,24 +114,56 @@ class TruthStream:
     counted from t = 0 (so epochs do not depend on the chunk size).  ``table``: a
     ``truth.turntable.Schedule`` between ship and IMU: the increments are then the IMU's, in
     its axes and with the table's rate (the records stay the ship's).
+
+    ``frames``: ``next_with_frames`` also gives the IMU's attitude at each sample's
+    midpoint (for the gravity field's increments, ``truth.gravity.AlongTrack``).
     """
 
-    def __init__(self, trajectory, dt, out_every=1, table=None):
+    def __init__(self, trajectory, dt, out_every=1, table=None, frames=False):
         self.trajectory = trajectory
         self.dt = float(dt)
         self.out_every = int(out_every)
         self.table = table
+        self.frames = bool(frames)
         self.k = 0  # samples delivered so far
         self._state = trajectory.initial_state()
+        self._C_last = None  # the ship's C_bn at the end of the last sample delivered
 
     @property
     def time(self):
         return self.k * self.dt
 
     def next(self, n):
+        """(dtheta (n, 3), dv (n, 3), truth (records, 10)) of the next n samples."""
+        if self.frames:  # the same numbers, the attitude kept for the next chunk's frames
+            return self.next_with_frames(n)[:3]
         dtheta = np.empty((n, 3))
         dv = np.empty((n, 3))
         truth = self.trajectory.propagate_samples(
             self._state, self.k, n, self.dt, self.out_every, dtheta, dv, self.table)
         self.k += n
         return dtheta, dv, truth
+
+    def next_with_frames(self, n):
+        """``next(n)`` and, with ``frames``, C (n, 3, 3) the IMU's attitude at each sample's
+        midpoint (C_bn, or on the table C_bn C_bi), else None.
+
+        C_bn at a midpoint is the mean of the attitudes at the sample's ends, off by the
+        chord of the sample's rotation theta, theta^2 / 8 (6e-7 at 13 deg/s and 100 Hz);
+        the truth is propagated with a record at every sample for it (the increments do
+        not depend on where records are taken) and the records at ``out_every`` kept.
+        """
+        if not self.frames:
+            return self.next(n) + (None,)
+        k0 = self.k
+        dtheta, dv = np.empty((n, 3)), np.empty((n, 3))
+        every = self.trajectory.propagate_samples(self._state, k0, n, self.dt, 1, dtheta, dv, self.table)
+        self.k += n
+        C_end = self.trajectory.records_dcm(every)
+        C_first = self.trajectory.C_bn0 if self._C_last is None else self._C_last
+        C = 0.5 * (C_end + np.concatenate([C_first[None], C_end[:-1]]))
+        self._C_last = C_end[-1]
+        if self.table is not None:
+            C = C @ self.table.frame(self.dt * (k0 + 0.5 + np.arange(n)))[0]
+        first = (-(k0 + 1)) % self.out_every
+        return dtheta, dv, every[first::self.out_every], C

@@ -220,6 +220,12 @@ class Trajectory:
         t0 = self.at([0.0])[0]
         return euler_to_dcm(t0[YAW], t0[PITCH], t0[ROLL])
 
+    @staticmethod
+    def records_dcm(truth):
+        """C_bn (N, 3, 3) of truth records (N, 10) (their yaw, pitch and roll)."""
+        from insbench.attitude import euler_to_dcm
+        return euler_to_dcm(truth[:, YAW], truth[:, PITCH], truth[:, ROLL])
+
     def euler_rates_at(self, times):
         """(yaw_dot, pitch_dot, roll_dot) [rad/s] at ``times`` [s], exact (the pieces' and
         sinusoids' derivatives), each (N,)."""
