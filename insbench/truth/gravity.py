@@ -384,13 +384,21 @@ def _draw_nodes(n, Phi, L0, Ld, w):
     return x
 
 
+@njit(cache=True, nogil=True)
 def _hermite(nodes, u, ds):
     """(N, 3): the value at fractional node positions u (N,) [node spacings] by cubic
     Hermite on the nodes' values and scaled slopes (nodes (n, 3, 3): y and y' / beta; ds
-    the node spacing times beta)."""
-    i = np.clip(np.floor(u).astype(np.int64), 0, nodes.shape[0] - 2)
-    x = (u - i)[:, None]
-    y0, y1 = nodes[i, :, 0], nodes[i + 1, :, 0]
-    m0, m1 = nodes[i, :, 1] * ds, nodes[i + 1, :, 1] * ds  # slopes per node spacing
-    return (y0 * (1 + 2 * x) * (1 - x) ** 2 + m0 * x * (1 - x) ** 2
-            + y1 * x * x * (3 - 2 * x) + m1 * x * x * (x - 1))
+    the node spacing times beta, so that a slope per node spacing is y' / beta ds)."""
+    out = np.empty((u.shape[0], 3))
+    last = nodes.shape[0] - 2
+    for k in range(u.shape[0]):
+        i = min(max(int(np.floor(u[k])), 0), last)
+        x = u[k] - i
+        h00 = (1.0 + 2.0 * x) * (1.0 - x) ** 2
+        h10 = x * (1.0 - x) ** 2
+        h01 = x * x * (3.0 - 2.0 * x)
+        h11 = x * x * (x - 1.0)
+        for c in range(3):
+            out[k, c] = (h00 * nodes[i, c, 0] + h10 * ds * nodes[i, c, 1]
+                         + h01 * nodes[i + 1, c, 0] + h11 * ds * nodes[i + 1, c, 1])
+    return out

@@ -132,7 +132,8 @@ def test_a_random_field_on_a_moving_ship_covariance_against_monte_carlo(tmp_path
     runs give a standard error of about 3 % (measured 2.4 % at 400 runs)."""
     path = _scenario_file(tmp_path, _perfect("row4_10kn_turn_360_per_24h"), "field",
                           {"model": "gauss_markov3", "dov_sigma_arcsec": 10.0, "anomaly_sigma_mgal": 25.0,
-                           "correlation_km": 20.0}, runs=200, hours=4.0, rate=10.0, seed=11)
+                           "correlation_km": 20.0}, runs=200, hours=4.0, rate=10.0, seed=11,
+                          batch_runs=100)
     trms = _summary(tmp_path, path)
     se = trms["monte_carlo_stderr"]
     assert 3 * se <= 0.10 * trms["covariance"]
@@ -146,14 +147,14 @@ def test_a_constant_dov_at_rest_covariance_against_monte_carlo(stationary):
     The field's Monte-Carlo TRMS must match its covariance's as closely as the bias's own
     does (the covariance linearises the alignment and the navigation the same way for
     both: measured 0.15 % for the bias, 0.16 % for the field): each gap below 0.5 % and
-    the two within 0.1 % of each other."""
+    the two within 0.1 % of each other; and the alignment levels on the plumb line."""
     from insbench.analysis import metrics
     from insbench.timing import Timing
     traj, config = stationary
     gam = earth.gravity(traj.lat0, 0.0)
     b = np.array([gam * XI, gam * ETA, 0.0])
     timing = Timing.for_alignment(config, 0.05, 60.0, 6 * 3600.0)
-    gaps = []
+    gaps, tilts = [], []
     for spec, errors in ((ImuSpec(accel=SensorSpec(bias=np.abs(b))), ImuErrors.fixed(1, b_a=b)),
                          (ImuSpec(gravity=gravity.GravityField(
                              constant=gravity.deflection_disturbance(XI, ETA, 0.0, gam))), ImuErrors.fixed(1))):
@@ -161,11 +162,22 @@ def test_a_constant_dov_at_rest_covariance_against_monte_carlo(stationary):
                                          [np.random.default_rng(2)], config, timing,
                                          gravity_rngs=[np.random.default_rng(3)])
         e = res.errors()
+        tilts.append(res.align.phi[0, -1, :2])
         mc = metrics.trms(e["north"], e["east"])[0]
-        cov = run_mod.covariance_run(traj, spec, config, 6 * 3600.0, step=10.0)[0].trms
-        gaps.append(mc / cov - 1.0)
+        cres, seq = run_mod.covariance_run(traj, spec, config, 6 * 3600.0, step=10.0)
+        gaps.append(mc / cres.trms - 1.0)
     assert max(abs(g) for g in gaps) < 5e-3, gaps
     assert abs(gaps[1] - gaps[0]) < 1e-3, gaps
+    # the levelling absorbs the field: the INS levels on the plumb line, phi_N = eta and
+    # phi_E = -xi (the coarse equilibrium phi_N = e_a,E / g, phi_E = -e_a,N / g with the
+    # field's e_a = (gamma xi, gamma eta)); the fine alignment's gyrocompassing moves phi_N off
+    # it through the Earth rate (-Omega sin L phi_E drives phi_N: 7 % of eta here), which the
+    # covariance predicts: the field's deterministic response in the tilt is the tilt's
+    # covariance with the field's unit amplitude, and the run's tilt must be it to the
+    # reference noise's 2e-7 rad
+    np.testing.assert_allclose(tilts[1], [ETA, -XI], rtol=0.1)
+    det = cres.layout["grav_det"].start
+    np.testing.assert_allclose(tilts[1], seq.P_end[6:8, det], rtol=0, atol=2e-7)
 
 
 def _errors(tmp_path, sc, name, section, runs=4, hours=3.0):
