@@ -47,6 +47,7 @@ import scipy.linalg
 from numba import njit
 
 from insbench import earth, units
+from insbench.truth import trajectory as cols
 
 #: the field's components in NED, by the names the budget gives their sources
 COMPONENTS = ("dov north", "dov east", "anomaly")
@@ -316,7 +317,6 @@ class Track:
         n = int(np.ceil(t_end / TRACK_GRID_S)) + 1
         self.t = TRACK_GRID_S * np.arange(n + 1)
         truth = trajectory.at(self.t)
-        from insbench.truth import trajectory as cols
         speed = np.hypot(truth[:, cols.VN], truth[:, cols.VE])
         self.s = np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * TRACK_GRID_S)])
         self.lat, self.lon = truth[:, cols.LAT], truth[:, cols.LON]
@@ -346,8 +346,10 @@ class AlongTrack:
             self.ds = gm.correlation_m / NODES_PER_CORRELATION
             n = int(self.track.s[-1] / self.ds) + 2
             Phi, Qd = gm.transition(self.ds)
+            # in the scaled states both are the same for every D (beta ds = X_HALF / 200):
+            # well conditioned, positive definite
             L0 = np.linalg.cholesky(gm.unit_stationary())
-            Ld = np.linalg.cholesky(Qd + 1e-300 * np.eye(ORDER))
+            Ld = np.linalg.cholesky(Qd)
             scale = gravity.fraction * gm.sigma
             self.nodes = np.array([_draw_nodes(n, Phi, L0, Ld, rng.standard_normal((n, 3, ORDER)))
                                    * scale[None, :, None] for rng in rngs])  # (runs, n, 3, ORDER)
@@ -363,8 +365,9 @@ class AlongTrack:
     def increments(self, r, k0, dt, frames):
         """(n, 3) [m/s] run r's added velocity increments over samples k0 .. k0 + n - 1 of dt
         [s]: -C^T delta_g dt with C = frames (n, 3, 3) the IMU's attitude (C_bn, or the
-        turntable's C_in) at each sample's midpoint, where the field is taken (the
-        midpoint rule: the field and the attitude change by 1e-4 of themselves in a sample)."""
+        turntable's C_in) at each sample's midpoint, where the field is taken (the midpoint
+        rule: off by theta^2 / 24 of the increment for a rotation theta per sample, 2e-7 at
+        13 deg/s and 100 Hz; the field moves by far less in a sample)."""
         t = (k0 + 0.5 + np.arange(frames.shape[0])) * dt
         return -np.einsum("kji,kj->ki", frames, self.at(r, t)) * dt
 
