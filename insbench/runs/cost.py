@@ -42,9 +42,26 @@ def cost(sc: Scenario, workers=None):
                     + min(batch, max(runs, 1)) * n_dec * 12  # one batch read back
                     + (in_flight * n_out * 11 if sc.aiding is not None else 0))  # filter variances
     memory += min(disk, 2.0 * CHUNK_BYTES)  # the summary's epoch chunk and its statistics
+    memory += _gravity_memory(sc, workers, in_flight, (align_s - sc.alignment.coarse_s) * sc.imu.rate_hz)
     steps = nav_s / sc.analysis.covariance_step_s + J
     return {"samples_per_run": per_run, "samples": per_run * runs, "memory_bytes": memory,
             "disk_bytes": disk, "covariance_steps": steps}
+
+
+def _gravity_memory(sc: Scenario, workers, in_flight, align_samples):
+    """[bytes] what a gravity field adds: each run's drawn field (``truth.gravity.AlongTrack``:
+    9 doubles per node, ``NODES_PER_CORRELATION`` nodes per correlation distance along the
+    track at the peak speed) and, per worker, the fine alignment's IMU attitudes and truth
+    records at every sample (9 + 10 doubles)."""
+    if sc.gravity is None:
+        return 0.0
+    from insbench.truth.gravity import NODES_PER_CORRELATION, ORDER
+    memory = 8.0 * workers * align_samples * (9 + 10)
+    if sc.gravity.model == "gauss_markov3":
+        track_m = sc.motion.peak_speed_kn * u.KNOT * (sc.alignment.duration_h * u.HOUR + sc.navigate_s)
+        nodes = track_m / (sc.gravity.correlation_km * u.KM / NODES_PER_CORRELATION) + 2
+        memory += 8.0 * in_flight * nodes * 3 * ORDER
+    return memory
 
 
 def check_cost(sc: Scenario, path, workers=None):

@@ -298,6 +298,12 @@ class Motion(Model):
                                           for s in self.speed_segments)
 
     @property
+    def peak_speed_kn(self):
+        """Fastest speed over ground of the ship [kn]."""
+        return max([self.speed_kn] + [s.speed_kn for s in self.speed_segments
+                                      if isinstance(s, AccelerateSegment)])
+
+    @property
     def peak_rate_dps(self):
         """Fastest rotation of the ship [deg/s]: heading, roll or pitch."""
         return max(_peak_rate_dps(self.heading_segments), SeaStateSection.peak_rate(self.sea_state.roll_deg),

@@ -99,11 +99,15 @@ def test_the_field_enters_the_increments_with_the_plumb_lines_sign():
                                rtol=1e-9, atol=1e-18)
 
 
-def _scenario_file(tmp_path, sc, name, gravity_section, runs, hours, rate=20.0, **analysis):
+def _scenario_file(tmp_path, sc, name, gravity_section, runs, hours, rate=20.0, align_h=None, **analysis):
+    """``sc`` as a file: named, at ``rate`` [Hz], navigating ``hours``, aligning ``align_h``
+    (default the scenario's), with ``runs`` and the ``analysis`` settings and the field."""
     d = sc.model_dump(mode="json")
     d["name"] = name
     d["imu"]["rate_hz"] = rate
     d["navigation"]["duration_h"] = hours
+    if align_h is not None:
+        d["alignment"]["duration_h"] = align_h
     d["analysis"].update(runs=runs, **analysis)
     d["gravity"] = gravity_section
     d["outputs"]["dir"] = str(tmp_path / name)

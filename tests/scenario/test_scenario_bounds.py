@@ -107,6 +107,29 @@ def test_cost_guard_is_linear_in_runs_and_allows_the_shipped_scenarios():
         cost.check_cost(big, "row1.yaml", 2)
 
 
+def test_cost_guard_counts_a_gravity_fields_nodes_and_frames():
+    """A Gauss-Markov field keeps each run's drawn nodes (9 doubles, 200 per correlation
+    distance along the track) and each worker the alignment's attitudes and records at every
+    sample: the estimate grows by exactly that, and a short correlation on a long fast
+    passage with many runs in flight is refused by memory before any work."""
+    from insbench.truth.gravity import NODES_PER_CORRELATION
+    from insbench import units as u
+    root = Path(__file__).resolve().parents[2]
+    sc = scenario.load(root / "scenarios/gravity/row4_rough_area.yaml")
+    plain = sc.model_copy(update={"gravity": None})
+    c, c0 = cost.cost(sc, 2), cost.cost(plain, 2)
+    runs_in_flight = 2 * max(1, min(64, -(-sc.analysis.runs // 2)))
+    nodes = 10 * u.KNOT * 25 * u.HOUR / (10 * u.KM / NODES_PER_CORRELATION) + 2
+    align_samples = (3600.0 - sc.alignment.coarse_s) * sc.imu.rate_hz
+    assert c["memory_bytes"] - c0["memory_bytes"] == pytest.approx(
+        8.0 * (2 * align_samples * 19 + min(runs_in_flight, sc.analysis.runs) * nodes * 9), rel=1e-12)
+    big = sc.with_analysis(runs=2000, batch_runs=1024).model_copy(update={
+        "gravity": sc.gravity.model_copy(update={"correlation_km": 1.0}),
+        "motion": sc.motion.model_copy(update={"speed_kn": 40.0})})
+    with pytest.raises(ScenarioError, match="bytes of memory"):
+        cost.check_cost(big, "rough.yaml", 2)
+
+
 def test_disk_estimate_of_the_histories_matches_the_batch_results(tmp_path):
     """The part of the estimate that grows with runs (the decimated histories the batch
     files keep) against the bytes of those arrays in real batch results: not below them,

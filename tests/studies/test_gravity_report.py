@@ -1,5 +1,5 @@
 """The gravity report (``insbench budget --gravity``: ``studies.budget.gravity_rows`` and
-``gravity_markdown``): on two of its scenarios shortened to 3 h, the compensated field's
+``gravity_markdown``): on two of its scenarios shortened (``_short``), the compensated field's
 share is the residual fraction squared of the uncompensated one's, both share one
 field-free twin, and compensating can only leave a larger gyro."""
 
@@ -10,11 +10,22 @@ from insbench import scenario
 from insbench.studies import budget
 
 
+#: the target of the shortened scenarios (the short alignment alone leaves about 1.2 nmi)
+TARGET_NMI = 2.0
+
+
+def _short(name):
+    """A scenario of scenarios/gravity navigating 3 h after a 15 min alignment (the
+    invariants below hold for any alignment; the 1 h one costs 4 times as much)."""
+    sc = scenario.load(ROOT / "scenarios/gravity" / name).with_navigation(3.0)
+    return sc.model_copy(update={"alignment": sc.alignment.model_copy(update={"duration_h": 0.25})})
+
+
 @pytest.fixture(scope="module")
 def rows():
-    items = [(name, scenario.load(ROOT / "scenarios/gravity" / name).with_navigation(3.0))
-             for name in ("row4_open_ocean.yaml", "row4_open_ocean_compensated.yaml")]
-    return budget.gravity_rows(items)
+    return budget.gravity_rows([(name, _short(name)) for name in
+                                ("row4_open_ocean.yaml", "row4_open_ocean_compensated.yaml")],
+                               target_nmi=TARGET_NMI)
 
 
 def test_the_compensated_fields_share_is_the_fraction_squared(rows):
@@ -39,7 +50,7 @@ def test_the_gyro_a_target_leaves_grows_with_compensation(rows):
 
 
 def test_the_report_has_a_row_per_scenario_and_says_where_it_comes_from(rows):
-    text = budget.gravity_markdown(rows)
+    text = budget.gravity_markdown(rows, TARGET_NMI)
     assert "insbench budget --gravity" in text
     for r in rows:
         assert f"| {r['name']} | 3 |" in text
