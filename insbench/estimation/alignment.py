@@ -141,8 +141,7 @@ def measurement_models(layout: errormodel.StateLayout, config: AlignmentConfig, 
 def filter_layout(layout: errormodel.StateLayout, config: AlignmentConfig):
     """The filter's own state layout (navigation + the sensor blocks it estimates) and the
     indices of its states in the full error state."""
-    truth_only = errormodel.GRAVITY_BLOCKS + (errormodel.GRAVITY_FIELD,)
-    keep = [b for b in layout.blocks if b[0] not in truth_only and (
+    keep = [b for b in layout.blocks if b[0] not in errormodel.TRUTH_ONLY_BLOCKS and (
         config.filter_states is None or b[0] in config.filter_states)]
     blocks, idx, start = [], list(range(errormodel.N_NAV)), errormodel.N_NAV
     for name, s0, size in keep:

@@ -63,7 +63,7 @@ import numpy as np
 from numba import njit
 
 from insbench import earth
-from insbench.attitude import euler_to_dcm, quat_to_dcm, skew
+from insbench.attitude import quat_to_dcm, skew
 from insbench.earth import OMEGA_IE
 from insbench.ins import strapdown
 from insbench.sensors.imu_errors import OFFDIAG, ImuSpec
@@ -151,6 +151,8 @@ _AXES = "xyz"
 #: compensation grid): the truth's, never a filter's
 GRAVITY_BLOCKS = ("grav_N", "grav_E", "grav_D")
 GRAVITY_FIELD = "grav_det"
+#: the blocks of the truth alone: a filter's layout never has them (``alignment.filter_layout``)
+TRUTH_ONLY_BLOCKS = GRAVITY_BLOCKS + (GRAVITY_FIELD,)
 
 
 def _sigmas(spec: ImuSpec, attr, triad):
@@ -199,7 +201,7 @@ class StateLayout:
     def names(self):
         names = list(NAV_STATES)
         for b, _, size in self.blocks:
-            if b in GRAVITY_BLOCKS or b == GRAVITY_FIELD:
+            if b in TRUTH_ONLY_BLOCKS:
                 names += [b] if size == 1 else [f"{b}_{k}" for k in range(size)]
             elif size == 3:
                 names += [f"{b}_{a}" for a in _AXES]
@@ -354,7 +356,7 @@ class KinematicsStream:
     def next(self, n_steps):
         m, sub = self.m, self.sub
         dtheta, dv, truth = self._stream.next(n_steps * m)
-        C_end = euler_to_dcm(truth[:, truth_cols.YAW], truth[:, truth_cols.PITCH], truth[:, truth_cols.ROLL])
+        C_end = truth_cols.Trajectory.records_dcm(truth)
         # half a sub-sample back: dC_bn/dt = C_bn [omega_ib x] - [omega_in x] C_bn
         w_in = earth.omega_ie_n(truth[:, truth_cols.LAT]) + earth.omega_en_n(
             truth[:, truth_cols.LAT], truth[:, truth_cols.H], truth[:, truth_cols.VEL])
@@ -489,10 +491,10 @@ def _gravity_dynamics(F, layout, kin, field):
     disturbance delta_g enters the velocity errors as d_g = -delta_g; a Gauss-Markov
     component's states move with the distance travelled, d x / dt = speed A x; the
     deterministic residual's amplitude is constant, its column -dg_n of the step."""
-    for name in GRAVITY_BLOCKS:
+    for c, name in enumerate(GRAVITY_BLOCKS):
         if name in layout:
             s = layout[name]
-            F[:, DVN + GRAVITY_BLOCKS.index(name), s.start] = -1.0
+            F[:, DVN + c, s.start] = -1.0
             F[:, s, s] = kin.speed[:, None, None] * field.random.A
     if GRAVITY_FIELD in layout:
         F[:, VEL, layout[GRAVITY_FIELD].start] = -kin.dg_n

@@ -272,9 +272,7 @@ def gravity_rows(items=None, target_nmi=1.0):
             off_cache[key] = (document(off, scenario_budget(off)), _gyro_for(off, target_nmi))
         on = document(sc, scenario_budget(sc))
         share = sum(s["trms2_nmi2"] for s in on["sources"] if s["key"] == budget.GRAVITY_KEY)
-        rows.append({"name": name, "scenario": sc.name, "hours": sc.navigation.duration_h,
-                     "field": sc.gravity.model_dump(mode="json"),
-                     "on": on, "off": off_cache[key][0],
+        rows.append({"name": name, "hours": sc.navigation.duration_h, "on": on, "off": off_cache[key][0],
                      "gravity_share": share / on["total_trms_nmi"] ** 2,
                      "gravity_trms2_nmi2": share,
                      "gyro_on": _gyro_for(sc, target_nmi), "gyro_off": off_cache[key][1]})

@@ -40,7 +40,8 @@ A compensation: the INS knows ``1 - fraction`` of the field (``fraction`` the re
 fraction), or a grid of its own (``compensation``, subtracted from the true field).
 """
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+import hashlib
 
 import numpy as np
 import scipy.linalg
@@ -189,12 +190,26 @@ def read_grid(path, where="file"):
     node, every (latitude, longitude) pair of a regular grid exactly once (at least 2 x 2
     nodes, any order); deflections in arcsec (xi north-south, eta east-west, the module's
     signs), the anomaly in mGal.  Raises ``GridError`` (one line naming the file, ``where``,
-    the line and what was expected)."""
-    import hashlib
+    the line and what was expected).  A file read again (validation, conversion, the track
+    check, each batch) is parsed once (``_PARSED``, by its path and content)."""
     try:
         raw = open(path, "rb").read()
     except OSError as e:
         raise GridError(f"{where}: cannot read {path}: {e.strerror or e}") from None
+    key = (str(path), hashlib.sha256(raw).hexdigest())
+    if key not in _PARSED:
+        while len(_PARSED) >= _MAX_PARSED:
+            _PARSED.pop(next(iter(_PARSED)))
+        _PARSED[key] = _parse_grid(raw, path, where, key[1])
+    return _PARSED[key]
+
+
+#: grids parsed, by (path, sha256) (``read_grid``), at most ``_MAX_PARSED`` of them
+_PARSED, _MAX_PARSED = {}, 8
+
+
+def _parse_grid(raw, path, where, sha256):
+    """The ``Grid`` of a file's bytes (``read_grid``'s format and refusals)."""
     try:
         lines = raw.decode("utf-8").splitlines()
     except UnicodeDecodeError:
@@ -236,7 +251,7 @@ def read_grid(path, where="file"):
     gamma = earth.gravity(a[:, 0] * units.DEG, 0.0)
     V[i, j] = deflection_disturbance(a[:, 2] * units.ARCSEC, a[:, 3] * units.ARCSEC,
                                      a[:, 4] * units.MGAL, gamma)
-    return Grid(lats * units.DEG, lons * units.DEG, V, str(path), hashlib.sha256(raw).hexdigest())
+    return Grid(lats * units.DEG, lons * units.DEG, V, str(path), sha256)
 
 
 # --------------------------------------------------------------- the field of a scenario
@@ -295,15 +310,11 @@ class GravityField:
     def with_only(self, component=None, deterministic=False):
         """This field with one random component's sigma alone (``component`` 0, 1, 2) or its
         deterministic part alone: an error budget's source (the model's dynamics kept)."""
+        if deterministic:
+            return GravityField(self.constant, self.grid, None, self.fraction, self.compensation)
         random = None if self.random is None else GaussMarkov3(
             np.where(np.arange(3) == component, self.random.sigma, 0.0), self.random.correlation_m)
-        if deterministic:
-            return GravityField(self.constant, self.grid, random and GaussMarkov3(np.zeros(3), random.correlation_m),
-                                self.fraction, self.compensation)
         return GravityField(None, None, random, self.fraction, None)
-
-
-NULL = GravityField()
 
 
 # --------------------------------------------------------------- the field each run sees
