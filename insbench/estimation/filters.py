@@ -289,21 +289,73 @@ def symmetrize(P):
 @njit(cache=True, nogil=True)
 def kf_predict(x, P, F, Q):
     """x <- F x, P <- F P F^T + Q in place, then ``symmetrize``: x (n,), P (n, n), F (n, n),
-    Q (n, n)."""
+    Q (n, n).  numba's matrix products: the same BLAS products as filterpy's ``predict``, so
+    the compiled path and the driven ``ErrorStateKF`` start each update from the same P to
+    the last bit (a loop over Phi's nonzeros was 1.3x faster but differed by 4e-10 relative
+    in the innovations of a turning ship's 30 min: tests/estimation/test_filters.py)."""
     x[:] = F @ x
     P[:, :] = F @ P @ F.T + Q
     symmetrize(P)
 
 
 @njit(cache=True, nogil=True)
-def _times_transpose(A, H):
-    """A H^T (n, m) of A (n, n) and H (m, n), each entry summed over k in order."""
+def cholesky_solve_rows(S, B, out):
+    """out <- B S^-1 (k, m) for a symmetric positive definite S (m, m) and B (k, m), by the
+    Cholesky factor of S in plain loops (m <= 9 here: no LAPACK call, no allocation but the
+    factor).  Raises ``np.linalg.LinAlgError`` where S is not finite or not positive
+    definite (a filter whose covariance has broken down)."""
+    m = S.shape[0]
+    L = np.zeros((m, m))
+    for j in range(m):
+        d = S[j, j]
+        for k in range(j):
+            d -= L[j, k] * L[j, k]
+        if not d > 0.0 or not np.isfinite(d):
+            raise np.linalg.LinAlgError("the innovation covariance is not positive definite")
+        L[j, j] = np.sqrt(d)
+        for i in range(j + 1, m):
+            s = S[i, j]
+            for k in range(j):
+                s -= L[i, k] * L[j, k]
+            L[i, j] = s / L[j, j]
+    for r in range(B.shape[0]):  # solve L y = b, then L^T x = y, for each row b of B
+        for i in range(m):
+            s = B[r, i]
+            for k in range(i):
+                s -= L[i, k] * out[r, k]
+            out[r, i] = s / L[i, i]
+        for i in range(m - 1, -1, -1):
+            s = out[r, i]
+            for k in range(i + 1, m):
+                s -= L[k, i] * out[r, k]
+            out[r, i] = s / L[i, i]
+
+
+@njit(cache=True, nogil=True)
+def _nonzero_columns(H):
+    """(cols (m, n), nnz (m,)): each row's nonzero columns of H (m, n), in order."""
+    m, n = H.shape
+    cols = np.empty((m, n), dtype=np.int64)
+    nnz = np.zeros(m, dtype=np.int64)
+    for i in range(m):
+        for k in range(n):
+            if H[i, k] != 0.0:
+                cols[i, nnz[i]] = k
+                nnz[i] += 1
+    return cols, nnz
+
+
+@njit(cache=True, nogil=True)
+def _times_transpose(A, H, cols, nnz):
+    """A H^T (n, m) of A (n, n) and H (m, n), summed over H's nonzeros (cols, nnz:
+    ``_nonzero_columns``) in order."""
     n, m = A.shape[0], H.shape[0]
     out = np.empty((n, m))
     for i in range(n):
         for j in range(m):
             s = 0.0
-            for k in range(n):
+            for c in range(nnz[j]):
+                k = cols[j, c]
                 s += A[i, k] * H[j, k]
             out[i, j] = s
     return out
@@ -320,31 +372,30 @@ def kf_update(x, P, z, H, r):
     n x n matrix I - K H: with B = (I - K H) P = P - K (P H^T)^T,
     (I - K H) P (I - K H)^T = B - (B H^T) K^T, so P <- B + (K R - B H^T) K^T (the same
     algebra; it differs from filterpy only in the order of the floating-point operations).
-    Plain loops on the small matrices of a navigation filter (n ~ 15, m <= 9), where
-    numba's calls to BLAS cost more than the arithmetic."""
+    Plain loops over H's nonzeros (an aid sees a few states) on the small matrices of a
+    navigation filter (n ~ 15, m <= 9), where numba's calls to BLAS and LAPACK cost more
+    than the arithmetic; S^-1 by its Cholesky factor (``cholesky_solve_rows``): 2.0x the
+    speed of the matrix-product form with ``inv`` (``benchmarks/bench_filter_kernels.py``)."""
     n, m = x.shape[0], z.shape[0]
+    cols, nnz = _nonzero_columns(H)
     nu = np.empty(m)
     for i in range(m):
         s = z[i]
-        for k in range(n):
+        for c in range(nnz[i]):
+            k = cols[i, c]
             s -= H[i, k] * x[k]
         nu[i] = s
-    PHT = _times_transpose(P, H)
+    PHT = _times_transpose(P, H, cols, nnz)
     S = np.empty((m, m))
     for i in range(m):
         for j in range(m):
             s = r[i] if i == j else 0.0
-            for k in range(n):
+            for c in range(nnz[i]):
+                k = cols[i, c]
                 s += H[i, k] * PHT[k, j]
             S[i, j] = s
-    S_inv = np.linalg.inv(S)
     K = np.empty((n, m))
-    for i in range(n):
-        for j in range(m):
-            s = 0.0
-            for k in range(m):
-                s += PHT[i, k] * S_inv[k, j]
-            K[i, j] = s
+    cholesky_solve_rows(S, PHT, K)  # K = P H^T S^-1
     for i in range(n):
         s = 0.0
         for j in range(m):
@@ -356,7 +407,7 @@ def kf_update(x, P, z, H, r):
             for k in range(m):
                 s -= K[i, k] * PHT[j, k]
             P[i, j] = s
-    BHT = _times_transpose(P, H)
+    BHT = _times_transpose(P, H, cols, nnz)
     for i in range(n):  # P <- B + (K R - B H^T) K^T
         for j in range(n):
             s = P[i, j]

@@ -184,7 +184,11 @@ def test_example_scenarios_validate_within_the_bounds():
 
 # ------------------------------------------------------------------ interrupted runs
 
-def _tiny(tmp_path, runs=6, nav_h=12.0, rate=100.0, batch=1):
+def _tiny(tmp_path, runs=6, nav_h=12.0, rate=25.0, batch=1):
+    """The interrupted study (and the short ones the other tests ask for): 6 runs of 12 h at
+    25 Hz, one per batch file, sized so that a run is still going when it is interrupted:
+    the five runs after the first batch file take about 2 s on one core (0.4 s each), the
+    test sees the file and signals within 0.05 s."""
     return tiny_scenario(tmp_path, runs, nav_h, rate, batch)
 
 
