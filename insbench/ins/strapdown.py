@@ -439,7 +439,9 @@ def integrate_many(X, dtheta, dv, dt, bias, vert_mode=VERT_HOLD, h_ref=0.0, tau_
     mt = np.empty((n, 3))
     mv = np.empty((n, 3))
     none = np.empty((0, N_OUT))
-    big = 1 << 62  # no sample index reaches it: no record
+    # no sample index reaches it: no record (computed, not a constant: numba would compile
+    # ``integrate`` once more for the literal)
+    big = (1 << 62) + 0 * n
     for r in range(X.shape[0]):
         for k in range(n):
             for i in range(3):

@@ -224,15 +224,15 @@ def update(x, xf, Pf, j, dt, aid, z, H, r, nu_fix, nis, nun):
     nun[:] = np.nan
     if m > 0:
         nu, S = filters.kf_update(xf, Pf, z[:m].copy(), H[:m].copy(), r[:m].copy())
-        w = np.empty((1, m))
         m = 0
         for a in range(n_aids):
             if rows[a, j] >= 0:
                 size = measurements.KIND_SIZE[kinds[a]]
                 nu_fix[aid.cols[a]:aid.cols[a] + size] = nu[m:m + size]
-                nu_a = nu[m:m + size].reshape(1, size)
-                filters.cholesky_solve_rows(S[m:m + size, m:m + size], nu_a, w[:, :size])
-                nis[a] = nu_a[0] @ w[0, :size]  # nu_a^T S_aa^-1 nu_a
+                nu_a = nu[m:m + size].copy().reshape(1, size)
+                w = np.empty((1, size))
+                filters.cholesky_solve_rows(S[m:m + size, m:m + size].copy(), nu_a, w)
+                nis[a] = nu_a[0] @ w[0]  # nu_a^T S_aa^-1 nu_a
                 nun[a] = nu[m] / np.sqrt(S[m, m])
                 m += size
 
@@ -318,7 +318,7 @@ def _navigate_kernel(x, dtheta, dv, dt, step, out_every, imu, rng, model, filt, 
     nun = np.empty(n_aids)
     mt = np.empty((step, 3))
     mv = np.empty((step, 3))
-    o = 0
+    o = 0 * step  # the record row (computed: a literal 0 would compile ``record`` twice)
     for j in range(index.shape[0]):
         k0 = j * step
         ks = int(x[strapdown.K_SAMPLE])

@@ -136,7 +136,7 @@ def test_angle_random_walk_realisation(lat):
     x = strapdown.initial_state(traj.lat0, traj.lon0, traj.h0, np.zeros(3),
                                 np.array([1.0, 0, 0, 0]))
     out = np.empty((strapdown.n_records(0, n, int(step * rate)), strapdown.N_OUT))
-    strapdown.integrate(x, mt, mv, dt, int(step * rate), out)
+    strapdown.integrate(x, mt, mv, dt, int(step * rate), out, *strapdown.HOLD.kernel_args(traj.h0))
     err = pipeline.nav_errors(truth, out[None])
     # drive the linear model with the gyro noise increments resolved in n (C_bn = I here)
     layout = errormodel.StateLayout.from_spec(spec)
