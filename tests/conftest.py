@@ -1,7 +1,13 @@
 """Shared helpers of the test suite: the paper's latitude, a shortened Table 4 scenario, insbench's
 command line in this process (``cli_in_process``) and as a process (``cli_process``), a dask
 scheduler and worker as processes, and the grouping of the tests that share an expensive
-fixture onto one pytest-xdist worker (``pytest_collection_modifyitems``)."""
+fixture onto one pytest-xdist worker (``pytest_collection_modifyitems``).
+
+A test starts worker processes (``--workers 2``, or the default of one per core) only where
+the pool is the point (the same numbers for 1 and 2 workers and dask, a killed worker, a
+full disk met by a worker); a test of a study's verdict, tables or files runs it with
+``--workers 1``, in its own process: the two xdist workers already fill the cores, and each
+spawned worker would start an interpreter and load the compiled kernels again."""
 
 from contextlib import redirect_stderr, redirect_stdout
 from dataclasses import dataclass

@@ -91,7 +91,7 @@ def test_the_sea_state_recording_of_four_runs_is_small(tmp_path):
     """The sea-state example (24 h, covariance at a 1 s step) with 4 runs: its recording
     logs the covariance at the output decimation, and is under 10 MB."""
     sc = scenario.load(ROOT / "scenarios/examples/sea_state_10kn.yaml").with_analysis(runs=4)
-    s = study.run_scenario(sc, tmp_path / "o", workers=2, progress=False)
+    s = study.run_scenario(sc, tmp_path / "o", workers=1, progress=False)
     size = Path(s["outputs"]["recording"]).stat().st_size
     assert size <= 10 * 2**20, size
 

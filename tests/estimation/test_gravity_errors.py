@@ -122,7 +122,7 @@ def _perfect(name):
 
 
 def _summary(tmp_path, path):
-    done = cli_in_process("run", path, "--quiet", "--no-recording")
+    done = cli_in_process("run", path, "--quiet", "--no-recording", "--workers", "1")
     assert done.returncode == 0, done.stderr
     name = yaml.safe_load(path.read_text())["name"]
     return json.loads((tmp_path / name / "summary.json").read_text())["trms_nmi"]

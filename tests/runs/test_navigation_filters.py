@@ -121,7 +121,7 @@ def test_a_10_deg_heading_error_through_insbench_compare(tmp_path, capsys, monke
     path = _short_heading_study(tmp_path, 12)
     out = tmp_path / "cmp"
     assert cli.main(["compare", str(path), "--filters", f"eskf,ekf,{UKF}", "--out", str(out),
-                     "--quiet", "--json", "--workers", "2"]) == 0
+                     "--quiet", "--json", "--workers", "1"]) == 0
     table = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert [r["filter"] for r in table["filters"]] == ["eskf", "ekf", UKF]
     c = table["covariance"]

@@ -203,7 +203,7 @@ def test_the_scans_through_the_command_line(tmp_path, capsys):
     from insbench.studies.study import covariance_trms
     path = str(SCENARIO_DIR / "table4" / "row1_stationary.yaml")
     out = tmp_path / "s"
-    assert cli.main(["scan", path, "--latitudes", "36,60", "--workers", "2", "--out", str(out),
+    assert cli.main(["scan", path, "--latitudes", "36,60", "--workers", "1", "--out", str(out),
                      "--json"]) == 0
     doc = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     sc = scenario.load(path)

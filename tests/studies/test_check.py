@@ -112,7 +112,7 @@ def test_insbench_check_through_the_command_line(tmp_path, capsys):
     root = Path(__file__).resolve().parents[2]
     path = root / "scenarios/aided/check_gnss_outage.yaml"
     code = cli.main(["check", str(path), "--runs", "40", "--alpha", "0.01", "--json", "--quiet",
-                     "--out", str(tmp_path / "a"), "--workers", "2"])
+                     "--out", str(tmp_path / "a"), "--workers", "1"])
     doc = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert code == 0 and doc["pass"] and doc["alpha"] == 0.01
     (study,) = doc["studies"]
@@ -128,7 +128,7 @@ def test_insbench_check_through_the_command_line(tmp_path, capsys):
     bad = tmp_path / "told_4R.yaml"
     bad.write_text(yaml.safe_dump(data))
     code = cli.main(["check", str(bad), "--runs", "40", "--quiet", "--out", str(tmp_path / "b"),
-                     "--workers", "2"])
+                     "--workers", "1"])
     text = capsys.readouterr().out
     assert code == 1 and "FAIL" in text and "NIS gnss" in text
     assert text.strip().splitlines()[-1] == f"results in {tmp_path / 'b' / 'check_gnss_outage_eskf'}/"
@@ -161,7 +161,7 @@ def test_a_study_without_aids_is_judged_on_its_alignment(tmp_path, capsys):
         path = tmp_path / f"free_{len(states)}.yaml"
         path.write_text(yaml.safe_dump(data))
         code = cli.main(["check", str(path), "--runs", "40", "--json", "--quiet",
-                         "--out", str(tmp_path / f"o{len(states)}"), "--workers", "2"])
+                         "--out", str(tmp_path / f"o{len(states)}"), "--workers", "1"])
         doc = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
         (study,) = doc["studies"]
         assert [t["phase"] for t in study["tests"]] == ["alignment", "alignment"]
@@ -214,12 +214,12 @@ def test_the_pytest_helper_passes_a_correct_filter_and_raises_with_the_table(tmp
     from insbench.scenario.schema import FilterSection
     from insbench.testing import assert_consistent
     path = Path(__file__).resolve().parents[2] / "scenarios/aided/check_gnss_outage.yaml"
-    doc = assert_consistent(path, "eskf", runs=40, out=tmp_path)
+    doc = assert_consistent(path, "eskf", runs=40, out=tmp_path, workers=1)
     assert doc["pass"] and doc["runs"] == 40
     sc = scenario.load(path)
     told_4R = sc.model_copy(update={"filter": FilterSection(measurement_noise_scale=4.0)})
     with pytest.raises(AssertionError, match="NIS gnss") as e:
-        assert_consistent(told_4R, runs=40, out=tmp_path)
+        assert_consistent(told_4R, runs=40, out=tmp_path, workers=1)
     assert "FAIL" in str(e.value)
 
 

@@ -429,7 +429,7 @@ def test_a_rotation_scenario_runs_its_monte_carlo_and_agrees_with_its_covariance
     from insbench import cli
     out = tmp_path / "o"
     assert cli.main(["run", str(ROOT / "scenarios/rotation/row1_dual_16pos.yaml"), "--runs", "40",
-                     "--out", str(out), "--quiet"]) in (0, None)
+                     "--out", str(out), "--quiet", "--workers", "1"]) in (0, None)
     cov = json.loads((out / "summary.json").read_text())["trms_nmi"]["covariance"]
     sq = pd.read_parquet(out / "runs.parquet")["trms_nmi"].to_numpy() ** 2
     assert len(sq) == 40
@@ -488,7 +488,8 @@ def test_the_encoders_heading_error_in_monte_carlo_and_covariance(tmp_path):
     from insbench import cli
     _encoder_scenario(tmp_path)
     out = tmp_path / "o"
-    assert cli.main(["run", str(tmp_path / "enc_ship.yaml"), "--out", str(out), "--quiet"]) in (0, None)
+    assert cli.main(["run", str(tmp_path / "enc_ship.yaml"), "--out", str(out), "--quiet",
+                     "--workers", "1"]) in (0, None)
     env = pd.read_parquet(out / "envelopes.parquet")
     cov = pd.read_parquet(out / "covariance.parquet")
     ms = env[env.series == "phi_D"].rms.iloc[-1] ** 2
