@@ -112,6 +112,39 @@ def warm_compiled_kernels():
         study.covariance_trms(sc)
 
 
+def warm_leaf_kernels():
+    """Compile (or load) the compiled verbs the warm-up's first study reaches only after its
+    truth (the trajectory kernels, 15 s of compilation on a cold cache), on synthetic inputs
+    of exactly the types the engine passes (C-contiguous float64 arrays, int64 and float64
+    scalars, a Generator): the strapdown (one state and many), the IMU corruption, the aids'
+    measurement, the ES-KF's predict and update, the INS correction.  Run beside
+    ``warm_compiled_kernels`` in a process of its own (``pytest_sessionstart``), on the core
+    the warm-up leaves idle: the main warm-up then loads them from the cache instead of
+    compiling them on its own path.  What it computes is thrown away."""
+    from insbench.estimation import filters as filt, measurements as meas
+    from insbench.ins import strapdown as sd
+    from insbench.sensors import imu_errors as ie
+    n, n_f = 4, errormodel.N_NAV + 6
+    x = sd.initial_state(LAT, 0.0, 0.0, np.zeros(3), np.array([1.0, 0.0, 0.0, 0.0]))
+    dtheta, dv = np.full((n, 3), 1e-6), np.tile([0.0, 0.0, -0.098], (n, 1))
+    vert = sd.HOLD.kernel_args(0.0)
+    sd.integrate(x.copy(), dtheta, dv, 0.01, 2, np.empty((2, sd.N_OUT)), *vert)
+    sd.integrate_many(np.array([x, x]), dtheta, dv, 0.01, np.zeros((2, 2, 3)), *vert)
+    coef = np.zeros((2, 5, 3))
+    ie.corrupt_chunk(dtheta, dv, 0.01, np.stack([np.eye(3)] * 2), np.zeros((2, 3)), coef,
+                     np.zeros(ie.N_ERR_STATE), np.random.default_rng(0), np.empty((n, 3)), np.empty((n, 3)))
+    value = np.array([LAT, 0.0, 0.0])
+    for kind in range(len(meas.KIND_SIZE)):
+        meas.measure_into(kind, x, value, np.zeros(3), 0.01, np.zeros(3), np.zeros((3, n_f)))
+    xf, P = np.zeros(n_f), np.eye(n_f)
+    filt.kf_predict(xf, P, np.eye(n_f), np.zeros((n_f, n_f)))
+    H = np.zeros((3, n_f))
+    H[0, 6], H[1, 7], H[2, 8] = 1.0, 1.0, 1.0
+    filt.kf_update(xf, P, np.ones(3), H, np.ones(3))
+    filt.cholesky_solve_rows(np.eye(3), np.ones((1, 3)), np.empty((1, 3)))
+    sd.correct_state(x, np.zeros(3), np.zeros(3), np.zeros(3))
+
+
 def drop_stale_numba_cache(package=ROOT / "insbench"):
     """Delete numba's cache of ``package`` unless it was built from these very sources.
 
@@ -138,8 +171,9 @@ def pytest_sessionstart(session):
     in a worker numpy is loaded before this file), as insbench's own worker processes have
     (``runs.executors.SINGLE_THREADED_BLAS``), since the two workers already fill the two
     cores (two-thread BLAS pools spinning beside the other worker made covariance-heavy tests
-    2-9x slower, measured); then numba's cache warmed once (``warm_compiled_kernels``).  The
-    workers, and a run without xdist, compile what is left as they go."""
+    2-9x slower, measured); then numba's cache warmed once (``warm_compiled_kernels``, with
+    ``warm_leaf_kernels`` beside it in a process of its own).  The workers, and a run without
+    xdist, compile what is left as they go."""
     config = session.config
     if getattr(config, "workerinput", None) is None:
         drop_stale_numba_cache()
@@ -147,7 +181,14 @@ def pytest_sessionstart(session):
         from insbench.runs.executors import SINGLE_THREADED_BLAS
         for name in SINGLE_THREADED_BLAS:
             os.environ.setdefault(name, "1")
-        warm_compiled_kernels()
+        leaves = subprocess.Popen(  # beside the warm-up, on the other core
+            [sys.executable, "-c", "import sys; sys.path.insert(0, sys.argv[1]); "
+             "import conftest; conftest.warm_leaf_kernels()", str(ROOT / "tests")],
+            env={**os.environ, "PYTHONPATH": str(ROOT)}, stdout=subprocess.DEVNULL)
+        try:
+            warm_compiled_kernels()
+        finally:
+            leaves.wait()
 
 
 #: each test's measured seconds (setup, call and teardown), by node id: the order in which the
