@@ -117,7 +117,8 @@ def warm_leaf_kernels():
     truth (the trajectory kernels, 15 s of compilation on a cold cache), on synthetic inputs
     of exactly the types the engine passes (C-contiguous float64 arrays, int64 and float64
     scalars, a Generator): the strapdown (one state and many), the IMU corruption, the aids'
-    measurement, the ES-KF's predict and update, the INS correction.  Run beside
+    measurement, the ES-KF's predict and update, the INS correction, the covariance's step
+    means and closed loop, the coarse alignment's quaternion chain.  Run beside
     ``warm_compiled_kernels`` in a process of its own (``pytest_sessionstart``), on the core
     the warm-up leaves idle: the main warm-up then loads them from the cache instead of
     compiling them on its own path.  What it computes is thrown away."""
@@ -143,6 +144,17 @@ def warm_leaf_kernels():
     filt.kf_update(xf, P, np.ones(3), H, np.ones(3))
     filt.cholesky_solve_rows(np.eye(3), np.ones((1, 3)), np.empty((1, 3)))
     sd.correct_state(x, np.zeros(3), np.zeros(3), np.zeros(3))
+    from insbench.ins import coarse
+    coarse._chain(np.tile([1.0, 0.0, 0.0, 0.0], (2, 1)), np.empty((2, 4)))
+    C, w3 = np.tile(np.eye(3), (2, 1, 1)), np.zeros((2, 3))
+    errormodel._step_means(C, w3, dtheta[:2], dv[:2], 0.1, 1, C, w3, np.empty((2, 3, 3)),
+                           np.empty((2, 3)), *[np.empty((2, 3, 3, 3)) for _ in range(3)])
+    nz, m = 2 * n_f, 3
+    Pz, M0, B, K = np.eye(nz), np.eye(nz), np.zeros((nz, n_f)), np.zeros((n_f, m))
+    closed_loop.joint_predict(Pz, np.eye(n_f), np.eye(n_f), np.zeros((n_f, n_f)))
+    closed_loop.joint_update(Pz, M0, B, np.arange(n_f), K, H, np.eye(m), np.empty((nz, nz)),
+                             np.empty((nz, m)))
+    closed_loop.joint_feedback(Pz, M0)
 
 
 def drop_stale_numba_cache(package=ROOT / "insbench"):

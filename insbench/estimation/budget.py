@@ -12,7 +12,7 @@ settings give, the alignment reference's noise) enters the analysis as
 
 while everything else is common to all of them: the transition matrices along the truth,
 the filter's gains (from its own covariance, computed once from the whole spec), and the
-closed-loop maps of its updates and feedback (``closed_loop.maps``).  So
+closed-loop maps of its updates and feedback (``closed_loop.joint_update``).  So
 
     P(t) = sum over s of P_s(t),   P_s(t_k+1) = A P_s A^T + Q_d,s,   P_s+ = M P_s M^T + N R_s N^T
 

@@ -9,13 +9,14 @@ matrices (the filter's may leave states out), y driven by the true process noise
 
 An update with (H_f, R) and the gain K of the filter's own covariance, then the feedback
 (the fed-back estimates subtracted from the INS errors they estimate and reset), is the
-linear map z <- M z + N v (``maps``).  An interval without a measurement still feeds back
+linear map z <- M z + N v (``joint_update``).  An interval without a measurement still feeds back
 (K = 0: the predicted estimate of the fed-back states).  When the filter models every
 error of the truth, y's covariance equals the filter's own; when it leaves some out, y's
 covariance is what the Monte-Carlo sees and the filter's is what it believes.
 """
 
 import numpy as np
+from numba import njit
 
 from insbench.estimation import filters
 
@@ -40,18 +41,50 @@ def feedback_maps(n, idx, fed_back):
     return M0, B
 
 
-def maps(M0, B, idx, K, H_f):
-    """(M, N): z+ = M z- + N v for z = [INS errors y (n); filter state x_hat (n_f)].
+@njit(cache=True, nogil=True)
+def joint_predict(Pz, F, F_f, Q):
+    """Pz <- A Pz A^T + diag(Q, 0) in place with A = diag(F, F_f) (F, Q (n, n), F_f (n_f, n_f)),
+    block by block: no product with A's zero blocks."""
+    n = F.shape[0]
+    Y = np.ascontiguousarray(Pz[:n, :n])
+    C = np.ascontiguousarray(Pz[:n, n:])
+    X = np.ascontiguousarray(Pz[n:, n:])
+    Pz[:n, :n] = F @ Y @ F.T + Q
+    C = F @ C @ F_f.T
+    Pz[:n, n:] = C
+    Pz[n:, :n] = C.T
+    Pz[n:, n:] = F_f @ X @ F_f.T
 
-    x_hat+ = J z- + K Hz z- + K v with Hz = [H, -H_f] (H: H_f at the filter's states of y),
-    so M = M0 + N Hz and N = B K (``feedback_maps``'s M0, B).
-    """
-    n = M0.shape[0] - len(idx)
-    Hz = np.zeros((H_f.shape[0], M0.shape[0]))
-    Hz[:, idx] = H_f
-    Hz[:, n:] = -H_f
-    N = B @ K
-    return M0 + N @ Hz, N
+
+@njit(cache=True, nogil=True)
+def joint_update(Pz, M0, B, idx, K, H_f, R, M, N):
+    """An update with the gain K (n_f, m) of (H_f (m, n_f), R (m, m)) and the feedback, on Pz
+    in place: Pz <- M Pz M^T + N R N^T, symmetrised, with the map z+ = M z- + N v written into
+    M (n + n_f, n + n_f) and N (n + n_f, m) (outputs, not returned: a kernel that returns
+    new arrays calls back into Python to box them, and a signal landing there is raised as a
+    SystemError instead of the KeyboardInterrupt a run handles).
+
+    For z = [INS errors y (n); filter state x_hat (n_f)], x_hat+ = J z- + K Hz z- + K v with
+    Hz = [H, -H_f] (H: H_f at the filter's states ``idx`` of y), so M = M0 + N Hz and N = B K
+    (``feedback_maps``'s M0, B)."""
+    nz, m = Pz.shape[0], H_f.shape[0]
+    n = nz - idx.shape[0]
+    N[:, :] = B @ K
+    Hz = np.zeros((m, nz))
+    for i in range(m):
+        for c in range(idx.shape[0]):
+            Hz[i, idx[c]] = H_f[i, c]
+            Hz[i, n + c] = -H_f[i, c]
+    M[:, :] = M0 + N @ Hz
+    Pz[:, :] = M @ Pz @ M.T + N @ R @ N.T
+    filters.symmetrize(Pz)
+
+
+@njit(cache=True, nogil=True)
+def joint_feedback(Pz, M0):
+    """An interval without a measurement: the feedback alone, Pz <- M0 Pz M0^T, symmetrised."""
+    Pz[:, :] = M0 @ Pz @ M0.T
+    filters.symmetrize(Pz)
 
 
 class ClosedLoop:
@@ -78,27 +111,32 @@ class ClosedLoop:
 
     def predict(self, F, Q, F_f, Q_f):
         """One interval: the truth's Phi, Q_d (n, n) and the filter's (n_f, n_f)."""
-        n = self.n
         self.kf.predict(F_f, Q_f)
+        # contiguous copies: the filter's F is often a view across a fancy index's layout
+        self._F, self._F_f = np.ascontiguousarray(F), np.ascontiguousarray(self.kf.F)
+        joint_predict(self.Pz, self._F, self._F_f, np.ascontiguousarray(Q))
+
+    @property
+    def A(self):
+        """(n + n_f, n + n_f) the last interval's joint transition diag(F, F_f) (an error
+        budget reads it)."""
+        n = self.n
         A = np.zeros_like(self.Pz)
-        A[:n, :n] = F
-        A[n:, n:] = self.kf.F
-        self.A = A  # the last interval's joint transition (an error budget reads it)
-        self.Pz = A @ self.Pz @ A.T
-        self.Pz[:n, :n] += Q
+        A[:n, :n], A[n:, n:] = self._F, self._F_f
+        return A
 
     def update(self, H_f, R, R_f=None):
         """A measurement (H_f (m, n_f), R (m, m) the covariance of its actual noise), or none
         (m = 0), then the feedback; the filter's gain from its own R_f (default R)."""
         if H_f.shape[0]:
             self.kf.update(np.zeros(H_f.shape[0]), H_f, R if R_f is None else R_f)
-            M, Nv = maps(self._M0, self._B, self.idx, self.kf.K, H_f)
-            self.Pz = M @ self.Pz @ M.T + Nv @ R @ Nv.T
+            nz = self.Pz.shape[0]
+            self.M, self.N = np.empty((nz, nz)), np.empty((nz, H_f.shape[0]))
+            joint_update(self.Pz, self._M0, self._B, self.idx, np.ascontiguousarray(self.kf.K),
+                         np.ascontiguousarray(H_f), np.ascontiguousarray(R, dtype=float), self.M, self.N)
         else:
-            M, Nv = self._M0, np.zeros((self._M0.shape[0], 0))
-            self.Pz = M @ self.Pz @ M.T
-        self.M, self.N = M, Nv  # the last update's map (an error budget reads it)
-        self.Pz = 0.5 * (self.Pz + self.Pz.T)
+            joint_feedback(self.Pz, self._M0)
+            self.M, self.N = self._M0, np.zeros((self._M0.shape[0], 0))
 
     @property
     def P_true(self):

@@ -357,18 +357,19 @@ class KinematicsStream:
         m, sub = self.m, self.sub
         dtheta, dv, truth = self._stream.next(n_steps * m)
         C_end = truth_cols.Trajectory.records_dcm(truth)
-        # half a sub-sample back: dC_bn/dt = C_bn [omega_ib x] - [omega_in x] C_bn
         w_in = earth.omega_ie_n(truth[:, truth_cols.LAT]) + earth.omega_en_n(
             truth[:, truth_cols.LAT], truth[:, truth_cols.H], truth[:, truth_cols.VEL])
-        C = C_end - 0.5 * C_end @ skew(dtheta) + 0.5 * skew(w_in * sub) @ C_end
-        w = dtheta / sub
-        f = dv / sub
         if self.table is not None:  # the IMU's frame: C_in = C_bn C_bi, rates and forces in i
             mid = self.t + sub * (np.arange(n_steps * m) + 0.5)
             C_bi, omega_bi_i = self.table.frame(mid)
-            C = C @ C_bi
-            w = np.einsum("kji,kj->ki", C_bi, w) + omega_bi_i
-            f = np.einsum("kji,kj->ki", C_bi, f)
+        else:
+            C_bi, omega_bi_i = np.empty((0, 3, 3)), np.empty((0, 3))
+        C, f_n, W_g, W_a, C2 = (np.empty((n_steps, 3, 3)), np.empty((n_steps, 3)),
+                                np.empty((n_steps, 3, 3, 3)), np.empty((n_steps, 3, 3, 3)),
+                                np.empty((n_steps, 3, 3, 3)))
+        _step_means(np.ascontiguousarray(C_end), np.ascontiguousarray(w_in), np.ascontiguousarray(dtheta),
+                    np.ascontiguousarray(dv), sub, m,
+                    np.ascontiguousarray(C_bi), np.ascontiguousarray(omega_bi_i), C, f_n, W_g, W_a, C2)
 
         def mean(x):
             return x.reshape((n_steps, m) + x.shape[1:]).mean(axis=1)
@@ -376,16 +377,84 @@ class KinematicsStream:
         kin = Kinematics(
             t0=self.t + self.step * np.arange(n_steps), step=self.step,
             lat=mean(truth[:, truth_cols.LAT]), h=mean(truth[:, truth_cols.H]), v_n=mean(truth[:, truth_cols.VEL]),
-            C_bn=mean(C), f_n=mean(np.einsum("kij,kj->ki", C, f)),
-            W_g=mean(C[:, :, :, None] * w[:, None, None, :]),
-            W_a=mean(C[:, :, :, None] * f[:, None, None, :]),
-            C2_bn=mean(axis_moments(C)),
+            C_bn=C, f_n=f_n, W_g=W_g, W_a=W_a, C2_bn=C2,
             speed=mean(np.hypot(truth[:, truth_cols.VN], truth[:, truth_cols.VE])),
             dg_n=(np.zeros((n_steps, 3)) if self.gravity is None else
                   mean(self.gravity.deterministic(truth[:, truth_cols.LAT], truth[:, truth_cols.LON]))),
         )
         self.t += n_steps * self.step
         return kin
+
+
+@njit(cache=True, nogil=True)
+def _step_means(C_end, w_in, dtheta, dv, sub, m, C_bi, omega_bi_i, C_bn, f_n, W_g, W_a, C2_bn):
+    """The step means of ``Kinematics``'s attitude terms over m sub-samples a step, in one pass.
+
+    Per sub-sample k (``KinematicsStream``): the midpoint attitude
+    C = C_end (I - [dtheta/2 x]) + [w_in sub/2 x] C_end (C_end (N, 3, 3) at its end, w_in (N, 3)
+    the navigation frame's rate [rad/s]), the rate w = dtheta / sub and the specific force
+    f = dv / sub [rad/s, m/s^2] (dtheta, dv (N, 3)); on a turntable (C_bi (N, 3, 3),
+    omega_bi_i (N, 3); empty without one) those of the IMU's frame, C C_bi, C_bi^T w +
+    omega_bi_i and C_bi^T f.  Written, per step (n = N / m): C_bn (n, 3, 3) the mean of C, f_n
+    (n, 3) of C f, W_g and W_a (n, 3, 3, 3) of C_ij w_l and C_ij f_l, C2_bn (n, 3, 3, 3) of
+    C_ij C_lj indexed [j, i, l] (``axis_moments``); each sum over the step taken in order,
+    then divided by m."""
+    n = C_bn.shape[0]
+    table = C_bi.shape[0] > 0
+    A = np.empty((3, 3))
+    Cm = np.empty((3, 3))
+    w = np.empty(3)
+    f = np.empty(3)
+    for s in range(n):
+        C_bn[s] = 0.0
+        f_n[s] = 0.0
+        W_g[s] = 0.0
+        W_a[s] = 0.0
+        C2_bn[s] = 0.0
+        for j in range(m):
+            k = s * m + j
+            h0, h1, h2 = 0.5 * dtheta[k, 0], 0.5 * dtheta[k, 1], 0.5 * dtheta[k, 2]
+            z0, z1, z2 = 0.5 * sub * w_in[k, 0], 0.5 * sub * w_in[k, 1], 0.5 * sub * w_in[k, 2]
+            for i in range(3):  # C_end - C_end [h x] + [z x] C_end
+                c0, c1, c2 = C_end[k, i, 0], C_end[k, i, 1], C_end[k, i, 2]
+                A[i, 0] = c0 - (c1 * h2 - c2 * h1)
+                A[i, 1] = c1 - (c2 * h0 - c0 * h2)
+                A[i, 2] = c2 - (c0 * h1 - c1 * h0)
+            for l in range(3):
+                e0, e1, e2 = C_end[k, 0, l], C_end[k, 1, l], C_end[k, 2, l]
+                A[0, l] += z1 * e2 - z2 * e1
+                A[1, l] += z2 * e0 - z0 * e2
+                A[2, l] += z0 * e1 - z1 * e0
+            for i in range(3):
+                w[i] = dtheta[k, i] / sub
+                f[i] = dv[k, i] / sub
+            if table:
+                for i in range(3):
+                    for l in range(3):
+                        Cm[i, l] = A[i, 0] * C_bi[k, 0, l] + A[i, 1] * C_bi[k, 1, l] + A[i, 2] * C_bi[k, 2, l]
+                w0 = C_bi[k, 0, 0] * w[0] + C_bi[k, 1, 0] * w[1] + C_bi[k, 2, 0] * w[2] + omega_bi_i[k, 0]
+                w1 = C_bi[k, 0, 1] * w[0] + C_bi[k, 1, 1] * w[1] + C_bi[k, 2, 1] * w[2] + omega_bi_i[k, 1]
+                w2 = C_bi[k, 0, 2] * w[0] + C_bi[k, 1, 2] * w[1] + C_bi[k, 2, 2] * w[2] + omega_bi_i[k, 2]
+                f0 = C_bi[k, 0, 0] * f[0] + C_bi[k, 1, 0] * f[1] + C_bi[k, 2, 0] * f[2]
+                f1 = C_bi[k, 0, 1] * f[0] + C_bi[k, 1, 1] * f[1] + C_bi[k, 2, 1] * f[2]
+                f2 = C_bi[k, 0, 2] * f[0] + C_bi[k, 1, 2] * f[1] + C_bi[k, 2, 2] * f[2]
+                w[0], w[1], w[2] = w0, w1, w2
+                f[0], f[1], f[2] = f0, f1, f2
+            else:
+                Cm[:, :] = A
+            for i in range(3):
+                f_n[s, i] += Cm[i, 0] * f[0] + Cm[i, 1] * f[1] + Cm[i, 2] * f[2]
+                for c in range(3):
+                    C_bn[s, i, c] += Cm[i, c]
+                    for l in range(3):
+                        W_g[s, i, c, l] += Cm[i, c] * w[l]
+                        W_a[s, i, c, l] += Cm[i, c] * f[l]
+                        C2_bn[s, c, i, l] += Cm[i, c] * Cm[l, c]
+        C_bn[s] /= m
+        f_n[s] /= m
+        W_g[s] /= m
+        W_a[s] /= m
+        C2_bn[s] /= m
 
 
 def axis_moments(C):

@@ -22,7 +22,7 @@ import numpy as np
 from numba import njit
 
 from insbench import earth
-from insbench.attitude import quat_mult, quat_to_dcm, rotvec_to_quat
+from insbench.attitude import quat_to_dcm, rotvec_to_quat
 
 
 def coarse_analytic(f_b, w_b):
@@ -71,6 +71,25 @@ def _alpha(dtheta, dv, block):
     return out, np.array([q0, q1, q2, q3])
 
 
+@njit(cache=True)
+def _chain(dq, q):
+    """q (m, 4) <- the running Hamilton products q_k = dq_0 (x) dq_1 (x) ... (x) dq_k of dq
+    (m, 4), as ``quat_mult`` forms each (not normalised: ``quat_to_dcm`` normalises)."""
+    p0, p1, p2, p3 = 1.0, 0.0, 0.0, 0.0
+    for k in range(dq.shape[0]):
+        r0, r1, r2, r3 = dq[k, 0], dq[k, 1], dq[k, 2], dq[k, 3]
+        p0, p1, p2, p3 = (p0 * r0 - p1 * r1 - p2 * r2 - p3 * r3, p0 * r1 + p1 * r0 + p2 * r3 - p3 * r2,
+                          p0 * r2 - p1 * r3 + p2 * r0 + p3 * r1, p0 * r3 + p1 * r2 - p2 * r1 + p3 * r0)
+        q[k, 0], q[k, 1], q[k, 2], q[k, 3] = p0, p1, p2, p3
+
+
+def _rotate(C, x):
+    """C_k x_k for C (m, 3, 3), x (m, 3), summed left to right in plain products (einsum's
+    sums can take another order with the arrays' alignment: a run's numbers would then
+    depend on where its arrays happen to lie)."""
+    return C[:, :, 0] * x[:, None, 0] + C[:, :, 1] * x[:, None, 1] + C[:, :, 2] * x[:, None, 2]
+
+
 def coarse_inertial(dtheta, dv, dt, lat, h, v_n, block):
     """Inertial-frame coarse alignment over a window; returns C_bn at its end.
 
@@ -80,22 +99,21 @@ def coarse_inertial(dtheta, dv, dt, lat, h, v_n, block):
     """
     alpha, q_b0_b = _alpha(np.ascontiguousarray(dtheta), np.ascontiguousarray(dv), block)
     T = block * dt
-    m = alpha.shape[0]
-    q_n0_n = np.array([1.0, 0.0, 0.0, 0.0])
-    beta = np.zeros((m, 3))
-    integral = np.zeros(3)
-    C_prev = np.eye(3)
-    g = earth.gravity(lat, h)
-    for k in range(m):
-        w_in = (earth.omega_ie_n(0.5 * (lat[k] + lat[k + 1]))
-                + earth.omega_en_n(0.5 * (lat[k] + lat[k + 1]), h[k], 0.5 * (v_n[k] + v_n[k + 1])))
-        q_n0_n = quat_mult(q_n0_n, rotvec_to_quat(w_in * T))
-        C = quat_to_dcm(q_n0_n)
-        term = [np.cross(earth.omega_ie_n(lat[i]), v_n[i]) - np.array([0.0, 0.0, g[i]])
-                for i in (k, k + 1)]
-        integral += 0.5 * T * (C_prev @ term[0] + C @ term[1])
-        beta[k] = C @ v_n[k + 1] - v_n[0] + integral
-        C_prev = C
+    lat, h, v_n = np.asarray(lat, dtype=float), np.asarray(h, dtype=float), np.asarray(v_n, dtype=float)
+    lat_mid, v_mid = 0.5 * (lat[:-1] + lat[1:]), 0.5 * (v_n[:-1] + v_n[1:])
+    w_in = earth.omega_ie_n(lat_mid) + earth.omega_en_n(lat_mid, h[:-1], v_mid)  # (m, 3)
+    q_n0_n = np.empty((lat_mid.shape[0], 4))
+    _chain(rotvec_to_quat(w_in * T), q_n0_n)
+    C = quat_to_dcm(q_n0_n)  # C_n^n0 at the end of every block
+    # the integrand C_n^n0 (omega_ie x v - g) at the window start and every block's end,
+    # integrated by the trapezoid block by block
+    down = np.zeros_like(v_n)
+    down[:, 2] = earth.gravity(lat, h)
+    term = np.cross(earth.omega_ie_n(lat), v_n) - down
+    Ct = np.concatenate([term[:1], _rotate(C, term[1:])])
+    integral = np.cumsum(0.5 * T * (Ct[:-1] + Ct[1:]), axis=0)
+    beta = _rotate(C, v_n[1:]) - v_n[0] + integral
+    C = C[-1]
     # Wahba: C_b0^n0 = argmin sum |beta - C alpha|^2
     U, _, Vt = np.linalg.svd(beta.T @ alpha)
     D = np.diag([1.0, 1.0, np.linalg.det(U @ Vt)])

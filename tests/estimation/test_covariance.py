@@ -11,7 +11,7 @@ from insbench.analysis import index
 from insbench.estimation import covariance, errormodel
 from insbench.ins import pipeline
 from insbench.sensors.imu_errors import draw, ImuSpec, SensorSpec
-from insbench.truth import trajectory
+from insbench.truth import trajectory, turntable
 from insbench.truth.trajectory import Trajectory
 
 from conftest import LAT, table4_motions
@@ -326,6 +326,56 @@ def test_block_van_loan_equals_full(stationary):
     d = np.einsum("kii->ki", Qd)
     d = d + 1e-12 * d.max(axis=1, keepdims=True)
     assert np.all(np.abs(Qd_b - Qd) <= 1e-10 * np.sqrt(d[:, :, None] * d[:, None, :]))
+
+
+def _step_means_by_matrices(dtheta, dv, truth, sub, m, table_frame=None):
+    """``KinematicsStream``'s step means as stacked matrix products (the formulation the
+    compiled ``errormodel._step_means`` replaced): midpoint attitude, table frame, means."""
+    from insbench import earth
+    from insbench.attitude import skew
+    C_end = Trajectory.records_dcm(truth)
+    w_in = earth.omega_ie_n(truth[:, trajectory.LAT]) + earth.omega_en_n(
+        truth[:, trajectory.LAT], truth[:, trajectory.H], truth[:, trajectory.VEL])
+    C = C_end - 0.5 * C_end @ skew(dtheta) + 0.5 * skew(w_in * sub) @ C_end
+    w, f = dtheta / sub, dv / sub
+    if table_frame is not None:
+        C_bi, omega_bi_i = table_frame
+        C = C @ C_bi
+        w = np.einsum("kji,kj->ki", C_bi, w) + omega_bi_i
+        f = np.einsum("kji,kj->ki", C_bi, f)
+
+    def mean(x):
+        return x.reshape((-1, m) + x.shape[1:]).mean(axis=1)
+    return dict(C_bn=mean(C), f_n=mean(np.einsum("kij,kj->ki", C, f)),
+                W_g=mean(C[:, :, :, None] * w[:, None, None, :]),
+                W_a=mean(C[:, :, :, None] * f[:, None, None, :]),
+                C2_bn=mean(np.einsum("kij,klj->kjil", C, C)))
+
+
+@pytest.mark.parametrize("motion, table", [("10kn_sea_state", False), ("10kn_180deg_in_1h", False),
+                                           ("stationary", True)])
+def test_the_step_means_are_those_of_the_matrix_products(motion, table):
+    """The compiled step means of the attitude terms F is built from (midpoint C_bn, C f,
+    C w^T, C f^T, the column moments) against the same quantities by stacked numpy products
+    on the same sub-samples: the rolling ship, a turning ship, the IMU on a dual-axis
+    table through its slews.  Both sum 100 terms of rounding 1e-16 each, so they agree to
+    1e-13 of each quantity's largest entry."""
+    from insbench.truth.ideal_imu import TruthStream
+    traj = Trajectory(table4_motions(LAT)[motion])
+    sched = None if not table else turntable.indexed(turntable.dual_axis_positions(16), 30.0,
+                                                         np.radians(10.0), np.radians(10.0))
+    step, sub_dt, t0 = 10.0, 0.1, 200.0
+    stream = errormodel.KinematicsStream(traj, step, t0, sub_dt, sched)
+    kin = stream.next(40)
+    m = stream.m
+    ts = TruthStream(traj, stream.sub)
+    ts.next(int(round(t0 / stream.sub)))
+    dtheta, dv, truth = ts.next(40 * m)
+    frame = None if sched is None else sched.frame(t0 + stream.sub * (np.arange(40 * m) + 0.5))
+    ref = _step_means_by_matrices(dtheta, dv, truth, stream.sub, m, frame)
+    for name, value in ref.items():
+        np.testing.assert_allclose(getattr(kin, name), value, rtol=0,
+                                   atol=1e-13 * np.abs(value).max(), err_msg=name)
 
 
 def test_layout_has_only_the_states_the_spec_needs():
