@@ -34,7 +34,7 @@ def _rows(a, k):
 def _broadcast_rows(p, q, k):
     """p and q (..., k) broadcast against each other, as rows: (P, Q (N, k), leading shape)."""
     p, q = np.asarray(p, dtype=float), np.asarray(q, dtype=float)
-    shape = np.broadcast_shapes(p.shape, q.shape)
+    shape = p.shape if p.shape == q.shape else np.broadcast_shapes(p.shape, q.shape)
     p = p if p.shape == shape else np.broadcast_to(p, shape)
     q = q if q.shape == shape else np.broadcast_to(q, shape)
     return (np.ascontiguousarray(p).reshape(-1, k), np.ascontiguousarray(q).reshape(-1, k),
@@ -91,15 +91,22 @@ def quat_mult(p, q):
     return out.reshape(shape + (4,))
 
 
+@njit(cache=True, nogil=True, error_model="numpy")
+def _dcm_rows(q, C):
+    for i in range(q.shape[0]):
+        n = np.sqrt(q[i, 0] * q[i, 0] + q[i, 1] * q[i, 1] + q[i, 2] * q[i, 2] + q[i, 3] * q[i, 3])
+        w, x, y, z = q[i, 0] / n, q[i, 1] / n, q[i, 2] / n, q[i, 3] / n
+        C[i, 0, 0], C[i, 0, 1], C[i, 0, 2] = 1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)
+        C[i, 1, 0], C[i, 1, 1], C[i, 1, 2] = 2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)
+        C[i, 2, 0], C[i, 2, 1], C[i, 2, 2] = 2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)
+
+
 def quat_to_dcm(q):
-    """DCM of a unit quaternion, shape (..., 3, 3)."""
-    q = quat_normalize(q)
-    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    C = np.empty(q.shape[:-1] + (3, 3))
-    C[..., 0, 0], C[..., 0, 1], C[..., 0, 2] = 1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)
-    C[..., 1, 0], C[..., 1, 1], C[..., 1, 2] = 2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)
-    C[..., 2, 0], C[..., 2, 1], C[..., 2, 2] = 2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)
-    return C
+    """DCM of a quaternion (normalised first), shape (..., 3, 3)."""
+    rows, shape = _rows(q, 4)
+    C = np.empty((rows.shape[0], 3, 3))
+    _dcm_rows(rows, C)
+    return C.reshape(shape + (3, 3))
 
 
 def dcm_to_quat(C):
