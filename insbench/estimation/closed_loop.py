@@ -97,13 +97,13 @@ class ClosedLoop:
     """
 
     def __init__(self, layout_f, idx, fed_back, P0=None, P0_f=None, Pz=None):
-        self.idx = np.asarray(idx)
+        self.idx = np.asarray(idx, dtype=np.int64)
         self.fed_back = np.asarray(fed_back, dtype=bool)
         if Pz is None:
             n = P0.shape[0]
             Pz = np.zeros((n + len(idx), n + len(idx)))
             Pz[:n, :n] = P0
-        self.Pz = Pz
+        self.Pz = np.array(Pz, dtype=float)  # its own: the kernels update it in place
         self.n = Pz.shape[0] - len(idx)
         P0_f = Pz[:self.n, :self.n][np.ix_(self.idx, self.idx)] if P0_f is None else P0_f
         self._M0, self._B = feedback_maps(self.n, self.idx, self.fed_back)
