@@ -84,12 +84,12 @@ def cli_in_process(*args, cwd=None):
 #: the IMU, the strapdown, both alignments, the aided loop with each aid, the turntable, the
 #: covariance propagation)
 WARM = (
+    "scenarios/table4/row3_turn90_every_2h.yaml",  # first: no aid (``warm_leaf_kernels``)
     "scenarios/aided/check_gnss_outage.yaml",
     "scenarios/aided/dvl_24h_lock_loss.yaml",
     "scenarios/aided/speed_log_24h_current.yaml",
     "scenarios/aided/filters_heading_10deg.yaml",
     "scenarios/rotation/row1_dual_16pos.yaml",
-    "scenarios/table4/row3_turn90_every_2h.yaml",
     "scenarios/examples/sea_state_10kn.yaml",
 )
 
@@ -116,9 +116,12 @@ def warm_leaf_kernels():
     """Compile (or load) the compiled verbs the warm-up's first study reaches only after its
     truth (the trajectory kernels, 15 s of compilation on a cold cache), on synthetic inputs
     of exactly the types the engine passes (C-contiguous float64 arrays, int64 and float64
-    scalars, a Generator): the strapdown (one state and many), the IMU corruption, the aids'
-    measurement, the ES-KF's predict and update, the INS correction, the covariance's step
-    means and closed loop, the coarse alignment's quaternion chain.  Run beside
+    scalars, a Generator): first the navigator's loops (``_warm_navigator``: the alignment's
+    and the aided navigation's, and every verb they call, 20 s cold), which the warm-up's
+    second study (the first with aids) needs; then the strapdown (one state and many), the
+    IMU corruption, the aids' measurement, the ES-KF's predict and update, the INS
+    correction, the covariance's step means and closed loop, the coarse alignment's
+    quaternion chain.  Run beside
     ``warm_compiled_kernels`` in a process of its own (``pytest_sessionstart``), on the core
     the warm-up leaves idle: the main warm-up then loads them from the cache instead of
     compiling them on its own path.  What it computes is thrown away."""
@@ -129,6 +132,7 @@ def warm_leaf_kernels():
     x = sd.initial_state(LAT, 0.0, 0.0, np.zeros(3), np.array([1.0, 0.0, 0.0, 0.0]))
     dtheta, dv = np.full((n, 3), 1e-6), np.tile([0.0, 0.0, -0.098], (n, 1))
     vert = sd.HOLD.kernel_args(0.0)
+    _warm_navigator(x, dtheta, dv, vert, n_f)  # first: the main warm-up's second study needs them
     sd.integrate(x.copy(), dtheta, dv, 0.01, 2, np.empty((2, sd.N_OUT)), *vert)
     sd.integrate_many(np.array([x, x]), dtheta, dv, 0.01, np.zeros((2, 2, 3)), *vert)
     coef = np.zeros((2, 5, 3))
@@ -155,6 +159,39 @@ def warm_leaf_kernels():
     closed_loop.joint_update(Pz, M0, B, np.arange(n_f), K, H, np.eye(m), np.empty((nz, nz)),
                              np.empty((nz, m)))
     closed_loop.joint_feedback(Pz, M0)
+
+
+def _warm_navigator(x, dtheta, dv, vert, n_f):
+    """``warm_leaf_kernels``' part for the navigator's two phase loops (``_align_kernel``,
+    ``_navigate_kernel`` and the verbs they call), each argument of the type the engine
+    passes: per-run rows of batch arrays, named tuples of C-contiguous arrays, int64 index
+    arrays, Python ints for the block sizes."""
+    from insbench.runs import navigator as nv
+    from insbench.sensors import imu_errors as ie
+    from insbench.sensors.imu_errors import ImuSpec
+    spec = ImuSpec.from_field_units(gyro_bias_dph=0.001, arw_dpsh=0.001, accel_bias_ug=30)
+    rng = np.random.default_rng(0)
+    err = ie.draw(spec, [rng])
+    runs, J, m, block = 1, 2, 4, dtheta.shape[0] // 2
+    xs, P = np.array([x] * runs), np.array([np.eye(n_f)] * runs)
+    imu = nv.ImuRun(*ie.kernel_args(err, 0, 0.1), np.zeros((runs, ie.N_ERR_STATE))[0],
+                    np.zeros((runs, 2, 3))[0])
+    fb, fed_back, xf = np.array([-1, -1], dtype=np.int64), np.ones(n_f, dtype=bool), np.zeros((runs, n_f))
+    gains = nv.Gains(np.array([np.eye(n_f)] * J), np.zeros((J, n_f, m)), np.zeros((m, n_f)))
+    refs = nv.References(np.zeros((J, 4)), np.zeros((J, m)), np.ones(4)[:m])
+    out = nv.AlignOut(np.empty((runs, J, 4))[0], np.empty((runs, J, n_f))[0], np.empty((runs, J, m))[0], xf[0])
+    nv._align_kernel(xs[0], dtheta, dv, 0.1, block, imu, rng, gains, refs, fb, fed_back, vert, out)
+    model = nv.Model(np.array([np.eye(n_f)]), np.zeros((1, n_f, n_f)), np.zeros(J, dtype=np.int64))
+    filt = nv.FilterRun(xf[0], P[0], fed_back, fb)
+    aid = nv.AidSchedule(np.array([0], dtype=np.int64), np.full((1, J), -1, dtype=np.int64),
+                         np.zeros((1, 3)), np.zeros(1, dtype=np.int64), np.zeros((1, 3)),
+                         np.ones((1, 3)), np.zeros(1, dtype=np.int64))
+    n_aid, judged = measurements.KIND_SIZE[0], np.arange(errormodel.N_NAV, dtype=np.int64)
+    k = len(judged)
+    widths = dict(nav=strapdown.N_OUT, var=errormodel.N_NAV, nu=n_aid, P=k * k, nis=1, nun=1, x=k, comp=6)
+    rec = tuple(np.empty((runs, J, widths[f]))[0] for f in nv.Records.KERNEL_ORDER)
+    nv._navigate_kernel(xs[0], dtheta, dv, 0.1, block, block, imu, rng, model, filt, aid, judged,
+                        vert, rec)
 
 
 def drop_stale_numba_cache(package=ROOT / "insbench"):

@@ -22,9 +22,12 @@ the study with probability exactly alpha.  The price is power: each test sees N 
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import special, stats
 
 from insbench import earth
+
+# scipy.stats and scipy.special are imported where a test is computed, not here: importing
+# them costs about 1 s of each process's start, and the Monte-Carlo's worker processes,
+# which compute NEES and NIS (``nees``) but never a test, import this module
 
 
 @dataclass
@@ -85,6 +88,7 @@ def anees_test(e, P, level, phase, statistic="NEES"):
 def mean_chi2_test(values, dof, level, phase, statistic):
     """The mean over N runs of chi^2(dof) values (a NEES or NIS per run) against
     chi^2(N dof) / N."""
+    from scipy import stats
     N = len(values)
     value = float(np.mean(values))
     low, high, p = _two_sided(stats.chi2, N * dof, N * value, level)
@@ -101,6 +105,7 @@ def whiteness_test(nu_a, S_a, nu_b, S_b, level, phase, statistic="whiteness"):
 def correlation_test(a, b, level, phase, statistic="whiteness"):
     """The sample correlation over N runs of two normalised innovations a, b (N,) of
     different epochs, about a known zero mean; value r, band from t(N - 1)."""
+    from scipy import stats
     N = len(a)
     r = float(np.sum(a * b) / np.sqrt(np.sum(a * a) * np.sum(b * b)))  # zero-mean under H0
     # with known zero means: sqrt(N - 1) r / sqrt(1 - r^2) ~ t(N - 1)
@@ -114,6 +119,7 @@ def correlation_test(a, b, level, phase, statistic="whiteness"):
 
 def coverage_test(e, P, c, level, phase):
     """Share of the whitened components within +-c sigma against erf(c / sqrt 2), binomial."""
+    from scipy import special, stats
     L = np.linalg.cholesky(np.broadcast_to(P, e.shape + e.shape[-1:]))
     w = np.linalg.solve(L, e[..., None])[..., 0]
     n = w.size
@@ -128,6 +134,7 @@ def coverage_test(e, P, c, level, phase):
 def epoch_band(dof, runs, level=0.01):
     """(low, high): the two-sided band of a mean over ``runs`` runs of chi^2(dof) values at
     one epoch (an ANEES or ANIS time series drawn for the eye; the verdict is ``verdict``'s)."""
+    from scipy import stats
     d = stats.chi2(dof * runs)
     return float(d.ppf(level / 2) / runs), float(d.isf(level / 2) / runs)
 

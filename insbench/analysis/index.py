@@ -29,7 +29,6 @@ each is checked against ``insbench.estimation.covariance`` in ``tests/estimation
 """
 
 import numpy as np
-from scipy.optimize import brentq
 
 from insbench import earth, units
 from insbench.earth import OMEGA_IE
@@ -139,5 +138,6 @@ def solve_spec(target, accel_bias, lat, T, method="48+58"):
     hi = 1e-3
     while excess(hi) < 0:
         hi *= 2.0
+    from scipy.optimize import brentq  # here: scipy.optimize costs 0.5 s of a process's start
     x = brentq(excess, 0.0, hi, xtol=1e-15, rtol=1e-12)
     return x * units.DPH, x * units.DPSH

@@ -13,7 +13,6 @@ the same quantity.  All functions take metres and the sample axis last.
 """
 
 import numpy as np
-from scipy.optimize import brentq
 
 
 def radial(north, east):
@@ -84,6 +83,7 @@ def radial_bound(P_ne, p):
 
     # the circle of radius s2 holds more than the ellipse's line bound needs
     hi = max(float(norm.ppf(0.5 + 0.5 * p)), float(np.sqrt(-2.0 * np.log1p(-p)))) * s2 * 1.01
+    from scipy.optimize import brentq  # here: scipy.optimize costs 0.5 s of a process's start
     return brentq(prob, 0.0, hi, xtol=1e-12 * s2)
 
 

@@ -35,7 +35,6 @@ The velocity of a point at l_b relative to the Earth, resolved in n, is
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.signal import lfilter
 
 from insbench import earth
 from insbench.attitude import euler_to_dcm, skew
@@ -109,7 +108,9 @@ def epochs(rate_hz, t_start, t_end):
 
 def gauss_markov(rng, n, sigma, tau, dt):
     """(n, k) first-order Gauss-Markov sequences, stationary (started at N(0, sigma^2)):
-    m_{j+1} = phi m_j + sigma sqrt(1 - phi^2) w_j, phi = exp(-dt / tau); sigma (k,)."""
+    m_{j+1} = phi m_j + sigma sqrt(1 - phi^2) w_j, phi = exp(-dt / tau); sigma (k,).
+    (scipy.signal imported here: it costs about 1 s of every process's start.)"""
+    from scipy.signal import lfilter
     sigma = np.atleast_1d(np.asarray(sigma, dtype=float))
     phi = np.exp(-dt / tau)
     w = rng.standard_normal((n, sigma.size))

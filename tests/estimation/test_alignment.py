@@ -225,17 +225,19 @@ def test_table4_rows_1_and_2_covariance():
 
 @pytest.mark.parametrize("name", ["stationary", "heading180"])
 def test_table4_monte_carlo_against_covariance(name):
-    """300 nonlinear runs, 1 h alignment then 24 h free inertial: ensemble TRMS within 10 % of
+    """240 nonlinear runs, 1 h alignment then 24 h free inertial: ensemble TRMS within 10 % of
     the covariance TRMS.  The run count makes 10 % at least 3 standard errors of the
-    Monte-Carlo estimate (checked from the runs themselves; the TRMS^2's coefficient of
-    variation is about 1, so 3 s.e. is 8.6 % at 300 runs and 220 would be the least).
+    Monte-Carlo estimate (checked from the runs themselves): the TRMS^2's coefficient of
+    variation is about 1 (0.95-1.02 measured over 200-300 runs, stationary; 0.74-0.80 row 2),
+    so 3 s.e. = 1.5 CV / sqrt(runs) is 10 % at 225 runs; 240 is that least count with room
+    for the runs' own estimate of the CV (3 s.e.: 9.7 % stationary, 7.5 % row 2).
 
     A 5 Hz IMU: at rest, and through row 2's turn about the vertical (specific force along
     the rotation axis), the true increments are exact and the strapdown has no coning or
     sculling error at any rate, and each noise is drawn per increment with its PSD, so the
     errors' statistics do not depend on the rate; the strapdown's steps are this test's time."""
     config = alignment.AlignmentConfig()
-    runs = 300
+    runs = 240
     traj = Trajectory(after_alignment(table4_motions(LAT)[name], config.duration))
     imu, aid = _streams(runs, 2026)
     errors = imu_errors.draw(SPEC, imu)

@@ -275,14 +275,16 @@ def test_a_velocity_aided_filter_is_honest_through_an_outage_and_its_recovery(ai
 
 def test_the_position_error_after_a_1_h_gnss_outage_that_follows_6_h_of_aiding():
     """GNSS at 1 Hz (1.5 m) for 6 h of navigation, then none for 1 h (the section-4 IMU at
-    rest, 5 Hz, 250 runs): at the end of the outage the Monte-Carlo RMS of the horizontal
-    position error agrees with the closed-loop covariance's prediction within 10 % (3.2
-    standard errors), and with the filter's own sigma; the outage grows the error more than
-    50 times."""
+    rest, 5 Hz, 225 runs): at the end of the outage the Monte-Carlo RMS of the horizontal
+    position error agrees with the closed-loop covariance's prediction within 10 %, and with
+    the filter's own sigma; the outage grows the error more than 50 times.  The run count:
+    the RMS of 2N independent zero-mean Gaussian errors (north and east of N runs) has the
+    relative standard error 1 / sqrt(4 N), and 225 runs is the least that makes 10 % three
+    standard errors."""
     spec = ImuSpec.from_field_units(gyro_bias_dph=0.0011, arw_dpsh=0.0011, accel_bias_ug=30)
     window = (CONFIG.duration + 6 * 3600.0, CONFIG.duration + 7 * 3600.0)
     gnss = aids.GnssSpec(rate_hz=1.0, sigma_white=(1.5, 1.5, 1.5), outages=aids.Outages((window,)))
-    res, cres = _runs(spec, gnss, 7.0, 250, 5.0, 1.0, seed=42, with_covariance=True)
+    res, cres = _runs(spec, gnss, 7.0, 225, 5.0, 1.0, seed=42, with_covariance=True)
     rms, sigma, predicted = _rms_vs_sigma(res, window[1] - 60.0, cres)  # the last record inside
     assert rms == pytest.approx(predicted, rel=0.10), (rms, predicted)
     assert rms == pytest.approx(sigma, rel=0.10), (rms, sigma)
