@@ -84,9 +84,10 @@ def _chain(dq, q):
 
 
 def _rotate(C, x):
-    """C_k x_k for C (m, 3, 3), x (m, 3), summed left to right in plain products (einsum's
-    sums can take another order with the arrays' alignment: a run's numbers would then
-    depend on where its arrays happen to lie)."""
+    """C_k x_k for C (m, 3, 3), x (m, 3), summed left to right in plain products: the order
+    of the sums is then fixed (an einsum here failed the bit-for-bit test of the gravity
+    grid's runs, tests/estimation/test_gravity_errors.py; the cause was not pinned down, and
+    einsum does not promise an order of summation)."""
     return C[:, :, 0] * x[:, None, 0] + C[:, :, 1] * x[:, None, 1] + C[:, :, 2] * x[:, None, 2]
 
 
