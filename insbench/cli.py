@@ -596,13 +596,17 @@ def run_cmd(args):
         if s["runs"] < MIN_RUNS_FOR_STDERR:
             return f" ({s['runs']} runs; no standard error below {MIN_RUNS_FOR_STDERR} runs)"
         return f" +- {t['monte_carlo_stderr']:.4f} (s.e., {s['runs']} runs)"
-    if not args.json:
+    if not args.json and sc.aiding is not None and s["runs"]:  # its verdict, in metres
+        from insbench.outputs import reports
+        _print_table(f"{sc.name}: verdict", reports.verdict_rows(s["verdict"])[1:])
+    elif not args.json:
         rows = [("covariance", f(t["covariance"], "not computed")),
                 ("Monte-Carlo", f(t["monte_carlo"], "--no-mc" if args.no_mc else "no runs") + stderr()),
                 ("index eq48+eq58", f(t["index"], "applies to a stationary ship, no manoeuvre, "
                                                   "aids or turntable, at least 24 h"))]
         _print_table(f"{sc.name}: {sc.navigation.duration_h:g} h TRMS after "
                      f"{sc.alignment.duration_h:g} h alignment", rows)
+    if not args.json:
         from insbench import scenario
         file_sha = scenario.load(args.scenario).sha256()
         print(f"  scenario sha256 {s['sha256']}" + ("" if file_sha == s["sha256"] else
@@ -673,10 +677,14 @@ def check_cmd(args):
     for sc in studies:
         with _at(f"{sc.name}: analysis.runs (or --runs)", check.TooFewRuns):
             out.append(check.check(sc, check.out_dir(sc, args.out), args.alpha, workers=args.workers,
-                                   cluster=_cluster(args), progress=not args.quiet, force=args.force))
+                                   cluster=_cluster(args), progress=not args.quiet, force=args.force,
+                                   recording=not args.no_recording))
     report = {"pass": all(d["pass"] for d in out), "alpha": args.alpha, "studies": out}
     print(json.dumps(report) if args.json else check.table(report))
     if not args.json:
+        for d in out:
+            if "recording" in d["outputs"]:
+                print(f"recording {d['outputs']['recording']} (insbench view {d['outputs']['recording']})")
         print("results in " + ", ".join(f"{d['results']}/" for d in out))
     return 0 if report["pass"] else 1
 
@@ -936,6 +944,8 @@ def parser():
     ck.add_argument("--alpha", type=float, default=0.01, help="each study's false-alarm rate (default 0.01)")
     ck.add_argument("--out", default="results/check", help="where the studies' results go")
     ck.add_argument("--allow-large", action="store_true", help="skip the cost check")
+    ck.add_argument("--no-recording", action="store_true", help="do not write each study's "
+                    "recording.rrd (with its verdict panel)")
     _add_mc_args(ck)
     ck.set_defaults(func=check_cmd)
     rc = sub.add_parser("record", help="rebuild recording.rrd of a results directory (no simulation)")

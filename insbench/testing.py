@@ -15,10 +15,12 @@ from pathlib import Path
 
 
 def assert_consistent(scenario, filter_name=None, runs=None, alpha=0.01, out="results/check",
-                      workers=None):
+                      workers=None, recording=False):
     """scenario: a path or an ``insbench.scenario.Scenario``; filter_name: eskf, ekf,
-    module:Class or file.py:Class (default: the scenario's).  Returns the study's verdict
-    document when it passes."""
+    module:Class or file.py:Class (default: the scenario's); recording: also write the
+    study's recording.rrd with its verdict panel (off by default: an assertion in CI; the
+    verdict is in ``summary.json`` either way).  Returns the study's verdict document when
+    it passes."""
     from insbench import scenario as scenario_mod
     from insbench.runs import filter_choice
     from insbench.studies import check, compare
@@ -31,7 +33,7 @@ def assert_consistent(scenario, filter_name=None, runs=None, alpha=0.01, out="re
         sc = sc.model_copy(update={"filter": FilterSection(
             **{**(sc.filter.model_dump() if sc.filter else {}), "type": filter_name})})
     doc = check.check(sc, Path(out) / f"{sc.name}_{compare.label(sc.filter_name)}", alpha,
-                      workers=workers, progress=False, force=True)
+                      workers=workers, progress=False, force=True, recording=recording)
     if not doc["pass"]:
         raise AssertionError("the filter is not consistent:\n" + check.table(
             {"pass": False, "alpha": alpha, "studies": [doc]}))

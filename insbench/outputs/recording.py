@@ -6,7 +6,9 @@ alignment, the start of navigation, the origin of ``envelopes.parquet``,
 times.  Log time is not used (everything that varies is sent with ``send_columns``,
 everything else is static).  Entities (series that share a time axis share an entity):
 
-* ``scenario`` (the YAML), ``summary`` (TRMS values, seeds, versions): text documents;
+* ``verdict`` (``studies.verdict``: who, the headline numbers in their units, the check per
+  phase where one was made, the notes; its view first, at the top left), ``scenario`` (the
+  YAML), ``summary`` (TRMS values, seeds, versions): text documents;
 * ``phase``: a text log marking coarse alignment, fine alignment, free navigation;
 * ``map/truth`` (GeoLineStrings, dark) and ``map/ship`` (GeoPoints over time);
   ``map/runs/<i>`` the navigated tracks of the first runs (grey); the map view zoomed to
@@ -50,6 +52,7 @@ import numpy as np
 
 from insbench import __version__, units as u
 from insbench.atomic import write_atomic
+from insbench.outputs import reports
 
 TIMELINE = "time_after_alignment"
 #: interval of the error plane's ellipses and run points [s] (at least the decimation)
@@ -123,9 +126,11 @@ def blueprint(t_end, t_align, aided_panels=(), zoom=None, plane=None, align_y=No
                                      name_y="south [m]"))
     return rrb.Blueprint(
         rrb.Horizontal(
-            rrb.Vertical(rrb.MapView(origin="map", name="track · dark: truth · grey: runs", zoom=zoom),
+            rrb.Vertical(rrb.TextDocumentView(origin="verdict", name="verdict"),  # first: what it says
+                         rrb.MapView(origin="map", name="track · dark: truth · grey: runs", zoom=zoom),
                          error_plane,
-                         plot("trms", "TRMS over [0, t] [nmi]", legend=rrb.PlotLegend(corner="RightBottom"))),
+                         plot("trms", "TRMS over [0, t] [nmi]", legend=rrb.PlotLegend(corner="RightBottom")),
+                         row_shares=[4, 2, 3, 2]),
             rrb.Vertical(*[plot(f"errors/{q}", f"{q} error [{UNIT[q][0]}]") for q in ("north", "east", "radial")]),
             rrb.Tabs(*([rrb.Vertical(*[plot(origin, title) for origin, title in aided_panels],
                                      name="aiding")] if aided_panels else []),  # first: the aided study's own
@@ -189,6 +194,8 @@ def write(path, sc, summary, mc, cres, seq=None, trms=None, shown=5, availabilit
                                                                sort_keys=False),
                                                 media_type=rr.MediaType.TEXT), static=True)
             rec.log("summary", rr.TextDocument(_summary_md(sc, summary),
+                                               media_type=rr.MediaType.MARKDOWN), static=True)
+            rec.log("verdict", rr.TextDocument(reports.verdict_markdown(summary["verdict"]),
                                                media_type=rr.MediaType.MARKDOWN), static=True)
             times, texts = [-t0, align.coarse - t0, 0.0], ["coarse alignment", "fine alignment (Kalman filter)",
                                                            "free inertial navigation" if sc.aiding is None

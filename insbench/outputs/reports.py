@@ -228,3 +228,46 @@ def compare_markdown(table, early_s):
                      f"{f(r['horizontal_covariance_sigma_m'], '.3f')} | {f(r['trms_m'], '.3f')} | "
                      f"{r['seconds']:.1f} |")
     return "\n".join(lines) + "\n"
+
+
+def verdict_rows(v):
+    """The study's verdict (``studies.verdict``) as (label, text) rows: who, the check's
+    verdict with each phase's, the headline numbers in their units, the notes.  Drawn by the recording's
+    ``verdict`` panel (``verdict_markdown``) and printed by ``insbench run``."""
+    def m(x):
+        return "-" if x is None else f"{x:.2f} m"
+
+    def nmi(x):
+        return "-" if x is None else f"{x:.4f} nmi"
+    rows = [("scenario", v["scenario"]), ("filter", f"{v['filter']}, {v['navigation']}"),
+            ("runs", f"{v['runs']} (seed {v['seed']})")]
+    if "check" in v:  # the verdict itself first, its phases on one line
+        c = v["check"]
+        phases = ", ".join(p["phase"] + (" pass" if p["pass"] else f" FAIL ({', '.join(p['failed'])})")
+                           for p in c["phases"])
+        rows.append(("consistency (check)", f"{'PASS' if c['pass'] else 'FAIL'} at alpha = "
+                                            f"{c['alpha']:g}: {phases}"))
+    else:
+        rows.append(("consistency", "not judged (insbench check judges it)"))
+    for h in v["headline"]:
+        if h["unit"] == "nmi":
+            se = "" if h["monte_carlo_stderr"] is None else f" +- {h['monte_carlo_stderr']:.4f} (s.e.)"
+            rows.append((h["quantity"], f"covariance {nmi(h['covariance'])}, Monte-Carlo "
+                         f"{nmi(h['monte_carlo'])}{se}" + ("" if h["index"] is None else
+                                                          f", index eq48+eq58 {nmi(h['index'])}")))
+        else:
+            at = (f" at {h['t_h']:.2f} h (outage {h['outage_h'][0]:.2f}-{h['outage_h'][1]:.2f} h)"
+                  if "outage_h" in h else "")
+            rows.append((h["quantity"], f"Monte-Carlo RMS {m(h['monte_carlo_rms_m'])}{at}; filter's "
+                         f"sigma {m(h['filter_sigma_m'])}, covariance's {m(h['covariance_sigma_m'])}"))
+    rows += [("note", n) for n in v["notes"]]
+    return rows
+
+
+def verdict_markdown(v):
+    """The verdict as the recording's Markdown panel: the scenario as its heading, then the
+    other ``verdict_rows`` as a list (a narrow panel wraps a list item; it cuts a table's
+    cells)."""
+    lines = [f"# verdict: {v['scenario']}", ""]
+    lines += [f"- **{a}**: {b}" for a, b in verdict_rows(v)[1:]]
+    return "\n".join(lines)

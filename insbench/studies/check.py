@@ -285,18 +285,25 @@ def out_dir(sc, root):
     return f"{root}/{sc.name}_{label(sc.filter_name)}"
 
 
-def check(sc, out, alpha, workers=None, cluster="processes", progress=True, force=False):
+def check(sc, out, alpha, workers=None, cluster="processes", progress=True, force=False,
+          recording=True):
     """Run the study of ``sc`` into ``out`` (resumed where it is there) and judge it: the
     JSON-able {"scenario", "filter", "runs", "pass", "results" (the folder), "tests",
-    "diagnostics"}."""
+    "diagnostics", "outputs"}; the judgement goes into the study's verdict (``summary.json``,
+    and the recording's verdict panel unless ``recording`` is false)."""
     from insbench.studies import study
+    judged = []
+
+    def judge(sc_, out_):
+        judged.append(from_results_dir(sc_, out_, alpha))
+        return consistency.verdict(judged[-1].tests, alpha)
     s = study.run_scenario(sc, out, workers=workers, cluster=cluster, progress=progress,
-                           force=force, recording=False)
-    judged = from_results_dir(sc, out, alpha)
-    v = consistency.verdict(judged.tests, alpha)
+                           force=force, recording=recording, judge=judge)
+    v = consistency.verdict(judged[-1].tests, alpha)
     return {"scenario": sc.name, "filter": sc.filter_name, "runs": s["runs"], "pass": v["pass"],
             "results": str(out), "tests": v["tests"],
-            "diagnostics": [d.as_dict() for d in judged.diagnostics]}
+            "diagnostics": [d.as_dict() for d in judged[-1].diagnostics],
+            "outputs": {k: s["outputs"][k] for k in ("recording", "summary") if k in s["outputs"]}}
 
 
 def table(report):

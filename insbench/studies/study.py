@@ -20,6 +20,7 @@ from insbench.estimation import alignment
 from insbench.runs import montecarlo, run, storage
 from insbench.runs.progress import Series, step as timed_step
 from insbench.scenario import Scenario
+from insbench.studies import verdict
 from insbench.timing import whole
 from insbench.attitude import euler_to_dcm
 from insbench.truth import trajectory as truth_cols, turntable
@@ -96,7 +97,11 @@ def trms_curves(sc: Scenario, cres, mc=None):
     return curves
 
 
-def _summary(sc, cov_m, idx_m, res=None, out=None, cres=None):
+def _summary(sc, cov_m, idx_m, res=None, out=None, cres=None, judged=None):
+    """The study's summary dict (``summary.json``, written into ``out`` where given) of its
+    covariance TRMS ``cov_m`` and index ``idx_m`` [m], its summarised Monte-Carlo ``res``
+    and navigation covariance ``cres``; its verdict (``studies.verdict``) with the check's
+    judgement ``judged`` (``consistency.verdict``) where it was judged."""
     summary = {"scenario": sc.name, "sha256": sc.sha256(), "runs": 0,
                "trms_nmi": {"covariance": None if cov_m is None else cov_m / u.NMI,
                             "monte_carlo": None,
@@ -120,6 +125,8 @@ def _summary(sc, cov_m, idx_m, res=None, out=None, cres=None):
                     f"covariance_sigma_{unit}": None if cres is None else float(cres.sigma[q][-1])}
                 for q, unit in (("north", "m"), ("east", "m"), ("v_N", "mps"), ("v_E", "mps"),
                                 ("phi_N", "rad"), ("phi_E", "rad"), ("phi_D", "rad"))}
+    summary["verdict"] = verdict.verdict(sc, summary, res, cres,
+                                         None if res is None else aid_availability(sc, res.t), judged)
     if out is not None:
         files = ((("runs", "runs.parquet"), ("envelopes", "envelopes.parquet")) if res is not None else ())
         summary["outputs"] = {k: str(out / f) for k, f in files + (
@@ -231,8 +238,10 @@ def cluster_for(sc: Scenario, cluster="processes"):
 
 
 def run_scenarios(scenarios, outs, mc=True, workers=None, cluster="processes", progress=True,
-                  force=False, recording=True):
+                  force=False, recording=True, judge=None):
     """Covariance, Monte-Carlo (all scenarios' batches on one executor) and index; summaries.
+    ``judge(sc, out)``: a study's consistency judgement from its finished runs
+    (``consistency.verdict``'s dict; ``studies.check``), into its verdict and recording.
 
     A recording that cannot be written does not stop the other scenarios; their failures are
     raised together at the end as one :class:`FinishingError`."""
@@ -260,7 +269,8 @@ def run_scenarios(scenarios, outs, mc=True, workers=None, cluster="processes", p
             if job.sc.analysis.runs > 0:
                 with timed_step(f"summarising the {job.sc.analysis.runs} runs of {sc.name}"):
                     res = montecarlo.finish_job(job)
-            s = _summary(sc, cov_m, index_trms(sc), res, out, cres)
+            judged = None if judge is None or res is None else judge(sc, out)
+            s = _summary(sc, cov_m, index_trms(sc), res, out, cres, judged)
             if recording and sc.outputs.recording and res is not None:
                 try:
                     _record(sc, out, s, res, cres, seq)
@@ -274,16 +284,17 @@ def run_scenarios(scenarios, outs, mc=True, workers=None, cluster="processes", p
 
 
 def run_scenario(sc: Scenario, out, mc=True, workers=None, cluster="processes", progress=True,
-                 force=False, recording=True):
+                 force=False, recording=True, judge=None):
     """Covariance, Monte-Carlo (unless ``mc`` is false or runs = 0), index and the recording;
-    a summary dict."""
-    return run_scenarios([sc], [out], mc, workers, cluster, progress, force, recording)[0]
+    a summary dict (``judge``: as ``run_scenarios``')."""
+    return run_scenarios([sc], [out], mc, workers, cluster, progress, force, recording, judge)[0]
 
 
 def record(out):
     """Rebuild ``out/recording.rrd`` from the finished results in ``out`` (no simulation):
     the scenario stored there, its batch files, and the covariance (recomputed: it is
-    deterministic).  Returns the summary dict."""
+    deterministic); a check's verdict (``insbench check``) kept from its ``summary.json``.
+    Returns the summary dict."""
     out = Path(out)
     if not (out / "scenario.yaml").is_file():  # (the lock would create the folder)
         raise storage.OutputError(f"{out}: no results here (no scenario.yaml)")
@@ -291,7 +302,13 @@ def record(out):
         sc, res = montecarlo.load_result(out)
         cov_m, cres, seq = covariance_trms(sc)
         write_covariance(out, sc, cres)
+        try:  # (before the summary is written again)
+            judged = json.loads((out / "summary.json").read_text())["verdict"]["check"]
+        except (OSError, ValueError, KeyError, TypeError):
+            judged = None
         s = _summary(sc, cov_m, index_trms(sc), res, out, cres)
+        if judged is not None:  # the check's phases as it judged them (its runs are these)
+            s["verdict"]["check"] = judged
         _record(sc, out, s, res, cres, seq)
     return s
 

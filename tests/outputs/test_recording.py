@@ -63,11 +63,26 @@ def _scalars(chunks):
 def test_entities_present(written):
     path, *_ = written
     paths = set(_chunks(path))
-    for p in ["/scenario", "/summary", "/phase", "/map/truth", "/map/ship", "/map/runs/0",
+    for p in ["/verdict", "/scenario", "/summary", "/phase", "/map/truth", "/map/ship", "/map/runs/0",
               "/error_plane/covariance", "/error_plane/runs", "/trms", "/errors/north", "/errors/north/covariance",
               "/errors/north/monte_carlo", "/errors/phi_D", "/alignment/phi_D",
               "/alignment/phi_D/filter"]:
         assert p in paths, p
+
+
+def test_the_verdict_panel_says_who_and_the_trms(written):
+    """The recording's verdict panel (``studies.verdict``, drawn by
+    ``reports.verdict_markdown``) names the scenario, the filter and how it navigates, the
+    runs and the seed, and gives the covariance's TRMS of the study in nmi; no check was
+    made, and it says so."""
+    import rerun as rr
+    path, sc, _, cres, _ = written
+    (ch,) = [c for c in rr.chunk.RrdReader(str(path)).stream() if c.entity_path == "/verdict"]
+    text = ch.to_record_batch().column("TextDocument:text").to_pylist()[0][0]
+    assert text.startswith(f"# verdict: {sc.name}")
+    assert f"- **filter**: {sc.filter_name}, free inertial after the alignment" in text
+    assert f"(seed {sc.analysis.seed})" in text
+    assert f"covariance {cres.trms / u.NMI:.4f} nmi" in text and "not judged" in text
 
 
 def test_values_equal_the_computed_results(written):

@@ -123,12 +123,13 @@ def test_insbench_check_through_the_command_line(tmp_path, capsys):
     assert {"NEES position", "NEES b_a", "whiteness gnss lag 3", "coverage 3 sigma"} <= {
         d["statistic"] for d in study["diagnostics"]}
     _recorded_nees_is_the_diagnostics(tmp_path / "a" / "check_gnss_outage_eskf", path, study)
+    _the_verdict_is_the_judgement_and_the_envelopes(tmp_path / "a" / "check_gnss_outage_eskf", path, study)
     data = yaml.safe_load(path.read_text())
     data["filter"] = {"type": "eskf", "measurement_noise_scale": 4.0}
     bad = tmp_path / "told_4R.yaml"
     bad.write_text(yaml.safe_dump(data))
     code = cli.main(["check", str(bad), "--runs", "40", "--quiet", "--out", str(tmp_path / "b"),
-                     "--workers", "1"])
+                     "--workers", "1", "--no-recording"])
     text = capsys.readouterr().out
     assert code == 1 and "FAIL" in text and "NIS gnss" in text
     assert text.strip().splitlines()[-1] == f"results in {tmp_path / 'b' / 'check_gnss_outage_eskf'}/"
@@ -166,6 +167,69 @@ def test_a_study_without_aids_is_judged_on_its_alignment(tmp_path, capsys):
         (study,) = doc["studies"]
         assert [t["phase"] for t in study["tests"]] == ["alignment", "alignment"]
         assert code == (0 if ok else 1) and study["pass"] is ok, study
+        # the verdict says why: the scenario's IMU has accelerometer biases its filter leaves out
+        v = json.loads((Path(study["results"]) / "summary.json").read_text())["verdict"]
+        assert v["check"]["pass"] is ok and v["navigation"] == "free inertial after the alignment"
+        told = [n for n in v["notes"] if n.startswith("the filter does not estimate b_a: its tilt sigma")]
+        assert len(told) == (0 if ok else 1) == len(v["notes"]), v["notes"]
+        assert all(n in _recorded_text(study["outputs"]["recording"], "/verdict") for n in v["notes"])
+
+
+def _recorded_text(rrd, entity):
+    """The text of a static TextDocument of a recording, read back with rerun's reader."""
+    import rerun as rr
+    for ch in rr.chunk.RrdReader(str(rrd)).stream():
+        if ch.entity_path == entity:
+            return ch.to_record_batch().column("TextDocument:text").to_pylist()[0][0]
+    raise AssertionError(f"no {entity} in {rrd}")
+
+
+def _the_verdict_is_the_judgement_and_the_envelopes(out, path, study):
+    """The study's verdict (``summary.json`` and the recording's ``verdict`` panel, which
+    ``check`` writes): per phase, pass exactly where every test of that phase passed, in
+    the tests' order; the headline numbers recomputed here from the tables on disk: the
+    outage peak the largest sqrt(rms_N^2 + rms_E^2) of ``envelopes.parquet`` inside the
+    scenario file's own outage window (its epochs), the end that of the last epoch, the
+    filter's and the covariance's sigma at that epoch from the same envelopes and
+    ``covariance.parquet``."""
+    import json
+    import numpy as np
+    import pandas as pd
+    import yaml
+    v = json.loads((out / "summary.json").read_text())["verdict"]
+    assert (v["scenario"], v["filter"], v["runs"], v["seed"]) == ("check_gnss_outage", "eskf", 40, 23)
+    phases = list(dict.fromkeys(t["phase"] for t in study["tests"]))
+    assert [p["phase"] for p in v["check"]["phases"]] == phases
+    for p in v["check"]["phases"]:
+        tests = [t for t in study["tests"] if t["phase"] == p["phase"]]
+        assert p["pass"] == all(t["pass"] for t in tests)
+        assert p["failed"] == [t["statistic"] for t in tests if not t["pass"]]
+    assert v["check"]["pass"] is study["pass"] is True and v["notes"] == []
+    env = pd.read_parquet(out / "envelopes.parquet")
+
+    def series(name, col="rms"):
+        e = env[env["series"] == name]
+        return e["t_h"].to_numpy(), e[col].to_numpy()
+    t, rms_n = series("north")
+    rms = np.hypot(rms_n, series("east")[1])
+    sig = np.hypot(series("sigma_north")[1], series("sigma_east")[1])
+    cov = pd.read_parquet(out / "covariance.parquet")
+    cov_h = np.hypot(cov["sigma_north_m"], cov["sigma_east_m"]).to_numpy()
+    (a, b), = yaml.safe_load(path.read_text())["aiding"]["gnss"]["outages"]["windows_h"]
+    inside = np.flatnonzero((t >= a - 1e-9) & (t < b - 1e-9))
+    k = inside[np.argmax(rms[inside])]
+    end, peak = v["headline"]
+    for h, j in ((end, len(t) - 1), (peak, k)):
+        assert h["t_h"] == pytest.approx(t[j], abs=1e-12)
+        assert h["monte_carlo_rms_m"] == pytest.approx(rms[j], rel=1e-12)
+        assert h["filter_sigma_m"] == pytest.approx(sig[j], rel=1e-12)
+        c = int(np.argmin(np.abs(cov["t_h"].to_numpy() - t[j])))
+        assert h["covariance_sigma_m"] == pytest.approx(cov_h[c], rel=1e-9)
+    assert peak["outage_h"] == pytest.approx([t[inside[0]], t[inside[-1]]]) and peak["monte_carlo_rms_m"] > 5 * end["monte_carlo_rms_m"]
+    text = _recorded_text(out / "recording.rrd", "/verdict")
+    assert "check_gnss_outage" in text and "40 (seed 23)" in text
+    assert "- **consistency (check)**: PASS at alpha = 0.01: " + ", ".join(f"{p} pass" for p in phases) in text
+    assert f"Monte-Carlo RMS {peak['monte_carlo_rms_m']:.2f} m at {peak['t_h']:.2f} h" in text
 
 
 def _recorded_nees_is_the_diagnostics(out, path, study):
