@@ -20,8 +20,8 @@ everything else is static).  Entities (series that share a time axis share an en
 * ``errors/<q>`` for q in north, east, radial [m], v_N, v_E [m/s], phi_N, phi_E, phi_D
   [µrad] (``QUANTITIES``): the shown runs (one series each); ``errors/<q>/covariance``
   (+-1 and +-3 sigma; the radial error's RMS, it cannot be negative) and
-  ``errors/<q>/monte_carlo`` (mean, mean +- 3 std, the scenario's percentiles; radial:
-  the mean and percentiles) beside them;
+  ``errors/<q>/monte_carlo`` (mean, mean +- 3 std, the scenario's percentiles where the
+  runs are not all drawn: ``percentiles_drawn``; radial: the mean and percentiles) beside them;
 * ``trms``: covariance, Monte-Carlo and (where it applies) closed-form index, against T;
   the covariance (and TRMS) logged every ``outputs.decimation_s`` (``logged_epochs``);
 * ``alignment/phi_<axis>`` [µrad]: the shown runs' attitude errors during fine alignment,
@@ -165,10 +165,12 @@ def ellipse(P, k=1.0, n=73):
     return np.column_stack([ne[1], -ne[0]])
 
 
-def write(path, sc, summary, mc, cres, seq=None, trms=None, shown=5, availability=None, bands=None):
+def write(path, sc, summary, mc, cres, seq=None, trms=None, shown=None, availability=None, bands=None):
     """Write the recording of a study to ``path``; it draws what it is handed.
 
-    mc: the summarised Monte-Carlo (``montecarlo.MonteCarloResult``) or None;
+    mc: the summarised Monte-Carlo (``montecarlo.MonteCarloResult``) or None; shown: the runs
+    drawn one by one (default: every run whose histories the summary kept, all of a small
+    study's: ``runs.summary.shown_runs``);
     cres: the covariance result of the navigation phase; seq: the alignment's filter sequence;
     trms: name -> TRMS curve [m] on ``cres.t`` (``studies.study.trms_curves``; default: the
     covariance's alone); availability: aid -> (n,) 1/0 on ``mc.t`` (``studies.study.aid_availability``);
@@ -182,6 +184,8 @@ def write(path, sc, summary, mc, cres, seq=None, trms=None, shown=5, availabilit
     rr.set_strict_mode(True)
     path = Path(path)
     trms = trms or {"covariance": cres.trms_curve}
+    if shown is None:
+        shown = 5 if mc is None else len(mc.shown["north"])
 
     def write(tmp):
         rec = rr.RecordingStream("insbench", recording_id=f"{sc.name}-{sc.sha256()[:16]}",
@@ -216,6 +220,9 @@ def write(path, sc, summary, mc, cres, seq=None, trms=None, shown=5, availabilit
             kinds["errors/radial"] = ["covariance rms", "mean", "percentile", "run"]
             kinds |= {f"alignment/phi_{a}": ["filter", "true", "run"] for a in "NED"}
             if mc is not None:
+                if not percentiles_drawn(sc, mc):  # the titles say what is drawn
+                    kinds = {k: [x for x in v if x != "percentile"] for k, v in kinds.items()}
+                    error_kinds = [x for x in error_kinds if x != "percentile"]
                 zoom = _monte_carlo(rec, rr, sc, mc, shown)
                 panels = _aided(rec, rr, mc, shown, availability or {})
                 if bands:
@@ -279,11 +286,19 @@ def _covariance(rec, rr, cres, keep, t0):
                  "-3 sigma (covariance)"], ["covariance", "covariance", "covariance 3", "covariance 3"])
 
 
+def percentiles_drawn(sc, mc):
+    """The scenario's percentiles the recording draws: none where the summary kept every run
+    to be drawn (a small study, ``runs.summary.shown_runs``: a percentile of a few runs is one
+    of the runs again, in another colour)."""
+    return sc.analysis.percentiles if len(mc.shown["north"]) < mc.n else []
+
+
 def _monte_carlo(rec, rr, sc, mc, shown):
     """The shown runs and the Monte-Carlo statistics of each error; the radial error's
-    mean and percentiles (no mean - 3 std below zero); the map.  Returns the map's zoom."""
+    mean and percentiles (no mean - 3 std below zero; ``percentiles_drawn``); the map.
+    Returns the map's zoom."""
     t = mc.t
-    pct = sc.analysis.percentiles
+    pct = percentiles_drawn(sc, mc)
     for q, unit, scale in QUANTITIES:
         x = mc.shown[q]
         k = min(shown, len(x))

@@ -232,7 +232,7 @@ def load_result(out):
     return sc, (summarise(sc, out, selected, ident) if selected else None)
 
 
-def finish_job(job: Job, shown=5):
+def finish_job(job: Job, shown=None):
     """Summarise a finished job from its batch files and write the parquet files (a file
     that cannot be written: one line, every run kept)."""
     try:

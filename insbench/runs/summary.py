@@ -51,7 +51,18 @@ class MonteCarloResult:
         return e.loc[e["series"] == series, column].to_numpy()
 
 
-def summarise(sc: Scenario, out: Path, selected, ident, write=False, shown=5):
+#: the runs whose histories a summary keeps to be drawn: every run of a study of fewer than
+#: ``FEW_RUNS`` (a reviewer sees the runs themselves: no percentiles are drawn of so few,
+#: ``outputs.recording``), else the first ``SHOWN``
+SHOWN, FEW_RUNS = 5, 10
+
+
+def shown_runs(n):
+    """How many of n runs a summary keeps to be drawn (``SHOWN``, ``FEW_RUNS``)."""
+    return n if n < FEW_RUNS else SHOWN
+
+
+def summarise(sc: Scenario, out: Path, selected, ident, write=False, shown=None):
     """Per-run summaries, per-epoch envelopes and what a recording or report draws, from the
     selected batch files (``storage.select``), in memory that does not grow with the runs.
 
@@ -60,8 +71,11 @@ def summarise(sc: Scenario, out: Path, selected, ident, write=False, shown=5):
     reads each series in epoch chunks of every file, memory-mapped (``storage.CHUNK_BYTES``
     for all runs at once), for the mean, the standard deviation and the exact percentiles
     over runs: the same numbers as over all runs at once, whatever the batch split.
-    ``write``: also ``runs.parquet`` and ``envelopes.parquet`` in ``out``.
+    ``write``: also ``runs.parquet`` and ``envelopes.parquet`` in ``out``; ``shown``: the
+    runs kept to be drawn (default ``shown_runs``).
     """
+    if shown is None:
+        shown = shown_runs(sum(len(ids) for _, ids in selected))
     per_run = {k: [] for k in ("run", "trms", "final_radial", "max_radial")}
     series = SERIES + aided_series(sc)
     keep = {k: [] for k in series + ("lat", "lon", "align_phi")}

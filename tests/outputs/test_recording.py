@@ -11,7 +11,7 @@ from insbench import scenario, units as u
 from insbench.analysis import metrics
 from insbench.estimation import errormodel
 from insbench.outputs import recording
-from insbench.runs import montecarlo, storage
+from insbench.runs import montecarlo, storage, summary as run_summary
 from insbench.studies import study
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -25,9 +25,9 @@ def written(tmp_path_factory):
         "imu": sc.imu.model_copy(update={"rate_hz": 10.0}),
         "navigation": sc.navigation.model_copy(update={"duration_h": 2.0}),
         "alignment": sc.alignment.model_copy(update={"duration_h": 0.25}),
-        "analysis": sc.analysis.model_copy(update={"runs": 6}),
-    })
-    mc = montecarlo.simulate(sc, d / "out", workers=1, batch_size=4, progress=False)
+        "analysis": sc.analysis.model_copy(update={"runs": run_summary.FEW_RUNS}),
+    })  # the fewest runs that draw the percentiles
+    mc = montecarlo.simulate(sc, d / "out", workers=1, batch_size=5, progress=False)
     # the raw batch files, read independently of the summary the recording is drawn from
     files = sorted((d / "out" / "runs").glob("batch_*.npz"))
     results = [storage.load_batch(f, sc.run_identity()) for f in files]
@@ -68,6 +68,27 @@ def test_entities_present(written):
               "/errors/north/monte_carlo", "/errors/phi_D", "/alignment/phi_D",
               "/alignment/phi_D/filter"]:
         assert p in paths, p
+
+
+def test_below_ten_runs_the_runs_are_drawn_and_no_percentile(written, tmp_path):
+    """The same study with one run fewer than ``runs.summary.FEW_RUNS``: the summary keeps
+    every run to be drawn, the recording draws each of them and no percentile series (a
+    percentile of 9 runs is one of them), the mean stays; with the threshold's count (the
+    module's recording) every percentile of the scenario is drawn."""
+    path, sc, *_ = written
+    n = run_summary.FEW_RUNS - 1
+    few = sc.with_analysis(runs=n)
+    mc = montecarlo.simulate(few, tmp_path / "out", workers=1, batch_size=n, progress=False)
+    trms, cres, seq = study.covariance_trms(few)
+    small = recording.write(tmp_path / "few.rrd", few, study._summary(few, trms, None), mc, cres, seq)
+    for rrd, pct in ((small, []), (path, sc.analysis.percentiles)):
+        ch = _chunks(rrd)
+        for q in ("north", "east", "radial", "phi_D"):
+            names = _lines(ch[f"/errors/{q}/monte_carlo"])["names"]
+            assert [x for x in names if x.startswith("p")] == [f"p{p:g} over {sc.analysis.runs} runs"
+                                                                for p in pct], names
+            assert names[0].startswith("mean over")
+    assert len(_lines(_chunks(small)["/errors/north"])["names"]) == n  # every run drawn
 
 
 def test_the_verdict_panel_says_who_and_the_trms(written):

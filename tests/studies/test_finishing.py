@@ -66,7 +66,7 @@ def test_run_writes_a_verified_recording_that_record_rebuilds(tmp_path):
                        timeout=120)
     assert v.returncode == 0, v.stderr
     first = _series(rrd, "/errors/north")
-    assert first[1].shape[1] == RUNS  # every run shown (fewer than the 5 shown by default)
+    assert first[1].shape[1] == RUNS  # every run shown (fewer than runs.summary.FEW_RUNS: all kept)
     before = {f: (out / f).read_bytes() for f in ("runs.parquet", "envelopes.parquet")}
     rrd.unlink()
     r = _cli("record", str(out))
