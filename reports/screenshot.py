@@ -1,8 +1,10 @@
 """Screenshot of a recording in the real Rerun web viewer, headless (no display needed).
 
-    python reports/screenshot.py [FILE.rrd] [--out reports/recording_screenshot.png]
+    python reports/screenshot.py [FILE.rrd] [--out reports/recording_screenshot.png] [--click X,Y]
 
 Without FILE it makes a small study (Table 4 row 3, 8 runs at 10 Hz, 24 h) and records it.
+``--click X,Y`` clicks the viewer at that point of the 1600 x 1000 page before the shot (a
+tab: the viewer draws on a canvas, so a tab is found by where it is, not by its text).
 Serves the file with ``rerun FILE --web-viewer --bind 127.0.0.1`` and opens it in
 Debian's chromium driven by Playwright (software rendering: swiftshader).  Map tiles
 cannot load offline, so the map panel shows the tracks on a blank background.
@@ -42,6 +44,7 @@ def main():
     ap.add_argument("file", nargs="?")
     ap.add_argument("--out", default=str(ROOT / "reports" / "recording_screenshot.png"))
     ap.add_argument("--wait-s", type=float, default=25.0)
+    ap.add_argument("--click", default=None, help="X,Y [px] to click before the shot")
     args = ap.parse_args()
     rrd = args.file or make_recording(tempfile.mkdtemp(prefix="insbench-shot-"))
     web, grpc = _port(), _port()
@@ -59,6 +62,10 @@ def main():
             page = browser.new_page(viewport={"width": 1600, "height": 1000})
             page.goto(f"http://127.0.0.1:{web}/?url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3A{grpc}%2Fproxy")
             time.sleep(args.wait_s)
+            if args.click:
+                x, y = (float(v) for v in args.click.split(","))
+                page.mouse.click(x, y)
+                time.sleep(3.0)
             page.screenshot(path=args.out)
             browser.close()
     finally:

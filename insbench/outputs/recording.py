@@ -33,7 +33,10 @@ everything else is static).  Entities (series that share a time axis share an en
   ``errors/<north|east>/filter`` (the filter's own +-1 sigma, RMS over
   runs, beside the covariance's), ``innovations/<row>`` (the shown runs' innovations of each
   aid's rows, with +-RMS over runs; gaps where the aid gave nothing), ``aiding/<aid>`` (1
-  where the aid measures, 0 in its outages), and the outages' starts and ends in ``phase``.
+  where the aid measures, 0 in its outages), and the outages' starts and ends in ``phase``;
+  ``biases/<block>_<axis>`` (gyro [deg/h], accelerometer [µg]): each bias the filter
+  estimates, its estimate minus the truth for the shown runs with the filter's own +-3 sigma
+  and +-3 RMS over runs (``_biases``; the "biases" tab).
 
 Every series has its colour and width by kind (``STYLE``: covariance blue, Monte-Carlo
 red/orange, the filter's own sigma green, the true error's purple, runs faint grey) and its
@@ -77,7 +80,8 @@ WORDS = {"covariance": "blue: covariance ±1σ, ±3σ", "covariance rms": "blue:
          "monte_carlo": "red: MC mean, ±3 std", "mean": "red: MC mean",
          "innovation rms": "red: ±RMS over runs", "nees": "red: mean over runs", "percentile":
          "orange: percentiles", "filter": "green: filter σ", "true": "purple: true σ",
-         "run": "grey: runs", "band": "grey: 99 % band", "signal": "blue: 1 measuring, 0 outage"}
+         "run": "grey: runs", "band": "grey: 99 % band", "signal": "blue: 1 measuring, 0 outage",
+         "bias rms": "red: ±3 RMS over runs", "filter 3": "green: filter ±3σ"}
 
 
 def key(title, kinds):
@@ -94,12 +98,14 @@ def _series(rec, rr, entity, t, columns, names, kinds):
                     columns=rr.Scalars.columns(scalars=np.column_stack(columns)), recording=rec)
 
 
-def blueprint(t_end, t_align, aided_panels=(), zoom=None, plane=None, align_y=None, kinds=None):
+def blueprint(t_end, t_align, aided_panels=(), zoom=None, plane=None, align_y=None, kinds=None,
+              bias_panels=()):
     """Default layout on the ``TIMELINE`` (0: the end of the alignment); plots span the
     whole navigation (the alignment plots [-t_align, 0]), not a window around the time
     cursor.  zoom: the map's (``map_zoom``); plane: the error plane's half-width [m];
     align_y: axis -> (low, high) of the alignment panels [µrad]; kinds: panel origin -> the
-    series kinds it draws (for its title, ``key``)."""
+    series kinds it draws (for its title, ``key``); aided_panels, bias_panels: (origin,
+    title) of the "aiding" and "biases" tabs."""
     import rerun.blueprint as rrb
     from rerun.blueprint.archetypes import TimeAxis
     from rerun.blueprint.components import TimeRange
@@ -134,6 +140,8 @@ def blueprint(t_end, t_align, aided_panels=(), zoom=None, plane=None, align_y=No
             rrb.Vertical(*[plot(f"errors/{q}", f"{q} error [{UNIT[q][0]}]") for q in ("north", "east", "radial")]),
             rrb.Tabs(*([rrb.Vertical(*[plot(origin, title) for origin, title in aided_panels],
                                      name="aiding")] if aided_panels else []),  # first: the aided study's own
+                     *([rrb.Vertical(*[plot(origin, title) for origin, title in bias_panels],
+                                     name="biases")] if bias_panels else []),
                      rrb.Vertical(*[plot(f"alignment/phi_{a}", f"phi_{a} [µrad]", -t_align, 0.0,
                                          y=align_y.get(a)) for a in "NED"],
                                   name="alignment"),
@@ -214,7 +222,7 @@ def write(path, sc, summary, mc, cres, seq=None, trms=None, shown=None, availabi
                             columns=rr.TextLog.columns(text=[texts[i] for i in order]), recording=rec)
             keep = logged_epochs(cres.t, sc.outputs.decimation_s)
             _covariance(rec, rr, cres, keep, t0)
-            panels, zoom = (), None
+            panels, bias_panels, zoom = (), (), None
             error_kinds = ["covariance", "monte_carlo", "percentile", "run"]
             kinds = {f"errors/{q}": error_kinds for q, _, _ in QUANTITIES}
             kinds["errors/radial"] = ["covariance rms", "mean", "percentile", "run"]
@@ -225,6 +233,8 @@ def write(path, sc, summary, mc, cres, seq=None, trms=None, shown=None, availabi
                     error_kinds = [x for x in error_kinds if x != "percentile"]
                 zoom = _monte_carlo(rec, rr, sc, mc, shown)
                 panels = _aided(rec, rr, mc, shown, availability or {})
+                bias_panels = _biases(rec, rr, mc, shown)
+                kinds |= {o: ["filter 3", "bias rms", "run"] for o, _ in bias_panels}
                 if bands:
                     panels = _consistency(rec, rr, mc, bands) + panels
                 kinds |= {o: ["nees", "band"] if o.startswith("consistency") else
@@ -237,7 +247,7 @@ def write(path, sc, summary, mc, cres, seq=None, trms=None, shown=None, availabi
             align_y = None
             if seq is not None:
                 align_y = _alignment(rec, rr, seq, mc, shown, t0, align.coarse)
-            rec.send_blueprint(blueprint(sc.navigate_s, t0, panels, zoom, half, align_y, kinds))
+            rec.send_blueprint(blueprint(sc.navigate_s, t0, panels, zoom, half, align_y, kinds, bias_panels))
             rec.flush()
         finally:  # the file is complete (or abandoned) before it is renamed (or removed)
             with contextlib.suppress(Exception):
@@ -393,6 +403,36 @@ def _aided(rec, rr, mc, shown, availability):
         _series(rec, rr, f"aiding/{name}", t, [up], [f"{name} measuring (1) / outage (0)"], ["signal"])
     return tuple((f"innovations/{n}", f"innovation {n}") for n in rows) + tuple(
         (f"aiding/{a}", f"{a} available") for a in availability)
+
+
+#: an estimated bias block's unit on its panels and the SI value of one (``_biases``)
+BIAS_UNITS = {"b_g": ("deg/h", u.DPH), "b_a": ("µg", u.UG)}
+
+
+def _biases(rec, rr, mc, shown):
+    """``biases/<block>_<axis>``: each estimated bias's estimate minus the truth (the series
+    ``bias_<block>_<axis>`` of an aided study) for the shown runs, with the filter's own
+    +-3 sigma (RMS over runs, ``/filter``) and +-3 RMS of the runs' errors (``/monte_carlo``):
+    an honest filter's two bands agree.  Returns the panels, (origin, title) each."""
+    t = mc.t
+    panels = []
+    for name in mc.shown:
+        if not name.startswith("bias_"):
+            continue
+        block, axis = name[5:8], name[9:]
+        unit, scale = BIAS_UNITS[block]
+        x = mc.shown[name]
+        k = min(shown, len(x))
+        _series(rec, rr, f"biases/{block}_{axis}", t, [r / scale for r in x[:k]],
+                [f"run {i} [{unit}]" for i in range(k)], ["run"] * k)
+        s = 3 * mc.envelope(f"sigma_{block}_{axis}", "rms") / scale
+        _series(rec, rr, f"biases/{block}_{axis}/filter", t, [s, -s],
+                [f"+3 sigma, the filter's own (RMS over runs) [{unit}]", "-3 sigma"], ["filter", "filter"])
+        m = 3 * mc.envelope(name, "rms") / scale
+        _series(rec, rr, f"biases/{block}_{axis}/monte_carlo", t, [m, -m],
+                [f"+3 RMS over {mc.n} runs [{unit}]", "-3 RMS"], ["monte_carlo", "monte_carlo"])
+        panels.append((f"biases/{block}_{axis}", f"{block} {axis}: estimate - truth [{unit}]"))
+    return tuple(panels)
 
 
 def _consistency(rec, rr, mc, bands):

@@ -40,7 +40,7 @@ import numpy as np
 from insbench.errors import UserError, WriteFailure
 from insbench.atomic import remove_temporaries, write_atomic
 
-FORMAT = 3  #: batch file format (3: keyed by the run identity)
+FORMAT = 4  #: batch file format (3: keyed by the run identity; 4: aided runs hold their bias errors)
 #: arrays of a batch shared by its runs (every other array has one row per run)
 SHARED = ("t", "truth_lat", "truth_lon", "align_t")
 #: memory [bytes] for one epoch chunk of one series over all runs, when summaries read the

@@ -23,6 +23,10 @@ from insbench.truth import trajectory
 SERIES = ("north", "east", "radial", "v_N", "v_E", "phi_N", "phi_E", "phi_D")
 #: and, for an aided scenario, the filter's own 1-sigma of the north and east errors [m]
 FILTER_SERIES = ("sigma_north", "sigma_east")
+#: the body axes of a bias block's series (``bias_series``)
+BIAS_AXES = ("x", "y", "z")
+#: a bias block's SI unit in a series name: gyro [rad/s], accelerometer [m/s^2]
+BIAS_UNIT = {"b_g": "radps", "b_a": "mps2"}
 
 
 def series_unit(name):
@@ -32,6 +36,9 @@ def series_unit(name):
     (``aid_registry``), "" (NEES, NIS and normalised innovations: no unit)."""
     if name.startswith(("nees_", "nis_", "nun_")):
         return ""
+    for block, unit in BIAS_UNIT.items():
+        if name.startswith((f"bias_{block}_", f"sigma_{block}_")):
+            return unit
     if name in ("north", "east", "radial") or name in FILTER_SERIES:
         return "m"
     if name.startswith("phi_"):
@@ -86,6 +93,7 @@ def run_batch(scenario_json, run_ids, threads=1, chunk_s=600.0):
             hist[f"nun_{name}"] = res.nav_nun[..., a]
         hist["P_judged"] = res.nav_P
         hist["x_judged"], hist["comp"] = res.nav_x, res.nav_comp
+        hist |= _bias_histories(sc, res, errors)
         lat, h = res.truth[:, trajectory.LAT], res.truth[:, trajectory.H]
         e_j = np.stack([hist["north"], hist["east"], hist["v_N"], hist["v_E"], phi[..., 0],
                         phi[..., 1], phi[..., 2]], axis=-1)
@@ -139,6 +147,40 @@ def nees_sub_states():
         (name, np.array([J.index(i) for i in idx])) for name, idx in errormodel.JUDGED_SUB_STATES]
 
 
+def bias_blocks(sc: Scenario):
+    """The bias blocks (``errormodel.JUDGED_BLOCKS``) an aided study's filter estimates: those
+    with a non-zero sigma in the scenario's errors and in its ``alignment.filter_states``,
+    in that order (the judged states after the navigation errors)."""
+    layout = errormodel.StateLayout.from_spec(sc.imu_spec())
+    return tuple(b for b in errormodel.JUDGED_BLOCKS if b in layout and b in sc.alignment.filter_states)
+
+
+def bias_series(sc: Scenario):
+    """The series of each estimated bias (``bias_blocks``) per body axis: ``bias_<block>_<axis>``
+    the filter's estimate minus the truth (the bias left after the compensation, as the
+    consistency checks take it: ``studies.check.estimation_errors``) and ``sigma_<block>_<axis>``
+    the filter's 1 sigma of it, in SI (``BIAS_UNIT``)."""
+    return tuple(f"{kind}_{b}_{a}" for b in bias_blocks(sc) for kind in ("bias", "sigma") for a in BIAS_AXES)
+
+
+def _bias_histories(sc, res, errors):
+    """{``bias_series`` name: (runs, m)} of an aided batch's records: x_hat of the bias slot
+    minus (b - comp), and sqrt of its variance in the judged covariance."""
+    blocks = bias_blocks(sc)
+    if tuple(res.judged_blocks) != blocks:  # the layout the filter was given is the scenario's
+        raise RuntimeError(f"the filter's bias blocks {res.judged_blocks} are not the scenario's {blocks}")
+    k, n = res.nav_x.shape[-1], len(errormodel.JUDGED)
+    P = res.nav_P.reshape(res.nav_P.shape[:2] + (k, k))
+    out = {}
+    for i, b in enumerate(blocks):
+        s, true = (0, errors.b_g) if b == "b_g" else (1, errors.b_a)
+        for j, a in enumerate(BIAS_AXES):
+            slot = n + 3 * i + j
+            out[f"bias_{b}_{a}"] = res.nav_x[..., slot] - (true[:, None, j] - res.nav_comp[..., 3 * s + j])
+            out[f"sigma_{b}_{a}"] = np.sqrt(P[..., slot, slot])
+    return out
+
+
 def aid_rows(name):
     """Rows of the aid's measurement (its NIS's degrees of freedom)."""
     return AIDS[name].rows
@@ -152,13 +194,14 @@ def aided_series(sc: Scenario):
     batch files also hold ``P_judged``, ``x_judged`` and ``comp``: the filter's covariance and
     estimate of the judged states, ``errormodel.judged_states``, and the IMU compensation), and
     ``nees_<name>``: each run's NEES of those errors, and of each sub-state
-    (``nees_sub_states``), at each record."""
+    (``nees_sub_states``), at each record); last, each estimated bias's error and the
+    filter's sigma of it (``bias_series``)."""
     if sc.aiding is None:
         return ()
     return (FILTER_SERIES + tuple(f"nu_{n}" for name in sc.aiding.present()
                                   for n in AIDS[name].innovation_names)
             + tuple(f"{s}_{name}" for s in ("nis", "nun") for name in sc.aiding.present())
-            + tuple(f"nees_{name}" for name, _ in nees_sub_states()))
+            + tuple(f"nees_{name}" for name, _ in nees_sub_states()) + bias_series(sc))
 
 
 def aid_models(sc, traj, run_ids):

@@ -124,6 +124,7 @@ def test_insbench_check_through_the_command_line(tmp_path, capsys):
         d["statistic"] for d in study["diagnostics"]}
     _recorded_nees_is_the_diagnostics(tmp_path / "a" / "check_gnss_outage_eskf", path, study)
     _the_verdict_is_the_judgement_and_the_envelopes(tmp_path / "a" / "check_gnss_outage_eskf", path, study)
+    _the_bias_series_are_the_checks_errors_and_honest(tmp_path / "a" / "check_gnss_outage_eskf", path)
     data = yaml.safe_load(path.read_text())
     data["filter"] = {"type": "eskf", "measurement_noise_scale": 4.0}
     bad = tmp_path / "told_4R.yaml"
@@ -230,6 +231,47 @@ def _the_verdict_is_the_judgement_and_the_envelopes(out, path, study):
     assert "check_gnss_outage" in text and "40 (seed 23)" in text
     assert "- **consistency (check)**: PASS at alpha = 0.01: " + ", ".join(f"{p} pass" for p in phases) in text
     assert f"Monte-Carlo RMS {peak['monte_carlo_rms_m']:.2f} m at {peak['t_h']:.2f} h" in text
+
+
+def _the_bias_series_are_the_checks_errors_and_honest(out, path):
+    """The bias series of the batch files (``worker.bias_series``: each estimated bias's
+    estimate minus the truth and the filter's sigma of it) are, at every record of every
+    run, what the check computes from the raw estimate, compensation and drawn biases
+    (``check.estimation_errors``) and the square roots of the judged covariance's diagonal;
+    at the last record the 40 runs' sum of (error / sigma)^2 of each of the six lies in
+    chi^2(40)'s 99 % band, Sidak over the six (the filter's sigma of a bias is honest: of
+    the drawn biases where it has learnt nothing, of what it learnt elsewhere); the
+    recording draws +-3 times the RMS of that sigma, in deg/h and ug."""
+    import numpy as np
+    from insbench import scenario, units as u
+    from insbench.runs import storage, worker
+    sc = scenario.load(path).with_analysis(runs=40)
+    assert worker.bias_blocks(sc) == ("b_g", "b_a")
+    found = storage.select(storage.scan(out, sc.run_identity()), 40)[0]
+
+    def read(key):
+        return np.concatenate([np.array(storage.mapped(p, key)[:len(ids)]) for p, ids in found])
+    x, comp, P = read("x_judged"), read("comp"), read("P_judged")
+    k = x.shape[-1]
+    want = check.estimation_errors(np.zeros(x.shape[:2] + (7,)), x, comp, read("b_g"), read("b_a"),
+                                   ("b_g", "b_a"))[..., 7:]
+    P = P.reshape(P.shape[:2] + (k, k))
+    level = consistency.sidak(0.01, 6)
+    lo, hi = stats.chi2(40).ppf(level / 2), stats.chi2(40).isf(level / 2)
+    for i, (b, a) in enumerate((b, a) for b in ("b_g", "b_a") for a in "xyz"):
+        e, sig = read(f"bias_{b}_{a}"), read(f"sigma_{b}_{a}")
+        np.testing.assert_array_equal(e, want[..., i])
+        np.testing.assert_array_equal(sig, np.sqrt(P[..., 7 + i, 7 + i]))
+        q = float(np.sum((e[:, -1] / sig[:, -1]) ** 2))
+        assert lo <= q <= hi, (b, a, q, lo, hi)
+    import rerun as rr
+    scale = {"b_g": u.DPH, "b_a": u.UG}
+    for b, a in (("b_g", "z"), ("b_a", "x")):
+        (ch,) = [c for c in rr.chunk.RrdReader(str(out / "recording.rrd")).stream()
+                 if c.entity_path == f"/biases/{b}_{a}/filter" and not c.is_static]
+        v = np.array(ch.to_record_batch().column("Scalars:scalars").to_pylist())
+        np.testing.assert_allclose(v[:, 0], 3 * np.sqrt(np.mean(read(f"sigma_{b}_{a}") ** 2, axis=0)) / scale[b],
+                                   rtol=1e-12)
 
 
 def _recorded_nees_is_the_diagnostics(out, path, study):
