@@ -101,7 +101,7 @@ def _summary(sc, cov_m, idx_m, res=None, out=None, cres=None, judged=None):
     """The study's summary dict (``summary.json``, written into ``out`` where given) of its
     covariance TRMS ``cov_m`` and index ``idx_m`` [m], its summarised Monte-Carlo ``res``
     and navigation covariance ``cres``; its verdict (``studies.verdict``) with the check's
-    judgement ``judged`` (``consistency.verdict``) where it was judged."""
+    judgement ``judged`` where it was judged (``verdict.verdict``'s ``check``)."""
     summary = {"scenario": sc.name, "sha256": sc.sha256(), "runs": 0,
                "trms_nmi": {"covariance": None if cov_m is None else cov_m / u.NMI,
                             "monte_carlo": None,
@@ -306,9 +306,7 @@ def record(out):
             judged = json.loads((out / "summary.json").read_text())["verdict"]["check"]
         except (OSError, ValueError, KeyError, TypeError):
             judged = None
-        s = _summary(sc, cov_m, index_trms(sc), res, out, cres)
-        if judged is not None:  # the check's phases as it judged them (its runs are these)
-            s["verdict"]["check"] = judged
+        s = _summary(sc, cov_m, index_trms(sc), res, out, cres, judged)  # the check's, as it judged
         _record(sc, out, s, res, cres, seq)
     return s
 

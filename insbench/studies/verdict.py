@@ -108,14 +108,16 @@ def by_phase(tests):
 
 
 def verdict(sc, summary, res=None, cres=None, availability=None, check=None):
-    """The study's verdict dict (module docstring); check: the study's judgement
-    (``consistency.verdict``: {"pass", "alpha", "tests"}) where it was judged."""
+    """The study's verdict dict (module docstring); check: the study's judgement where it
+    was judged (``consistency.verdict``: {"pass", "alpha", "tests"}), or the "check" of a
+    verdict written before ({"pass", "alpha", "phases"}: ``insbench record`` keeps it)."""
     aids = [] if sc.aiding is None else list(sc.aiding.present())
     out = {"scenario": sc.name, "filter": sc.filter_name,
            "navigation": f"aided by {', '.join(aids)}" if aids else "free inertial after the alignment",
            "runs": summary["runs"], "seed": sc.analysis.seed,
            "headline": headline(sc, summary, res, cres, availability),
            "notes": notes(sc)}
-    if check is not None:
-        out["check"] = {"pass": check["pass"], "alpha": check["alpha"], "phases": by_phase(check["tests"])}
+    if check is not None:  # a judgement, or a verdict's own check section read back
+        out["check"] = check if "phases" in check else {
+            "pass": check["pass"], "alpha": check["alpha"], "phases": by_phase(check["tests"])}
     return out

@@ -192,7 +192,7 @@ def _the_verdict_is_the_judgement_and_the_envelopes(out, path, study):
     outage peak the largest sqrt(rms_N^2 + rms_E^2) of ``envelopes.parquet`` inside the
     scenario file's own outage window (its epochs), the end that of the last epoch, the
     filter's and the covariance's sigma at that epoch from the same envelopes and
-    ``covariance.parquet``."""
+    ``covariance.parquet``; ``insbench record`` rebuilds the recording with the same judgement."""
     import json
     import numpy as np
     import pandas as pd
@@ -231,6 +231,12 @@ def _the_verdict_is_the_judgement_and_the_envelopes(out, path, study):
     assert "check_gnss_outage" in text and "40 (seed 23)" in text
     assert "- **consistency (check)**: PASS at alpha = 0.01: " + ", ".join(f"{p} pass" for p in phases) in text
     assert f"Monte-Carlo RMS {peak['monte_carlo_rms_m']:.2f} m at {peak['t_h']:.2f} h" in text
+    # rebuilt without simulating (``insbench record``), the recording keeps the judgement
+    from insbench.studies import study as study_mod
+    (out / "recording.rrd").unlink()
+    s = study_mod.record(out)
+    assert s["verdict"]["check"] == v["check"] == json.loads((out / "summary.json").read_text())["verdict"]["check"]
+    assert "PASS at alpha = 0.01: alignment pass" in _recorded_text(out / "recording.rrd", "/verdict")
 
 
 def _the_bias_series_are_the_checks_errors_and_honest(out, path):
