@@ -197,7 +197,7 @@ def measure_into(kind, ins, value, lever, dt, z, H):
     errormodel.body_velocity_jacobian_into(H, 0, C, Sv, rows)
 
 
-def _epoch_keys(t):
+def epoch_keys(t):
     """The integer microsecond of each time t [s] (rounded half to even): how a record's
     epochs and the filter's update times are matched."""
     return np.rint(np.asarray(t, dtype=float) * 1e6).astype(np.int64)
@@ -224,7 +224,7 @@ class _Recorded(MeasurementModel):
             raise ValueError(f"{type(self).__name__}: a lever arm needs the IMU interval dt")
         self.size = KIND_SIZE[self.kind]
         self.values = np.ascontiguousarray(self._values(record), dtype=float)
-        keys = _epoch_keys(record.t)
+        keys = epoch_keys(record.t)
         self._index = dict(zip(keys.tolist(), range(len(keys))))  # the last entry of a key
         self._order = np.argsort(keys, kind="stable")
         self._keys = keys[self._order]
@@ -236,7 +236,7 @@ class _Recorded(MeasurementModel):
 
     def row(self, t):
         """The record entry measured at t, or -1 (no entry, invalid, or in an outage)."""
-        k = self._index.get(int(_epoch_keys(t)))
+        k = self._index.get(int(epoch_keys(t)))
         if k is None or not self.record.valid[k] or not self.available(t):
             return -1
         return k
@@ -246,7 +246,7 @@ class _Recorded(MeasurementModel):
         t = np.asarray(t, dtype=float)
         if not len(self._keys):  # a record with no epoch in the span
             return np.full(t.shape, -1, dtype=np.int64)
-        keys = _epoch_keys(t)
+        keys = epoch_keys(t)
         at = np.searchsorted(self._keys, keys, side="right") - 1  # the last entry of a key
         found = (at >= 0) & (self._keys[np.maximum(at, 0)] == keys)
         k = np.where(found, self._order[np.maximum(at, 0)], -1)

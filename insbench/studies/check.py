@@ -69,15 +69,62 @@ class TooFewRuns(UserError, ValueError):
 
 #: the fewest runs any study can be judged on: its smallest plan, a study without aids, has
 #: two tests (``plan``), each on its own runs, at least 2 of them (``consistency``); how many
-#: a given study needs is known once its records are (its outages), after the Monte-Carlo
+#: an aided study needs follows from its aids' schedules (``planned``, before any run)
 MIN_RUNS = 4
 
 
 def enough_runs(sc):
-    """Refuse, before any work, a study with fewer than ``MIN_RUNS`` runs (TooFewRuns)."""
+    """Refuse, before any work, a study with fewer runs than its tests need (TooFewRuns):
+    ``MIN_RUNS``, and for a study whose aids' schedules are known from the scenario
+    (``planned``) 2 runs for each of its tests."""
     if sc.analysis.runs < MIN_RUNS:
         raise TooFewRuns(f"a check needs at least {MIN_RUNS} runs (two tests of 2 runs each, in "
                          f"its smallest study), got {sc.analysis.runs}")
+    todo = planned(sc)
+    if todo is not None and sc.analysis.runs < 2 * len(todo):
+        raise TooFewRuns(f"this study's check has {len(todo)} tests, each on its own runs, at least "
+                         f"2 of them: it needs at least {2 * len(todo)} runs, got {sc.analysis.runs}")
+
+
+def record_times(sc):
+    """(m,) the stored records' times [s from the end of the alignment], as the batch files
+    hold them: the end of the alignment, then every output interval to the end, every
+    ``decimate``-th kept (``runs.worker.run_batch``)."""
+    timing = sc.timing()
+    return (np.arange(int(round(timing.navigate_s / timing.output_s)) + 1) * timing.output_s)[::timing.decimate]
+
+
+def scheduled_availability(sc, t):
+    """(A, m) bool: whether each aid of ``sc`` measures at the update of each record t (m,)
+    [s from the end of the alignment]: an epoch of its rate there (``sensors.aids.epochs``,
+    matched to the microsecond as the models match them, ``measurements.epoch_keys``) and
+    outside its outages; never at the first record (no update yet).  None with a plug-in
+    aid (its schedule is its own), to be read from the runs instead."""
+    from insbench.estimation.measurements import epoch_keys
+    from insbench.scenario.aiding import AIDS as BUILT_IN
+    from insbench.sensors import aids as sensor_aids
+    t_nav = sc.alignment.duration_h * 3600.0
+    out = []
+    for name, sec in sc.aiding.present().items():
+        if name not in BUILT_IN:
+            return None
+        t_abs = np.asarray(t) + t_nav
+        own = set(epoch_keys(sensor_aids.epochs(sec.rate_hz, t_nav, t_nav + sc.navigate_s)).tolist())
+        up = np.isin(epoch_keys(t_abs), list(own)) & ~sec.to_spec(t_nav).outages.inside(t_abs)
+        up[0] = False
+        out.append(up)
+    return np.array(out)
+
+
+def planned(sc):
+    """The study's tests (``plan``) known from the scenario before any run (its records'
+    times and its aids' schedules: ``scheduled_availability``), or None where they are not
+    (no aids: the alignment's two tests, ``MIN_RUNS``; a plug-in aid)."""
+    if sc.aiding is None:
+        return None
+    t = record_times(sc)
+    available = scheduled_availability(sc, t)
+    return None if available is None else plan(t, available, list(sc.aiding.present()))
 
 
 def plan(t, available, aids):
@@ -275,8 +322,13 @@ def from_results_dir(sc, out, alpha):
     lat = np.array(storage.mapped(found[0][0], "truth_lat"))
     nis = np.stack([read(f"nis_{a}") for a in aids], axis=-1)
     nun = np.stack([read(f"nun_{a}") for a in aids], axis=-1)
+    available = np.isfinite(nis[0]).T
+    before = planned(sc)
+    if before is not None and before != plan(t, available, aids):  # what enough_runs counted
+        raise RuntimeError(f"{out}: the check planned {[p[:2] for p in before]} from the scenario "
+                           f"but its runs give {[p[:2] for p in plan(t, available, aids)]}")
     return _judge(est, consistency.to_metres(read("P_judged"), lat, sc.site.height_m), nis, nun, t,
-                  np.isfinite(nis[0]).T, aids, alpha, blocks)
+                  available, aids, alpha, blocks)
 
 
 def out_dir(sc, root):
@@ -292,6 +344,7 @@ def check(sc, out, alpha, workers=None, cluster="processes", progress=True, forc
     "diagnostics", "outputs"}; the judgement goes into the study's verdict (``summary.json``,
     and the recording's verdict panel unless ``recording`` is false)."""
     from insbench.studies import study
+    enough_runs(sc)  # before any run (the command line asks it of every study first)
     judged = []
 
     def judge(sc_, out_):

@@ -140,9 +140,10 @@ def test_insbench_check_through_the_command_line(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert e.code == 2 and len(err) == 1 and "--alpha" in err[0], err
     with _exit2() as e:
-        e.code = cli.main(["check", str(path), "--runs", "6", "--out", str(tmp_path / "d"), "--quiet"])
-    err = capsys.readouterr().err.strip().splitlines()
-    assert e.code == 2 and len(err) == 1 and "needs at least 16 runs" in err[0], err
+        e.code = cli.main(["check", str(path), "--runs", "15", "--out", str(tmp_path / "d"), "--quiet"])
+    err = capsys.readouterr().err.strip().splitlines()  # before any run: its 8 tests, from its schedule
+    assert e.code == 2 and len(err) == 1 and "has 8 tests" in err[0] and "needs at least 16 runs" in err[0], err
+    assert not (tmp_path / "d").exists()
 
 
 def test_a_study_without_aids_is_judged_on_its_alignment(tmp_path, capsys):
@@ -347,3 +348,25 @@ def test_too_few_runs_are_refused_before_any_work(tmp_path, runs):
     assert r.returncode == 2 and len(err) == 1, r.stderr
     assert f"analysis.runs (or --runs): a check needs at least 4 runs" in err[0] and f"got {runs}" in err[0], err
     assert not (tmp_path / "c").exists()
+
+
+@pytest.mark.parametrize("name, hours, tests", [("dvl_24h_lock_loss", 3.5, 11), ("speed_log_24h_current", 1.0, 5)])
+def test_the_plan_from_the_scenario_is_the_plan_its_runs_give(tmp_path, name, hours, tests):
+    """``check.planned``: the tests a study's check will make, known from the scenario alone
+    (its records' times and its aids' rates and outages), are those its runs' records give
+    (the NIS finite where the aid measured): the shipped DVL study shortened to 3.5 h keeps
+    two of its periodic losses of bottom lock (11 tests), the speed log's has none (5); at
+    10 Hz, 2 runs, only their records looked at."""
+    import numpy as np
+    from pathlib import Path
+    from insbench import scenario
+    from insbench.runs import montecarlo, storage
+    root = Path(__file__).resolve().parents[2]
+    sc = scenario.load(root / f"scenarios/aided/{name}.yaml").with_navigation(hours)
+    sc = sc.model_copy(update={"imu": sc.imu.model_copy(update={"rate_hz": 10.0})}).with_analysis(runs=2)
+    montecarlo.simulate(sc, tmp_path / "o", workers=1, batch_size=2, progress=False)
+    (path, ids), = storage.select(storage.scan(tmp_path / "o", sc.run_identity()), 2)[0]
+    aids = list(sc.aiding.present())
+    nis = np.stack([np.array(storage.mapped(path, f"nis_{a}")) for a in aids], axis=-1)
+    found = check.plan(np.array(storage.mapped(path, "t")), np.isfinite(nis[0]).T, aids)
+    assert check.planned(sc) == found and len(found) == tests, (check.planned(sc), found)
