@@ -29,7 +29,8 @@ everything else is static).  Entities (series that share a time axis share an en
   closed-loop covariance: with the paper's filter, which leaves the accelerometer biases
   out, the runs scatter by this one, not by the filter's);
 * aided scenarios: ``consistency/<series>`` (the ANEES of the judged navigation errors and
-  each aid's ANIS, mean over runs, with its per-epoch 99 % chi-square band),
+  each aid's ANIS, mean over runs, with its per-epoch 99 % chi-square band, its expected
+  value and the share of epochs outside the band),
   ``errors/<north|east>/filter`` (the filter's own +-1 sigma, RMS over
   runs, beside the covariance's), ``innovations/<row>`` (the shown runs' innovations of each
   aid's rows, with +-RMS over runs; gaps where the aid gave nothing), ``aiding/<aid>`` (1
@@ -73,7 +74,7 @@ STYLE = {"covariance": ([31, 119, 180, 255], 2.0), "covariance 3": ([31, 119, 18
          "filter": ([44, 160, 44, 255], 2.0), "true": ([148, 103, 189, 255], 2.0),
          "index": ([20, 20, 20, 255], 1.5), "band": ([90, 90, 90, 200], 1.0),
          "run": ([150, 150, 150, 120], 0.5), "signal": ([31, 119, 180, 255], 1.5),
-         "truth": ([20, 20, 20, 255], 2.5)}
+         "truth": ([20, 20, 20, 255], 2.5), "expected": ([20, 20, 20, 255], 1.0)}
 #: the colours said in words, for the panel titles (``key``)
 #: (MC: Monte-Carlo; short, so the titles fit their panels)
 WORDS = {"covariance": "blue: covariance ±1σ, ±3σ", "covariance rms": "blue: covariance RMS",
@@ -81,7 +82,8 @@ WORDS = {"covariance": "blue: covariance ±1σ, ±3σ", "covariance rms": "blue:
          "innovation rms": "red: ±RMS over runs", "nees": "red: mean over runs", "percentile":
          "orange: percentiles", "filter": "green: filter σ", "true": "purple: true σ",
          "run": "grey: runs", "band": "grey: 99 % band", "signal": "blue: 1 measuring, 0 outage",
-         "bias rms": "red: ±3 RMS over runs", "filter 3": "green: filter ±3σ"}
+         "bias rms": "red: ±3 RMS over runs", "filter 3": "green: filter ±3σ",
+         "expected": "black: expected"}
 
 
 def key(title, kinds):
@@ -173,7 +175,8 @@ def ellipse(P, k=1.0, n=73):
     return np.column_stack([ne[1], -ne[0]])
 
 
-def write(path, sc, summary, mc, cres, seq=None, trms=None, shown=None, availability=None, bands=None):
+def write(path, sc, summary, mc, cres, seq=None, trms=None, shown=None, availability=None, bands=None,
+          outside=None):
     """Write the recording of a study to ``path``; it draws what it is handed.
 
     mc: the summarised Monte-Carlo (``montecarlo.MonteCarloResult``) or None; shown: the runs
@@ -182,7 +185,8 @@ def write(path, sc, summary, mc, cres, seq=None, trms=None, shown=None, availabi
     cres: the covariance result of the navigation phase; seq: the alignment's filter sequence;
     trms: name -> TRMS curve [m] on ``cres.t`` (``studies.study.trms_curves``; default: the
     covariance's alone); availability: aid -> (n,) 1/0 on ``mc.t`` (``studies.study.aid_availability``);
-    bands: series -> (low, high, dof) of the ANEES / ANIS (``studies.study.consistency_bands``).
+    bands: series -> (low, high, dof) of the ANEES / ANIS (``studies.study.consistency_bands``);
+    outside: series -> the fraction of its epochs outside its band (``studies.study.epochs_outside``).
     Rerun runs in strict mode, so a call the installed rerun-sdk does not accept raises
     instead of leaving a recording with parts missing; on any failure the temporary file is
     removed and nothing is written at ``path``.  Returns the path.
@@ -236,8 +240,8 @@ def write(path, sc, summary, mc, cres, seq=None, trms=None, shown=None, availabi
                 bias_panels = _biases(rec, rr, mc, shown)
                 kinds |= {o: ["filter 3", "bias rms", "run"] for o, _ in bias_panels}
                 if bands:
-                    panels = _consistency(rec, rr, mc, bands) + panels
-                kinds |= {o: ["nees", "band"] if o.startswith("consistency") else
+                    panels = _consistency(rec, rr, mc, bands, outside or {}) + panels
+                kinds |= {o: ["nees", "band", "expected"] if o.startswith("consistency") else
                           ["innovation rms", "run"] if o.startswith("innovations") else ["signal"]
                           for o, _ in panels}
                 kinds |= {f"errors/{q}": ["covariance", "filter"] + error_kinds[1:] for q in ("north", "east")
@@ -435,15 +439,18 @@ def _biases(rec, rr, mc, shown):
     return tuple(panels)
 
 
-def _consistency(rec, rr, mc, bands):
-    """``consistency/<series>``: the ANEES / ANIS (mean over runs) with its per-epoch band."""
+def _consistency(rec, rr, mc, bands, outside):
+    """``consistency/<series>``: the ANEES / ANIS (mean over runs) with its per-epoch band and
+    its expected value (the dof); the share of epochs outside the band (``outside``, where
+    given) in the band's name and the panel's title."""
     t = mc.t
+    said = {n: "" if n not in outside else f" ({100 * outside[n]:.0f} % of epochs outside)" for n in bands}
     for name, (lo, hi, dof) in bands.items():
         x = mc.envelope(name, "mean")
-        _series(rec, rr, f"consistency/{name}", t, [x, 0 * x + lo, 0 * x + hi],
-                [f"mean over {mc.n} runs (dof {dof})", "99 % band, low", "99 % band, high"],
-                ["monte_carlo", "band", "band"])
-    return tuple((f"consistency/{n}", n.replace("nees_", "ANEES ").replace("nis_", "ANIS "))
+        _series(rec, rr, f"consistency/{name}", t, [x, 0 * x + lo, 0 * x + hi, 0 * x + dof],
+                [f"mean over {mc.n} runs (dof {dof})", f"99 % band, low{said[name]}", "99 % band, high",
+                 f"expected: {dof}"], ["monte_carlo", "band", "band", "expected"])
+    return tuple((f"consistency/{n}", n.replace("nees_", "ANEES ").replace("nis_", "ANIS ") + said[n])
                  for n in bands)
 
 

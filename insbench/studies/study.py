@@ -176,6 +176,7 @@ def _record(sc, out, summary, res, cres, seq):
 
     availability = None if res is None else aid_availability(sc, res.t)
     bands = None if availability is None else consistency_bands(sc, res.n)
+    outside = None if bands is None else epochs_outside(res, bands)
 
     def write():
         with timed_step(f"writing {out / 'recording.rrd'}"):
@@ -183,7 +184,8 @@ def _record(sc, out, summary, res, cres, seq):
 
     def _write():
         path = recording.write(out / "recording.rrd", sc, summary, res, cres, seq,
-                               trms_curves(sc, cres, res), availability=availability, bands=bands)
+                               trms_curves(sc, cres, res), availability=availability, bands=bands,
+                               outside=outside)
         summary["outputs"]["recording"] = str(path)
         if availability is not None:
             from insbench.outputs import figures
@@ -216,6 +218,20 @@ def consistency_bands(sc: Scenario, runs):
     out = {f"nees_{name}": consistency.epoch_band(len(i), runs) + (len(i),) for name, i in nees_sub_states()}
     for name in sc.aiding.present():
         out[f"nis_{name}"] = consistency.epoch_band(aid_rows(name), runs) + (aid_rows(name),)
+    return out
+
+
+def epochs_outside(mc, bands):
+    """{series: the fraction of its epochs at which the mean over runs (``mc``'s envelope)
+    lies outside its per-epoch band (``consistency_bands``)}, over the epochs where it is
+    defined (an ANIS has none in an outage).  A per-epoch reading for the eye: epochs share
+    their runs, so it is no test (the verdict is ``studies.check``'s); a consistent filter
+    has about 1 % outside, in runs of neighbouring epochs."""
+    out = {}
+    for name, (lo, hi, _) in bands.items():
+        x = mc.envelope(name, "mean")
+        x = x[np.isfinite(x)]
+        out[name] = float(np.mean((x < lo) | (x > hi))) if len(x) else 0.0
     return out
 
 

@@ -232,6 +232,23 @@ def _the_verdict_is_the_judgement_and_the_envelopes(out, path, study):
     assert "check_gnss_outage" in text and "40 (seed 23)" in text
     assert "- **consistency (check)**: PASS at alpha = 0.01: " + ", ".join(f"{p} pass" for p in phases) in text
     assert f"Monte-Carlo RMS {peak['monte_carlo_rms_m']:.2f} m at {peak['t_h']:.2f} h" in text
+    # the ANEES panel: its mean, band and expected value (the dof), and the share of epochs
+    # outside the band recomputed here from envelopes.parquet and the chi-square band
+    import rerun as rr
+    names = None
+    for ch in rr.chunk.RrdReader(str(out / "recording.rrd")).stream():
+        if ch.entity_path == "/consistency/nees_navigation":
+            rb = ch.to_record_batch()
+            if ch.is_static:
+                names = rb.column("SeriesLines:names").to_pylist()[-1]
+            else:
+                values = np.array(rb.column("Scalars:scalars").to_pylist())
+    lo, hi = consistency.epoch_band(7, 40)
+    _, mean = series("nees_navigation", "mean")
+    share = np.mean((mean < lo) | (mean > hi))
+    assert names[1] == f"99 % band, low ({100 * share:.0f} % of epochs outside)" and names[3] == "expected: 7", names
+    np.testing.assert_array_equal(values[:, 3], 7.0)
+    np.testing.assert_allclose(values[:, 1:3], np.broadcast_to([lo, hi], (len(values), 2)), rtol=1e-12)
     # rebuilt without simulating (``insbench record``), the recording keeps the judgement
     from insbench.studies import study as study_mod
     (out / "recording.rrd").unlink()
