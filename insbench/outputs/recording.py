@@ -227,14 +227,12 @@ def write(path, sc, summary, mc, cres, seq=None, trms=None, shown=None, availabi
             keep = logged_epochs(cres.t, sc.outputs.decimation_s)
             _covariance(rec, rr, cres, keep, t0)
             panels, bias_panels, zoom = (), (), None
-            error_kinds = ["covariance", "monte_carlo", "percentile", "run"]
+            pct = [] if mc is not None and not percentiles_drawn(sc, mc) else ["percentile"]
+            error_kinds = ["covariance", "monte_carlo"] + pct + ["run"]  # the titles say what is drawn
             kinds = {f"errors/{q}": error_kinds for q, _, _ in QUANTITIES}
-            kinds["errors/radial"] = ["covariance rms", "mean", "percentile", "run"]
+            kinds["errors/radial"] = ["covariance rms", "mean"] + pct + ["run"]
             kinds |= {f"alignment/phi_{a}": ["filter", "true", "run"] for a in "NED"}
             if mc is not None:
-                if not percentiles_drawn(sc, mc):  # the titles say what is drawn
-                    kinds = {k: [x for x in v if x != "percentile"] for k, v in kinds.items()}
-                    error_kinds = [x for x in error_kinds if x != "percentile"]
                 zoom = _monte_carlo(rec, rr, sc, mc, shown)
                 panels = _aided(rec, rr, mc, shown, availability or {})
                 bias_panels = _biases(rec, rr, mc, shown)

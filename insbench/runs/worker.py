@@ -163,22 +163,31 @@ def bias_series(sc: Scenario):
     return tuple(f"{kind}_{b}_{a}" for b in bias_blocks(sc) for kind in ("bias", "sigma") for a in BIAS_AXES)
 
 
+def bias_errors(x_bias, comp, b_g, b_a, blocks):
+    """(N, m, 3 B): the filter's estimate minus the truth of its bias states: x_bias (N, m, 3 B)
+    the estimates of ``blocks`` (B of ``errormodel.JUDGED_BLOCKS``, in order), comp (N, m, 6)
+    the IMU compensation [gyro, accel], b_g, b_a (N, 3) the drawn biases.  The true bias
+    state is the bias left after the compensation, b - comp."""
+    e = np.empty(x_bias.shape)
+    for i, name in enumerate(blocks):
+        s, true = (0, b_g) if name == "b_g" else (1, b_a)
+        sl = slice(3 * i, 3 * i + 3)
+        e[..., sl] = x_bias[..., sl] - (true[:, None, :] - comp[..., 3 * s:3 * s + 3])
+    return e
+
+
 def _bias_histories(sc, res, errors):
-    """{``bias_series`` name: (runs, m)} of an aided batch's records: x_hat of the bias slot
-    minus (b - comp), and sqrt of its variance in the judged covariance."""
+    """{``bias_series`` name: (runs, m)} of an aided batch's records: ``bias_errors`` of the
+    bias slots, and the square root of their variances in the judged covariance."""
     blocks = bias_blocks(sc)
     if tuple(res.judged_blocks) != blocks:  # the layout the filter was given is the scenario's
         raise RuntimeError(f"the filter's bias blocks {res.judged_blocks} are not the scenario's {blocks}")
     k, n = res.nav_x.shape[-1], len(errormodel.JUDGED)
-    P = res.nav_P.reshape(res.nav_P.shape[:2] + (k, k))
-    out = {}
-    for i, b in enumerate(blocks):
-        s, true = (0, errors.b_g) if b == "b_g" else (1, errors.b_a)
-        for j, a in enumerate(BIAS_AXES):
-            slot = n + 3 * i + j
-            out[f"bias_{b}_{a}"] = res.nav_x[..., slot] - (true[:, None, j] - res.nav_comp[..., 3 * s + j])
-            out[f"sigma_{b}_{a}"] = np.sqrt(P[..., slot, slot])
-    return out
+    e = bias_errors(res.nav_x[..., n:], res.nav_comp, errors.b_g, errors.b_a, blocks)
+    var = np.diagonal(res.nav_P.reshape(res.nav_P.shape[:2] + (k, k)), axis1=-2, axis2=-1)[..., n:]
+    names = [(b, a) for b in blocks for a in BIAS_AXES]
+    return ({f"bias_{b}_{a}": e[..., i] for i, (b, a) in enumerate(names)}
+            | {f"sigma_{b}_{a}": np.sqrt(var[..., i]) for i, (b, a) in enumerate(names)})
 
 
 def aid_rows(name):

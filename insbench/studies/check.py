@@ -30,10 +30,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from insbench.errors import UserError
-from insbench import earth
+from insbench import earth, units as u
 from insbench.analysis import consistency
 from insbench.estimation import errormodel
-from insbench.runs.worker import aid_rows
+from insbench.runs.worker import aid_rows, bias_errors
 
 RECOVERY_S = 600.0  #: [s] after an outage's end, the recovery test's epoch
 MAX_OUTAGES = 2  #: outages judged (the first ones): each adds tests, and each test its runs
@@ -103,17 +103,17 @@ def scheduled_availability(sc, t):
     from insbench.estimation.measurements import epoch_keys
     from insbench.scenario.aiding import AIDS as BUILT_IN
     from insbench.sensors import aids as sensor_aids
-    t_nav = sc.alignment.duration_h * 3600.0
-    out = []
-    for name, sec in sc.aiding.present().items():
-        if name not in BUILT_IN:
-            return None
-        t_abs = np.asarray(t) + t_nav
-        own = set(epoch_keys(sensor_aids.epochs(sec.rate_hz, t_nav, t_nav + sc.navigate_s)).tolist())
-        up = np.isin(epoch_keys(t_abs), list(own)) & ~sec.to_spec(t_nav).outages.inside(t_abs)
-        up[0] = False
-        out.append(up)
-    return np.array(out)
+    from insbench.studies.study import aid_availability
+    present = sc.aiding.present()
+    if any(name not in BUILT_IN for name in present):
+        return None
+    t_nav = sc.alignment.duration_h * u.HOUR
+    keys = epoch_keys(np.asarray(t) + t_nav)
+    outside = aid_availability(sc, t)  # 1 outside the outages
+    out = np.array([np.isin(keys, epoch_keys(sensor_aids.epochs(sec.rate_hz, t_nav, t_nav + sc.navigate_s)))
+                    & (outside[name] == 1.0) for name, sec in present.items()])
+    out[:, 0] = False
+    return out
 
 
 def planned(sc):
@@ -151,18 +151,15 @@ def estimation_errors(nav_errors, x_hat, comp, b_g, b_a, blocks):
     first 7, about zero); x_hat (N, m, k) the estimate, its first two in rad (scaled to
     metres here at the INS's radius, which differs from the truth's by 1e-6); comp (N, m, 6)
     the IMU compensation [gyro, accel]; b_g, b_a (N, 3) the drawn biases; blocks: the bias
-    blocks judged, in order.  The true bias state is the bias left after compensation,
-    b - comp.
+    blocks judged, in order (``worker.bias_errors``: the true bias state is the bias left
+    after compensation, b - comp).
     """
     k = x_hat.shape[-1]
     e = np.empty(x_hat.shape)
     R = earth.A  # x_hat's position part is zero after feedback; its scale hardly matters
     e[..., :2] = x_hat[..., :2] * R - nav_errors[..., :2]
     e[..., 2:7] = x_hat[..., 2:7] - nav_errors[..., 2:]
-    for i, name in enumerate(blocks):
-        s, true = (0, b_g) if name == "b_g" else (1, b_a)
-        sl = slice(7 + 3 * i, 10 + 3 * i)
-        e[..., sl] = x_hat[..., sl] - (true[:, None, :] - comp[..., 3 * s:3 * s + 3])
+    e[..., 7:] = bias_errors(x_hat[..., 7:], comp, b_g, b_a, blocks)
     assert k == 7 + 3 * len(blocks)
     return e
 
@@ -323,10 +320,10 @@ def from_results_dir(sc, out, alpha):
     nis = np.stack([read(f"nis_{a}") for a in aids], axis=-1)
     nun = np.stack([read(f"nun_{a}") for a in aids], axis=-1)
     available = np.isfinite(nis[0]).T
-    before = planned(sc)
-    if before is not None and before != plan(t, available, aids):  # what enough_runs counted
+    before, found_plan = planned(sc), plan(t, available, aids)
+    if before is not None and before != found_plan:  # what enough_runs counted
         raise RuntimeError(f"{out}: the check planned {[p[:2] for p in before]} from the scenario "
-                           f"but its runs give {[p[:2] for p in plan(t, available, aids)]}")
+                           f"but its runs give {[p[:2] for p in found_plan]}")
     return _judge(est, consistency.to_metres(read("P_judged"), lat, sc.site.height_m), nis, nun, t,
                   available, aids, alpha, blocks)
 
@@ -345,17 +342,18 @@ def check(sc, out, alpha, workers=None, cluster="processes", progress=True, forc
     and the recording's verdict panel unless ``recording`` is false)."""
     from insbench.studies import study
     enough_runs(sc)  # before any run (the command line asks it of every study first)
-    judged = []
+    judged = []  # (the judgement, its verdict), made once from the finished runs
 
     def judge(sc_, out_):
-        judged.append(from_results_dir(sc_, out_, alpha))
-        return consistency.verdict(judged[-1].tests, alpha)
+        j = from_results_dir(sc_, out_, alpha)
+        judged.append((j, consistency.verdict(j.tests, alpha)))
+        return judged[-1][1]
     s = study.run_scenario(sc, out, workers=workers, cluster=cluster, progress=progress,
                            force=force, recording=recording, judge=judge)
-    v = consistency.verdict(judged[-1].tests, alpha)
+    j, v = judged[-1]
     return {"scenario": sc.name, "filter": sc.filter_name, "runs": s["runs"], "pass": v["pass"],
             "results": str(out), "tests": v["tests"],
-            "diagnostics": [d.as_dict() for d in judged[-1].diagnostics],
+            "diagnostics": [d.as_dict() for d in j.diagnostics],
             "outputs": {k: s["outputs"][k] for k in ("recording", "summary") if k in s["outputs"]}}
 
 

@@ -260,8 +260,8 @@ def _the_verdict_is_the_judgement_and_the_envelopes(out, path, study):
 def _the_bias_series_are_the_checks_errors_and_honest(out, path):
     """The bias series of the batch files (``worker.bias_series``: each estimated bias's
     estimate minus the truth and the filter's sigma of it) are, at every record of every
-    run, what the check computes from the raw estimate, compensation and drawn biases
-    (``check.estimation_errors``) and the square roots of the judged covariance's diagonal;
+    run, the raw estimate less the drawn bias left after the compensation (written out
+    here) and the square roots of the judged covariance's diagonal;
     at the last record the 40 runs' sum of (error / sigma)^2 of each of the six lies in
     chi^2(40)'s 99 % band, Sidak over the six (the filter's sigma of a bias is honest: of
     the drawn biases where it has learnt nothing, of what it learnt elsewhere); the
@@ -277,8 +277,8 @@ def _the_bias_series_are_the_checks_errors_and_honest(out, path):
         return np.concatenate([np.array(storage.mapped(p, key)[:len(ids)]) for p, ids in found])
     x, comp, P = read("x_judged"), read("comp"), read("P_judged")
     k = x.shape[-1]
-    want = check.estimation_errors(np.zeros(x.shape[:2] + (7,)), x, comp, read("b_g"), read("b_a"),
-                                   ("b_g", "b_a"))[..., 7:]
+    drawn = np.concatenate([read("b_g"), read("b_a")], axis=1)  # (N, 6): gyro, then accelerometer
+    want = x[..., 7:13] - (drawn[:, None, :] - comp)  # the bias left after the compensation
     P = P.reshape(P.shape[:2] + (k, k))
     level = consistency.sidak(0.01, 6)
     lo, hi = stats.chi2(40).ppf(level / 2), stats.chi2(40).isf(level / 2)
