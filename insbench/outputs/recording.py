@@ -8,15 +8,20 @@ everything else is static).  Entities (series that share a time axis share an en
 
 * ``verdict`` (``studies.verdict``: who, the headline numbers in their units, the check per
   phase where one was made, the notes; its view first, at the top left), ``scenario`` (the
-  YAML), ``summary`` (TRMS values, seeds, versions): text documents;
+  settings that differ from the defaults: the file as a user writes it),
+  ``scenario_expanded`` (every setting), ``summary`` (TRMS values, seeds, versions): text
+  documents;
 * ``phase``: a text log marking coarse alignment, fine alignment, free navigation;
 * ``map/truth`` (GeoLineStrings, dark) and ``map/ship`` (GeoPoints over time);
   ``map/runs/<i>`` the navigated tracks of the first runs (grey); the map view zoomed to
-  them (``map_zoom``);
-* ``error_plane``: the horizontal error plane, east right and north up (the view's y
-  axis is south: Rerun's 2-D y points down), every ``PLANE_EVERY_S``: the covariance's 1
+  them (``map_zoom``), in the layout only where the ship moves (a ship at the quay's map is
+  a dot: the error plane takes its room);
+* ``error_plane``: the horizontal error plane, east right and north up (points at (east,
+  -north): Rerun's 2-D y points down), every ``PLANE_EVERY_S``: the covariance's 1
   and 3 sigma ellipses (``/covariance``) and the shown runs' errors (``/runs``), so the view
-  at the time cursor shows that epoch's; ``/scale`` a scale bar of a round length;
+  at the time cursor shows that epoch's; ``/scale`` a scale bar of a round length,
+  ``/axes`` the zero-error cross, ``/compass`` arrows labelled north (up) and east (right)
+  (no rulers: theirs would count south);
 * ``errors/<q>`` for q in north, east, radial [m], v_N, v_E [m/s], phi_N, phi_E, phi_D
   [µrad] (``QUANTITIES``): the shown runs (one series each); ``errors/<q>/covariance``
   (+-1 and +-3 sigma; the radial error's RMS, it cannot be negative) and
@@ -37,14 +42,20 @@ everything else is static).  Entities (series that share a time axis share an en
   where the aid measures, 0 in its outages), and the outages' starts and ends in ``phase``;
   ``biases/<block>_<axis>`` (gyro [deg/h], accelerometer [µg]): each bias the filter
   estimates, its estimate minus the truth for the shown runs with the filter's own +-3 sigma
-  and +-3 RMS over runs (``_biases``; the "biases" tab).
+  and +-3 RMS over runs (``_biases``; the "biases" tab); ``<panel>/outage`` on every error
+  and bias panel: a pale amber bar along zero over each outage, to the first record after
+  it (``_outages``); ``nis/<aid>``: each aid's NIS over all runs and records as a density
+  (bar chart) beside the chi-square density of its dof (``/chi2``; the "NIS histograms" tab);
+* ``turntable``: the table's outer (and inner) angle [deg, wrapped to [-45, 315)] over its
+  first periods (``studies.study.table_angles``; the "turntable" tab).
 
 Every series has its colour and width by kind (``STYLE``: covariance blue, Monte-Carlo
 red/orange, the filter's own sigma green, the true error's purple, runs faint grey) and its
 unit in its name.  A default blueprint lays out the map, the position errors with their
 bounds, TRMS, the error plane and the alignment; the error panels hide their legends (they
 would cover a third of the plot) and say the colours in their titles (``key``); a series'
-name shows on hover.  The alignment panels' vertical range leaves out the first quarter of
+name shows on hover.  Every plot's time range is its span and ``PAD`` either side, so
+its first and last ticks ("+0s", "+24h") show whole.  The alignment panels' vertical range leaves out the first quarter of
 the fine alignment, where a moving coarse alignment's errors are 100x the rest (zoom out to
 see them).  Written to a temporary name and renamed.
 """
@@ -59,6 +70,8 @@ from insbench.atomic import write_atomic
 from insbench.outputs import reports
 
 TIMELINE = "time_after_alignment"
+#: the share of a plot's time span left free either side (its end ticks not clipped)
+PAD = 0.03
 #: interval of the error plane's ellipses and run points [s] (at least the decimation)
 PLANE_EVERY_S = 3600.0
 #: the errors drawn: name, the unit shown, and the SI value of one shown unit
@@ -74,7 +87,10 @@ STYLE = {"covariance": ([31, 119, 180, 255], 2.0), "covariance 3": ([31, 119, 18
          "filter": ([44, 160, 44, 255], 2.0), "true": ([148, 103, 189, 255], 2.0),
          "index": ([20, 20, 20, 255], 1.5), "band": ([90, 90, 90, 200], 1.0),
          "run": ([150, 150, 150, 120], 0.5), "signal": ([31, 119, 180, 255], 1.5),
-         "truth": ([20, 20, 20, 255], 2.5), "expected": ([20, 20, 20, 255], 1.0)}
+         "truth": ([20, 20, 20, 255], 2.5), "expected": ([20, 20, 20, 255], 1.0),
+         "outage": ([255, 200, 120, 255], 6.0), "table": ([31, 119, 180, 255], 1.5),
+         "table inner": ([214, 39, 40, 255], 1.5), "histogram": ([60, 60, 60, 255], 1.0),
+         "density": ([31, 119, 180, 90], 1.0), "axis": ([120, 120, 120, 255], 1.0)}
 #: the colours said in words, for the panel titles (``key``)
 #: (MC: Monte-Carlo; short, so the titles fit their panels)
 WORDS = {"covariance": "blue: covariance ±1σ, ±3σ", "covariance rms": "blue: covariance RMS",
@@ -83,7 +99,8 @@ WORDS = {"covariance": "blue: covariance ±1σ, ±3σ", "covariance rms": "blue:
          "orange: percentiles", "filter": "green: filter σ", "true": "purple: true σ",
          "run": "grey: runs", "band": "grey: 99 % band", "signal": "blue: 1 measuring, 0 outage",
          "bias rms": "red: ±3 RMS over runs", "filter 3": "green: filter ±3σ",
-         "expected": "black: expected"}
+         "expected": "black: expected", "outage": "amber bar: aid outage",
+         "table": "blue: outer A", "table inner": "red: inner B"}
 
 
 def key(title, kinds):
@@ -101,13 +118,17 @@ def _series(rec, rr, entity, t, columns, names, kinds):
 
 
 def blueprint(t_end, t_align, aided_panels=(), zoom=None, plane=None, align_y=None, kinds=None,
-              bias_panels=()):
+              bias_panels=(), moving=True, table_window=None, histogram_panels=()):
     """Default layout on the ``TIMELINE`` (0: the end of the alignment); plots span the
     whole navigation (the alignment plots [-t_align, 0]), not a window around the time
-    cursor.  zoom: the map's (``map_zoom``); plane: the error plane's half-width [m];
-    align_y: axis -> (low, high) of the alignment panels [µrad]; kinds: panel origin -> the
-    series kinds it draws (for its title, ``key``); aided_panels, bias_panels: (origin,
-    title) of the "aiding" and "biases" tabs."""
+    cursor, with ``PAD`` of the span either side, so that the first and last ticks (hours:
+    "+12h") are not clipped.  zoom: the map's (``map_zoom``); plane: the error plane's
+    half-width [m]; align_y: axis -> (low, high) of the alignment panels [µrad]; kinds: panel
+    origin -> the series kinds it draws (for its title, ``key``); aided_panels, bias_panels:
+    (origin, title) of the "aiding" and "biases" tabs; histogram_panels: (origin, title) of
+    the "NIS histograms" tab (bar charts); moving: the ship moves (else no map: a stationary
+    ship's map is a dot, the error plane takes its room); table_window: (start, end) [s] of
+    the "turntable" tab's angles, or None (no turntable)."""
     import rerun.blueprint as rrb
     from rerun.blueprint.archetypes import TimeAxis
     from rerun.blueprint.components import TimeRange
@@ -117,8 +138,9 @@ def blueprint(t_end, t_align, aided_panels=(), zoom=None, plane=None, align_y=No
     hidden = rrb.PlotLegend(visible=False)
 
     def axis(a, b):
-        return TimeAxis(view_range=TimeRange(start=rrb.TimeRangeBoundary.absolute(seconds=a),
-                                             end=rrb.TimeRangeBoundary.absolute(seconds=b)))
+        pad = PAD * (b - a)
+        return TimeAxis(view_range=TimeRange(start=rrb.TimeRangeBoundary.absolute(seconds=a - pad),
+                                             end=rrb.TimeRangeBoundary.absolute(seconds=b + pad)))
 
     def plot(origin, name, a=0.0, b=t_end, y=None, legend=hidden):
         title = key(name, kinds[origin]) if origin in kinds else name
@@ -128,31 +150,40 @@ def blueprint(t_end, t_align, aided_panels=(), zoom=None, plane=None, align_y=No
     align_y = align_y or {}
     half = plane or 1.0
     error_plane = rrb.Spatial2DView(
-        origin="error_plane", name="error plane · blue: covariance 1σ, 3σ · grey: runs",
+        origin="error_plane", name="error plane, north up · blue: covariance 1σ, 3σ · grey: runs",
         visual_bounds=rrb.VisualBounds2D(x_range=[-half, half], y_range=[-half, half]),
-        rulers=rrb.archetypes.Rulers(visible=True, name_x="east error [m]",
-                                     name_y="south [m]"))
+        rulers=rrb.archetypes.Rulers(visible=False))
+    left = [rrb.TextDocumentView(origin="verdict", name="verdict")]  # first: what it says
+    if moving:
+        left.append(rrb.MapView(origin="map", name="track · dark: truth · grey: runs", zoom=zoom))
+    left += [error_plane,
+             plot("trms", "TRMS over [0, t] [nmi]", legend=rrb.PlotLegend(corner="RightBottom"))]
+    tabs = []
+    if aided_panels:  # first: the aided study's own
+        tabs.append(rrb.Vertical(*[plot(origin, title) for origin, title in aided_panels], name="aiding"))
+    if histogram_panels:
+        tabs.append(rrb.Vertical(*[rrb.BarChartView(origin=origin, name=title,
+                                                    plot_legend=rrb.PlotLegend(corner="RightTop"))
+                                   for origin, title in histogram_panels], name="NIS histograms"))
+    if bias_panels:
+        tabs.append(rrb.Vertical(*[plot(origin, title) for origin, title in bias_panels], name="biases"))
+    if table_window is not None:
+        tabs.append(rrb.Vertical(plot("turntable", "turntable angles [deg] (the first periods: the "
+                                      "pattern repeats)", *table_window), name="turntable"))
+    tabs += [rrb.Vertical(*[plot(f"alignment/phi_{a}", f"phi_{a} [µrad]", -t_align, 0.0,
+                                 y=align_y.get(a)) for a in "NED"], name="alignment"),
+             rrb.Vertical(*[plot(f"errors/{q}", f"{q} error [{UNIT[q][0]}]")
+                            for q in ("v_N", "v_E", "phi_N", "phi_E", "phi_D")],
+                          name="velocity and attitude"),
+             rrb.TextDocumentView(origin="scenario", name="scenario"),
+             rrb.TextDocumentView(origin="scenario_expanded", name="scenario, expanded"),
+             rrb.TextDocumentView(origin="summary", name="summary"),
+             rrb.TextLogView(origin="phase", name="phases")]
     return rrb.Blueprint(
         rrb.Horizontal(
-            rrb.Vertical(rrb.TextDocumentView(origin="verdict", name="verdict"),  # first: what it says
-                         rrb.MapView(origin="map", name="track · dark: truth · grey: runs", zoom=zoom),
-                         error_plane,
-                         plot("trms", "TRMS over [0, t] [nmi]", legend=rrb.PlotLegend(corner="RightBottom")),
-                         row_shares=[4, 2, 3, 2]),
+            rrb.Vertical(*left, row_shares=[4, 2, 3, 2] if moving else [4, 5, 2]),
             rrb.Vertical(*[plot(f"errors/{q}", f"{q} error [{UNIT[q][0]}]") for q in ("north", "east", "radial")]),
-            rrb.Tabs(*([rrb.Vertical(*[plot(origin, title) for origin, title in aided_panels],
-                                     name="aiding")] if aided_panels else []),  # first: the aided study's own
-                     *([rrb.Vertical(*[plot(origin, title) for origin, title in bias_panels],
-                                     name="biases")] if bias_panels else []),
-                     rrb.Vertical(*[plot(f"alignment/phi_{a}", f"phi_{a} [µrad]", -t_align, 0.0,
-                                         y=align_y.get(a)) for a in "NED"],
-                                  name="alignment"),
-                     rrb.Vertical(*[plot(f"errors/{q}", f"{q} error [{UNIT[q][0]}]")
-                                    for q in ("v_N", "v_E", "phi_N", "phi_E", "phi_D")],
-                                  name="velocity and attitude"),
-                     rrb.TextDocumentView(origin="scenario", name="scenario"),
-                     rrb.TextDocumentView(origin="summary", name="summary"),
-                     rrb.TextLogView(origin="phase", name="phases")),
+            rrb.Tabs(*tabs),
             column_shares=[2, 4, 2]),
         rrb.TimePanel(timeline=TIMELINE, state="collapsed"),
         rrb.BlueprintPanel(state="collapsed"), rrb.SelectionPanel(state="collapsed"))
@@ -176,7 +207,7 @@ def ellipse(P, k=1.0, n=73):
 
 
 def write(path, sc, summary, mc, cres, seq=None, trms=None, shown=None, availability=None, bands=None,
-          outside=None):
+          outside=None, histograms=None, table=None):
     """Write the recording of a study to ``path``; it draws what it is handed.
 
     mc: the summarised Monte-Carlo (``montecarlo.MonteCarloResult``) or None; shown: the runs
@@ -186,7 +217,11 @@ def write(path, sc, summary, mc, cres, seq=None, trms=None, shown=None, availabi
     trms: name -> TRMS curve [m] on ``cres.t`` (``studies.study.trms_curves``; default: the
     covariance's alone); availability: aid -> (n,) 1/0 on ``mc.t`` (``studies.study.aid_availability``);
     bands: series -> (low, high, dof) of the ANEES / ANIS (``studies.study.consistency_bands``);
-    outside: series -> the fraction of its epochs outside its band (``studies.study.epochs_outside``).
+    outside: series -> the fraction of its epochs outside its band (``studies.study.epochs_outside``);
+    histograms: NIS series -> (centres, observed density, chi-square density, bin width, runs x
+    records counted, share beyond the last bin, dof) (``studies.study.nis_densities``);
+    table: the turntable's angles, (t [s after the alignment], A [deg], B [deg] or None,
+    window (start, end) [s]) (``studies.study.table_angles``), or None.
     Rerun runs in strict mode, so a call the installed rerun-sdk does not accept raises
     instead of leaving a recording with parts missing; on any failure the temporary file is
     removed and nothing is written at ``path``.  Returns the path.
@@ -206,9 +241,13 @@ def write(path, sc, summary, mc, cres, seq=None, trms=None, shown=None, availabi
             rec.save(str(tmp))
             align = sc.alignment_config()
             t0 = align.duration
-            rec.log("scenario", rr.TextDocument(yaml.safe_dump(sc.model_dump(mode="json"),
-                                                               sort_keys=False),
-                                                media_type=rr.MediaType.TEXT), static=True)
+            rec.log("scenario", rr.TextDocument(
+                "# the settings that differ from insbench's defaults (every one: the next tab)\n"
+                + yaml.safe_dump(sc.model_dump(mode="json", exclude_defaults=True), sort_keys=False),
+                media_type=rr.MediaType.TEXT), static=True)
+            rec.log("scenario_expanded", rr.TextDocument(
+                yaml.safe_dump(sc.model_dump(mode="json"), sort_keys=False),
+                media_type=rr.MediaType.TEXT), static=True)
             rec.log("summary", rr.TextDocument(_summary_md(sc, summary),
                                                media_type=rr.MediaType.MARKDOWN), static=True)
             rec.log("verdict", rr.TextDocument(reports.verdict_markdown(summary["verdict"]),
@@ -226,7 +265,7 @@ def write(path, sc, summary, mc, cres, seq=None, trms=None, shown=None, availabi
                             columns=rr.TextLog.columns(text=[texts[i] for i in order]), recording=rec)
             keep = logged_epochs(cres.t, sc.outputs.decimation_s)
             _covariance(rec, rr, cres, keep, t0)
-            panels, bias_panels, zoom = (), (), None
+            panels, bias_panels, zoom, histogram_panels = (), (), None, ()
             pct = [] if mc is not None and not percentiles_drawn(sc, mc) else ["percentile"]
             error_kinds = ["covariance", "monte_carlo"] + pct + ["run"]  # the titles say what is drawn
             kinds = {f"errors/{q}": error_kinds for q, _, _ in QUANTITIES}
@@ -244,12 +283,25 @@ def write(path, sc, summary, mc, cres, seq=None, trms=None, shown=None, availabi
                           for o, _ in panels}
                 kinds |= {f"errors/{q}": ["covariance", "filter"] + error_kinds[1:] for q in ("north", "east")
                           if f"sigma_{q}" in set(mc.envelopes["series"])}
+                shaded = _outages(rec, rr, mc.t, availability or {},
+                                  [f"errors/{q}" for q, _, _ in QUANTITIES] + [o for o, _ in bias_panels])
+                kinds |= {o: kinds[o] + ["outage"] for o in shaded}
+                if histograms:
+                    histogram_panels = _histograms(rec, rr, histograms)
+            if table is not None:
+                _series(rec, rr, "turntable", table[0],
+                        [table[1]] + ([] if table[2] is None else [table[2]]),
+                        ["outer axis A [deg]"] + ([] if table[2] is None else ["inner axis B [deg]"]),
+                        ["table"] + ([] if table[2] is None else ["table inner"]))
+                kinds["turntable"] = ["table"] + ([] if table[2] is None else ["table inner"])
             half = _error_plane(rec, rr, cres, mc, t0, shown)
             _trms(rec, rr, cres.t[keep] - t0, {k: v[keep] for k, v in trms.items()})
             align_y = None
             if seq is not None:
                 align_y = _alignment(rec, rr, seq, mc, shown, t0, align.coarse)
-            rec.send_blueprint(blueprint(sc.navigate_s, t0, panels, zoom, half, align_y, kinds, bias_panels))
+            rec.send_blueprint(blueprint(sc.navigate_s, t0, panels, zoom, half, align_y, kinds, bias_panels,
+                                         sc.motion.moves, None if table is None else table[3],
+                                         histogram_panels))
             rec.flush()
         finally:  # the file is complete (or abandoned) before it is renamed (or removed)
             with contextlib.suppress(Exception):
@@ -371,7 +423,46 @@ def _error_plane(rec, rr, cres, mc, t0, shown):
     rec.log("error_plane/scale", rr.LineStrips2D([[[-0.95 * half, 0.8 * half], [-0.95 * half + bar, 0.8 * half]]],
                                                  colors=[STYLE["truth"][0]], radii=rr.Radius.ui_points(2.0),
                                                  labels=[f"{bar:g} m"]), static=True)
+    # zero error: the cross through the origin; north up (y down, so north is -y), east right
+    grey, w = STYLE["axis"]
+    rec.log("error_plane/axes", rr.LineStrips2D([[[-half, 0.0], [half, 0.0]], [[0.0, -half], [0.0, half]]],
+                                                colors=[grey], radii=rr.Radius.ui_points(w)), static=True)
+    rec.log("error_plane/compass", rr.Arrows2D(origins=[[0.6 * half, -0.6 * half]] * 2,
+                                               vectors=[[0.0, -0.25 * half], [0.25 * half, 0.0]],
+                                               labels=["north", "east"], colors=[STYLE["truth"][0]],
+                                               radii=rr.Radius.ui_points(1.5)), static=True)
     return half
+
+
+def _outages(rec, rr, t, availability, origins):
+    """On each panel of ``origins``: a bar along zero (``/outage``, ``STYLE["outage"]``) over
+    each aid's outages (``availability``: aid -> (n,) 1/0 on ``t``), a gap where it measures.
+    Returns the origins shaded (none without an outage)."""
+    out = np.any([up == 0 for up in availability.values()], axis=0) if availability else None
+    if out is None or not out.any():
+        return []
+    names = [a for a, up in availability.items() if (up == 0).any()]
+    out[1:] |= out[:-1]  # on to the first record after each outage: the bar ends where it ends
+    bar = np.where(out, 0.0, np.nan)
+    for origin in origins:
+        _series(rec, rr, f"{origin}/outage", t, [bar], [f"outage of {', '.join(names)}"], ["outage"])
+    return list(origins)
+
+
+def _histograms(rec, rr, histograms):
+    """``nis/<aid>``: the NIS over every run and record as a density (narrow dark bars) with
+    the chi-square density of its dof over the same bins (``/chi2``, wide pale bars).  Returns
+    the panels, (origin, title) each."""
+    panels = []
+    for name, (centres, observed, expected, width, count, beyond, dof) in histograms.items():
+        aid = name[4:]
+        rec.log(f"nis/{aid}", rr.BarChart(observed, abscissa=centres, widths=np.full(len(centres), 0.4 * width),
+                                          color=STYLE["histogram"][0]), static=True)
+        rec.log(f"nis/{aid}/chi2", rr.BarChart(expected, abscissa=centres, widths=np.full(len(centres), width),
+                                               color=STYLE["density"][0]), static=True)
+        panels.append((f"nis/{aid}", f"NIS {aid}, density · dark: {count} values, runs x records "
+                       f"({100 * beyond:.1f} % beyond the last bin) · pale blue: chi-square, {dof} dof"))
+    return tuple(panels)
 
 
 def scale_bar(half):

@@ -18,7 +18,7 @@ from insbench.atomic import write_atomic
 from insbench.analysis import metrics
 from insbench.runs import storage
 from insbench.runs.storage import OutputError
-from insbench.runs.worker import aided_series, series_unit, SERIES
+from insbench.runs.worker import aid_rows, aided_series, series_unit, SERIES
 from insbench.scenario import Scenario
 
 
@@ -36,6 +36,7 @@ class MonteCarloResult:
     align_t: np.ndarray
     shown: dict
     trms_curve_ms: np.ndarray  # ensemble mean of each run's squared TRMS curve, per epoch
+    histograms: dict = None  # NIS series -> its histogram over runs and epochs (``nis_histograms``)
 
     @property
     def n(self):
@@ -112,11 +113,36 @@ def summarise(sc: Scenario, out: Path, selected, ident, write=False, shown=None)
                            t=first["t"], truth_lat=first["truth_lat"], truth_lon=first["truth_lon"],
                            align_t=first["align_t"],
                            shown={k: np.concatenate(v) for k, v in keep.items()},
-                           trms_curve_ms=curve / n)
+                           trms_curve_ms=curve / n, histograms=nis_histograms(sc, selected))
     if write:
         write_atomic(out / "runs.parquet", lambda p: runs_df.to_parquet(p, index=False))
         write_atomic(out / "envelopes.parquet", lambda p: env_df.to_parquet(p, index=False))
     return res
+
+
+#: bins of a NIS histogram over [0, dof + ``NIS_REACH`` standard deviations of chi2(dof)]
+NIS_BINS, NIS_REACH = 20, 6.0
+
+
+def nis_histograms(sc: Scenario, selected):
+    """{``nis_<aid>``: (edges (NIS_BINS + 1,), counts (NIS_BINS,), beyond, dof)}: every run's
+    NIS at every record where the aid measured (NaN elsewhere, not counted), counted in equal
+    bins over [0, dof + NIS_REACH sqrt(2 dof)] (chi2(dof) has mean dof and variance 2 dof);
+    ``beyond``: the count past the last edge.  Read a batch file at a time; {} unaided."""
+    if sc.aiding is None:
+        return {}
+    out = {}
+    for name in sc.aiding.present():
+        dof = aid_rows(name)
+        edges = np.linspace(0.0, dof + NIS_REACH * np.sqrt(2.0 * dof), NIS_BINS + 1)
+        counts, beyond = np.zeros(NIS_BINS, dtype=np.int64), 0
+        for path, ids in selected:
+            x = np.asarray(storage.mapped(path, f"nis_{name}")[:len(ids)], dtype=float).ravel()
+            x = x[np.isfinite(x)]
+            counts += np.histogram(x, edges)[0]
+            beyond += int(np.count_nonzero(x > edges[-1]))
+        out[f"nis_{name}"] = (edges, counts, beyond, dof)
+    return out
 
 
 def _envelope(name, t, selected, n, pct):

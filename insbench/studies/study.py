@@ -185,7 +185,8 @@ def _record(sc, out, summary, res, cres, seq):
     def _write():
         path = recording.write(out / "recording.rrd", sc, summary, res, cres, seq,
                                trms_curves(sc, cres, res), availability=availability, bands=bands,
-                               outside=outside)
+                               outside=outside, histograms=None if res is None else nis_densities(res),
+                               table=table_angles(sc))
         summary["outputs"]["recording"] = str(path)
         if availability is not None:
             from insbench.outputs import figures
@@ -219,6 +220,44 @@ def consistency_bands(sc: Scenario, runs):
     for name in sc.aiding.present():
         out[f"nis_{name}"] = consistency.epoch_band(aid_rows(name), runs) + (aid_rows(name),)
     return out
+
+
+def nis_densities(mc):
+    """{``nis_<aid>``: (centres, observed, expected, width, count, beyond, dof)}: each aid's NIS
+    histogram over runs and records (``MonteCarloResult.histograms``) as a density (count per
+    bin over all values counted and the bin width), beside chi2(dof)'s mean density over each
+    bin ((F(b) - F(a)) / width, F its CDF): an honest filter's two agree within the counts'
+    Poisson scatter.  ``beyond``: the share of values past the last bin."""
+    from scipy.stats import chi2
+    out = {}
+    for name, (edges, counts, beyond, dof) in (mc.histograms or {}).items():
+        total = int(counts.sum()) + beyond
+        if not total:
+            continue
+        width = float(edges[1] - edges[0])
+        out[name] = (0.5 * (edges[1:] + edges[:-1]), counts / (total * width),
+                     np.diff(chi2.cdf(edges, dof)) / width, width, total, beyond / total, dof)
+    return out
+
+
+#: samples per period of the turntable's schedule in its panel, and the periods shown
+TABLE_SAMPLES, TABLE_PERIODS = 200, 3
+
+
+def table_angles(sc: Scenario):
+    """The turntable's angles for its panel, or None without one: (t [s after the
+    alignment], A [deg], B [deg] or None for a one-axis table, (start, end) [s]) over the
+    spin-up and the first ``TABLE_PERIODS`` periods from the start of the turning (the end
+    of the coarse alignment), ``TABLE_SAMPLES`` a period; angles wrapped to [-45, 315) deg, so
+    that the indexing positions read 0, 90, 180, 270."""
+    table = sc.table_schedule()
+    if table is None:
+        return None
+    t0 = sc.alignment.duration_h * u.HOUR
+    end = min(table.start + table.lead_s + TABLE_PERIODS * table.period, t0 + sc.navigate_s)
+    t = np.arange(table.start, end, table.period / TABLE_SAMPLES)
+    A = (np.degrees(table.angles(t)[0]) + 45.0) % 360.0 - 45.0
+    return (t - t0, A[:, 0], None if table.axes == 1 else A[:, 1], (table.start - t0, end - t0))
 
 
 def epochs_outside(mc, bands):
