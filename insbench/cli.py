@@ -656,6 +656,8 @@ def compare_cmd(args):
                             progress=not args.quiet, force=args.force)
     print(json.dumps(table) if args.json else compare.markdown(table))
     if not args.json:
+        if "recording" in table:
+            print(f"recording {table['recording']} (insbench view {table['recording']}): the filters overlaid")
         print(f"written {out}/compare.md and compare.json; each filter's results in "
               + ", ".join(f"{r['results']}/" for r in table["filters"]))
     return 0
@@ -702,13 +704,23 @@ def table4_cmd(args):
     if args.runs > 0:
         _mc_ready(args, [])
     rows = table4.table4(runs=args.runs, out=args.out, reports=args.reports, workers=args.workers,
-                         cluster=_cluster(args), progress=not args.quiet, force=args.force)
+                         cluster=_cluster(args), progress=not args.quiet, force=args.force,
+                         recordings=not args.no_recording)
     if args.json:
         print(json.dumps({"rows": rows}))
     else:
         print(table4.printed_table(rows))
-        print(f"written {args.reports}/table4.md, table4.csv and the figures")
+        _say_table4_written(args.reports, args.out if args.runs > 0 and not args.no_recording else None)
     return 0
+
+
+def _say_table4_written(reports, results):
+    """The files a Table 4 wrote: the table and figures; each row's recording where the rows
+    have results (``results``; None: none)."""
+    print(f"written {reports}/table4.md, table4.csv and the figures (table4_row*.png, fig2-5)")
+    if results is not None:
+        print(f"recordings {results}/row<N>_<errors>/recording.rrd, one a row and error set "
+              f"(insbench view {results}/row1_section4/recording.rrd)")
 
 
 def report_cmd(args):
@@ -721,12 +733,14 @@ def report_cmd(args):
         check_output_dir(args.reports)
     rows = finishing(
         "report", args.reports, f"insbench report --results {args.results} --reports {args.reports}",
-        lambda: table4_report(args.results, args.reports, force=args.force),
+        lambda: table4_report(args.results, args.reports, force=args.force,
+                              recordings=not args.no_recording),
         kept="the results are unchanged")
     if args.json:
         print(json.dumps({"rows": rows}))
     else:
-        print(f"written {args.reports}/table4.md, table4.csv and the figures")
+        _say_table4_written(args.reports, None if args.no_recording or not any(r["runs"] for r in rows)
+                            else args.results)
     return 0
 
 
@@ -922,6 +936,8 @@ def parser():
                         "(default results/table4; --out is the old name)")
     t.add_argument("--reports", default=None, help="where table4.md, table4.csv and the figures "
                    "go (default results/table4/reports; the committed ones: --reports reports)")
+    t.add_argument("--no-recording", action="store_true", help="do not write each row's "
+                   "recording.rrd and summary.json (in its results folder)")
     _add_mc_args(t)
     t.set_defaults(func=table4_cmd)
     cp = sub.add_parser("compare", help="several filters on the same runs of a scenario, tabulated")
@@ -958,6 +974,8 @@ def parser():
     rp.add_argument("--reports", default=None, help="where table4.md, table4.csv and the figures "
                     "go (default results/table4/reports; the committed ones: --reports reports)")
     rp.add_argument("--force", action="store_true", help="replace a Table 4 made with more runs")
+    rp.add_argument("--no-recording", action="store_true", help="do not write each row's "
+                    "recording.rrd and summary.json (in its results folder)")
     rp.add_argument("--json", action="store_true", help="print one JSON object")
     rp.add_argument("--quiet", action="store_true", help="no progress lines")
     rp.set_defaults(func=report_cmd)

@@ -130,21 +130,12 @@ def blueprint(t_end, t_align, aided_panels=(), zoom=None, plane=None, align_y=No
     ship's map is a dot, the error plane takes its room); table_window: (start, end) [s] of
     the "turntable" tab's angles, or None (no turntable)."""
     import rerun.blueprint as rrb
-    from rerun.blueprint.archetypes import TimeAxis
-    from rerun.blueprint.components import TimeRange
-    whole = rrb.VisibleTimeRange(TIMELINE, start=rrb.TimeRangeBoundary.infinite(),
-                                 end=rrb.TimeRangeBoundary.infinite())
     kinds = kinds or {}
     hidden = rrb.PlotLegend(visible=False)
 
-    def axis(a, b):
-        pad = PAD * (b - a)
-        return TimeAxis(view_range=TimeRange(start=rrb.TimeRangeBoundary.absolute(seconds=a - pad),
-                                             end=rrb.TimeRangeBoundary.absolute(seconds=b + pad)))
-
     def plot(origin, name, a=0.0, b=t_end, y=None, legend=hidden):
         title = key(name, kinds[origin]) if origin in kinds else name
-        return rrb.TimeSeriesView(origin=origin, name=title, time_ranges=whole, axis_x=axis(a, b),
+        return rrb.TimeSeriesView(origin=origin, name=title, time_ranges=_whole(), axis_x=_time_axis(a, b),
                                   plot_legend=legend,
                                   axis_y=None if y is None else rrb.ScalarAxis(range=y))
     align_y = align_y or {}
@@ -187,6 +178,23 @@ def blueprint(t_end, t_align, aided_panels=(), zoom=None, plane=None, align_y=No
             column_shares=[2, 4, 2]),
         rrb.TimePanel(timeline=TIMELINE, state="collapsed"),
         rrb.BlueprintPanel(state="collapsed"), rrb.SelectionPanel(state="collapsed"))
+
+
+def _whole():
+    """The data a plot draws: all of it, not a window around the time cursor."""
+    import rerun.blueprint as rrb
+    return rrb.VisibleTimeRange(TIMELINE, start=rrb.TimeRangeBoundary.infinite(),
+                                end=rrb.TimeRangeBoundary.infinite())
+
+
+def _time_axis(a, b):
+    """A plot's time axis over [a, b] [s] and ``PAD`` of it either side."""
+    import rerun.blueprint as rrb
+    from rerun.blueprint.archetypes import TimeAxis
+    from rerun.blueprint.components import TimeRange
+    pad = PAD * (b - a)
+    return TimeAxis(view_range=TimeRange(start=rrb.TimeRangeBoundary.absolute(seconds=a - pad),
+                                         end=rrb.TimeRangeBoundary.absolute(seconds=b + pad)))
 
 
 def map_zoom(lat, lon, pixels=400.0):
@@ -574,3 +582,58 @@ def _alignment(rec, rr, seq, mc, shown, t0, coarse):
             reach = max(reach, float(np.max(np.abs(phi[:, ta >= coarse + 0.25 * (t0 - coarse), i]), initial=0.0)))
         ranges[a] = (-1.15 * reach, 1.15 * reach) if reach > 0 else None
     return ranges
+
+
+#: the filters' colours in an overlay (``write_overlay``), in the order given: none is the
+#: covariance's blue
+PALETTE = ([214, 39, 40, 255], [44, 160, 44, 255], [148, 103, 189, 255], [255, 127, 14, 255],
+           [140, 86, 75, 255], [227, 119, 194, 255], [23, 190, 207, 255], [127, 127, 127, 255])
+
+
+def write_overlay(path, recording_id, text, panels, tabs=()):
+    """A recording of several studies drawn over each other (``studies.compare``): a text
+    document ``verdict`` (Markdown ``text``) first, then time-series panels; it draws what it
+    is handed.
+
+    panels: list of dicts, ``origin``, ``title``, ``span`` (a, b) [s] of the time axis,
+    ``series``: [(name, colour, width, t [s after the alignment], values)] (a colour from
+    ``PALETTE``, or a ``STYLE`` kind's);
+    each series is its own entity ``<origin>/<k>`` (their times differ).  The first three
+    panels go in the middle column, the rest in tabs (``tabs``: (tab name, [origins])).
+    Written to a temporary name and renamed (as ``write``)."""
+    import rerun as rr
+    import rerun.blueprint as rrb
+    rr.set_strict_mode(True)
+
+    def write(tmp):
+        rec = rr.RecordingStream("insbench", recording_id=recording_id, send_properties=False)
+        try:
+            rec.save(str(tmp))
+            rec.log("verdict", rr.TextDocument(text, media_type=rr.MediaType.MARKDOWN), static=True)
+            for p in panels:
+                for k, (name, colour, width, t, values) in enumerate(p["series"]):
+                    entity = f"{p['origin']}/{k}"
+                    rec.log(entity, rr.SeriesLines(names=[name], colors=[colour], widths=[width]), static=True)
+                    rr.send_columns(entity, indexes=[rr.TimeColumn(TIMELINE, duration=np.asarray(t, float))],
+                                    columns=rr.Scalars.columns(scalars=np.asarray(values, float)), recording=rec)
+
+            def view(p):
+                return rrb.TimeSeriesView(origin=p["origin"], name=p["title"], time_ranges=_whole(),
+                                          axis_x=_time_axis(*p["span"]),
+                                          plot_legend=rrb.PlotLegend(corner="LeftTop"))
+            by_origin = {p["origin"]: p for p in panels}
+            main = [p for p in panels if not any(p["origin"] in o for _, o in tabs)]
+            rec.send_blueprint(rrb.Blueprint(
+                rrb.Horizontal(rrb.TextDocumentView(origin="verdict", name="verdict"),
+                               rrb.Vertical(*[view(p) for p in main]),
+                               rrb.Tabs(*[rrb.Vertical(*[view(by_origin[o]) for o in origins], name=name)
+                                          for name, origins in tabs if origins]),
+                               column_shares=[2, 4, 2]),
+                rrb.TimePanel(timeline=TIMELINE, state="collapsed"),
+                rrb.BlueprintPanel(state="collapsed"), rrb.SelectionPanel(state="collapsed")))
+            rec.flush()
+        finally:
+            with contextlib.suppress(Exception):
+                rec.disconnect()
+    write_atomic(Path(path), write)
+    return Path(path)

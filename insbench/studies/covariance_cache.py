@@ -2,12 +2,14 @@
 
 A Table 4 report (``table4.table4_report``, run by ``table4`` and ``report``) draws each
 row's covariance analysis; it is kept in the row's results folder, ``covariance.npz``
-(every array of the ``CovarianceResult`` in full: a load gives the same numbers), under a
+(every array of the ``CovarianceResult`` in full: a load gives the same numbers; with the
+fine alignment's attitude sigmas, ``AlignmentSigmas``, that its recording draws), under a
 key (``key``) of the scenario's run identity, the alignment model and the
 digest of insbench's own sources (``sources_sha256``), so that a rerun or a resumed
 ``table4`` computes none twice and a changed insbench never reads one it did not compute.
 """
 
+from dataclasses import dataclass
 import functools
 import hashlib
 import json
@@ -22,7 +24,17 @@ from insbench.errors import WriteFailure
 #: a results folder's cached covariance analysis (``save``): what a report draws
 #: from it, so that a rerun or a resumed ``table4`` does not compute it again
 FILE = "covariance.npz"
-FORMAT = 1
+FORMAT = 2
+
+
+@dataclass
+class AlignmentSigmas:
+    """What a recording draws of the fine alignment's ``alignment.FilterSequence``: the
+    update times t (J,) [s] and, after each update, the filter's own 1-sigma attitude
+    errors and the true ones' (J, 3) [rad]."""
+    t: np.ndarray
+    attitude_sigma: np.ndarray
+    true_attitude_sigma: np.ndarray
 
 
 @functools.lru_cache(maxsize=1)
@@ -44,9 +56,11 @@ def key(sc, alignment="filter"):
     return hashlib.sha256(text.encode()).hexdigest()
 
 
-def save(out, key, cres):
-    """Write ``cres`` (``covariance.CovarianceResult``) under ``key`` into ``out``
-    (``FILE``; every array in full, so a load gives the same numbers)."""
+def save(out, key, cres, seq=None):
+    """Write ``cres`` (``covariance.CovarianceResult``) and the attitude sigmas of the
+    alignment's ``seq`` (``alignment.FilterSequence`` or ``AlignmentSigmas``; None: none)
+    under ``key`` into ``out`` (``FILE``; every array in full, so a load gives the same
+    numbers)."""
     times = sorted(cres.P_full)
     meta = np.array(json.dumps({"format": FORMAT, "key": key, "n": cres.layout.n,
                                 "blocks": [list(b) for b in cres.layout.blocks]}))
@@ -54,16 +68,18 @@ def save(out, key, cres):
 
     def write(p):
         with open(p, "wb") as f:
+            aligned = {} if seq is None else dict(
+                align_t=seq.t, align_sigma=seq.attitude_sigma, align_true_sigma=seq.true_attitude_sigma)
             np.savez(f, meta=meta, t=cres.t, P_ne=cres.P_ne, var_v=cres.var_v,
-                     var_phi=cres.var_phi, full_t=np.array(times, dtype=float), full_P=full)
+                     var_phi=cres.var_phi, full_t=np.array(times, dtype=float), full_P=full, **aligned)
     write_atomic(Path(out) / FILE, write)
 
 
-def keep(out, key, cres):
+def keep(out, key, cres, seq=None):
     """``save``, for the next report; a folder that takes no more is left alone (a cache:
     the next report computes it again)."""
     try:
-        save(out, key, cres)
+        save(out, key, cres, seq)
     except WriteFailure:
         pass
 
@@ -75,8 +91,8 @@ def holds(out, key):
 
 
 def load(out, key):
-    """The ``CovarianceResult`` cached in ``out`` under ``key``, else None (none there, of
-    another key, or unreadable: it is computed again)."""
+    """(the ``CovarianceResult``, its ``AlignmentSigmas`` or None) cached in ``out`` under
+    ``key``, else None (none there, of another key, or unreadable: it is computed again)."""
     return _read(out, key, arrays=True)
 
 
@@ -93,6 +109,8 @@ def _read(out, key, arrays):
             layout = StateLayout(tuple((str(b), int(a), int(n)) for b, a, n in meta["blocks"]),
                                  int(meta["n"]))
             full = dict(zip(z["full_t"].tolist(), z["full_P"]))
-            return CovarianceResult(z["t"], z["P_ne"], z["var_v"], z["var_phi"], layout, full)
+            seq = (AlignmentSigmas(z["align_t"], z["align_sigma"], z["align_true_sigma"])
+                   if "align_t" in z.files else None)
+            return CovarianceResult(z["t"], z["P_ne"], z["var_v"], z["var_phi"], layout, full), seq
     except (OSError, ValueError, KeyError, TypeError, zipfile.BadZipFile, EOFError):
         return None

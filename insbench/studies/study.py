@@ -361,8 +361,18 @@ def record(out):
             judged = json.loads((out / "summary.json").read_text())["verdict"]["check"]
         except (OSError, ValueError, KeyError, TypeError):
             judged = None
-        s = _summary(sc, cov_m, index_trms(sc), res, out, cres, judged)  # the check's, as it judged
-        _record(sc, out, s, res, cres, seq)
+        s = record_result(sc, out, res, cres, seq, judged)  # the check's, as it judged
+    return s
+
+
+def record_result(sc: Scenario, out, res, cres, seq, judged=None):
+    """The summary (``summary.json``) and recording (``out/recording.rrd``) of finished runs:
+    ``res`` (``MonteCarloResult``), the navigation covariance ``cres`` and the alignment's
+    ``seq`` (``alignment.FilterSequence`` or ``covariance_cache.AlignmentSigmas``; None: no
+    alignment panels), ``judged`` the check's judgement where there is one.  Returns the
+    summary dict."""
+    s = _summary(sc, cres.trms, index_trms(sc), res, out, cres, judged)
+    _record(sc, out, s, res, cres, seq)
     return s
 
 

@@ -20,7 +20,7 @@ from insbench.outputs import figures, tables
 from insbench.runs import montecarlo
 from insbench.runs.progress import Series, step
 from insbench.studies import covariance_cache
-from insbench.studies.study import finishing, covariance_trms
+from insbench.studies.study import finishing, covariance_trms, record_result
 from insbench.scenario import load
 from insbench.sensors.imu_errors import ImuSpec
 from insbench.truth.motions import table4_motions
@@ -62,7 +62,7 @@ def table4_scenarios():
 
 
 def table4(runs=16, out="results/table4", reports=REPORTS, workers=None, cluster="processes",
-           progress=True, force=False, figures=True):
+           progress=True, force=False, figures=True, recordings=True):
     """Every row and both error sets: the Monte-Carlo (all batches on one executor), then the
     report (``table4_report``: covariance, table, figures).  Returns the rows.  A Table 4 in
     ``reports`` made with more runs is not replaced unless ``force`` (``check_reports``)."""
@@ -82,11 +82,14 @@ def table4(runs=16, out="results/table4", reports=REPORTS, workers=None, cluster
     if runs == 0:
         return table4_report(None, reports, figures, force)
     return finishing("report", out, f"insbench report --results {out} --reports {reports}",
-                      lambda: table4_report(out, reports, figures, force))
+                      lambda: table4_report(out, reports, figures, force, recordings))
 
 
-def table4_report(results="results/table4", reports=REPORTS, draw=True, force=False):
-    """Rows of Table 4 from the results on disk plus the covariance; writes md, csv, PNGs.
+def table4_report(results="results/table4", reports=REPORTS, draw=True, force=False, recordings=True):
+    """Rows of Table 4 from the results on disk plus the covariance; writes md, csv, PNGs,
+    and (``recordings``) in each row's results folder its ``summary.json`` (its verdict) and
+    ``recording.rrd`` (``study.record_result``), after the table (a recording that fails
+    loses no table).
 
     ``results=None``: covariance only.  Nothing is written where ``reports`` holds a Table 4
     of more runs than the results have, unless ``force`` (``check_reports``)."""
@@ -111,15 +114,17 @@ def table4_report(results="results/table4", reports=REPORTS, draw=True, force=Fa
     cached = [out is not None and covariance_cache.holds(out, key)
               for (*_, out), key in zip(cases, keys)]
     series = Series(cached.count(False))  # (the covariances read one at a time, below)
-    rows, drawn = [], []
+    rows, drawn, recorded = [], [], []
     for (row, which, sc, mc, out), key, ready in zip(cases, keys, cached):
-        cres = covariance_cache.load(out, key) if ready else None
+        cres, seq = (covariance_cache.load(out, key) if ready else None) or (None, None)
         if cres is None:
             series.total += ready  # (a cache file that turned out unreadable)
             with series.step(f"covariance analysis of Table 4 row {row}, {which} errors"):
-                _, cres, _ = covariance_trms(sc)
+                _, cres, seq = covariance_trms(sc)
             if out is not None:
-                covariance_cache.keep(out, key, cres)
+                covariance_cache.keep(out, key, cres, seq)
+        if mc is not None and recordings and sc.outputs.recording:
+            recorded.append((sc, out, mc, cres, seq))
         cov_m = cres.trms
         published = paper.TABLE4_NMI[row][which == "all"]
         rows.append({"row": row, "errors": which, "paper_nmi": published,
@@ -133,6 +138,10 @@ def table4_report(results="results/table4", reports=REPORTS, draw=True, force=Fa
     rep.mkdir(parents=True, exist_ok=True)
     with step(f"figures and table in {rep}"):
         _draw(rep, drawn, rows, draw)
+    written = Series(len(recorded))
+    for sc, out, mc, cres, seq in recorded:  # each row's summary and recording in its folder
+        with written.step(f"summary and recording of {out}"):
+            record_result(sc, out, mc, cres, seq)
     return rows
 
 

@@ -111,7 +111,8 @@ def test_table4_prints_the_table_it_wrote(tmp_path, capsys, monkeypatch):
     written = (reports / "table4.md").read_text()
     assert out.startswith(written.split("\n## Figures")[0].rstrip() + "\n"), out
     assert "| 1 | section4 |" in out and "## Figures" not in out
-    assert out.rstrip().endswith(f"written {reports}/table4.md, table4.csv and the figures")
+    assert out.rstrip().endswith(f"written {reports}/table4.md, table4.csv and the figures "
+                                 f"(table4_row*.png, fig2-5)")  # no runs: no recordings said
 
 
 def test_run_says_every_file_it_wrote(tmp_path, capsys):

@@ -207,3 +207,30 @@ def test_the_turntable_angles_and_the_map_of_a_moving_ship(tmp_path):
                           imu={"rate_hz": 10.0}, navigation={"duration_h": 1.0},
                           alignment={"duration_h": 0.25})
     assert any(c == "Map" for c, _ in _views(out4 / "recording.rrd"))
+
+
+def test_compare_overlays_the_filters_in_one_recording(tmp_path):
+    """``compare`` of eskf and ekf on the same 4 runs writes ``compare.rrd``: per navigation
+    error the covariance's sigma and each filter's Monte-Carlo RMS in its own colour, equal
+    to that filter's envelopes.parquet; each filter's ANEES with its expected value; the
+    comparison's table as the verdict panel."""
+    import pandas as pd
+    from insbench.studies import compare
+    sc = scenario.load(ROOT / "scenarios/aided/check_gnss_outage.yaml").with_analysis(runs=4)
+    table = compare.compare(sc, ["eskf", "ekf"], tmp_path / "c", workers=1, progress=False)
+    ch = _chunks(table["recording"])
+    assert _static(ch["/verdict"], "TextDocument:text")[0] == compare.markdown(table)
+    colours = []
+    for k, row in enumerate(table["filters"], start=1):
+        env = pd.read_parquet(Path(row["results"]) / "envelopes.parquet")
+        for q in ("north", "radial"):
+            (entity,) = [e for e, cs in ch.items() if e.startswith(f"/errors/{q}/")
+                         and _static(cs, "SeriesLines:names")[0] == f"{row['filter']}: RMS over 4 runs [m]"]
+            _, v = _scalars(ch[entity])
+            np.testing.assert_allclose(v[:, 0], env.loc[env["series"] == q, "rms"].to_numpy(), rtol=1e-12)
+            if q == "north":
+                colours.append(_static(ch[entity], "SeriesLines:colors")[0])
+    assert colours[0] != colours[1]
+    names = [_static(cs, "SeriesLines:names")[0] for e, cs in ch.items() if e.startswith("/consistency/nees_navigation/")]
+    dof = study.consistency_bands(sc, 4)["nees_navigation"][2]  # the judged errors' count
+    assert names == ["eskf: ANEES, mean over 4 runs", "ekf: ANEES, mean over 4 runs", f"expected: {dof} (the dof)"]

@@ -38,9 +38,20 @@ def test_a_resumed_table4_computes_no_covariance_twice(tmp_path, monkeypatch):
     for which in table4.ERROR_SETS:
         assert (out / f"row1_{which}" / cache.FILE).is_file()
     made.clear()
+    for which in table4.ERROR_SETS:
+        (out / f"row1_{which}" / "recording.rrd").unlink()
     second = table4.table4(**kw)
     assert made == []
     assert second == first and (rep / "table4.csv").read_bytes() == table
+    # each row's recording, made again from the cache: its verdict and its alignment panels
+    import json
+    import rerun as rr
+    for which in table4.ERROR_SETS:
+        row = out / f"row1_{which}"
+        verdict = json.loads((row / "summary.json").read_text())["verdict"]
+        assert verdict["runs"] == 3 and verdict["scenario"] == sc.with_errors_set(which).name
+        paths = {c.entity_path for c in rr.chunk.RrdReader(str(row / "recording.rrd")).stream()}
+        assert {"/verdict", "/alignment/phi_N/filter", "/alignment/phi_N/true", "/errors/north"} <= paths
 
 
 def test_the_cached_covariance_is_the_computed_one_and_only_under_its_key(tmp_path, monkeypatch):
@@ -48,12 +59,14 @@ def test_the_cached_covariance_is_the_computed_one_and_only_under_its_key(tmp_pa
     another key (another scenario, another insbench) or from a damaged file it is not read
     (None: computed again)."""
     sc, _ = tiny_scenario(tmp_path, runs=3, nav_h=2.0, rate=10.0, batch=None)
-    _, cres, _ = table4.covariance_trms(sc)
+    _, cres, seq = table4.covariance_trms(sc)
     key = cache.key(sc)
-    cache.save(tmp_path, key, cres)
-    back = cache.load(tmp_path, key)
+    cache.save(tmp_path, key, cres, seq)
+    back, aligned = cache.load(tmp_path, key)
     for name in ("t", "P_ne", "var_v", "var_phi"):
         assert np.array_equal(getattr(back, name), getattr(cres, name)), name
+    for name in ("t", "attitude_sigma", "true_attitude_sigma"):  # what the row's recording draws
+        assert np.array_equal(getattr(aligned, name), getattr(seq, name)), name
     assert back.layout == cres.layout and back.trms == cres.trms
     assert sorted(back.P_full) == sorted(cres.P_full)
     assert all(np.array_equal(back.P_full[t], cres.P_full[t]) for t in cres.P_full)
