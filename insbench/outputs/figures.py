@@ -126,11 +126,15 @@ def aided_figure(path, title, cres, mc, availability):
         for k, (name, up) in enumerate(availability.items()):
             out = up < 0.5
             ax.fill_between(t, 0, 1, where=out, transform=ax.get_xaxis_transform(),
-                            color=f"C{k + 3}", alpha=0.15, step="mid",
+                            color=f"C{k + 3}", alpha=0.15, step="post",
                             label=f"{name} outage" if out.any() else None)
         ax.plot(t, mc.envelope(q, "rms"), "C1", lw=1.4, label=f"Monte-Carlo RMS ({mc.n} runs)")
-        ax.plot(t, mc.envelope(f"sigma_{q}", "rms"), "C2--", lw=1.2, label="filter's own sigma (RMS over runs)")
-        ax.plot(tc, cres.sigma[q], "C0:", lw=1.6, label="closed-loop covariance sigma")
+        # the filter's sigma broad and pale, the covariance's thin and dotted over it: the
+        # truth-linearised ES-KF's are the same numbers, and both stay visible
+        ax.plot(t, mc.envelope(f"sigma_{q}", "rms"), "C2", lw=4.5, alpha=0.45,
+                label="filter's own sigma (RMS over runs)")
+        ax.plot(tc, cres.sigma[q], "C0", ls=(0, (1, 1.5)), lw=1.6,
+                label="closed-loop covariance sigma (dotted over the filter's where they agree)")
         ax.set(ylabel=f"{q} error [m]", yscale="log")
         ax.grid(alpha=0.3, which="both")
     axes[0].set_title(title, fontsize=10)
@@ -149,7 +153,7 @@ def consistency_figure(path, title, mc, bands, availability):
     for ax, (name, (lo, hi, dof)) in zip(axes[:, 0], bands.items()):
         for k, (aid, up) in enumerate(availability.items()):
             ax.fill_between(t, 0, 1, where=up < 0.5, transform=ax.get_xaxis_transform(),
-                            color=f"C{k + 3}", alpha=0.15, step="mid",
+                            color=f"C{k + 3}", alpha=0.15, step="post",
                             label=f"{aid} outage" if (up < 0.5).any() else None)
         ax.plot(t, mc.envelope(name, "mean"), "C0", lw=1.0, label=f"mean over {mc.n} runs")
         ax.axhline(dof, color="k", lw=0.8, ls=":", label=f"expected ({dof})")

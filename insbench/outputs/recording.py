@@ -118,23 +118,28 @@ def _series(rec, rr, entity, t, columns, names, kinds):
 
 
 def blueprint(t_end, t_align, aided_panels=(), zoom=None, plane=None, align_y=None, kinds=None,
-              bias_panels=(), moving=True, table_window=None, histogram_panels=()):
+              bias_panels=(), moving=True, table_window=None, histogram_panels=(), y_ranges=None):
     """Default layout on the ``TIMELINE`` (0: the end of the alignment); plots span the
     whole navigation (the alignment plots [-t_align, 0]), not a window around the time
     cursor, with ``PAD`` of the span either side, so that the first and last ticks (hours:
     "+12h") are not clipped.  zoom: the map's (``map_zoom``); plane: the error plane's
     half-width [m]; align_y: axis -> (low, high) of the alignment panels [µrad]; kinds: panel
     origin -> the series kinds it draws (for its title, ``key``); aided_panels, bias_panels:
-    (origin, title) of the "aiding" and "biases" tabs; histogram_panels: (origin, title) of
+    (origin, title) of the "consistency" (``consistency/*``), "aiding" (the rest) and
+    "biases" tabs; histogram_panels: (origin, title) of
     the "NIS histograms" tab (bar charts); moving: the ship moves (else no map: a stationary
     ship's map is a dot, the error plane takes its room); table_window: (start, end) [s] of
-    the "turntable" tab's angles, or None (no turntable)."""
+    the "turntable" tab's angles, or None (no turntable); y_ranges: panel origin -> its
+    vertical range where the viewer's own would label only its zero (``readable_range``)."""
     import rerun.blueprint as rrb
     kinds = kinds or {}
     hidden = rrb.PlotLegend(visible=False)
 
+    y_ranges = y_ranges or {}
+
     def plot(origin, name, a=0.0, b=t_end, y=None, legend=hidden):
         title = key(name, kinds[origin]) if origin in kinds else name
+        y = y if y is not None else y_ranges.get(origin)
         return rrb.TimeSeriesView(origin=origin, name=title, time_ranges=_whole(), axis_x=_time_axis(a, b),
                                   plot_legend=legend,
                                   axis_y=None if y is None else rrb.ScalarAxis(range=y))
@@ -150,8 +155,12 @@ def blueprint(t_end, t_align, aided_panels=(), zoom=None, plane=None, align_y=No
     left += [error_plane,
              plot("trms", "TRMS over [0, t] [nmi]", legend=rrb.PlotLegend(corner="RightBottom"))]
     tabs = []
-    if aided_panels:  # first: the aided study's own
-        tabs.append(rrb.Vertical(*[plot(origin, title) for origin, title in aided_panels], name="aiding"))
+    judged = [(o, t) for o, t in aided_panels if o.startswith("consistency/")]
+    aiding = [(o, t) for o, t in aided_panels if not o.startswith("consistency/")]
+    if judged:  # first: the aided study's own, each tab few panels (tall enough to read)
+        tabs.append(rrb.Vertical(*[plot(origin, title) for origin, title in judged], name="consistency"))
+    if aiding:
+        tabs.append(rrb.Vertical(*[plot(origin, title) for origin, title in aiding], name="aiding"))
     if histogram_panels:
         tabs.append(rrb.Vertical(*[rrb.BarChartView(origin=origin, name=title,
                                                     plot_legend=rrb.PlotLegend(corner="RightTop"))
@@ -178,6 +187,29 @@ def blueprint(t_end, t_align, aided_panels=(), zoom=None, plane=None, align_y=No
             column_shares=[2, 4, 2]),
         rrb.TimePanel(timeline=TIMELINE, state="collapsed"),
         rrb.BlueprintPanel(state="collapsed"), rrb.SelectionPanel(state="collapsed"))
+
+
+#: the viewer labels a plot's vertical axis at powers of ten only, and hides a step whose
+#: labels would crowd: a reach of more than ``CROWDED`` times its leading power of ten gets
+#: the next power as its range, so that -10^k, 0 and 10^k are labelled (else only 0 is)
+CROWDED = 6.0
+
+
+def readable_range(arrays, nonnegative=False):
+    """(low, high) for a plot of ``arrays`` (any shapes; NaN ignored) whose largest magnitude
+    H is more than ``CROWDED`` x 10^floor(log10 H): +-1.05 x 10^(floor(log10 H) + 1) (a
+    nonnegative quantity from just below 0); None where the viewer's own range labels
+    several ticks (or there is nothing to draw)."""
+    values = [np.abs(np.ravel(np.asarray(a, float))) for a in arrays]
+    finite = [v[np.isfinite(v)] for v in values]
+    reach = max((float(v.max()) for v in finite if v.size), default=0.0)
+    if reach <= 0.0:
+        return None
+    k = 10.0 ** np.floor(np.log10(reach))
+    if reach / k <= CROWDED:
+        return None
+    top = 1.05 * 10.0 * k
+    return (-0.03 * top, top) if nonnegative else (-top, top)
 
 
 def _whole():
@@ -302,6 +334,11 @@ def write(path, sc, summary, mc, cres, seq=None, trms=None, shown=None, availabi
                         ["outer axis A [deg]"] + ([] if table[2] is None else ["inner axis B [deg]"]),
                         ["table"] + ([] if table[2] is None else ["table inner"]))
                 kinds["turntable"] = ["table"] + ([] if table[2] is None else ["table inner"])
+            y_ranges = _error_ranges(cres, keep, mc, shown)
+            if mc is not None:
+                y_ranges |= {o: r for o, r in ((o, readable_range(_drawn(mc, o, shown)))
+                                               for o, _ in panels + bias_panels
+                                               if o.startswith(("innovations/", "biases/"))) if r is not None}
             half = _error_plane(rec, rr, cres, mc, t0, shown)
             _trms(rec, rr, cres.t[keep] - t0, {k: v[keep] for k, v in trms.items()})
             align_y = None
@@ -309,7 +346,7 @@ def write(path, sc, summary, mc, cres, seq=None, trms=None, shown=None, availabi
                 align_y = _alignment(rec, rr, seq, mc, shown, t0, align.coarse)
             rec.send_blueprint(blueprint(sc.navigate_s, t0, panels, zoom, half, align_y, kinds, bias_panels,
                                          sc.motion.moves, None if table is None else table[3],
-                                         histogram_panels))
+                                         histogram_panels, y_ranges))
             rec.flush()
         finally:  # the file is complete (or abandoned) before it is renamed (or removed)
             with contextlib.suppress(Exception):
@@ -332,6 +369,35 @@ def _summary_md(sc, s):
         f"| index eq48 + eq58 | {f(t['index'])} |", "",
         f"seed {sc.analysis.seed}, scenario sha256 {sc.sha256()}, insbench {__version__}",
     ])
+
+
+def _error_ranges(cres, keep, mc, shown):
+    """{``errors/<q>``: its ``readable_range``} over what its panel draws: the covariance's
+    3 sigma, the Monte-Carlo's mean +- 3 std and the shown runs (in the panel's unit; the
+    radial error: the covariance's RMS, the mean and the runs)."""
+    out = {}
+    for q, _, scale in QUANTITIES:
+        radial = q == "radial"
+        drawn = [(1.0 if radial else 3.0) * cres.sigma[q][keep] / scale]
+        if mc is not None:
+            mean, std = mc.envelope(q, "mean") / scale, mc.envelope(q, "std") / scale
+            drawn += [mean, mc.shown[q][:shown] / scale] + ([] if radial else [mean + 3 * std, mean - 3 * std])
+        r = readable_range(drawn, nonnegative=q == "radial")
+        if r is not None:
+            out[f"errors/{q}"] = r
+    return out
+
+
+def _drawn(mc, origin, shown):
+    """What an innovation or bias panel draws, in its unit: the shown runs and its bands."""
+    if origin.startswith("innovations/"):
+        name = f"nu_{origin.split('/', 1)[1]}"
+        return [mc.shown[name][:shown], mc.envelope(name, "rms")]
+    block, axis = origin.split("/", 1)[1][:3], origin.split("/", 1)[1][4:]
+    scale = BIAS_UNITS[block][1]
+    return [mc.shown[f"bias_{block}_{axis}"][:shown] / scale,
+            3 * mc.envelope(f"sigma_{block}_{axis}", "rms") / scale,
+            3 * mc.envelope(f"bias_{block}_{axis}", "rms") / scale]
 
 
 def logged_epochs(t, every):

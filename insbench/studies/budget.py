@@ -158,15 +158,32 @@ def against_row1(budgets, top=4):
     return out
 
 
+#: an error term's scenario key in words, for a figure's legend (others: the key, spaced)
+KEY_WORDS = {"gyro_bias_dph": "gyro bias", "arw_dpsh": "gyro angle random walk",
+             "gyro_gm_dph": "gyro Gauss-Markov", "gyro_sf_ppm": "gyro scale factor",
+             "gyro_misalignment_arcsec": "gyro misalignment", "accel_bias_ug": "accelerometer bias",
+             "vrw_ug_rthz": "velocity random walk", "accel_gm_ug": "accelerometer Gauss-Markov",
+             "accel_sf_ppm": "accelerometer scale factor",
+             "accel_misalignment_arcsec": "accelerometer misalignment"}
+#: a term below this share in every study goes into the figure's "other" group
+SMALL_SHARE = 0.01
+
+
 def table4_figure(path, budgets):
-    """reports/table4_budget.png: a bar per row and error set, split by error term."""
+    """reports/table4_budget.png: a bar per row and error set, split by error term (in words,
+    ``KEY_WORDS``); the terms below ``SMALL_SHARE`` in every row summed as one."""
     from insbench.outputs import figures
     keys = {}
     for _, _, doc in budgets:
         for k, v in by_key(doc).items():
             keys[k] = keys.get(k, 0.0) + v
     order = sorted(keys, key=lambda k: -keys[k])
-    groups = {k: [by_key(doc).get(k, 0.0) for _, _, doc in budgets] for k in order}
+    shares = {k: [by_key(doc).get(k, 0.0) for _, _, doc in budgets] for k in order}
+    small = [k for k in order if max(shares[k]) < SMALL_SHARE]
+    groups = {KEY_WORDS.get(k, k.replace("_", " ")): shares[k] for k in order if k not in small}
+    if small:
+        groups[f"other ({len(small)} terms, each below {100 * SMALL_SHARE:g} % in every row)"] = [
+            sum(shares[k][i] for k in small) for i in range(len(budgets))]
     labels = [f"row {r}, {w} ({doc['total_trms_nmi']:.3f} nmi)" for r, w, doc in budgets]
     figures.stacked_budget_figure(path, "Table 4: each error term's share of the 24 h TRMS^2 "
                                   "(covariance, the alignment filter)", labels, groups)

@@ -234,3 +234,55 @@ def test_compare_overlays_the_filters_in_one_recording(tmp_path):
     names = [_static(cs, "SeriesLines:names")[0] for e, cs in ch.items() if e.startswith("/consistency/nees_navigation/")]
     dof = study.consistency_bands(sc, 4)["nees_navigation"][2]  # the judged errors' count
     assert names == ["eskf: ANEES, mean over 4 runs", "ekf: ANEES, mean over 4 runs", f"expected: {dof} (the dof)"]
+
+
+@pytest.mark.parametrize("values, nonnegative, expected", [
+    ([[0.3, -899.0]], False, (-1050.0, 1050.0)),     # 9x its power of ten: the next power
+    ([[650.0, np.nan]], True, (-31.5, 1050.0)),       # NaN ignored; nonnegative from below 0
+    ([[400.0], [-12.0]], False, None),                # 4x: the viewer labels 100s itself
+    ([[6.0]], False, None),                           # exactly CROWDED: left alone
+    ([[0.0, np.nan]], False, None),                   # nothing to draw
+    ([[7e-6]], False, (-1.05e-5, 1.05e-5)),
+])
+def test_a_crowded_axis_gets_the_next_power_of_ten(values, nonnegative, expected):
+    """The viewer labels a vertical axis at powers of ten and hides a crowded step: a reach
+    H above ``CROWDED`` times its power of ten 10^k (only 0 would be labelled) gets the range
+    +-1.05 x 10^(k+1), so that -10^(k+1), 0, 10^(k+1) are; else the viewer's own range."""
+    got = recording.readable_range(values, nonnegative)
+    if expected is None:
+        assert got is None
+    else:
+        np.testing.assert_allclose(got, expected, rtol=1e-12)
+
+
+def _axis_ranges(path):
+    """{panel origin: its vertical range} of the views the blueprint gives one."""
+    import rerun as rr
+    reader = rr.chunk.RrdReader(str(path))
+    origins, ranges = {}, {}
+    for ch in reader.stream(store=reader.blueprints()[0]):
+        rb = ch.to_record_batch()
+        if "ViewBlueprint:space_origin" in rb.schema.names:
+            origins[ch.entity_path] = rb.column("ViewBlueprint:space_origin").to_pylist()[-1][0]
+        if "ScalarAxis:range" in rb.schema.names:
+            ranges[ch.entity_path.rsplit("/", 1)[0]] = rb.column("ScalarAxis:range").to_pylist()[-1][0]
+    return {origins[v]: r for v, r in ranges.items() if v in origins}
+
+
+def test_the_aided_error_panels_have_readable_ranges(aided):
+    """In the aided study's recording each error panel's range is ``readable_range`` of what
+    it draws (the covariance's 3 sigma, the Monte-Carlo's mean +- 3 std, the runs), read back
+    from the recording itself; a panel the viewer labels well has none (some panel of this
+    study is crowded)."""
+    sc, out, _ = aided
+    ch = _chunks(out / "recording.rrd")
+    ranges = _axis_ranges(out / "recording.rrd")
+    for q in ("north", "east", "v_N", "phi_D"):
+        drawn = [_scalars(ch[f"/errors/{q}/covariance"])[1][:, 2:], _scalars(ch[f"/errors/{q}/monte_carlo"])[1],
+                 _scalars(ch[f"/errors/{q}"])[1]]
+        want = recording.readable_range(drawn)
+        if want is None:
+            assert f"errors/{q}" not in ranges, q
+        else:
+            np.testing.assert_allclose(ranges[f"errors/{q}"], want, rtol=1e-6)
+    assert ranges, "no panel given a range: the study no longer tests the positive case"

@@ -217,3 +217,27 @@ def test_the_scans_through_the_command_line(tmp_path, capsys):
     assert cli.main(["scan", path, "--latitudes", "36,95", "--out", str(tmp_path / "t")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--latitudes" in err[0]
+
+
+def test_the_table4_budget_figure_names_terms_in_words_and_sums_the_small_ones(monkeypatch):
+    """The stacked figure's legend: each term in words (``KEY_WORDS``), the terms below
+    ``SMALL_SHARE`` in every row summed into one "other" group, each bar's total unchanged."""
+    from insbench.outputs import figures
+    from insbench.studies import budget as budgets
+    seen = {}
+    monkeypatch.setattr(figures, "stacked_budget_figure",
+                        lambda path, title, labels, groups: seen.update(labels=labels, groups=groups))
+    docs = [(1, "section4", {"total_trms_nmi": 0.9, "sources": [
+                {"key": "gyro_bias_dph", "share": 0.7}, {"key": "arw_dpsh", "share": 0.295},
+                {"key": "accel_sf_ppm", "share": 0.003}, {"key": "coarse alignment tilt", "share": 0.002}]}),
+            (1, "all", {"total_trms_nmi": 1.0, "sources": [
+                {"key": "gyro_bias_dph", "share": 0.5}, {"key": "accel_bias_ug", "share": 0.49},
+                {"key": "accel_sf_ppm", "share": 0.006}, {"key": "coarse alignment tilt", "share": 0.004}]})]
+    budgets.table4_figure("unused.png", docs)
+    groups = seen["groups"]
+    assert list(groups)[:3] == ["gyro bias", "accelerometer bias", "gyro angle random walk"]
+    other = [k for k in groups if k.startswith("other")]
+    assert other == ["other (2 terms, each below 1 % in every row)"]
+    assert groups[other[0]] == pytest.approx([0.005, 0.010])
+    for i in range(2):
+        assert sum(g[i] for g in groups.values()) == pytest.approx(1.0)
