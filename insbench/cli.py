@@ -670,9 +670,16 @@ def check_cmd(args):
         raise UserError(f"--alpha: expected a false-alarm rate between 0 and 0.5, got {args.alpha:g}")
     studies = []
     for path in args.scenarios:
-        sc = _load(path, args.allow_large, args.runs, args.workers)
+        sc = _load(path, True, args.runs)
+        needed = check.runs_for_power(sc, args.alpha)
+        if args.runs is None and needed is not None and sc.analysis.runs < needed:
+            sc = sc.with_analysis(runs=needed)  # the default: what the tests need for their power
+        if not args.allow_large:
+            from insbench.runs.cost import check_cost
+            check_cost(sc, path, args.workers)
         with _at(f"{path}: analysis.runs (or --runs)", check.TooFewRuns):
             check.enough_runs(sc)
+            check.powerful_enough(sc, needed, args.low_power)
         studies.append(_with_filter(sc, args.filter, f"{path}: filter.type"))
     _mc_ready(args, [(check.out_dir(sc, args.out), "--out") for sc in studies])
     out = []
@@ -956,7 +963,10 @@ def parser():
     ck.add_argument("--filter", default=None, metavar="NAME",
                     help="the filter instead of each scenario's: eskf, ekf, module:Class, file.py:Class")
     ck.add_argument("--runs", type=_nonnegative_int, default=None,
-                    help="runs per study (default: the scenario's analysis.runs)")
+                    help="runs per study (default: the scenario's analysis.runs, raised to what "
+                         "its tests need for power 0.8, docs/test-my-filter.md)")
+    ck.add_argument("--low-power", action="store_true", help="judge with fewer runs than the "
+                    "tests need for their power (at least 2 a test; the report states each power)")
     ck.add_argument("--alpha", type=float, default=0.01, help="each study's false-alarm rate (default 0.01)")
     ck.add_argument("--out", default="results/check", help="where the studies' results go")
     ck.add_argument("--allow-large", action="store_true", help="skip the cost check")

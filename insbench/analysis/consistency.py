@@ -16,7 +16,17 @@ epochs of the same runs are not independent and a per-epoch Bonferroni is wrong 
 blind to how wrong).  **The verdict's design:** every test of a study is made on its own
 disjoint group of runs (``groups``), at one epoch; runs are independent, so the tests are,
 and with K tests each at alpha_1 = 1 - (1 - alpha)^(1/K) (Sidak) a consistent filter fails
-the study with probability exactly alpha.  The price is power: each test sees N / K runs.
+the study with probability exactly alpha.  The price is power: each test sees its own
+share of the runs.
+
+**Power** (``chi2_power``, ``correlation_power``, ``coverage_power``): the probability that
+a test fails a filter that is wrong by a stated alternative (``ALTERNATIVE``): its
+covariance half the true one (the true errors' and innovations' covariance ``RATIO`` = 2
+times the filter's: its sigmas 29 % too small), or its normalised innovations correlated
+from one record to the next by ``RHO`` = 0.5 (an unmodelled time-correlated error).  Each
+test's runs are sized to reach ``POWER`` = 0.8 at its Sidak level (``runs_for_power``;
+``sized_groups`` shares the runs in proportion to what each test needs): a chi-square test
+needs few runs, the lag-one correlation many.
 """
 
 from dataclasses import dataclass
@@ -41,6 +51,7 @@ class Test:
     high: float
     p: float
     runs: int
+    power: float = None  # against ``ALTERNATIVE``, at its level and runs (where stated)
 
     @property
     def passed(self):
@@ -49,7 +60,7 @@ class Test:
     def as_dict(self):
         return {"phase": self.phase, "statistic": self.statistic, "value": self.value,
                 "low": self.low, "high": self.high, "pass": self.passed, "p": self.p,
-                "runs": self.runs}
+                "runs": self.runs, "power": self.power}
 
 
 def sidak(alpha, k):
@@ -64,6 +75,93 @@ def groups(n_runs, k):
         raise ValueError(f"a study of {k} tests needs at least {2 * k} runs (each test its own "
                          f"runs, at least 2), got {n_runs}")
     return [np.arange(g, n_runs, k) for g in range(k)]
+
+
+#: the alternatives a test's power is stated against (module docstring), and the power
+#: the runs are sized for
+RATIO, RHO, POWER = 2.0, 0.5, 0.8
+ALTERNATIVE = (f"the true covariance {RATIO:g} x the filter's (NEES, NIS, coverage) or a lag-one "
+               f"correlation of {RHO:g} (whiteness)")
+
+
+def sized_groups(n_runs, needs):
+    """Disjoint groups of the run indices 0..n_runs-1, one per test in order, by ``needs``
+    (the runs each test needs for its power, ``runs_for_power``; at least 2): from
+    sum(needs) runs on each test has its need and the rest in proportion to it; below, the
+    runs fill the tests up to a common level (each its need or that level, whichever is
+    less: equal groups when the runs are few, the tests that need few at their power first);
+    the rounding left to the largest remainders.  The runs are dealt round the tests in turn
+    (independent runs: any disjoint split keeps the tests independent; equal sizes give
+    ``groups``'s).  Raises ValueError if n_runs < 2 per test."""
+    needs = np.maximum(np.asarray(needs, dtype=float), 2.0)
+    k = len(needs)
+    if n_runs < 2 * k:
+        raise ValueError(f"a study of {k} tests needs at least {2 * k} runs (each test its own "
+                         f"runs, at least 2), got {n_runs}")
+    if n_runs >= needs.sum():  # each its need, the rest in proportion to it
+        share = needs * (n_runs / needs.sum())
+    else:  # filled up to a common level: each test its need or that level, whichever is less
+        lo, hi = 2.0, float(needs.max())
+        for _ in range(60):  # bisection on the level: sum(min(needs, level)) = n_runs
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if np.minimum(needs, mid).sum() < n_runs else (lo, mid)
+        share = np.minimum(needs, hi)
+    sizes = np.floor(share).astype(int)
+    for i in np.argsort(-(share - sizes), kind="stable")[:n_runs - int(sizes.sum())]:
+        sizes[i] += 1
+    # dealt round the tests like cards, a test leaving the round once full: equal sizes give
+    # the interleaved groups of ``groups`` (run r to test r mod k)
+    out, left, r = [[] for _ in sizes], sizes.copy(), 0
+    while r < n_runs:
+        for i in range(k):
+            if left[i] > 0:
+                out[i].append(r)
+                left[i] -= 1
+                r += 1
+    return [np.array(g, dtype=int) for g in out]
+
+
+def chi2_power(n, dof, level, ratio=RATIO):
+    """Power of the mean-of-chi-square test (``mean_chi2_test``, n runs of dof each, level)
+    when the true covariance is ``ratio`` times the filter's: then n x mean = ratio x
+    chi2(n dof), outside the band (low, high) with probability F(low / ratio) + S(high / ratio)."""
+    from scipy import stats
+    low, high = stats.chi2.ppf(level / 2, n * dof), stats.chi2.isf(level / 2, n * dof)
+    return float(stats.chi2.cdf(low / ratio, n * dof) + stats.chi2.sf(high / ratio, n * dof))
+
+
+def correlation_power(n, level, rho=RHO):
+    """Power of ``correlation_test`` over n runs at ``level`` against a true correlation rho,
+    by Fisher's z (atanh r about atanh rho, standard deviation 1 / sqrt(n - 3); an
+    approximation, within 0.01 of the exact power from n = 10 on)."""
+    from scipy import stats
+    if n < 4:
+        return 0.0
+    t = stats.t.isf(level / 2, n - 1)
+    r_hi = t / np.sqrt(n - 1 + t * t)  # the band on r (symmetric)
+    s = 1.0 / np.sqrt(n - 3)
+    z, z_hi = np.arctanh(rho), np.arctanh(r_hi)
+    return float(stats.norm.sf((z_hi - z) / s) + stats.norm.cdf((-z_hi - z) / s))
+
+
+def coverage_power(n, k, c, level, ratio=RATIO):
+    """Power of ``coverage_test`` (n runs of k whitened components, within +-c) when the true
+    covariance is ``ratio`` times the filter's: each component inside with probability
+    erf(c / sqrt(2 ratio)) instead of erf(c / sqrt 2), the count binomial (exact)."""
+    from scipy import special, stats
+    m = n * k
+    q, q1 = special.erf(c / np.sqrt(2.0)), special.erf(c / np.sqrt(2.0 * ratio))
+    b = stats.binom
+    low, high = b.ppf(level / 2, m, q), b.isf(level / 2, m, q)
+    return float(b.cdf(low - 1, m, q1) + b.sf(high, m, q1))
+
+
+def runs_for_power(power, target=POWER, start=2, limit=10000):
+    """The fewest runs n >= start with ``power(n)`` >= target (power rises with n)."""
+    for n in range(start, limit + 1):
+        if power(n) >= target:
+            return n
+    raise ValueError(f"no run count up to {limit} reaches a power of {target:g}")
 
 
 def _two_sided(family, df, value, level):

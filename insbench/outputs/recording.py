@@ -190,23 +190,26 @@ def blueprint(t_end, t_align, aided_panels=(), zoom=None, plane=None, align_y=No
 
 
 #: the viewer labels a plot's vertical axis at powers of ten only, and hides a step whose
-#: labels would crowd: a reach of more than ``CROWDED`` times its leading power of ten gets
-#: the next power as its range, so that -10^k, 0 and 10^k are labelled (else only 0 is)
-CROWDED = 6.0
+#: labels would come closer than about 18 pixels: in a column of n panels of a 1000-pixel
+#: window (about 750 / n pixels each) a reach of more than ``CROWDED_PANELS`` / n times its
+#: leading power of ten is crowded (only 0 labelled), and gets the next power as its range,
+#: so that -10^k, 0 and 10^k are labelled (measured in the web viewer: a reach of 9 x 10^2
+#: in a column of three showed 0 alone, one of 6 x 10^3 every 10^3)
+CROWDED_PANELS = 21.0
 
 
-def readable_range(arrays, nonnegative=False):
-    """(low, high) for a plot of ``arrays`` (any shapes; NaN ignored) whose largest magnitude
-    H is more than ``CROWDED`` x 10^floor(log10 H): +-1.05 x 10^(floor(log10 H) + 1) (a
-    nonnegative quantity from just below 0); None where the viewer's own range labels
-    several ticks (or there is nothing to draw)."""
+def readable_range(arrays, nonnegative=False, panels=3):
+    """(low, high) for a plot of ``arrays`` (any shapes; NaN ignored), one of ``panels`` in
+    its column, whose largest magnitude H is more than ``CROWDED_PANELS`` / panels x
+    10^floor(log10 H): +-1.05 x 10^(floor(log10 H) + 1) (a nonnegative quantity from just
+    below 0); None where the viewer's own range labels several ticks (or nothing is drawn)."""
     values = [np.abs(np.ravel(np.asarray(a, float))) for a in arrays]
     finite = [v[np.isfinite(v)] for v in values]
     reach = max((float(v.max()) for v in finite if v.size), default=0.0)
     if reach <= 0.0:
         return None
     k = 10.0 ** np.floor(np.log10(reach))
-    if reach / k <= CROWDED:
+    if reach / k <= CROWDED_PANELS / panels:
         return None
     top = 1.05 * 10.0 * k
     return (-0.03 * top, top) if nonnegative else (-top, top)
@@ -336,9 +339,11 @@ def write(path, sc, summary, mc, cres, seq=None, trms=None, shown=None, availabi
                 kinds["turntable"] = ["table"] + ([] if table[2] is None else ["table inner"])
             y_ranges = _error_ranges(cres, keep, mc, shown)
             if mc is not None:
-                y_ranges |= {o: r for o, r in ((o, readable_range(_drawn(mc, o, shown)))
-                                               for o, _ in panels + bias_panels
-                                               if o.startswith(("innovations/", "biases/"))) if r is not None}
+                aiding = [o for o, _ in panels if not o.startswith("consistency/")]  # a tab's column
+                for column in (aiding, [o for o, _ in bias_panels]):
+                    y_ranges |= {o: r for o, r in ((o, readable_range(_drawn(mc, o, shown), panels=len(column)))
+                                                   for o in column if o.startswith(("innovations/", "biases/")))
+                                 if r is not None}
             half = _error_plane(rec, rr, cres, mc, t0, shown)
             _trms(rec, rr, cres.t[keep] - t0, {k: v[keep] for k, v in trms.items()})
             align_y = None
@@ -382,7 +387,7 @@ def _error_ranges(cres, keep, mc, shown):
         if mc is not None:
             mean, std = mc.envelope(q, "mean") / scale, mc.envelope(q, "std") / scale
             drawn += [mean, mc.shown[q][:shown] / scale] + ([] if radial else [mean + 3 * std, mean - 3 * std])
-        r = readable_range(drawn, nonnegative=q == "radial")
+        r = readable_range(drawn, nonnegative=radial, panels=3 if q in ("north", "east", "radial") else 5)
         if r is not None:
             out[f"errors/{q}"] = r
     return out

@@ -184,8 +184,10 @@ def check_text(report):
              f"{'PASS' if report['pass'] else 'FAIL'}"]
     for s in report["studies"]:
         lines += ["", f"{s['scenario']} ({s['filter']}, {s['runs']} runs): {'pass' if s['pass'] else 'FAIL'}",
-                  f"  {'phase':<12} {'statistic':<22} {'band':>21} {'value':>10}  verdict"]
+                  f"  {'phase':<12} {'statistic':<22} {'band':>21} {'value':>10}  verdict (runs, power)"]
         lines += [_check_row(t, "pass" if t["pass"] else "FAIL") for t in s["tests"]]
+        if any(t.get("power") is not None for t in s["tests"]):
+            lines.append(f"  power: each test's chance to fail a filter wrong by {s.get('alternative', 'the stated alternative')}")
         diagnostics = s.get("diagnostics", [])
         outside = [d for d in diagnostics if not d["pass"]]
         if diagnostics:
@@ -197,8 +199,9 @@ def check_text(report):
 
 
 def _check_row(t, word):
+    power = "" if t.get("power") is None else f", power {t['power']:.2f}"
     return (f"  {t['phase']:<12} {t['statistic']:<22} [{t['low']:9.4g}, {t['high']:9.4g}] "
-            f"{t['value']:10.4g}  {word} ({t['runs']} runs)")
+            f"{t['value']:10.4g}  {word} ({t['runs']} runs{power})")
 
 
 def compare_markdown(table, early_s):

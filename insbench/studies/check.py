@@ -14,6 +14,11 @@ outage schedule, at the output records (t from the end of the alignment):
 * "recovery k": that NEES and each aid's NIS 10 min after outage k (if inside the run);
 * "end": the coverage of the whitened judged errors within +-2 sigma at the last record.
 
+Each test's runs are sized by its power (``runs_each_needs``: the fewest runs for
+``consistency.POWER`` against ``consistency.ALTERNATIVE`` at its Sidak level) and shared out
+by need (``consistency.sized_groups``); ``runs_for_power`` is their sum, what the command
+line's check runs by default and the least it takes without ``--low-power``.
+
 Beside the verdict, **diagnostics** locate a failure: at the same epochs, on all the runs,
 the NEES of each sub-state (position, velocity, attitude, each bias block), each aid's
 whiteness at lags 1 .. ``WHITENESS_LAGS``, and the coverage within +-1, 2, 3 sigma.  Each
@@ -84,6 +89,17 @@ def enough_runs(sc):
     if todo is not None and sc.analysis.runs < 2 * len(todo):
         raise TooFewRuns(f"this study's check has {len(todo)} tests, each on its own runs, at least "
                          f"2 of them: it needs at least {2 * len(todo)} runs, got {sc.analysis.runs}")
+
+
+def powerful_enough(sc, needed, low_power=False):
+    """Refuse (TooFewRuns, one line), before any work, a study with fewer runs than its tests
+    need for their power (``runs_for_power``: ``needed``; None: not known before the runs),
+    unless ``low_power`` (the command line's --low-power)."""
+    if needed is not None and sc.analysis.runs < needed and not low_power:
+        raise TooFewRuns(f"its tests need {needed} runs for a power of {consistency.POWER:g} each at "
+                         f"its false-alarm rate against {consistency.ALTERNATIVE}; got "
+                         f"{sc.analysis.runs} (--low-power judges them with fewer, at the power "
+                         f"the report states)")
 
 
 def record_times(sc):
@@ -174,15 +190,13 @@ def study_tests(e, P, nis, nun, t, available, aids, alpha):
     of ``consistency.Test``.
     """
     todo = plan(t, available, list(aids))
-    try:
-        groups = consistency.groups(e.shape[0], len(todo))
-    except ValueError as err:
-        raise TooFewRuns(str(err)) from None
+    groups = _groups(e.shape[0], todo, alpha)
     level = consistency.sidak(alpha, len(todo))
     out = []
+    k = e.shape[2]
     for (phase, statistic, j, aid), g in zip(todo, groups):
         if statistic == "NEES":
-            out.append(consistency.anees_test(e[g, j], P[g, j], level, phase, NEES_NAME[e.shape[2] > 7]))
+            out.append(consistency.anees_test(e[g, j], P[g, j], level, phase, NEES_NAME[k > 7]))
         elif statistic.startswith("coverage"):
             out.append(consistency.coverage_test(e[g, j], P[g, j], COVERAGE_SIGMA, level, phase))
         elif statistic.startswith("NIS"):
@@ -192,7 +206,52 @@ def study_tests(e, P, nis, nun, t, available, aids, alpha):
             a = list(aids).index(aid)
             out.append(consistency.correlation_test(nun[g, j - 1, a], nun[g, j, a], level, phase,
                                                     statistic))
+        out[-1].power = power_of(statistic, aid, len(g), level, k)
     return out
+
+
+def power_of(statistic, aid, n, level, k=len(errormodel.JUDGED)):
+    """The power of one of a plan's tests (``plan``'s statistic and aid) on n runs at
+    ``level`` against ``consistency.ALTERNATIVE``; k: the judged states (the NEES's dof, the
+    components the coverage counts per run)."""
+    if statistic.startswith("NEES"):
+        return consistency.chi2_power(n, k, level)
+    if statistic.startswith("coverage"):
+        return consistency.coverage_power(n, k, COVERAGE_SIGMA, level)
+    if statistic.startswith("NIS"):
+        return consistency.chi2_power(n, aid_rows(aid), level)
+    return consistency.correlation_power(n, level)
+
+
+def runs_each_needs(todo, alpha, k=len(errormodel.JUDGED)):
+    """The runs each test of the plan ``todo`` needs for ``consistency.POWER`` against
+    ``consistency.ALTERNATIVE`` at its Sidak level (k judged states: the navigation errors
+    alone before the runs say which bias states the filter has; more states, more power)."""
+    level = consistency.sidak(alpha, len(todo))
+    return [consistency.runs_for_power(lambda n: power_of(statistic, aid, n, level, k),
+                                       start=4 if statistic.startswith("whiteness") else 2)
+            for _, statistic, _, aid in todo]
+
+
+def _groups(n_runs, todo, alpha):
+    """The runs of each test of ``todo`` (``consistency.sized_groups`` by ``runs_each_needs``)."""
+    try:
+        return consistency.sized_groups(n_runs, runs_each_needs(todo, alpha))
+    except ValueError as err:
+        raise TooFewRuns(str(err)) from None
+
+
+#: the plan of a study without aids: at the end of the fine alignment (``alignment_tests``)
+ALIGNMENT_PLAN = [("alignment", "NEES", 0, None), ("alignment", f"coverage {COVERAGE_SIGMA:g} sigma", 0, None)]
+
+
+def runs_for_power(sc, alpha):
+    """The runs a check of ``sc`` needs for every test to have ``consistency.POWER`` against
+    ``consistency.ALTERNATIVE`` at the false-alarm rate ``alpha``: the sum of its tests'
+    needs (``runs_each_needs`` of ``planned``, or the alignment's two tests without aids); None
+    where the plan is not known before the runs (a plug-in aid)."""
+    todo = ALIGNMENT_PLAN if sc.aiding is None else planned(sc)
+    return None if todo is None else int(sum(runs_each_needs(todo, alpha)))
 
 
 def _sub_states(k, blocks):
@@ -277,11 +336,13 @@ def alignment_tests(e, P, alpha, blocks):
     the judged states and their coverage within +-2 sigma, each on its own runs; its
     diagnostics, the sub-states' NEES and the coverage within +-1, 2, 3 sigma.  e (N, k)
     estimation errors, P (N, k, k), blocks the bias blocks judged."""
-    groups = consistency.groups(len(e), 2)
+    groups = _groups(len(e), ALIGNMENT_PLAN, alpha)
     level = consistency.sidak(alpha, 2)
-    tests = [consistency.anees_test(e[groups[0]], P[groups[0]], level, "alignment",
-                                    NEES_NAME[e.shape[1] > 7]),
+    k = e.shape[1]
+    tests = [consistency.anees_test(e[groups[0]], P[groups[0]], level, "alignment", NEES_NAME[k > 7]),
              consistency.coverage_test(e[groups[1]], P[groups[1]], COVERAGE_SIGMA, level, "alignment")]
+    for (_, statistic, _, aid), g, test in zip(ALIGNMENT_PLAN, groups, tests):
+        test.power = power_of(statistic, aid, len(g), level, k)
     return Judgement(tests, _nees_diagnostics(e, P, blocks, alpha, "alignment")
                      + _coverage_diagnostics(e, P, alpha, "alignment"))
 
@@ -337,8 +398,9 @@ def out_dir(sc, root):
 def check(sc, out, alpha, workers=None, cluster="processes", progress=True, force=False,
           recording=True):
     """Run the study of ``sc`` into ``out`` (resumed where it is there) and judge it: the
-    JSON-able {"scenario", "filter", "runs", "pass", "results" (the folder), "tests",
-    "diagnostics", "outputs"}; the judgement goes into the study's verdict (``summary.json``,
+    JSON-able {"scenario", "filter", "runs", "pass", "results" (the folder), "tests" (each
+    with its "power" against "alternative"), "diagnostics", "outputs", "alternative",
+    "runs_for_power" (``runs_for_power``; None: a plug-in aid)}; the judgement goes into the study's verdict (``summary.json``,
     and the recording's verdict panel unless ``recording`` is false)."""
     from insbench.studies import study
     enough_runs(sc)  # before any run (the command line asks it of every study first)
@@ -354,6 +416,7 @@ def check(sc, out, alpha, workers=None, cluster="processes", progress=True, forc
     return {"scenario": sc.name, "filter": sc.filter_name, "runs": s["runs"], "pass": v["pass"],
             "results": str(out), "tests": v["tests"],
             "diagnostics": [d.as_dict() for d in j.diagnostics],
+            "alternative": consistency.ALTERNATIVE, "runs_for_power": runs_for_power(sc, alpha),
             "outputs": {k: s["outputs"][k] for k in ("recording", "summary") if k in s["outputs"]}}
 
 

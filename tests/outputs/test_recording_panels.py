@@ -236,19 +236,22 @@ def test_compare_overlays_the_filters_in_one_recording(tmp_path):
     assert names == ["eskf: ANEES, mean over 4 runs", "ekf: ANEES, mean over 4 runs", f"expected: {dof} (the dof)"]
 
 
-@pytest.mark.parametrize("values, nonnegative, expected", [
-    ([[0.3, -899.0]], False, (-1050.0, 1050.0)),     # 9x its power of ten: the next power
-    ([[650.0, np.nan]], True, (-31.5, 1050.0)),       # NaN ignored; nonnegative from below 0
-    ([[400.0], [-12.0]], False, None),                # 4x: the viewer labels 100s itself
-    ([[6.0]], False, None),                           # exactly CROWDED: left alone
-    ([[0.0, np.nan]], False, None),                   # nothing to draw
-    ([[7e-6]], False, (-1.05e-5, 1.05e-5)),
+@pytest.mark.parametrize("values, nonnegative, panels, expected", [
+    ([[0.3, -899.0]], False, 3, (-1050.0, 1050.0)),     # 9x its power of ten: the next power
+    ([[6.0e3]], False, 3, None),                         # 6x in a column of three: labelled
+    ([[6.0e3]], False, 5, (-1.05e4, 1.05e4)),            # ... but crowded in one of five
+    ([[650.0, np.nan]], True, 2, None),                  # 6.5x in a column of two: labelled
+    ([[750.0, np.nan]], True, 3, (-31.5, 1050.0)),       # NaN ignored; nonnegative from below 0
+    ([[7.0]], False, 3, None),                           # exactly the threshold: left alone
+    ([[0.0, np.nan]], False, 3, None),                   # nothing to draw
+    ([[8e-6]], False, 3, (-1.05e-5, 1.05e-5)),
 ])
-def test_a_crowded_axis_gets_the_next_power_of_ten(values, nonnegative, expected):
+def test_a_crowded_axis_gets_the_next_power_of_ten(values, nonnegative, panels, expected):
     """The viewer labels a vertical axis at powers of ten and hides a crowded step: a reach
-    H above ``CROWDED`` times its power of ten 10^k (only 0 would be labelled) gets the range
-    +-1.05 x 10^(k+1), so that -10^(k+1), 0, 10^(k+1) are; else the viewer's own range."""
-    got = recording.readable_range(values, nonnegative)
+    H above ``CROWDED_PANELS`` / panels times its power of ten 10^k (only 0 would be
+    labelled) gets the range +-1.05 x 10^(k+1), so that -10^(k+1), 0, 10^(k+1) are; else
+    the viewer's own range."""
+    got = recording.readable_range(values, nonnegative, panels)
     if expected is None:
         assert got is None
     else:
@@ -280,7 +283,7 @@ def test_the_aided_error_panels_have_readable_ranges(aided):
     for q in ("north", "east", "v_N", "phi_D"):
         drawn = [_scalars(ch[f"/errors/{q}/covariance"])[1][:, 2:], _scalars(ch[f"/errors/{q}/monte_carlo"])[1],
                  _scalars(ch[f"/errors/{q}"])[1]]
-        want = recording.readable_range(drawn)
+        want = recording.readable_range(drawn, panels=3 if q in ("north", "east") else 5)
         if want is None:
             assert f"errors/{q}" not in ranges, q
         else:

@@ -153,7 +153,7 @@ def test_check_tells_a_crash_from_a_verdict(tmp_path, monkeypatch):
     stderr, with ``--json`` one JSON line with "error" and no "pass"; the traceback saved."""
     monkeypatch.chdir(FILTERS)
     path = _study(tmp_path, "eskf")
-    r = cli_in_process("check", path, "--filter", "misbehaving:RaisesInUpdate", "--runs", "10",
+    r = cli_in_process("check", path, "--filter", "misbehaving:RaisesInUpdate", "--runs", "10", "--low-power",
                        "--out", tmp_path / "c", "--quiet", "--json", "--workers", "1")
     assert r.returncode == EXIT_FILTER, r.stderr
     err = r.stderr.strip().splitlines()

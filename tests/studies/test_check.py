@@ -111,7 +111,7 @@ def test_insbench_check_through_the_command_line(tmp_path, capsys):
     from insbench import cli
     root = Path(__file__).resolve().parents[2]
     path = root / "scenarios/aided/check_gnss_outage.yaml"
-    code = cli.main(["check", str(path), "--runs", "40", "--alpha", "0.01", "--json", "--quiet",
+    code = cli.main(["check", str(path), "--runs", "40", "--low-power", "--alpha", "0.01", "--json", "--quiet",
                      "--out", str(tmp_path / "a"), "--workers", "1"])
     doc = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert code == 0 and doc["pass"] and doc["alpha"] == 0.01
@@ -119,7 +119,8 @@ def test_insbench_check_through_the_command_line(tmp_path, capsys):
     assert (study["scenario"], study["filter"], study["runs"], study["pass"]) == (
         "check_gnss_outage", "eskf", 40, True)
     assert study["results"] == str(tmp_path / "a" / "check_gnss_outage_eskf")
-    assert {"phase", "statistic", "value", "low", "high", "pass"} <= set(study["tests"][0])
+    assert {"phase", "statistic", "value", "low", "high", "pass", "power"} <= set(study["tests"][0])
+    assert all(0.0 < t["power"] <= 1.0 for t in study["tests"])  # at its 40 runs, below the sizing
     assert {"NEES position", "NEES b_a", "whiteness gnss lag 3", "coverage 3 sigma"} <= {
         d["statistic"] for d in study["diagnostics"]}
     _recorded_nees_is_the_diagnostics(tmp_path / "a" / "check_gnss_outage_eskf", path, study)
@@ -129,7 +130,7 @@ def test_insbench_check_through_the_command_line(tmp_path, capsys):
     data["filter"] = {"type": "eskf", "measurement_noise_scale": 4.0}
     bad = tmp_path / "told_4R.yaml"
     bad.write_text(yaml.safe_dump(data))
-    code = cli.main(["check", str(bad), "--runs", "40", "--quiet", "--out", str(tmp_path / "b"),
+    code = cli.main(["check", str(bad), "--runs", "40", "--low-power", "--quiet", "--out", str(tmp_path / "b"),
                      "--workers", "1", "--no-recording"])
     text = capsys.readouterr().out
     assert code == 1 and "FAIL" in text and "NIS gnss" in text
@@ -144,6 +145,14 @@ def test_insbench_check_through_the_command_line(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()  # before any run: its 8 tests, from its schedule
     assert e.code == 2 and len(err) == 1 and "has 8 tests" in err[0] and "needs at least 16 runs" in err[0], err
     assert not (tmp_path / "d").exists()
+    # 64 runs, the scenario's own: enough for 2 a test, not for the power of each
+    from insbench import scenario
+    need = check.runs_for_power(scenario.load(path), 0.01)
+    with _exit2() as e:
+        e.code = cli.main(["check", str(path), "--runs", "64", "--out", str(tmp_path / "e"), "--quiet"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert e.code == 2 and len(err) == 1 and f"its tests need {need} runs for a power of 0.8" in err[0], err
+    assert "--low-power" in err[0] and not (tmp_path / "e").exists()
 
 
 def test_a_study_without_aids_is_judged_on_its_alignment(tmp_path, capsys):
@@ -163,7 +172,7 @@ def test_a_study_without_aids_is_judged_on_its_alignment(tmp_path, capsys):
         data["alignment"]["filter_states"] = states
         path = tmp_path / f"free_{len(states)}.yaml"
         path.write_text(yaml.safe_dump(data))
-        code = cli.main(["check", str(path), "--runs", "40", "--json", "--quiet",
+        code = cli.main(["check", str(path), "--runs", "40", "--low-power", "--json", "--quiet",
                          "--out", str(tmp_path / f"o{len(states)}"), "--workers", "1"])
         doc = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
         (study,) = doc["studies"]
@@ -387,3 +396,32 @@ def test_the_plan_from_the_scenario_is_the_plan_its_runs_give(tmp_path, name, ho
     nis = np.stack([np.array(storage.mapped(path, f"nis_{a}")) for a in aids], axis=-1)
     found = check.plan(np.array(storage.mapped(path, "t")), np.isfinite(nis[0]).T, aids)
     assert check.planned(sc) == found and len(found) == tests, (check.planned(sc), found)
+
+
+def test_without_runs_a_check_runs_what_its_tests_need_for_their_power(tmp_path, monkeypatch, capsys):
+    """``insbench check`` without ``--runs`` on the CI check study (64 runs in its file):
+    it judges on ``check.runs_for_power`` runs (the sum of each test's need for power 0.8),
+    which it says in its JSON document with the alternative; the judging itself is stood in
+    for (its statistics are the other tests')."""
+    import json
+    from pathlib import Path
+    from insbench import cli, scenario
+    path = Path(__file__).resolve().parents[2] / "scenarios/aided/check_gnss_outage.yaml"
+    seen = []
+
+    def judged(sc, out, alpha, **kw):
+        seen.append(sc.analysis.runs)
+        return {"scenario": sc.name, "filter": sc.filter_name, "runs": sc.analysis.runs, "pass": True,
+                "results": str(out), "tests": [], "diagnostics": [], "outputs": {},
+                "alternative": consistency.ALTERNATIVE, "runs_for_power": check.runs_for_power(sc, alpha)}
+    monkeypatch.setattr(check, "check", judged)
+    assert cli.main(["check", str(path), "--json", "--quiet", "--out", str(tmp_path / "o")]) == 0
+    need = check.runs_for_power(scenario.load(path), 0.01)
+    assert seen == [need] and need == sum(check.runs_each_needs(check.planned(scenario.load(path)), 0.01))
+    doc = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert doc["studies"][0]["runs_for_power"] == need > scenario.load(path).analysis.runs
+    # each test's need is the fewest runs with power 0.8 at its Sidak level
+    todo = check.planned(scenario.load(path))
+    level = consistency.sidak(0.01, len(todo))
+    for (_, statistic, _, aid), n in zip(todo, check.runs_each_needs(todo, 0.01)):
+        assert check.power_of(statistic, aid, n, level) >= 0.8 > check.power_of(statistic, aid, n - 1, level)
