@@ -843,6 +843,7 @@ def parser():
     s.add_argument("--json", action="store_true", help="print one JSON object")
     s.add_argument("--method", type=_method, default="48+58",
                    help="indices combined: 48+58 (reproduces the paper), 51+58, 51p+58 (eq 51 as printed)")
+    s.add_argument("--quiet", action="store_true", help="no progress lines (a scenario's covariance runs)")
     _scenario_or_options(s, ("lat_deg", "accel_bias_ug"))
     s.set_defaults(func=spec)
     b = sub.add_parser("budget", help="error budget of a scenario: each source's share of the "

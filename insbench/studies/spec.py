@@ -22,6 +22,7 @@ import numpy as np
 
 from insbench.errors import UserError
 from insbench import units as u
+from insbench.runs.progress import step
 from insbench.studies.study import covariance_trms
 from insbench.scenario import Scenario
 from insbench.scenario.schema import Errors, ErrorTerms
@@ -66,7 +67,9 @@ def solve(sc: Scenario, target_m, hours, keys, ratios=None, align="filter", rtol
 
     def trms(k):
         trial = with_terms(sc, {**terms, **{key: k * r for key, r in zip(keys, ratios)}})
-        _, cres, _ = covariance_trms(trial, align)
+        with step(f"spec: covariance run {len(history) + 1} (at most {MAX_ITERATIONS + 2}), "
+                  f"{keys[0]} = {k * ratios[0]:.4g}"):
+            _, cres, _ = covariance_trms(trial, align)
         j = int(round(hours * u.HOUR / (cres.t[1] - cres.t[0])))
         history.append((float(k), float(cres.trms_curve[j] / u.NMI)))
         return float(cres.trms_curve[j])

@@ -164,8 +164,13 @@ def test_budget_and_spec_through_the_command_line(tmp_path, capsys):
     assert sorted(p.name for p in (tmp_path / "b").iterdir()) == ["budget.json", "budget.md", "budget.png"]
     assert cli.main(["spec", path, "--target-nmi", "1", "--hours", "24", "--solve", "arw_dpsh",
                      "--json"]) == 0
-    doc = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    said = capsys.readouterr()
+    doc = json.loads(said.out.strip().splitlines()[-1])
     assert set(doc) >= {"arw_dpsh", "trms_nmi"} and doc["arw_dpsh"] > 0
+    # each covariance run of the solver said on stderr as it starts and when it is done
+    runs = [ln for ln in said.err.splitlines() if ln.startswith("insbench: spec: covariance run ")]
+    assert len(runs) == 2 * doc["covariance_runs"] and runs[0].startswith(
+        "insbench: spec: covariance run 1 (at most 14), arw_dpsh = "), runs[:2]
     for argv, field in ((["budget", path, "--at-hours", "25"], "--at-hours"),
                         (["budget", path, "--at-hours", "0.001"], "--at-hours"),
                         (["spec", path, "--solve", "gyro_bias"], "--solve"),
