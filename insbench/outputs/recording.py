@@ -332,18 +332,11 @@ def write(path, sc, summary, mc, cres, seq=None, trms=None, shown=None, availabi
                 if histograms:
                     histogram_panels = _histograms(rec, rr, histograms)
             if table is not None:
-                _series(rec, rr, "turntable", table[0],
-                        [table[1]] + ([] if table[2] is None else [table[2]]),
-                        ["outer axis A [deg]"] + ([] if table[2] is None else ["inner axis B [deg]"]),
-                        ["table"] + ([] if table[2] is None else ["table inner"]))
-                kinds["turntable"] = ["table"] + ([] if table[2] is None else ["table inner"])
+                kinds["turntable"] = _table(rec, rr, table)
             y_ranges = _error_ranges(cres, keep, mc, shown)
             if mc is not None:
-                aiding = [o for o, _ in panels if not o.startswith("consistency/")]  # a tab's column
-                for column in (aiding, [o for o, _ in bias_panels]):
-                    y_ranges |= {o: r for o, r in ((o, readable_range(_drawn(mc, o, shown), panels=len(column)))
-                                                   for o in column if o.startswith(("innovations/", "biases/")))
-                                 if r is not None}
+                y_ranges |= _tab_ranges(mc, shown, [o for o, _ in panels if not o.startswith("consistency/")],
+                                        [o for o, _ in bias_panels])
             half = _error_plane(rec, rr, cres, mc, t0, shown)
             _trms(rec, rr, cres.t[keep] - t0, {k: v[keep] for k, v in trms.items()})
             align_y = None
@@ -390,6 +383,29 @@ def _error_ranges(cres, keep, mc, shown):
         r = readable_range(drawn, nonnegative=radial, panels=3 if q in ("north", "east", "radial") else 5)
         if r is not None:
             out[f"errors/{q}"] = r
+    return out
+
+
+def _table(rec, rr, table):
+    """``turntable``: the outer (and inner) angle [deg] (``write``'s ``table``); returns the
+    kinds drawn."""
+    t, A, B, _ = table
+    kinds = ["table"] + ([] if B is None else ["table inner"])
+    _series(rec, rr, "turntable", t, [A] + ([] if B is None else [B]),
+            ["outer axis A [deg]"] + ([] if B is None else ["inner axis B [deg]"]), kinds)
+    return kinds
+
+
+def _tab_ranges(mc, shown, *columns):
+    """{origin: ``readable_range``} of the innovation and bias panels of the tabs' columns
+    (each a list of origins, its length the column's panel count)."""
+    out = {}
+    for column in columns:
+        for o in column:
+            if o.startswith(("innovations/", "biases/")):
+                r = readable_range(_drawn(mc, o, shown), panels=len(column))
+                if r is not None:
+                    out[o] = r
     return out
 
 
