@@ -319,6 +319,33 @@ def lat():
     return LAT
 
 
+def recorded_chunks(path):
+    """{entity path: [chunks]} of a recording, read back with rerun's own reader."""
+    import rerun as rr
+    out = {}
+    for ch in rr.chunk.RrdReader(str(path)).stream():
+        out.setdefault(ch.entity_path, []).append(ch)
+    return out
+
+
+def recorded_scalars(chunks):
+    """(times [s] on the recordings' timeline, values (rows, k)) of the temporal Scalars
+    chunks of one entity, in time order; a gap (a null) as NaN."""
+    import numpy as np
+    from insbench.outputs.recording import TIMELINE
+    t, v = [], []
+    for ch in chunks:
+        if ch.is_static:
+            continue
+        rb = ch.to_record_batch()
+        t.append(np.asarray(rb.column(TIMELINE).to_numpy(zero_copy_only=False), dtype="timedelta64[ns]")
+                 .astype(np.int64) / 1e9)
+        v.append(np.array([[np.nan if x is None else x for x in row]
+                           for row in rb.column("Scalars:scalars").to_pylist()], dtype=float))
+    order = np.argsort(np.concatenate(t), kind="stable")
+    return np.concatenate(t)[order], np.concatenate(v)[order]
+
+
 def tiny_scenario(tmp_path, runs=6, nav_h=12.0, rate=100.0, batch=1, align_h=0.25):
     """Table 4 row 3 shortened (and written to ``tmp_path/tiny.yaml``): (Scenario, path)."""
     sc = scenario.load(ROOT / "scenarios/table4/row3_turn90_every_2h.yaml")

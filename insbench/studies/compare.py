@@ -150,7 +150,7 @@ def overlay_panels(sc: Scenario, cres, studies):
                               for k, (name, _, mc, _) in enumerate(loaded)]})
     tabs = [("TRMS", ["trms"])]
     if sc.aiding is not None:
-        dof = dict((n, len(i)) for n, i in nees_sub_states())["navigation"]
+        dof = next(len(i) for n, i in nees_sub_states() if n == "navigation")
         panels.append({"origin": "consistency/nees_navigation", "span": nav, "series": [
             (f"{name}: ANEES, mean over {mc.n} runs", PALETTE[k % len(PALETTE)], 2.0, mc.t,
              mc.envelope("nees_navigation", "mean")) for k, (name, _, mc, _) in enumerate(loaded)]

@@ -14,6 +14,8 @@ from insbench.outputs import recording
 from insbench.runs import montecarlo, storage, summary as run_summary
 from insbench.studies import study
 
+from conftest import recorded_chunks, recorded_scalars
+
 ROOT = Path(__file__).resolve().parents[2]
 
 
@@ -38,31 +40,9 @@ def written(tmp_path_factory):
     return path, sc, results, cres, seq
 
 
-def _chunks(path):
-    import rerun as rr
-    out = {}
-    for ch in rr.chunk.RrdReader(str(path)).stream():
-        out.setdefault(ch.entity_path, []).append(ch)
-    return out
-
-
-def _scalars(chunks):
-    """(times [s], values (rows, k)) of the temporal Scalars chunks of one entity."""
-    t, v = [], []
-    for ch in chunks:
-        if ch.is_static:
-            continue
-        rb = ch.to_record_batch()
-        t.append(np.asarray(rb.column(recording.TIMELINE).to_numpy(zero_copy_only=False), dtype="timedelta64[ns]")
-                 .astype(np.int64) / 1e9)
-        v.append(np.array(rb.column("Scalars:scalars").to_pylist()))
-    order = np.argsort(np.concatenate(t), kind="stable")
-    return np.concatenate(t)[order], np.concatenate(v)[order]
-
-
 def test_entities_present(written):
     path, *_ = written
-    paths = set(_chunks(path))
+    paths = set(recorded_chunks(path))
     for p in ["/verdict", "/scenario", "/summary", "/phase", "/map/truth", "/map/ship", "/map/runs/0",
               "/error_plane/covariance", "/error_plane/runs", "/trms", "/errors/north", "/errors/north/covariance",
               "/errors/north/monte_carlo", "/errors/phi_D", "/alignment/phi_D",
@@ -82,13 +62,13 @@ def test_below_ten_runs_the_runs_are_drawn_and_no_percentile(written, tmp_path):
     trms, cres, seq = study.covariance_trms(few)
     small = recording.write(tmp_path / "few.rrd", few, study._summary(few, trms, None), mc, cres, seq)
     for rrd, pct in ((small, []), (path, sc.analysis.percentiles)):
-        ch = _chunks(rrd)
+        ch = recorded_chunks(rrd)
         for q in ("north", "east", "radial", "phi_D"):
             names = _lines(ch[f"/errors/{q}/monte_carlo"])["names"]
             assert [x for x in names if x.startswith("p")] == [f"p{p:g} over {sc.analysis.runs} runs"
                                                                 for p in pct], names
             assert names[0].startswith("mean over")
-    assert len(_lines(_chunks(small)["/errors/north"])["names"]) == n  # every run drawn
+    assert len(_lines(recorded_chunks(small)["/errors/north"])["names"]) == n  # every run drawn
 
 
 def test_the_verdict_panel_says_who_and_the_trms(written):
@@ -108,10 +88,10 @@ def test_the_verdict_panel_says_who_and_the_trms(written):
 
 def test_values_equal_the_computed_results(written):
     path, sc, results, cres, seq = written
-    ch = _chunks(path)
+    ch = recorded_chunks(path)
     # covariance bounds: +1 sigma north every outputs.decimation_s (and at the end), not at
     # every covariance step
-    t, v = _scalars(ch["/errors/north/covariance"])
+    t, v = recorded_scalars(ch["/errors/north/covariance"])
     keep = recording.logged_epochs(cres.t, sc.outputs.decimation_s)
     assert sc.outputs.decimation_s > sc.analysis.covariance_step_s and len(t) < len(cres.t)
     np.testing.assert_allclose(np.diff(t)[:-1], sc.outputs.decimation_s, atol=1e-6)
@@ -120,38 +100,38 @@ def test_values_equal_the_computed_results(written):
     np.testing.assert_allclose(v[:, 0], cres.sigma["north"][keep], rtol=1e-12)
     np.testing.assert_allclose(v[:, 3], -3 * cres.sigma["north"][keep], rtol=1e-12)
     # shown runs: exactly the Monte-Carlo records
-    t, v = _scalars(ch["/errors/east"])
+    t, v = recorded_scalars(ch["/errors/east"])
     assert v.shape == (len(results[0]["t"]), 3)
     np.testing.assert_array_equal(v[:, 0], results[0]["east"][0])
     # Monte-Carlo envelope: the mean over all runs
-    _, v = _scalars(ch["/errors/radial/monte_carlo"])
+    _, v = recorded_scalars(ch["/errors/radial/monte_carlo"])
     allr = np.concatenate([r["radial"] for r in results])
     assert len(allr) == sc.analysis.runs and len(results) == 2  # two batch files
     np.testing.assert_allclose(v[:, 0], allr.mean(axis=0), rtol=1e-12)
     for i, p in enumerate(sc.analysis.percentiles):  # radial: the mean, then the percentiles
         np.testing.assert_allclose(v[:, 1 + i], np.percentile(allr, p, axis=0), rtol=1e-12)
-    _, v = _scalars(ch["/errors/north/monte_carlo"])
+    _, v = recorded_scalars(ch["/errors/north/monte_carlo"])
     alln = np.concatenate([r["north"] for r in results])
     np.testing.assert_allclose(v[:, 1], alln.mean(axis=0) + 3 * alln.std(axis=0, ddof=1), rtol=1e-12)
     # attitude in micro-radians
-    _, v = _scalars(ch["/errors/phi_D"])
+    _, v = recorded_scalars(ch["/errors/phi_D"])
     np.testing.assert_allclose(v[:, 0], results[0]["phi_D"][0] / u.URAD, rtol=1e-12)
     # the ensemble TRMS curve of the Monte-Carlo, on the covariance epochs
-    t, v = _scalars(ch["/trms"])
+    t, v = recorded_scalars(ch["/trms"])
     n = np.concatenate([r["north"] for r in results])
     e = np.concatenate([r["east"] for r in results])
     want = np.sqrt(np.mean(metrics.trms_curve(n, e) ** 2, axis=0))
     np.testing.assert_allclose(v[:, 1], np.interp(cres.t[keep], results[0]["t"] + sc.alignment_config().duration,
                                                   want) / u.NMI, rtol=1e-12)
     # TRMS curve of the covariance, in nmi
-    t, v = _scalars(ch["/trms"])
+    t, v = recorded_scalars(ch["/trms"])
     want = metrics.covariance_trms_curve(cres.P_ne[:, 0, 0], cres.P_ne[:, 1, 1])[keep] / u.NMI
     np.testing.assert_allclose(v[:, 0], want, rtol=1e-12)
     # alignment: the filter's own sigma and the true error's, at every update [µrad]
-    t, v = _scalars(ch["/alignment/phi_N/filter"])
+    t, v = recorded_scalars(ch["/alignment/phi_N/filter"])
     np.testing.assert_allclose(v[:, 0], np.sqrt(seq.P_f[:, errormodel.PHIN, errormodel.PHIN]) / u.URAD,
                                rtol=1e-12)
-    t, v = _scalars(ch["/alignment/phi_N/true"])
+    t, v = recorded_scalars(ch["/alignment/phi_N/true"])
     np.testing.assert_allclose(v[:, 0], np.sqrt(seq.P_true[:, errormodel.PHIN, errormodel.PHIN]) / u.URAD,
                                rtol=1e-12)
     # one timeline only, no log time
@@ -187,22 +167,22 @@ def test_every_series_has_its_colour_width_and_name_and_no_radial_bound_is_negat
     and the true one is the larger where the paper's filter leaves the accelerometer biases
     out (the tilt)."""
     path, sc, results, cres, seq = written
-    ch = _chunks(path)
+    ch = recorded_chunks(path)
     series = [e for e, cs in ch.items() if any(not c.is_static for c in cs)
               and any("SeriesLines:names" in c.to_record_batch().schema.names for c in cs if c.is_static)]
     assert len(series) > 20
     for e in series:
         lines = _lines(ch[e])
-        _, v = _scalars(ch[e])
+        _, v = recorded_scalars(ch[e])
         assert {"names", "colors", "widths"} <= set(lines), e
         assert len(lines["names"]) == len(lines["colors"]) == len(lines["widths"]) == v.shape[1], e
     assert _lines(ch["/errors/north/covariance"])["colors"][0] != _lines(ch["/errors/north"])["colors"][0]
     for e in ("/errors/radial/covariance", "/errors/radial/monte_carlo", "/errors/radial"):
-        _, v = _scalars(ch[e])
+        _, v = recorded_scalars(ch[e])
         assert np.all(v >= 0.0), e
     for a in "NE":
-        _, f = _scalars(ch[f"/alignment/phi_{a}/filter"])
-        _, t = _scalars(ch[f"/alignment/phi_{a}/true"])
+        _, f = recorded_scalars(ch[f"/alignment/phi_{a}/filter"])
+        _, t = recorded_scalars(ch[f"/alignment/phi_{a}/true"])
         assert t[-1, 0] > 3 * f[-1, 0], (a, t[-1, 0], f[-1, 0])
 
 
@@ -214,14 +194,14 @@ def test_one_time_origin_and_the_error_plane(written, tmp_path):
     envelopes.parquet says each series' unit."""
     import pandas as pd
     path, sc, results, cres, seq = written
-    ch = _chunks(path)
+    ch = recorded_chunks(path)
     t0 = sc.alignment_config().duration
-    t, _ = _scalars(ch["/errors/north/monte_carlo"])
+    t, _ = recorded_scalars(ch["/errors/north/monte_carlo"])
     env = pd.read_parquet(Path(path).parent / "out" / "envelopes.parquet")
     np.testing.assert_allclose(t, env.loc[env["series"] == "north", "t_h"].to_numpy() * 3600.0, atol=1e-6)
     assert set(env["unit"]) >= {"m", "mps", "rad"}
     assert env.loc[env["series"] == "phi_N", "unit"].unique().tolist() == ["rad"]
-    ta, _ = _scalars(ch["/alignment/phi_N/filter"])
+    ta, _ = recorded_scalars(ch["/alignment/phi_N/filter"])
     assert ta[0] < 0 and ta[-1] == pytest.approx(0.0, abs=1e-6) and ta[0] >= -t0
     # the ellipses, read back
     rows = [c.to_record_batch() for c in ch["/error_plane/covariance"] if not c.is_static]

@@ -14,6 +14,8 @@ from insbench import scenario, units as u
 from insbench.outputs import recording
 from insbench.runs import storage
 from insbench.studies import study
+
+from conftest import recorded_chunks, recorded_scalars
 from insbench.truth import turntable
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -31,29 +33,6 @@ def _study(tmp, path, runs, **update):
 def aided(tmp_path_factory):
     """The CI check study (GNSS at 0.2 Hz, an outage from 10 to 20 min), 8 runs."""
     return _study(tmp_path_factory.mktemp("aided"), "scenarios/aided/check_gnss_outage.yaml", 8)
-
-
-def _chunks(path):
-    import rerun as rr
-    out = {}
-    for ch in rr.chunk.RrdReader(str(path)).stream():
-        out.setdefault(ch.entity_path, []).append(ch)
-    return out
-
-
-def _scalars(chunks):
-    """(times [s], values (rows, k)) of the temporal Scalars chunks of one entity."""
-    t, v = [], []
-    for ch in chunks:
-        if ch.is_static:
-            continue
-        rb = ch.to_record_batch()
-        t.append(np.asarray(rb.column(recording.TIMELINE).to_numpy(zero_copy_only=False),
-                            dtype="timedelta64[ns]").astype(np.int64) / 1e9)
-        v.append(np.array([[np.nan if x is None else x for x in row]
-                           for row in rb.column("Scalars:scalars").to_pylist()], dtype=float))
-    order = np.argsort(np.concatenate(t), kind="stable")
-    return np.concatenate(t)[order], np.concatenate(v)[order]
 
 
 def _static(chunks, column):
@@ -81,12 +60,12 @@ def test_every_error_panel_shades_the_outage_to_its_end(aided):
     the scenario's outage window and at the first record after it (the bar ends where the
     outage does, not a record early), a gap (NaN) everywhere else; the title says so."""
     sc, out, _ = aided
-    ch = _chunks(out / "recording.rrd")
+    ch = recorded_chunks(out / "recording.rrd")
     (start_h, end_h), = sc.aiding.gnss.outages.windows_h
     origins = [f"errors/{q}" for q, _, _ in recording.QUANTITIES] + [
         f"biases/{b}_{a}" for b in ("b_g", "b_a") for a in "xyz"]
     for origin in origins:
-        t, v = _scalars(ch[f"/{origin}/outage"])
+        t, v = recorded_scalars(ch[f"/{origin}/outage"])
         inside = (t >= start_h * 3600.0 - 1e-6) & (t < end_h * 3600.0 - 1e-6)
         after = np.r_[False, inside[:-1]] & ~inside
         assert inside.sum() >= 2, origin
@@ -105,7 +84,7 @@ def test_the_nis_histogram_is_the_runs_nis_against_the_chi_square_density(aided)
     integrate to one less the share beyond the last bin."""
     from insbench.runs import summary as run_summary
     sc, out, _ = aided
-    ch = _chunks(out / "recording.rrd")
+    ch = recorded_chunks(out / "recording.rrd")
     files = sorted((out / "runs").glob("batch_*.npz"))
     nis = np.concatenate([storage.load_batch(f, sc.run_identity())["nis_gnss"].ravel() for f in files])
     nis = nis[np.isfinite(nis)]
@@ -141,7 +120,7 @@ def test_the_bias_panels_and_no_map_for_a_ship_at_the_quay(aided):
     """The filter estimates b_g and b_a: a bias panel per axis; the ship does not move, so
     the blueprint has no map (the error plane takes its room, titled north up)."""
     sc, out, _ = aided
-    ch = _chunks(out / "recording.rrd")
+    ch = recorded_chunks(out / "recording.rrd")
     for b in ("b_g", "b_a"):
         for a in "xyz":
             assert {f"/biases/{b}_{a}", f"/biases/{b}_{a}/filter", f"/biases/{b}_{a}/monte_carlo"} <= set(ch)
@@ -154,7 +133,7 @@ def test_the_error_plane_has_north_up_and_east_right(aided):
     """The compass's north arrow points to -y (Rerun's 2-D y is down: up on the screen) and
     its east arrow to +x; a point's y is minus its north error (its x its east error)."""
     sc, out, _ = aided
-    ch = _chunks(out / "recording.rrd")
+    ch = recorded_chunks(out / "recording.rrd")
     arrows = _static(ch["/error_plane/compass"], "Arrows2D:vectors")
     labels = _static(ch["/error_plane/compass"], "Arrows2D:labels")
     north, east = (np.array(arrows[labels.index(k)]) for k in ("north", "east"))
@@ -166,12 +145,13 @@ def test_the_scenario_tab_holds_what_differs_from_the_defaults(aided):
     them), read back as YAML equal to the model's non-default dump; ``scenario_expanded``:
     every setting."""
     sc, out, _ = aided
-    ch = _chunks(out / "recording.rrd")
+    ch = recorded_chunks(out / "recording.rrd")
     short = yaml.safe_load(_static(ch["/scenario"], "TextDocument:text")[0])
     full = yaml.safe_load(_static(ch["/scenario_expanded"], "TextDocument:text")[0])
     assert short == sc.model_dump(mode="json", exclude_defaults=True)
     assert full == sc.model_dump(mode="json")
-    assert short["analysis"]["runs"] == 8 and "rate_hz" not in short["imu"] or short["imu"]["rate_hz"] != 100.0
+    assert short["analysis"]["runs"] == 8 and short["imu"]["rate_hz"] == 10.0  # the file's, not 100
+    assert "decimation_s" not in short.get("outputs", {})  # the file gives the default: left out
     assert len(yaml.safe_dump(short)) < len(yaml.safe_dump(full))
 
 
@@ -183,8 +163,8 @@ def test_the_turntable_angles_and_the_map_of_a_moving_ship(tmp_path):
     sc, out, _ = _study(tmp_path, "scenarios/rotation/row1_dual_16pos.yaml", 2,
                         imu={"rate_hz": 10.0}, navigation={"duration_h": 2.0},
                         alignment={"duration_h": 0.25})
-    ch = _chunks(out / "recording.rrd")
-    t, v = _scalars(ch["/turntable"])
+    ch = recorded_chunks(out / "recording.rrd")
+    t, v = recorded_scalars(ch["/turntable"])
     table = sc.table_schedule()
     t0 = sc.alignment.duration_h * u.HOUR
     want = (np.degrees(table.angles(t + t0)[0]) + 45.0) % 360.0 - 45.0
@@ -218,7 +198,7 @@ def test_compare_overlays_the_filters_in_one_recording(tmp_path):
     from insbench.studies import compare
     sc = scenario.load(ROOT / "scenarios/aided/check_gnss_outage.yaml").with_analysis(runs=4)
     table = compare.compare(sc, ["eskf", "ekf"], tmp_path / "c", workers=1, progress=False)
-    ch = _chunks(table["recording"])
+    ch = recorded_chunks(table["recording"])
     assert _static(ch["/verdict"], "TextDocument:text")[0] == compare.markdown(table)
     colours = []
     for k, row in enumerate(table["filters"], start=1):
@@ -226,7 +206,7 @@ def test_compare_overlays_the_filters_in_one_recording(tmp_path):
         for q in ("north", "radial"):
             (entity,) = [e for e, cs in ch.items() if e.startswith(f"/errors/{q}/")
                          and _static(cs, "SeriesLines:names")[0] == f"{row['filter']}: RMS over 4 runs [m]"]
-            _, v = _scalars(ch[entity])
+            _, v = recorded_scalars(ch[entity])
             np.testing.assert_allclose(v[:, 0], env.loc[env["series"] == q, "rms"].to_numpy(), rtol=1e-12)
             if q == "north":
                 colours.append(_static(ch[entity], "SeriesLines:colors")[0])
@@ -278,11 +258,11 @@ def test_the_aided_error_panels_have_readable_ranges(aided):
     from the recording itself; a panel the viewer labels well has none (some panel of this
     study is crowded)."""
     sc, out, _ = aided
-    ch = _chunks(out / "recording.rrd")
+    ch = recorded_chunks(out / "recording.rrd")
     ranges = _axis_ranges(out / "recording.rrd")
     for q in ("north", "east", "v_N", "phi_D"):
-        drawn = [_scalars(ch[f"/errors/{q}/covariance"])[1][:, 2:], _scalars(ch[f"/errors/{q}/monte_carlo"])[1],
-                 _scalars(ch[f"/errors/{q}"])[1]]
+        drawn = [recorded_scalars(ch[f"/errors/{q}/covariance"])[1][:, 2:], recorded_scalars(ch[f"/errors/{q}/monte_carlo"])[1],
+                 recorded_scalars(ch[f"/errors/{q}"])[1]]
         want = recording.readable_range(drawn, panels=3 if q in ("north", "east") else 5)
         if want is None:
             assert f"errors/{q}" not in ranges, q
