@@ -8,10 +8,13 @@ The case: 1 h alignment underway + 24 h (``--hours``; ``run_24h_s`` only at 24) 
 GNSS position at 1 Hz (1.5 m per axis, antenna 20 m forward and 25 m up), the ES-KF with
 15 states (navigation, gyro and accelerometer biases), 10 kn on 040 deg, one core.
 
-* ``run_24h_s``: the default filter, the ES-KF on the compiled path; baseline in the same
-  run: the same run free-inertial (``free_inertial_run_s``: truth, corruption, integration,
-  no filter after the alignment) and the same ES-KF driven through the interface from
-  Python (``driven_run_s``: filterpy's arithmetic, one Python call per verb);
+* ``run_24h_s``: the default filter, the realizable ES-KF (its model at its own INS, its own
+  P) on the compiled path; baseline in the same run: the same run free-inertial
+  (``free_inertial_run_s``: truth, corruption, integration, no filter after the alignment),
+  the truth-linearised ES-KF on the compiled path (``truth_linearised_run_s``: its model
+  along the truth, its alignment's gains shared; ``realizable_over_truth`` the ratio, target
+  <= 2) and the realizable ES-KF driven through the interface from Python
+  (``driven_run_s``: filterpy's arithmetic, one Python call per verb);
 * ``plugin_overhead``: the bench's time around a Python filter plugged in through the
   public interface (measurement models, stacking, feedback, the Interval), the IMU
   integration of the free-inertial baseline taken off, as a fraction of the time inside the
@@ -61,15 +64,15 @@ def timed_filter(base):
     class Timed(base):  # (not compiled: a subclass is driven unless it says otherwise)
         spent = 0.0
 
-    for verb in ("predict", "propagate", "update", "feedback"):
-        if verb in base.__dict__ or verb == "predict" and "propagate" not in base.__dict__:
-            def wrap(self, *a, _f=getattr(base, verb)):
-                t0 = time.perf_counter()
-                try:
-                    return _f(self, *a)
-                finally:
-                    Timed.spent += time.perf_counter() - t0
-            setattr(Timed, verb, wrap)
+    own = base.propagate is not filters.NavigationFilter.propagate  # propagate calls predict
+    for verb in ("propagate" if own else "predict", "update", "feedback"):
+        def wrap(self, *a, _f=getattr(base, verb)):
+            t0 = time.perf_counter()
+            try:
+                return _f(self, *a)
+            finally:
+                Timed.spent += time.perf_counter() - t0
+        setattr(Timed, verb, wrap)
     return Timed
 
 
@@ -132,10 +135,12 @@ def main():
     traj = Trajectory(after_alignment(MotionProfile(lat=36 * u.DEG, speed=10 * u.KNOT,
                                                     heading=40 * u.DEG), CONFIG.duration))
     ukf = filter_choice.factory(str(ROOT / "examples/filters/ukf.py:NavigationUKF"))
-    for fac in (filters.ErrorStateKF, filters.driven(filters.ErrorStateKF), ukf):  # compile, warm the caches
+    for fac in (filters.ErrorStateKF, filters.TruthLinearisedKF, filters.driven(filters.ErrorStateKF),
+                ukf):  # compile, warm the caches
         batch(traj, 0.02, factory=fac)
     (free, _), t_free = timed(batch, traj, args.hours, aided=False)
     (res, _), t_run = timed(batch, traj, args.hours)
+    (res_truth, _), t_truth = timed(batch, traj, args.hours, factory=filters.TruthLinearisedKF)
     _, t_driven = timed(batch, traj, args.hours, factory=filters.driven(filters.ErrorStateKF))
     _, t_free_ukf = timed(batch, traj, args.ukf_minutes / 60.0, aided=False)
     oh_eskf, own_eskf, _ = overhead(traj, args.hours, filters.ErrorStateKF, t_free)
@@ -151,6 +156,10 @@ def main():
     e = res.errors()
     fig = dict(hours=args.hours, run_24h_s=round(t_run, 2) if args.hours == 24.0 else None,
                run_s=round(t_run, 2), free_inertial_run_s=round(t_free, 2),
+               truth_linearised_run_s=round(t_truth, 2),
+               realizable_over_truth=round(t_run / t_truth, 2),
+               realizable_vs_truth_final_radial_m=float(abs(res.errors()["radial"][0, -1]
+                                                            - res_truth.errors()["radial"][0, -1])),
                driven_run_s=round(t_driven, 2),
                plugin_overhead=round(oh_eskf, 3), plugin_filter_s=round(own_eskf, 2),
                plugin_overhead_ukf=round(oh_ukf, 3), ukf_filter_s=round(own_ukf, 2),
@@ -166,6 +175,8 @@ def main():
     print(f"GNSS-aided ES-KF (15 states), 1 h alignment + {args.hours:g} h at 100 Hz, GNSS 1 Hz")
     print(f"  one run, compiled ES-KF : {t_run:7.2f} s  (free inertial, the baseline: {t_free:.2f} s; "
           f"the ES-KF driven from Python: {t_driven:.2f} s)")
+    print(f"  truth-linearised ES-KF  : {t_truth:7.2f} s  (the realizable one takes {t_run / t_truth:.2f} x; "
+          f"final radial errors differ by {fig['realizable_vs_truth_final_radial_m']:.3g} m)")
     print(f"  Python filter overhead  : {oh_eskf:.3f} of the ES-KF's own {own_eskf:.1f} s; "
           f"{oh_ukf:.3f} of the UKF's own {own_ukf:.1f} s ({args.ukf_minutes:g} min)")
     print(f"  {args.mc_runs} runs on {workers} cores : {t_mc:7.2f} s  (100 runs, scaled: {fig['mc100_s']:.0f} s)")

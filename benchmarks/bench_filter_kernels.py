@@ -7,7 +7,7 @@ round-off against the driven filter; see its docstring).
     python benchmarks/bench_filter_kernels.py [--calls 200000]
 
 The case: the 15-state model (navigation, gyro and accelerometer biases) of the section-4
-IMU at rest at 36 deg, its Phi and Q_d over a 1 s interval (``covariance.taylor``, as the
+IMU at rest at 36 deg, its Phi and Q_d over a 1 s interval (``Interval.model_at``, as the
 aided navigation has them), a GNSS position update (3 rows, H from
 ``measurements.measure_into`` at the INS).  The baseline in the same run: the same verbs
 written as before, with numba's matrix products and LAPACK's inverse and solve
@@ -23,7 +23,7 @@ from numba import njit
 from _common import emit
 
 from insbench import earth, units as u  # noqa: E402
-from insbench.estimation import covariance, errormodel, filters  # noqa: E402
+from insbench.estimation import errormodel, filters  # noqa: E402
 from insbench.ins import strapdown  # noqa: E402
 from insbench.sensors.imu_errors import ImuSpec  # noqa: E402
 
@@ -85,10 +85,8 @@ def _model():
     g = earth.gravity(lat, 0.0)
     dtheta = np.tile(earth.omega_ie_n(lat) * 0.01, (100, 1))
     dv = np.tile([0.0, 0.0, -g * 0.01], (100, 1))
-    kin = errormodel.Kinematics.from_ins(ins, ins, dtheta, dv, 0.01)
-    F = errormodel.system_matrices(layout, kin, spec)[0]
-    Q = errormodel.process_noise(layout, kin, spec)[0]
-    Phi, Qd = covariance.taylor(F, Q, 1.0)
+    Phi, Qd = filters.Interval(1.0, 0.01, None, None, ins, ins, dtheta, dv, layout, spec,
+                               strapdown.HOLD, 0.0).model_at()  # the model at the INS at rest
     P0 = np.diag(np.r_[[1e-8] * 3, [1e-4] * 3, [1e-12] * 3, [1e-13] * 3, [1e-8] * 3])
     H = np.zeros((3, layout.n))
     R_N, R_E = earth.radii(lat)

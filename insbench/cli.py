@@ -554,12 +554,11 @@ def _with_filter(sc, name, where, option="--filter"):
     from insbench.runs.filter_choice import factory
     if name is not None:
         from pydantic import ValidationError
-        from insbench.scenario.schema import FilterSection
+        from insbench.scenario.schema import FILTER_CHOICES, FilterSection
         try:
             section = FilterSection(**{**(sc.filter.model_dump() if sc.filter else {}), "type": name})
         except ValidationError:
-            raise UserError(f"{option}: {name!r}: expected eskf, ekf, module:Class or "
-                            f"file.py:Class") from None
+            raise UserError(f"{option}: {name!r}: expected {FILTER_CHOICES}") from None
         sc = sc.model_copy(update={"filter": section})
         where = option
     with _at(where):
@@ -801,6 +800,7 @@ def _add_sensor_args(p, accel_default=30.0, gyro=True):
 
 def parser():
     """The command line: every sub-command and its options (each with its help text)."""
+    from insbench.scenario.schema import FILTER_CHOICES
     p = _Parser(prog="insbench", description="test bench for ship's strapdown INS")
     p.add_argument("--version", action="version", version=f"insbench {__version__}")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -928,8 +928,8 @@ def parser():
                    help="the Monte-Carlo's seed (default: the scenario's analysis.seed)")
     r.add_argument("--no-mc", action="store_true", help="covariance (and index) only")
     r.add_argument("--filter", default=None, metavar="NAME",
-                   help="the navigation filter instead of the scenario's: eskf, ekf, "
-                        "module:Class or file.py:Class (a NavigationFilter)")
+                   help="the navigation filter instead of the scenario's: " + FILTER_CHOICES
+                        + " (a NavigationFilter)")
     r.add_argument("--out", default=None, help="results directory (default results/<name>)")
     r.add_argument("--no-recording", action="store_true", help="do not write recording.rrd")
     r.add_argument("--allow-large", action="store_true",
@@ -950,8 +950,8 @@ def parser():
     t.set_defaults(func=table4_cmd)
     cp = sub.add_parser("compare", help="several filters on the same runs of a scenario, tabulated")
     cp.add_argument("scenario", help="a scenario file (YAML)")
-    cp.add_argument("--filters", default="eskf,ekf",
-                    help="comma-separated filter names (eskf, ekf, module:Class, file.py:Class)")
+    cp.add_argument("--filters", default="eskf,eskf_truth,ekf",
+                    help="comma-separated filter names (" + FILTER_CHOICES + ")")
     cp.add_argument("--runs", type=_nonnegative_int, default=None,
                     help="Monte-Carlo runs (default: the scenario's analysis.runs)")
     cp.add_argument("--out", default=None, help="results directory (default results/<name>_compare)")
@@ -962,7 +962,7 @@ def parser():
                                       "studies (without aids: the alignment's); exit 1 if any fails")
     ck.add_argument("scenarios", nargs="+", help="scenario files (YAML), a study each")
     ck.add_argument("--filter", default=None, metavar="NAME",
-                    help="the filter instead of each scenario's: eskf, ekf, module:Class, file.py:Class")
+                    help="the filter instead of each scenario's: " + FILTER_CHOICES)
     ck.add_argument("--runs", type=_nonnegative_int, default=None,
                     help="runs per study (default: the scenario's analysis.runs, raised to what "
                          "its tests need for power 0.8, docs/test-my-filter.md)")

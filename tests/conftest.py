@@ -181,8 +181,15 @@ def _warm_navigator(x, dtheta, dv, vert, n_f):
     refs = nv.References(np.zeros((J, 4)), np.zeros((J, m)), np.ones(4)[:m])
     out = nv.AlignOut(np.empty((runs, J, 4))[0], np.empty((runs, J, n_f))[0], np.empty((runs, J, m))[0], xf[0])
     nv._align_kernel(xs[0], dtheta, dv, 0.1, block, imu, rng, gains, refs, fb, fed_back, vert, out)
-    model = nv.Model(np.array([np.eye(n_f)]), np.zeros((1, n_f, n_f)), np.zeros(J, dtype=np.int64))
+    from insbench.estimation import filters as filt_mod
+    lay = errormodel.StateLayout.from_spec(spec, blocks=("b_g", "b_a"))
+    assert lay.n == n_f
+    estimate = filt_mod.estimate_model(lay, spec, strapdown.HOLD, 1.0)
     filt = nv.FilterRun(xf[0], P[0], fed_back, fb)
+    nv._align_estimate_kernel(xs[0].copy(), dtheta, dv, 0.1, block, imu, rng, estimate, gains.H,
+                              np.ones(m), refs, filt, vert, out)
+    model = nv.Model(np.array([np.eye(n_f)]), np.zeros((1, n_f, n_f)), np.zeros(J, dtype=np.int64),
+                     estimate, False)
     aid = nv.AidSchedule(np.array([0], dtype=np.int64), np.full((1, J), -1, dtype=np.int64),
                          np.zeros((1, 3)), np.zeros(1, dtype=np.int64), np.zeros((1, 3)),
                          np.ones((1, 3)), np.zeros(1, dtype=np.int64))

@@ -89,7 +89,7 @@ def joint_feedback(Pz, M0):
 
 class ClosedLoop:
     """The joint covariance ``Pz`` (n + n_f) of y and x_hat, and the filter (an
-    ``ErrorStateKF`` computing its own P and K) that produces x_hat.
+    ``TruthLinearisedKF`` computing its own P and K) that produces x_hat.
 
     P0 (n, n): the INS errors' covariance at the start, x_hat = 0; or ``Pz`` to carry on
     from an earlier phase.  layout_f, idx: the filter's layout and its states in y;
@@ -107,7 +107,7 @@ class ClosedLoop:
         self.n = Pz.shape[0] - len(idx)
         P0_f = Pz[:self.n, :self.n][np.ix_(self.idx, self.idx)] if P0_f is None else P0_f
         self._M0, self._B = feedback_maps(self.n, self.idx, self.fed_back)
-        self.kf = filters.ErrorStateKF(layout_f, np.array(P0_f, dtype=float), self.fed_back)
+        self.kf = filters.TruthLinearisedKF(layout_f, np.array(P0_f, dtype=float), self.fed_back)
 
     def predict(self, F, Q, F_f, Q_f):
         """One interval: the truth's Phi, Q_d (n, n) and the filter's (n_f, n_f)."""

@@ -69,14 +69,38 @@ def van_loan_blocks(F, Q, dt, driven):
 def taylor(F, Q, dt):
     """A navigation filter's discretisation of x' = F x + w over a short dt [s]:
     Phi = I + F dt + (F dt)^2 / 2, Q_d = (Phi Q Phi^T + Q) dt / 2 (trapezoid), F, Q
-    (..., n, n).  Against ``van_loan``, for the 1 s steps of aided navigation the neglected
+    (..., n, n) (``taylor_into`` per step).  Against ``van_loan``, for the 1 s steps of aided navigation the neglected
     (F dt)^3 / 6 is of order (g / R) dt^2 / 6 ~ 3e-7 of the Schuler coupling per step (its
     eigenvalues off the unit circle by (omega_s dt)^4 / 8 ~ 3e-13 per step): what a real
     ES-KF does (KF-GINS, PSINS), and far below what aiding corrects."""
+    F = np.asarray(F, dtype=float)
+    n = F.shape[-1]
+    Fs = np.ascontiguousarray(F.reshape(-1, n, n))
+    Qs = np.ascontiguousarray(np.broadcast_to(Q, F.shape).reshape(-1, n, n))
+    Phi, Qd = np.empty_like(Fs), np.empty_like(Fs)
+    _taylor_steps(Fs, Qs, float(dt), Phi, Qd)
+    return Phi.reshape(F.shape), Qd.reshape(F.shape)
+
+
+@njit(cache=True, nogil=True)
+def taylor_into(F, Q, dt, Phi, Qd):
+    """Phi, Qd (n, n) <- ``taylor``'s discretisation of one step's F, Q (n, n) over dt [s]
+    (Q_d symmetrised: (Q_d + Q_d^T) / 2)."""
+    n = F.shape[0]
     Fdt = F * dt
-    Phi = np.eye(F.shape[-1]) + Fdt + 0.5 * Fdt @ Fdt
-    Qd = 0.5 * dt * (Phi @ Q @ np.swapaxes(Phi, -1, -2) + Q)
-    return Phi, 0.5 * (Qd + np.swapaxes(Qd, -1, -2))
+    Phi[:, :] = Fdt + 0.5 * (Fdt @ Fdt)
+    for i in range(n):
+        Phi[i, i] += 1.0
+    A = 0.5 * dt * (Phi @ Q @ Phi.T + Q)
+    for i in range(n):
+        for j in range(n):
+            Qd[i, j] = 0.5 * (A[i, j] + A[j, i])
+
+
+@njit(cache=True, nogil=True)
+def _taylor_steps(F, Q, dt, Phi, Qd):
+    for k in range(F.shape[0]):
+        taylor_into(F[k], Q[k], dt, Phi[k], Qd[k])
 
 
 #: how a step is discretised: exactly (the truth, the alignment filter) or as a filter does

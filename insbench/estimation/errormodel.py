@@ -63,7 +63,6 @@ import numpy as np
 from numba import njit
 
 from insbench import earth
-from insbench.attitude import quat_to_dcm, skew
 from insbench.earth import OMEGA_IE
 from insbench.ins import strapdown
 from insbench.sensors.imu_errors import OFFDIAG, ImuSpec
@@ -285,22 +284,6 @@ class Kinematics:
 
     _FIELDS = ("lat", "h", "v_n", "C_bn", "f_n", "W_g", "W_a", "C2_bn", "speed", "dg_n")
 
-    @classmethod
-    def from_ins(cls, ins_start, ins_end, dtheta, dv, dt):
-        """One step's kinematics as an INS knows them: position and velocity the mean of the
-        states at the start and end (``ins.strapdown`` layout), C_bn the end's, the rates and
-        specific force the mean of the measured increments (n, 3) over n dt [s]; for a filter
-        that linearises at its estimate (a total-state EKF) rather than along the truth."""
-        mid = 0.5 * (np.asarray(ins_start) + np.asarray(ins_end))
-        C = quat_to_dcm(ins_end[strapdown.Q])
-        T = dtheta.shape[0] * dt
-        w, f = dtheta.sum(axis=0) / T, dv.sum(axis=0) / T
-        return cls(t0=np.zeros(1), step=T, lat=mid[None, strapdown.LAT], h=mid[None, strapdown.HGT],
-                   v_n=mid[None, strapdown.V], C_bn=C[None], f_n=(C @ f)[None],
-                   W_g=(C[:, :, None] * w[None, None, :])[None],
-                   W_a=(C[:, :, None] * f[None, None, :])[None], C2_bn=axis_moments(C)[None],
-                   speed=np.hypot(mid[None, strapdown.VN], mid[None, strapdown.VE]), dg_n=np.zeros((1, 3)))
-
     def distinct(self, rtol=1e-12):
         """(first, index): steps that start a run of unchanged kinematics, and each step's run.
 
@@ -475,81 +458,162 @@ def _runs(x, tol):
     return index
 
 
-def _rate_jacobians(lat, h, v_n):
-    """d omega_ie / d x and d omega_en / d x over the 9 navigation states, (N, 3, 9) each."""
-    N = lat.shape[0]
-    R_N, R_E = earth.radii(lat)
+#: the sensor blocks in the order of a compiled model's slots (``model_slots``)
+MODEL_BLOCKS = tuple(b[0] for b in SENSOR_BLOCKS)
+S_BG, S_GMG, S_SFG, S_MAG, S_BA, S_GMA, S_SFA, S_MAA = range(len(MODEL_BLOCKS))
+
+
+def model_slots(layout: StateLayout):
+    """(8,) int64: the first state of each of ``MODEL_BLOCKS`` in ``layout`` (-1: absent),
+    the layout as the compiled model (``system_matrix_into``) reads it."""
+    return np.array([layout[b].start if b in layout else -1 for b in MODEL_BLOCKS], dtype=np.int64)
+
+
+def model_noise(spec: ImuSpec):
+    """The spec's numbers the compiled model reads, per triad (gyro, accel) (2, 3) each:
+    the Gauss-Markov time constants [s], the white noises' two-sided PSD N^2 and the
+    Gauss-Markov drives' PSD 2 sigma^2 / tau."""
+    triads = (spec.gyro, spec.accel)
+    tau = np.array([np.full(3, t.gm_tau) for t in triads], dtype=float)
+    q = np.array([t.noise ** 2 for t in triads], dtype=float)
+    gm_q = np.array([2.0 * t.gm_sigma ** 2 / t.gm_tau for t in triads], dtype=float)
+    return tau, q, gm_q
+
+
+@njit(cache=True, nogil=True)
+def system_matrix_into(F, slots, gm_tau, lat, h, v, C, f_n, W_g, W_a, vert_mode, tau_v):
+    """F (n, n) <- the error dynamics of the module's docstring over one step, at the step's
+    means (``Kinematics``: lat, h [rad, m], v (3,) [m/s], C (3, 3) C_bn, f_n (3,) [m/s^2],
+    W_g, W_a (3, 3, 3)), the sensor blocks at ``slots`` (``model_slots``), Gauss-Markov time
+    constants gm_tau (2, 3) [s] (gyro, accel); the vertical channel's mode and tau_v [s].
+    The one home of F: ``system_matrices`` (the truth's steps) and a filter linearising at
+    its own estimate (``filters.model_at_estimate``) both call it.  The truth's gravity
+    blocks are ``system_matrices``'s."""
+    F[:, :] = 0.0
+    sl, cl = np.sin(lat), np.cos(lat)
+    tl = sl / cl
+    R_N, R_E, g = earth.radii_gravity(sl, h)
     RN, RE = R_N + h, R_E + h
-    sl, cl, tl = np.sin(lat), np.cos(lat), np.tan(lat)
-    vN, vE = v_n[:, 0], v_n[:, 1]
-    J_ie = np.zeros((N, 3, N_NAV))
-    J_ie[:, 0, DLAT] = -OMEGA_IE * sl
-    J_ie[:, 2, DLAT] = -OMEGA_IE * cl
-    J_en = np.zeros((N, 3, N_NAV))
-    J_en[:, 0, DVE] = 1.0 / RE
-    J_en[:, 0, DH] = -vE / RE**2
-    J_en[:, 1, DVN] = -1.0 / RN
-    J_en[:, 1, DH] = vN / RN**2
-    J_en[:, 2, DVE] = -tl / RE
-    J_en[:, 2, DLAT] = -vE / (RE * cl**2)
-    J_en[:, 2, DH] = vE * tl / RE**2
-    return J_ie, J_en
+    vN, vE = v[0], v[1]
+    w_ie = np.array([OMEGA_IE * cl, 0.0, -OMEGA_IE * sl])
+    w_en = np.array([vE / RE, -vN / RN, -vE * tl / RE])
+    J = np.zeros((3, N_NAV))  # d omega_ie / dx + d omega_en / dx, and 2 d omega_ie + d omega_en
+    J2 = np.zeros((3, N_NAV))
+    J[0, DLAT] = -OMEGA_IE * sl
+    J[2, DLAT] = -OMEGA_IE * cl
+    J2[0, DLAT] = 2.0 * J[0, DLAT]
+    J2[2, DLAT] = 2.0 * J[2, DLAT]
+    for M in (J, J2):  # d omega_en / dx
+        M[0, DVE] += 1.0 / RE
+        M[0, DH] += -vE / RE**2
+        M[1, DVN] += -1.0 / RN
+        M[1, DH] += vN / RN**2
+        M[2, DVE] += -tl / RE
+        M[2, DLAT] += -vE / (RE * cl**2)
+        M[2, DH] += vE * tl / RE**2
+    # position
+    F[DLAT, DVN] = 1.0 / RN
+    F[DLAT, DH] = -vN / RN**2
+    F[DLON, DVE] = 1.0 / (RE * cl)
+    F[DLON, DLAT] = vE * tl / (RE * cl)
+    F[DLON, DH] = -vE / (RE**2 * cl)
+    F[DH, DVD] = -1.0
+    # velocity: f_n x phi, -(2 w_ie + w_en) x dv, [v x] (2 d w_ie + d w_en), gravity
+    skew_into(F, DVN, PHIN, f_n)
+    skew_into(F, DVN, DVN, -(2.0 * w_ie + w_en))
+    for i in range(3):
+        a, b = (i + 1) % 3, (i + 2) % 3  # [v x]_ia = -v_b, [v x]_ib = v_a (cyclic)
+        for c in range(N_NAV):
+            F[DVN + i, c] += -v[b] * J2[a, c] + v[a] * J2[b, c]
+    F[DVD, DH] += -2.0 * g / np.sqrt(RN * RE)
+    # attitude: -(w_ie + w_en) x phi + d w_in
+    S = np.zeros((3, 3))
+    skew_into(S, 0, 0, -(w_ie + w_en))
+    for i in range(3):
+        for c in range(3):
+            F[PHIN + i, PHIN + c] += S[i, c]
+        for c in range(N_NAV):
+            F[PHIN + i, c] += J[i, c]
+    if vert_mode == strapdown.VERT_DAMPED:
+        F[DVD, DH] += 1.0 / tau_v**2
+        F[DH, DH] += -2.0 / tau_v
+    # sensor errors: -C_bn d_omega_ib into phi, C_bn d_f_b into dv
+    for t in range(2):
+        row, sign = (PHIN, -1.0) if t == 0 else (DVN, 1.0)
+        W = W_g if t == 0 else W_a
+        s_b, s_gm, s_sf, s_ma = slots[4 * t], slots[4 * t + 1], slots[4 * t + 2], slots[4 * t + 3]
+        for a in range(3):
+            for c in range(3):
+                if s_b >= 0:
+                    F[row + a, s_b + c] = sign * C[a, c]
+                if s_gm >= 0:
+                    F[row + a, s_gm + c] = sign * C[a, c]
+                if s_sf >= 0:
+                    F[row + a, s_sf + c] = sign * W[a, c, c]
+            if s_ma >= 0:
+                for k in range(6):
+                    F[row + a, s_ma + k] = sign * W[a, OFFDIAG[k][0], OFFDIAG[k][1]]
+        if s_gm >= 0:
+            for c in range(3):
+                F[s_gm + c, s_gm + c] = -1.0 / gm_tau[t, c]
+    if vert_mode == strapdown.VERT_HOLD:  # h and v_D are reset every step: no error dynamics
+        F[DH, :] = 0.0
+        F[DVD, :] = 0.0
+
+
+@njit(cache=True, nogil=True)
+def process_noise_into(Q, slots, q, gm_q, C2, vert_mode):
+    """Q (n, n) <- the continuous process noise G Q G^T of one step [per s]: the white
+    noises' PSD q (2, 3) (gyro, accel; N^2) through the step mean of C_bn diag(q) C_bn^T
+    (C2 (3, 3, 3), ``Kinematics.C2_bn``), each Gauss-Markov block at ``slots`` driven with
+    gm_q (2, 3) (2 sigma^2 / tau); none on v_D when the vertical channel is held.  The one
+    home of Q, as ``system_matrix_into`` is of F."""
+    Q[:, :] = 0.0
+    for t in range(2):
+        row = PHIN if t == 0 else DVN
+        for i in range(3):
+            for l in range(3):
+                s = 0.0
+                for j in range(3):
+                    s += C2[j, i, l] * q[t, j]
+                Q[row + i, row + l] = s
+        s_gm = slots[4 * t + 1]
+        if s_gm >= 0:
+            for c in range(3):
+                Q[s_gm + c, s_gm + c] = gm_q[t, c]
+    if vert_mode == strapdown.VERT_HOLD:
+        Q[DVD, :] = 0.0
+        Q[:, DVD] = 0.0
+
+
+@njit(cache=True, nogil=True)
+def _system_matrices(F, slots, gm_tau, lat, h, v, C, f_n, W_g, W_a, vert_mode, tau_v):
+    for k in range(F.shape[0]):
+        system_matrix_into(F[k], slots, gm_tau, lat[k], h[k], v[k], C[k], f_n[k], W_g[k], W_a[k],
+                           vert_mode, tau_v)
+
+
+@njit(cache=True, nogil=True)
+def _process_noises(Q, slots, q, gm_q, C2, vert_mode):
+    for k in range(Q.shape[0]):
+        process_noise_into(Q[k], slots, q, gm_q, C2[k], vert_mode)
 
 
 def system_matrices(layout: StateLayout, kin: Kinematics, spec: ImuSpec,
                     vertical=strapdown.HOLD):
-    """F (N, n, n) of each step: the error dynamics above, averaged over the step.
+    """F (N, n, n) of each step: the error dynamics above, averaged over the step
+    (``system_matrix_into`` per step, then the truth's gravity blocks).
 
     vertical: the ``strapdown.VerticalChannel`` of the mechanization."""
     N, n = len(kin), layout.n
-    lat, h, v = kin.lat, kin.h, kin.v_n
-    R_N, R_E = earth.radii(lat)
-    RN, RE = R_N + h, R_E + h
-    cl, tl = np.cos(lat), np.tan(lat)
-    w_ie = earth.omega_ie_n(lat)
-    w_en = earth.omega_en_n(lat, h, v)
-    J_ie, J_en = _rate_jacobians(lat, h, v)
     F = np.zeros((N, n, n))
-    # position
-    F[:, DLAT, DVN] = 1.0 / RN
-    F[:, DLAT, DH] = -v[:, 0] / RN**2
-    F[:, DLON, DVE] = 1.0 / (RE * cl)
-    F[:, DLON, DLAT] = v[:, 1] * tl / (RE * cl)
-    F[:, DLON, DH] = -v[:, 1] / (RE**2 * cl)
-    F[:, DH, DVD] = -1.0
-    # velocity
-    F[:, VEL, ATT] = skew(kin.f_n)
-    F[:, VEL, VEL] = -skew(2.0 * w_ie + w_en)
-    F[:, VEL, :N_NAV] += skew(v) @ (2.0 * J_ie + J_en)
-    g = earth.gravity(lat, h)
-    F[:, DVD, DH] += -2.0 * g / np.sqrt(RN * RE)
-    # attitude
-    F[:, ATT, ATT] += -skew(w_ie + w_en)
-    F[:, ATT, :N_NAV] += J_ie + J_en
-    # vertical channel
-    if vertical.mode == strapdown.VERT_DAMPED:
-        F[:, DVD, DH] += 1.0 / vertical.tau_s**2
-        F[:, DH, DH] += -2.0 / vertical.tau_s
-    # sensor errors
-    for name, (rows, sign, W, tau) in {
-            "g": (ATT, -1.0, kin.W_g, spec.gyro.gm_tau),
-            "a": (VEL, 1.0, kin.W_a, spec.accel.gm_tau)}.items():
-        for block in (f"b_{name}", f"gm_{name}"):
-            if block in layout:
-                F[:, rows, layout[block]] = sign * kin.C_bn
-        if f"gm_{name}" in layout:
-            s = layout[f"gm_{name}"]
-            F[:, s, s] = -np.eye(3) / tau
-        if f"sf_{name}" in layout:
-            s = layout[f"sf_{name}"].start
-            for i in range(3):
-                F[:, rows, s + i] = sign * W[:, :, i, i]
-        if f"ma_{name}" in layout:
-            s = layout[f"ma_{name}"].start
-            for c, (i, j) in enumerate(OFFDIAG):
-                F[:, rows, s + c] = sign * W[:, :, i, j]
+    tau, _, _ = model_noise(spec)
+    c = np.ascontiguousarray
+    _system_matrices(F, model_slots(layout), tau, c(kin.lat, dtype=float), c(kin.h, dtype=float),
+                     c(kin.v_n, dtype=float), c(kin.C_bn), c(kin.f_n), c(kin.W_g), c(kin.W_a),
+                     vertical.mode, float(vertical.tau_s))
     _gravity_dynamics(F, layout, kin, spec.gravity)
-    if vertical.mode == strapdown.VERT_HOLD:  # h and v_D are reset every step: no error dynamics
+    if vertical.mode == strapdown.VERT_HOLD:  # the gravity rows too
         F[:, DH, :] = 0.0
         F[:, DVD, :] = 0.0
     return F
@@ -571,25 +635,17 @@ def _gravity_dynamics(F, layout, kin, field):
 
 def process_noise(layout: StateLayout, kin: Kinematics, spec: ImuSpec,
                   vertical=strapdown.HOLD):
-    """Continuous process-noise covariance in state space, G Q G^T (N, n, n) [per s]."""
+    """Continuous process-noise covariance in state space, G Q G^T (N, n, n) [per s]
+    (``process_noise_into`` per step, then the truth's gravity drive)."""
     N, n = len(kin), layout.n
     Q = np.zeros((N, n, n))
-    for rows, noise in ((ATT, spec.gyro.noise), (VEL, spec.accel.noise)):
-        q = noise ** 2
-        if np.any(q):  # the step mean of C_bn diag(q) C_bn^T
-            Q[:, rows, rows] = np.einsum("kjil,j->kil", kin.C2_bn, q)
-    for block, triad in (("gm_g", spec.gyro), ("gm_a", spec.accel)):
-        if block in layout:
-            s = layout[block]
-            Q[:, s, s] = np.diag(2.0 * triad.gm_sigma ** 2 / triad.gm_tau)
+    _, q, gm_q = model_noise(spec)
+    _process_noises(Q, model_slots(layout), q, gm_q, np.ascontiguousarray(kin.C2_bn), vertical.mode)
     g = spec.gravity
     for c, block in enumerate(GRAVITY_BLOCKS):
         if block in layout and g.random is not None:  # the drive in distance, per second
             last = layout[block].stop - 1
             Q[:, last, last] = kin.speed * (g.fraction * g.random.sigma[c]) ** 2 * g.random.unit_drive
-    if vertical.mode == strapdown.VERT_HOLD:
-        Q[:, DVD, :] = 0.0
-        Q[:, :, DVD] = 0.0
     return Q
 
 

@@ -25,31 +25,40 @@ navigation errors first, then the sensor blocks it estimates), every error *comp
 minus true*, the attitude error the phi-angle (C_bn_computed = (I - [phi x]) C_bn_true).
 So the INS is corrected by *subtracting* the fed-back estimate (``strapdown.correct``).
 
-**Shared gains.**  A filter whose P and K do not depend on the measurement values (a
-linear Kalman filter with its models evaluated along the truth, as ``ErrorStateKF`` is)
-says so with ``shares_gains = True``.  For such a filter the runner may compute P and K
-once for a batch (``alignment.filter_sequence``) and run the per-run state update in a
-compiled loop: the same predict/update/feedback arithmetic on x alone, tested equal to
-driving the object (``tests/estimation/test_filters.py``).  Any other filter is driven through the
-verbs above, epoch by epoch.
+**Where the model is evaluated** (``linearisation``).  ``ErrorStateKF``, the default, takes
+its Phi and Q_d at its own INS in every interval (``model_at_estimate``), as a ship's filter
+does; ``TruthLinearisedKF`` takes them along the true trajectory: the oracle of the linear
+covariance analysis, kept as its reference.  The aids' H are at the INS for both.
+
+**Shared gains.**  A filter whose P and K do not depend on the measurement values nor on the
+run (a linear Kalman filter with its models evaluated along the truth, as
+``TruthLinearisedKF`` is) says so with ``shares_gains = True``.  For such a filter the
+runner may compute P and K once for a batch (``alignment.filter_sequence``) and run the
+per-run state update of the fine alignment in a compiled loop: the same
+predict/update/feedback arithmetic on x alone, tested equal to driving the object
+(``tests/estimation/test_filters.py``).  Any other filter carries its own P per run.
 
 **Compiled or driven.**  Which of the two the runner does is one property of the filter's
 class, ``compiled``: True only for a class whose arithmetic has a compiled twin in the
-runner's loops (``ErrorStateKF``: ``kf_predict``, ``kf_update``), and only where the class
-says so itself (it is not inherited: a subclass may change the arithmetic, so it is driven
-unless it declares ``compiled = True`` again).  ``runs_compiled(factory)`` is the runner's
-one test; ``driven(cls)`` drives a compiled class through its verbs (as a check of the twin).
+runner's loops (``ErrorStateKF`` and ``TruthLinearisedKF``: ``kf_predict``, ``kf_update``,
+``model_at_estimate``), and only where the class says so itself (it is not inherited: a
+subclass may change the arithmetic, so it is driven unless it declares ``compiled = True``
+again).  ``runs_compiled(factory)`` is the runner's one test; ``driven(cls)`` drives a
+compiled class through its verbs (as a check of the twin).
 """
 
 from abc import ABC, abstractmethod
+from collections import namedtuple
 from dataclasses import dataclass
 
 from numba import njit
 import numpy as np
 from filterpy.kalman import KalmanFilter
 
-from insbench.estimation import covariance
-from insbench.estimation.errormodel import Kinematics, N_NAV, StateLayout
+from insbench import earth
+from insbench.earth import OMEGA_IE
+from insbench.estimation import covariance, errormodel
+from insbench.estimation.errormodel import N_NAV, StateLayout
 from insbench.ins import strapdown
 
 
@@ -57,6 +66,12 @@ from insbench.ins import strapdown
 #: (``covariance.taylor``, as a real ES-KF does); the alignment's shared-gain filter keeps
 #: the exact ``van_loan`` of its sequence
 NAVIGATION_DISCRETISATION = "taylor"
+
+
+#: where a filter's model is evaluated (``linearisation``): at its own estimate (its INS), as
+#: a real filter does, or along the true trajectory (the linear-covariance reference)
+AT_ESTIMATE, ALONG_TRUTH = "estimate", "truth"
+LINEARISATIONS = (AT_ESTIMATE, ALONG_TRUTH)
 
 
 @dataclass(frozen=True)
@@ -82,6 +97,127 @@ class Tuning:
         return self.measurement_noise_scale * R
 
 
+#: a filter's error model as the compiled kernels read it (``estimate_model``): its layout's
+#: sensor slots (``errormodel.model_slots``), the spec's Gauss-Markov time constants, white
+#: noises' PSD and Gauss-Markov drives (2, 3) each (``errormodel.model_noise``), the vertical
+#: channel's mode and tau [s], and the tuning's process-noise scale
+EstimateModel = namedtuple("EstimateModel", "slots gm_tau q gm_q vert_mode tau_v q_scale")
+
+
+def estimate_model(layout: StateLayout, spec, vertical, process_noise_scale=1.0):
+    """The ``EstimateModel`` of a filter's ``layout``, its ``ImuSpec``, the scenario's
+    ``strapdown.VerticalChannel`` and its tuning's ``process_noise_scale``."""
+    tau, q, gm_q = errormodel.model_noise(spec)
+    return EstimateModel(errormodel.model_slots(layout), tau, q, gm_q, int(vertical.mode),
+                         float(vertical.tau_s), float(process_noise_scale))
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _dcm_of(q, C):
+    """C (3, 3) <- C_bn of the unit quaternion q (4,) (scalar first)."""
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    C[0, 0], C[0, 1], C[0, 2] = 1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)
+    C[1, 0], C[1, 1], C[1, 2] = 2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)
+    C[2, 0], C[2, 1], C[2, 2] = 2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)
+
+
+@njit(cache=True, nogil=True)
+def model_at_estimate(model, ins_start, ins_end, dtheta, dv, dt, x, Phi, Qd):
+    """Phi, Qd (n, n) <- the filter's model (an ``EstimateModel``) over one interval,
+    linearised at its own INS instead of along the truth.
+
+    The interval's kinematics as the INS knows them, the means over its k IMU samples that
+    ``errormodel.KinematicsStream`` takes along the truth (the fields of ``errormodel.Kinematics``):
+    position and velocity the mean of the INS states at the start and end (``ins.strapdown``
+    layout); the attitude carried from the start's through the measured increments dtheta,
+    dv (k, 3) [rad, m/s] less the filter's estimate x (n,) of the biases it has not fed back
+    (its ``b_g``, ``gm_g``, ``b_a``, ``gm_a`` blocks; zero where fed back), at each sample's
+    midpoint, with the navigation frame's turn omega_in t to first order; the means of C_bn,
+    of C f (f_n), of C_ij w_l, C_ij f_l (W_g, W_a) and of c_j c_j^T (C2).  (The means, not the
+    end's attitude times the mean increments: a ship rolling 3 deg/s turns 3 deg in a second,
+    and C_end mean(f_b) would put 0.26 m/s^2 of gravity into the horizontal.)  F and Q from
+    their one home (``errormodel.system_matrix_into``, ``process_noise_into``),
+    ``covariance.taylor_into`` over k dt, Q_d times the tuning's scale.  What
+    ``Interval.model_at`` and the compiled realizable ES-KF (``runs.navigator``) compute."""
+    k = dtheta.shape[0]
+    T = k * dt
+    lat = 0.5 * (ins_start[strapdown.LAT] + ins_end[strapdown.LAT])
+    h = 0.5 * (ins_start[strapdown.HGT] + ins_end[strapdown.HGT])
+    v = np.empty(3)
+    for i in range(3):
+        v[i] = 0.5 * (ins_start[strapdown.VN + i] + ins_end[strapdown.VN + i])
+    b = np.zeros((2, 3))  # the biases it estimates and has not fed back [rad/s, m/s^2]
+    for t in range(2):
+        for blk in (4 * t, 4 * t + 1):  # errormodel.S_BG, S_GMG; S_BA, S_GMA
+            s0 = model.slots[blk]
+            if s0 >= 0:
+                for i in range(3):
+                    b[t, i] += x[s0 + i]
+    sl, cl = np.sin(lat), np.cos(lat)
+    R_N, R_E, _ = earth.radii_gravity(sl, h)
+    w_in = np.array([OMEGA_IE * cl + v[1] / (R_E + h), -v[0] / (R_N + h),
+                     -OMEGA_IE * sl - v[1] * sl / cl / (R_E + h)])  # earth.omega_ie_n + omega_en_n
+    q = np.empty(4)
+    for i in range(4):
+        q[i] = ins_start[strapdown.Q0 + i]
+    q /= np.sqrt(q @ q)
+    Cp = np.empty((3, 3))
+    Cn = np.empty((3, 3))
+    Cm = np.empty((3, 3))
+    _dcm_of(q, Cp)
+    C = np.zeros((3, 3))
+    f_n = np.zeros(3)
+    W_g = np.zeros((3, 3, 3))
+    W_a = np.zeros((3, 3, 3))
+    C2 = np.zeros((3, 3, 3))
+    w = np.empty(3)
+    f = np.empty(3)
+    for s in range(k):
+        for i in range(3):
+            w[i] = dtheta[s, i] / dt - b[0, i]
+            f[i] = dv[s, i] / dt - b[1, i]
+        h0, h1, h2 = 0.5 * dt * w[0], 0.5 * dt * w[1], 0.5 * dt * w[2]  # q <- q (1, w dt / 2)
+        q0, q1, q2, q3 = q[0], q[1], q[2], q[3]
+        q[0] = q0 - q1 * h0 - q2 * h1 - q3 * h2
+        q[1] = q1 + q0 * h0 + q2 * h2 - q3 * h1
+        q[2] = q2 + q0 * h1 - q1 * h2 + q3 * h0
+        q[3] = q3 + q0 * h2 + q1 * h1 - q2 * h0
+        q /= np.sqrt(q @ q)
+        _dcm_of(q, Cn)
+        tau = (s + 0.5) * dt  # the sample's midpoint: (C_prev + C_next) / 2, less its n-frame turn
+        for c in range(3):
+            e0 = 0.5 * (Cp[0, c] + Cn[0, c])
+            e1 = 0.5 * (Cp[1, c] + Cn[1, c])
+            e2 = 0.5 * (Cp[2, c] + Cn[2, c])
+            Cm[0, c] = e0 - tau * (w_in[1] * e2 - w_in[2] * e1)
+            Cm[1, c] = e1 - tau * (w_in[2] * e0 - w_in[0] * e2)
+            Cm[2, c] = e2 - tau * (w_in[0] * e1 - w_in[1] * e0)
+        Cp[:, :] = Cn
+        for a in range(3):
+            f_n[a] += Cm[a, 0] * f[0] + Cm[a, 1] * f[1] + Cm[a, 2] * f[2]
+            for c in range(3):
+                C[a, c] += Cm[a, c]
+                for l in range(3):
+                    W_g[a, c, l] += Cm[a, c] * w[l]
+                    W_a[a, c, l] += Cm[a, c] * f[l]
+                    C2[c, a, l] += Cm[a, c] * Cm[l, c]
+    C /= k
+    f_n /= k
+    W_g /= k
+    W_a /= k
+    C2 /= k
+    n = Phi.shape[0]
+    F = np.empty((n, n))
+    Q = np.empty((n, n))
+    errormodel.system_matrix_into(F, model.slots, model.gm_tau, lat, h, v, C, f_n, W_g, W_a,
+                                  model.vert_mode, model.tau_v)
+    errormodel.process_noise_into(Q, model.slots, model.q, model.gm_q, C2, model.vert_mode)
+    covariance.taylor_into(F, Q, T, Phi, Qd)
+    for i in range(n):
+        for j in range(n):
+            Qd[i, j] *= model.q_scale
+
+
 @dataclass
 class Interval:
     """One predict interval, as the runner hands it to ``NavigationFilter.propagate``.
@@ -105,6 +241,9 @@ class Interval:
     vertical: strapdown.VerticalChannel
     h_ref: float  #: [m] the vertical channel's reference height
     process_noise_scale: float = 1.0  #: the filter's tuning (``Tuning``)
+    #: the filter's ``EstimateModel`` (built from the fields above at the first ``model_at``
+    #: where the runner does not hand it one)
+    model: EstimateModel = None
 
     def propagate(self, states, bias=None):
         """(k, N_STATE): each of ``states`` (k, N_STATE) integrated over the interval by the
@@ -116,15 +255,20 @@ class Interval:
                                  *self.vertical.kernel_args(self.h_ref))
         return X
 
-    def model_at(self, ins_start=None, ins_end=None):
+    def model_at(self, ins_start=None, ins_end=None, x=None):
         """(Phi, Qd) (n, n) of the filter's error model over the interval, linearised at the
-        given INS states (default: the runner's INS) instead of along the truth."""
-        kin = Kinematics.from_ins(self.ins_start if ins_start is None else ins_start,
-                                  self.ins_end if ins_end is None else ins_end,
-                                  self.dtheta, self.dv, self.dt)
-        Phi, Qd, _ = covariance.discretise(self.layout, kin, self.spec, self.vertical,
-                                           NAVIGATION_DISCRETISATION)
-        return Phi[0], self.process_noise_scale * Qd[0]
+        given INS states (default: the runner's INS) instead of along the truth, with the
+        tuning's process-noise scale (``model_at_estimate``); x (n,): the filter's error
+        state, whose bias blocks not fed back correct the increments (default none)."""
+        if self.model is None:
+            self.model = estimate_model(self.layout, self.spec, self.vertical, self.process_noise_scale)
+        n = self.layout.n
+        Phi, Qd = np.empty((n, n)), np.empty((n, n))
+        model_at_estimate(self.model, np.asarray(self.ins_start if ins_start is None else ins_start, dtype=float),
+                          np.asarray(self.ins_end if ins_end is None else ins_end, dtype=float),
+                          np.ascontiguousarray(self.dtheta), np.ascontiguousarray(self.dv), self.dt,
+                          np.zeros(n) if x is None else np.asarray(x, dtype=float), Phi, Qd)
+        return Phi, Qd
 
 
 class NavigationFilter(ABC):
@@ -132,6 +276,9 @@ class NavigationFilter(ABC):
 
     layout: StateLayout
     shares_gains = False
+    #: where its model is evaluated (``AT_ESTIMATE`` or ``ALONG_TRUTH``; None: as
+    #: ``linearisation`` infers it)
+    linearisation = None
     #: the runner runs this class's arithmetic in its compiled loops (module docstring);
     #: declared by the class itself, never inherited (``__init_subclass__``)
     compiled = False
@@ -200,28 +347,37 @@ def gives_S(filt):
 
 
 class ErrorStateKF(NavigationFilter):
-    """Closed-loop error-state Kalman filter (filterpy's ``KalmanFilter`` for P and K, P
-    symmetrised after each predict and update: ``symmetrize``).
+    """Closed-loop error-state Kalman filter, as a real ship's INS could run it (Groves
+    2013, ch. 14; KF-GINS): its model over each interval linearised at its own corrected INS
+    and its own sensor estimates (``Interval.model_at``: F and Q_d at the INS, Taylor-discretised
+    as ``NAVIGATION_DISCRETISATION``), every aid's H at the INS (the measurement models'),
+    its own P per run; filterpy's ``KalmanFilter`` for P and K, P symmetrised after each
+    predict and update (``symmetrize``).  The default filter ("eskf").
 
     layout: the filter's ``StateLayout``; P0 (n, n) its initial covariance; fed_back (n,)
     bool: the states fed back into the INS and reset after each update (the navigation
     states always; sensor states where the scenario says so).  x starts at zero.
     """
 
-    shares_gains = True
-    compiled = True  # kf_predict, kf_update below: the runner's compiled loops
+    compiled = True  # kf_predict, kf_update, model_at_estimate: the runner's compiled loops
+    linearisation = AT_ESTIMATE
 
     def __init__(self, layout: StateLayout, P0, fed_back):
         n = layout.n
         self.layout = layout
         self.fed_back = np.asarray(fed_back, dtype=bool)
         if self.fed_back.shape != (n,) or np.shape(P0) != (n, n):
-            raise ValueError(f"ErrorStateKF: P0 {np.shape(P0)} and fed_back {self.fed_back.shape} "
-                             f"must fit the layout's {n} states")
+            raise ValueError(f"{type(self).__name__}: P0 {np.shape(P0)} and fed_back "
+                             f"{self.fed_back.shape} must fit the layout's {n} states")
         # dim_z is not used: every update passes its own H and R
         self._kf = KalmanFilter(dim_x=n, dim_z=1)
         self._kf.x = np.zeros((n, 1))
         self._kf.P = np.array(P0, dtype=float)
+
+    def propagate(self, interval: Interval):
+        """Predict with the model at the runner's INS and its own bias estimates
+        (``Interval.model_at``)."""
+        self.predict(*interval.model_at(x=self.x))
 
     def predict(self, Phi, Qd):
         self._kf.F, self._kf.Q = Phi, Qd
@@ -261,6 +417,35 @@ class ErrorStateKF(NavigationFilter):
     def S(self):
         """(m, m) the innovation covariance of the last update."""
         return self._kf.S
+
+
+class TruthLinearisedKF(ErrorStateKF):
+    """The same closed-loop ES-KF with its model (Phi, Q_d) evaluated along the *truth*
+    ("eskf_truth"): the linear-covariance reference, not a filter a ship could run.  Its P
+    and K do not depend on the measurements nor on the run (``shares_gains``), so the runner
+    computes them once per batch in the alignment (``alignment.filter_sequence``, exact
+    ``covariance.van_loan``) and propagates each run's P with the truth's Taylor Phi, Q_d in
+    the aided navigation; the closed-loop covariance (``closed_loop``) and the budget are
+    this filter's."""
+
+    shares_gains = True
+    compiled = True
+    linearisation = ALONG_TRUTH
+    propagate = NavigationFilter.propagate  # predict(interval.Phi, interval.Qd): the truth's
+
+
+def linearisation(factory):
+    """Where ``factory``'s filters take their model: ``AT_ESTIMATE`` or ``ALONG_TRUTH``, as
+    the class declares (``linearisation``), else ``ALONG_TRUTH`` for a class that only
+    implements ``predict`` (it is handed Phi, Q_d along the truth) and ``AT_ESTIMATE`` for one
+    that overrides ``propagate`` (a total-state EKF, an unscented filter); None for a factory
+    that is not a ``NavigationFilter`` class (a callable: it cannot be told before it runs)."""
+    if not (isinstance(factory, type) and issubclass(factory, NavigationFilter)):
+        return None
+    declared = getattr(factory, "linearisation", None)
+    if declared in LINEARISATIONS:
+        return declared
+    return ALONG_TRUTH if factory.propagate is NavigationFilter.propagate else AT_ESTIMATE
 
 
 # --- the compiled twin of ErrorStateKF's arithmetic (filterpy's predict and Joseph-form

@@ -242,7 +242,7 @@ def verdict_rows(v):
 
     def nmi(x):
         return "-" if x is None else f"{x:.4f} nmi"
-    rows = [("scenario", v["scenario"]), ("filter", f"{v['filter']}, {v['navigation']}"),
+    rows = [("scenario", v["scenario"]), ("filter", f"{filter_text(v['filter'])}, {v['navigation']}"),
             ("runs", f"{v['runs']} (seed {v['seed']})")]
     if "check" in v:  # the verdict itself first, its phases on one line
         c = v["check"]
@@ -265,6 +265,19 @@ def verdict_rows(v):
                          f"sigma {m(h['filter_sigma_m'])}, covariance's {m(h['covariance_sigma_m'])}"))
     rows += [("note", n) for n in v["notes"]]
     return rows
+
+
+#: how a filter's linearisation reads (``studies.verdict.filter_description``)
+LINEARISATION_TEXT = {"estimate": "model at its own estimate", "truth": "model along the truth"}
+
+
+def filter_text(f):
+    """A verdict's filter in words: "eskf (model at its own estimate)"; f its dict
+    {"type", "linearisation"} (or a name alone, as verdicts written before it said)."""
+    if isinstance(f, str):
+        return f
+    how = LINEARISATION_TEXT.get(f.get("linearisation"))
+    return f["type"] if how is None else f"{f['type']} ({how})"
 
 
 def verdict_markdown(v):

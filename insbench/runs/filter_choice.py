@@ -1,7 +1,9 @@
 """Which filter a run drives: a scenario's ``filter.type`` (or ``--filter``) to a factory.
 
-"eskf" is the closed-loop error-state filter (``ErrorStateKF``, on the runner's compiled
-path: ``filters.runs_compiled``); "ekf"
+"eskf" is the closed-loop error-state filter linearised at its own estimate
+(``ErrorStateKF``, on the runner's compiled path: ``filters.runs_compiled``); "eskf_truth"
+the same filter with its model along the truth (``TruthLinearisedKF``, the linear
+covariance's reference, compiled, its gains shared over a batch); "ekf"
 the total-state EKF (``estimation.ekf.TotalStateEKF``); anything else names a user's
 ``estimation.filters.NavigationFilter`` subclass as "package.module:Class" (imported with
 the working directory on the path) or "path/to/file.py:Class" (a file, relative to the
@@ -14,22 +16,27 @@ import inspect
 from insbench import plugins
 from insbench.errors import UserError
 from insbench.estimation import ekf, filters
+from insbench.scenario.schema import BUILT_IN_FILTERS, FILTER_CHOICES
 
 
 class FilterChoiceError(UserError, ValueError):
     """A filter name that does not resolve to a filter class; the message is one line."""
 
 
+#: the built-in filters by name (``scenario.schema.BUILT_IN_FILTERS``, the same names)
+BUILT_IN = {"eskf": filters.ErrorStateKF, "eskf_truth": filters.TruthLinearisedKF,
+            "ekf": ekf.TotalStateEKF}
+assert tuple(BUILT_IN) == BUILT_IN_FILTERS
+
+
 def factory(name):
-    """The filter class of ``name`` (see the module docstring): "eskf" the ``ErrorStateKF``
-    (compiled: ``filters.runs_compiled``), "ekf" the ``TotalStateEKF``, else the user's."""
-    if name == "eskf":
-        return filters.ErrorStateKF
-    if name == "ekf":
-        return ekf.TotalStateEKF
+    """The filter class of ``name`` (see the module docstring): a built-in one's
+    (``BUILT_IN``), else the user's."""
+    if name in BUILT_IN:
+        return BUILT_IN[name]
     where, _, cls_name = name.rpartition(":")
     if not where or not cls_name:
-        raise FilterChoiceError(f"{name!r}: expected eskf, ekf, module:Class or file.py:Class")
+        raise FilterChoiceError(f"{name!r}: expected {FILTER_CHOICES}")
     try:
         module = plugins.imported(where)
     except plugins.ImportFailed as e:  # its own code failed: say which filter

@@ -48,8 +48,11 @@ from insbench.truth import trajectory as truth_cols
 #: one run's IMU error kernel (``imu_errors.kernel_args``: K (2, 3, 3), b dt (2, 3), coef
 #: (2, 5, 3)), its error state and its bias compensation (2, 3) (``pipeline.Batch``)
 ImuRun = namedtuple("ImuRun", "K_err b_err coef err_state comp")
-#: the filter's model of a chunk of intervals: Phi, Qd (k, n, n) and each interval's index
-Model = namedtuple("Model", "Phi Qd index")
+#: the filter's model of a chunk of intervals: Phi, Qd (k, n, n) along the truth and each
+#: interval's index (the truth-linearised ES-KF), or ``own`` True: each interval's model at the
+#: run's own INS (``filters.model_at_estimate`` of ``estimate``, a ``filters.EstimateModel``;
+#: the realizable ES-KF, Phi and Qd then empty)
+Model = namedtuple("Model", "Phi Qd index estimate own")
 #: the compiled ES-KF of one run: x (n,), P (n, n), fed_back (n,) bool, fb (2,) the first
 #: slot of the compensated bias blocks (-1: not fed back)
 FilterRun = namedtuple("FilterRun", "x P fed_back fb")
@@ -75,6 +78,11 @@ AlignmentPhase = namedtuple("AlignmentPhase", "block dtheta dv truth rngs q rec 
 #: k0 and frames as the ``AlignmentPhase``'s
 Chunk = namedtuple("Chunk", "t_up Phi Qd index step dtheta dv out k0 frames")
 
+#: the ``Model.estimate`` of a truth-linearised chunk (unused; its types a real one's, so the
+#: kernel compiles once)
+_NO_MODEL = filters.EstimateModel(np.full(len(errormodel.MODEL_BLOCKS), -1, dtype=np.int64), np.ones((2, 3)),
+                                  np.zeros((2, 3)), np.zeros((2, 3)), 0, 1.0, 1.0)
+
 #: the sensor blocks whose fed-back estimate compensates the IMU: Batch.compensation rows
 COMPENSATED = ("b_g", "b_a")
 
@@ -91,9 +99,15 @@ def for_batch(filter_factory, batch, seq, P0, spec, tuning, config, phase, model
     its navigation aids' models (None: free inertial after the alignment)."""
     compiled = (filters.runs_compiled(filter_factory) and references and (
         run_models is None or all(mod.compiled for models_r in run_models for mod in models_r)))
+    estimate = None
     if compiled:
-        return CompiledNavigator(batch, seq, tuning, config, phase, run_models)
+        if filters.linearisation(filter_factory) == filters.AT_ESTIMATE:
+            mode, _, tau = batch.vert
+            estimate = filters.estimate_model(seq.layout_f, spec, strapdown.VerticalChannel(mode, tau),
+                                              tuning.process_noise_scale)
     P0_f = P0[np.ix_(seq.idx, seq.idx)]
+    if compiled:
+        return CompiledNavigator(batch, seq, tuning, config, phase, run_models, estimate, P0_f)
     held = [contract.for_run(i) for i in run_ids]
     return DrivenNavigator(batch, seq, [(c.construct(filter_factory, seq.layout_f, P0_f, seq.fed_back), c)
                                         for c in held], spec, tuning, phase, models, run_models)
@@ -183,19 +197,26 @@ def feed_back(x, xf, comp, fb, fed_back):
 
 
 @njit(cache=True, nogil=True)
-def update_shared(x, x_hat, j, gains, refs, z):
-    """The shared-gain alignment's update j of the state x_hat alone: z = INS - reference
-    (the ``ReferenceVelocity`` and ``ReferencePosition`` models: reference = truth ref[j] =
-    (v_N, v_E, lat, lon) plus sig * noise[j]), x_hat += K[j] (z - H x_hat).  Returns the
-    innovation."""
-    H, K, ref, noise, sig = gains.H, gains.K, refs.ref, refs.noise, refs.sig
+def reference_z(x, j, H, refs, z):
+    """z <- the fine alignment's measurement at update j, INS - reference (the
+    ``ReferenceVelocity`` and ``ReferencePosition`` models: reference = truth ref[j] =
+    (v_N, v_E, lat, lon) plus sig * noise[j], the position in metres by H's scale); refs
+    ``References``."""
+    ref, noise, sig = refs.ref, refs.noise, refs.sig
     z[0] = x[strapdown.VN] - ref[j, 0] - sig[0] * noise[j, 0]
     z[1] = x[strapdown.VE] - ref[j, 1] - sig[1] * noise[j, 1]
     if z.shape[0] > 2:
         z[2] = (x[strapdown.LAT] - ref[j, 2]) * H[2, errormodel.DLAT] - sig[2] * noise[j, 2]
         z[3] = (x[strapdown.LON] - ref[j, 3]) * H[3, errormodel.DLON] - sig[3] * noise[j, 3]
-    nu = z - H @ x_hat
-    x_hat[:] = x_hat + K[j] @ nu
+
+
+@njit(cache=True, nogil=True)
+def update_shared(x, x_hat, j, gains, refs, z):
+    """The shared-gain alignment's update j of the state x_hat alone: z = INS - reference
+    (``reference_z``), x_hat += K[j] (z - H x_hat).  Returns the innovation."""
+    reference_z(x, j, gains.H, refs, z)
+    nu = z - gains.H @ x_hat
+    x_hat[:] = x_hat + gains.K[j] @ nu
     return nu
 
 
@@ -295,6 +316,40 @@ def _align_kernel(x, dtheta, dv, dt, block, imu, rng, gains, refs, fb, fed_back,
 
 
 @njit(cache=True, nogil=True)
+def _align_estimate_kernel(x, dtheta, dv, dt, block, imu, rng, estimate, H, r, refs, filt, vert, out_):
+    """Closed-loop fine alignment of one run with the realizable ES-KF (``filters.ErrorStateKF``:
+    its own P, its model at its own INS): per update j ``ins_step``, the model over the
+    interval at the INS (``filters.model_at_estimate`` of ``estimate``), ``filters.kf_predict``,
+    the references' z (``reference_z``) with H (m, n_f) and R = diag(r) (m,),
+    ``filters.kf_update``, ``feed_back``, the records; filt (a ``FilterRun``) holds the
+    run's x and P, updated in place (what aided navigation carries on from); out_ an
+    ``AlignOut`` (its x_end the state at the end)."""
+    q_out, x_minus_out, nu_out, x_end = out_.q, out_.x_minus, out_.innovation, out_.x_end
+    xf, Pf = filt.x, filt.P
+    n_f = xf.shape[0]
+    mt = np.empty((block, 3))
+    mv = np.empty((block, 3))
+    out = np.empty((1, strapdown.N_OUT))
+    Phi = np.empty((n_f, n_f))
+    Qd = np.empty((n_f, n_f))
+    x_start = x.copy()
+    z = np.empty(H.shape[0])
+    for j in range(q_out.shape[0]):
+        k0 = j * block
+        x_start[:] = x
+        ins_step(x, dtheta[k0:k0 + block], dv[k0:k0 + block], dt, imu, rng, mt, mv, block, out, vert)
+        filters.model_at_estimate(estimate, x_start, x, mt, mv, dt, xf, Phi, Qd)  # propagate
+        filters.kf_predict(xf, Pf, Phi, Qd)
+        x_minus_out[j] = xf
+        reference_z(x, j, H, refs, z)
+        nu, _ = filters.kf_update(xf, Pf, z.copy(), H, r)  # update
+        nu_out[j] = nu
+        feed_back(x, xf, imu.comp, filt.fb, filt.fed_back)
+        q_out[j] = x[strapdown.Q0:strapdown.Q0 + 4]
+    x_end[:] = xf
+
+
+@njit(cache=True, nogil=True)
 def _navigate_kernel(x, dtheta, dv, dt, step, out_every, imu, rng, model, filt, aid, judged, vert,
                      out):
     """Run r's aided navigation over one chunk of updates on the compiled path, the same
@@ -305,6 +360,10 @@ def _navigate_kernel(x, dtheta, dv, dt, step, out_every, imu, rng, model, filt, 
     h_ref, tau), out the chunk's arrays of the run in the order of ``Records.KERNEL_ORDER``."""
     Phi, Qd, index = model.Phi, model.Qd, model.index
     xf, Pf = filt.x, filt.P
+    n_f = xf.shape[0]
+    Phi_j = np.empty((n_f, n_f))  # the interval's model at the INS (``model.own``)
+    Qd_j = np.empty((n_f, n_f))
+    x_start = x.copy()
     nav_out = out[0]
     n_aids = aid.kinds.shape[0]
     m_max = 0
@@ -323,9 +382,14 @@ def _navigate_kernel(x, dtheta, dv, dt, step, out_every, imu, rng, model, filt, 
         k0 = j * step
         ks = int(x[strapdown.K_SAMPLE])
         n_rec = (ks + step) // out_every - ks // out_every  # strapdown.n_records
+        x_start[:] = x
         ins_step(x, dtheta[k0:k0 + step], dv[k0:k0 + step], dt, imu, rng, mt, mv, out_every,
                  nav_out[o:o + n_rec], vert)
-        filters.kf_predict(xf, Pf, Phi[index[j]], Qd[index[j]])  # propagate
+        if model.own:  # propagate
+            filters.model_at_estimate(model.estimate, x_start, x, mt, mv, dt, xf, Phi_j, Qd_j)
+            filters.kf_predict(xf, Pf, Phi_j, Qd_j)
+        else:
+            filters.kf_predict(xf, Pf, Phi[index[j]], Qd[index[j]])
         update(x, xf, Pf, j, dt, aid, z, H, r, nu_fix, nis, nun)
         feed_back(x, xf, imu.comp, filt.fb, filt.fed_back)
         if n_rec:
@@ -336,18 +400,27 @@ def _navigate_kernel(x, dtheta, dv, dt, step, out_every, imu, rng, model, filt, 
 # --- the two navigators ---------------------------------------------------------------
 
 class CompiledNavigator:
-    """The batch's ES-KF compiled (see the module's docstring): the alignment's shared gains
-    (``seq``), then per run its own x and P through the aided navigation."""
+    """The batch's ES-KF compiled (see the module's docstring).  Truth-linearised
+    (``estimate`` None, ``filters.TruthLinearisedKF``): the alignment's shared gains
+    (``seq``), then per run its own x and P through the aided navigation with the truth's
+    Phi and Qd.  Realizable (``estimate`` the filter's ``filters.EstimateModel``,
+    ``filters.ErrorStateKF``): per run its own x and P from the start of the fine alignment,
+    its model at its own INS in every interval of both phases."""
 
     compiled = True
 
-    def __init__(self, batch, seq, tuning, config, phase, run_models):
+    def __init__(self, batch, seq, tuning, config, phase, run_models, estimate=None, P0_f=None):
+        """estimate: the realizable filter's ``filters.EstimateModel`` (None: truth-linearised),
+        P0_f (n_f, n_f) its covariance at the start of the fine alignment."""
         self.batch, self.seq, self.tuning, self.phase = batch, seq, tuning, phase
-        self.run_models = run_models
+        self.run_models, self.estimate = run_models, estimate
         J, m = len(seq.t), seq.H.shape[0]
         self.x = np.zeros((batch.runs, seq.layout_f.n))  # each run's filter state
-        self.P = None  # each run's P, from the alignment's shared one (``start_navigation``)
+        # each run's P: the realizable filter's from the start of the fine alignment, the
+        # shared-gain one's from the alignment's shared one (``start_navigation``)
+        self.P = None if estimate is None else np.array([P0_f] * batch.runs, dtype=float)
         self.gains = Gains(*(np.ascontiguousarray(a) for a in (seq.Phi, seq.K, seq.H)))
+        self.r = np.ascontiguousarray(tuning.R(np.diag(seq.R)))
         self.ref = np.ascontiguousarray(phase.truth[:, [truth_cols.VN, truth_cols.VE,
                                                         truth_cols.LAT, truth_cols.LON]])
         self.sig = np.array([config.velocity_sigma] * 2 + [config.position_sigma] * 2)[:m]
@@ -359,6 +432,12 @@ class CompiledNavigator:
         # each run's recorded aids, fixed over the navigation (the rows per chunk: ``navigate``)
         self.aids = None if run_models is None else [_compiled_aids(mods, tuning) for mods in run_models]
 
+    @property
+    def own_model(self):
+        """Whether each run's model is its own (the realizable ES-KF), so the navigation
+        needs no Phi and Qd along the truth."""
+        return self.estimate is not None
+
     def imu_run(self, r):
         """Run r's ``ImuRun`` of the batch (views: the kernels update its state in place)."""
         b = self.batch
@@ -368,11 +447,19 @@ class CompiledNavigator:
         """Run r's fine alignment (``_align_kernel``) against the references of the config."""
         b, ph = self.batch, self.phase
         noise = ph.rngs[r].standard_normal(self.shape)
-        _align_kernel(b.x[r], ph.dtheta, b.true_dv(r, ph.dv, ph.k0, ph.frames), b.dt, ph.block,
-                      self.imu_run(r), b.rngs[r],
-                      self.gains, References(self.ref, noise, self.sig), self.fb, self.fed_back,
-                      b.vert,
-                      AlignOut(ph.q[r], ph.rec.x_minus[r], ph.rec.innovation[r], self.x[r]))
+        refs = References(self.ref, noise, self.sig)
+        out = AlignOut(ph.q[r], ph.rec.x_minus[r], ph.rec.innovation[r], self.x[r])
+        dv = b.true_dv(r, ph.dv, ph.k0, ph.frames)
+        if self.own_model:
+            try:
+                _align_estimate_kernel(b.x[r], ph.dtheta, dv, b.dt, ph.block, self.imu_run(r), b.rngs[r],
+                                       self.estimate, self.gains.H, self.r, refs,
+                                       FilterRun(self.x[r], self.P[r], self.fed_back, self.fb), b.vert, out)
+            except np.linalg.LinAlgError:  # S not finite (a non-finite state): the run's records
+                ph.rec.x_minus[r] = np.nan  # say so, and the phase's check names the run
+            return
+        _align_kernel(b.x[r], ph.dtheta, dv, b.dt, ph.block, self.imu_run(r), b.rngs[r],
+                      self.gains, refs, self.fb, self.fed_back, b.vert, out)
 
     def filter_x(self, r):
         return self.x[r]
@@ -381,8 +468,10 @@ class CompiledNavigator:
         return self.seq.P_f_end if self.P is None else self.P[r]
 
     def start_navigation(self):
-        """Each run carries on with the alignment's shared covariance as its own."""
-        self.P = np.array([np.array(self.seq.P_f_end) for _ in range(self.batch.runs)])
+        """Each run carries on with its covariance at the end of the alignment (the
+        shared-gain filter's: the alignment's shared one)."""
+        if not self.own_model:
+            self.P = np.array([np.array(self.seq.P_f_end) for _ in range(self.batch.runs)])
 
     def navigate(self, r, chunk, labels):
         """Run r's chunk of aided navigation (``_navigate_kernel``)."""
@@ -390,7 +479,9 @@ class CompiledNavigator:
         try:
             _navigate_kernel(b.x[r], chunk.dtheta, b.true_dv(r, chunk.dv, chunk.k0, chunk.frames),
                              b.dt, chunk.step, b.out_every,
-                             self.imu_run(r), b.rngs[r], Model(chunk.Phi, chunk.Qd, chunk.index),
+                             self.imu_run(r), b.rngs[r],
+                             Model(chunk.Phi, chunk.Qd, chunk.index, self.estimate if self.own_model else _NO_MODEL,
+                                   self.own_model),
                              FilterRun(self.x[r], self.P[r], self.fed_back, self.fb),
                              _schedule(self.aids[r], self.run_models[r], chunk.t_up), self.judged, b.vert,
                              tuple(chunk.out[f][r] for f in Records.KERNEL_ORDER))
@@ -448,6 +539,9 @@ class RunDriver:
         self.slots = [(s, filt.layout[name]) for s, name in enumerate(COMPENSATED)
                       if name in filt.layout]
         self.gives_S = filters.gives_S(filt)
+        # the filter's model at its own INS (``Interval.model_at``), built once
+        self.model = (filters.estimate_model(filt.layout, spec_f, self.vertical, tuning.process_noise_scale)
+                      if self.total else None)
         self.x, self.P = contract.state(filt, "construction", None)
 
     def ins_step(self, raw_t, raw_v, k0, n, out_every, out):
@@ -464,7 +558,7 @@ class RunDriver:
         if self.total:
             c.call("propagate", t, self.filt.propagate, filters.Interval(
                 t, self.batch.dt, Phi, Qd, self.x_start, x.copy(), mt, mv, self.filt.layout,
-                self.spec_f, self.vertical, self.h_ref, self.tuning.process_noise_scale))
+                self.spec_f, self.vertical, self.h_ref, self.tuning.process_noise_scale, self.model))
             self.x, self.P = c.state(self.filt, "propagate", t)
         else:
             c.call("predict", t, self.filt.predict, Phi, Qd)
@@ -537,6 +631,7 @@ class DrivenNavigator:
     module's docstring); ``drivers[r]`` the run's ``RunDriver``."""
 
     compiled = False
+    own_model = False  # each filter is handed the truth's Phi and Qd (it may take its own)
 
     def __init__(self, batch, seq, run_filters, spec, tuning, phase, models, run_models):
         """run_filters: per run (its filter, its ``filter_contract.RunContract``)."""

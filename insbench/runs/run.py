@@ -301,13 +301,9 @@ def _aided(trajectory, layout, spec, timing, vertical, batch, ts, nav, run_model
                    x=np.array([nav.filter_x(r)[judged] for r in range(runs)])[:, None],
                    comp=batch.compensation.reshape(runs, 1, 6).copy(),
                    nis=np.full((runs, 1, n_aids), np.nan), nun=np.full((runs, 1, n_aids), np.nan)))
-    for k, kin, Phi, Qd, index in covariance.steps(
-            trajectory, layout, spec, n_up, interval, timing.align_s, vertical,
-            chunk_samples=max(1, int(chunk_s / interval)) * max(1, int(round(interval / 0.1))),
-            method=filters.NAVIGATION_DISCRETISATION):
-        n = len(kin)
-        Phi_f = np.ascontiguousarray(Phi[:, idx][:, :, idx])
-        Qd_f = np.ascontiguousarray(tuning.Qd(Qd[:, idx][:, :, idx]))
+    for k, n, Phi_f, Qd_f, index in _truth_models(trajectory, layout, spec, n_up, interval,
+                                                  timing.align_s, vertical, chunk_s, idx, tuning,
+                                                  nav.own_model):
         k0 = ts.k
         dtheta, dv, truth, frames = ts.next_with_frames(n * step)
         t_up = timing.align_s + interval * (k + 1 + np.arange(n))
@@ -323,6 +319,27 @@ def _aided(trajectory, layout, spec, timing, vertical, batch, ts, nav, run_model
                      nav_P=r["P"], nav_nis=r["nis"], nav_nun=r["nun"], judged=judged,
                      judged_blocks=tuple(b for b in errormodel.JUDGED_BLOCKS if b in seq.layout_f),
                      nav_x=r["x"], nav_comp=r["comp"])
+
+
+def _truth_models(trajectory, layout, spec, n_up, interval, t_start, vertical, chunk_s, idx, tuning,
+                  own):
+    """Yield (k, n, Phi_f, Qd_f, index) for the aided navigation's chunks of n updates from
+    update k: the filter's Phi and Q_d along the truth (``NAVIGATION_DISCRETISATION``, the
+    tuning's Q_d) at the filter's states ``idx``, each update's index into them; with
+    ``own`` (a filter that takes its model at its own INS on the compiled path) none: empty
+    models, nothing computed along the truth."""
+    if own:
+        n_f, per = len(idx), max(1, int(chunk_s / interval))
+        for k in range(0, n_up, per):
+            n = min(per, n_up - k)
+            yield k, n, np.empty((0, n_f, n_f)), np.empty((0, n_f, n_f)), np.zeros(n, dtype=np.int64)
+        return
+    for k, kin, Phi, Qd, index in covariance.steps(
+            trajectory, layout, spec, n_up, interval, t_start, vertical,
+            chunk_samples=max(1, int(chunk_s / interval)) * max(1, int(round(interval / 0.1))),
+            method=filters.NAVIGATION_DISCRETISATION):
+        yield (k, len(kin), np.ascontiguousarray(Phi[:, idx][:, :, idx]),
+               np.ascontiguousarray(tuning.Qd(Qd[:, idx][:, :, idx])), index)
 
 
 def covariance_run(trajectory, spec: ImuSpec, config: alignment.AlignmentConfig, navigate,

@@ -40,7 +40,8 @@ import numpy as np
 from insbench.errors import UserError, WriteFailure
 from insbench.atomic import remove_temporaries, write_atomic
 
-FORMAT = 4  #: batch file format (3: keyed by the run identity; 4: aided runs hold their bias errors)
+FORMAT = 5  #: batch file format (3: keyed by the run identity; 4: aided runs hold their bias errors;
+#: 5: "eskf" linearises at its estimate, a format-4 run of it was the truth-linearised filter's)
 #: arrays of a batch shared by its runs (every other array has one row per run)
 SHARED = ("t", "truth_lat", "truth_lon", "align_t")
 #: memory [bytes] for one epoch chunk of one series over all runs, when summaries read the

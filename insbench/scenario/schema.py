@@ -402,21 +402,25 @@ class Alignment(Model):
 #: the built-in filters a scenario names (``runs.filter_choice``); any other filter is
 #: "module:Class" (a dotted module importable from the working directory) or
 #: "path/to/file.py:Class" (relative to the working directory)
-BUILT_IN_FILTERS = ("eskf", "ekf")
+BUILT_IN_FILTERS = ("eskf", "eskf_truth", "ekf")
+#: how the choices read in a message or a help line
+FILTER_CHOICES = ", ".join(BUILT_IN_FILTERS) + ", module:Class or file.py:Class"
 
 
 class FilterSection(Model):
     """The navigation filter of the whole run (fine alignment, then aided navigation) and its
     tuning against the truth: ``type`` one of ``BUILT_IN_FILTERS`` ("eskf": the closed-loop
-    error-state filter, on the compiled path; "ekf": the total-state EKF) or a user's class
+    error-state filter linearised at its own estimate, on the compiled path; "eskf_truth":
+    the same filter with its model along the truth, the linear covariance's reference;
+    "ekf": the total-state EKF) or a user's class
     by "module:Class" / "file.py:Class" (an ``estimation.filters.NavigationFilter``); the
     filter's process noise Q_d and measurement noise R are the truth's times the scales.
     The states it estimates are ``alignment.filter_states``.  ``time_limit_s``: a driven
     filter's call that takes longer stops the run (``runs.filter_contract``; no number
     depends on it, so it is not part of the scenario's identity)."""
-    type: Annotated[str, Field(pattern=r"^(eskf|ekf|[A-Za-z0-9_./-]+:[A-Za-z_][A-Za-z0-9_]*)$",
-                               max_length=300)] = Field("eskf", description="eskf, ekf, module:Class "
-                                                        "or file.py:Class")
+    type: Annotated[str, Field(pattern=r"^(" + "|".join(BUILT_IN_FILTERS)
+                               + r"|[A-Za-z0-9_./-]+:[A-Za-z_][A-Za-z0-9_]*)$",
+                               max_length=300)] = Field("eskf", description=FILTER_CHOICES)
     process_noise_scale: float = bounded_field(0.0, 1e6, "the filter's Q_d / the truth's", True, 1.0)
     measurement_noise_scale: float = bounded_field(0.0, 1e6, "the filter's R / the truth's", True, 1.0)
     time_limit_s: float = bounded_field(0.0, 3600.0, "the longest one call of a driven filter "

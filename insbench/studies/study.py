@@ -113,8 +113,7 @@ def _summary(sc, cov_m, idx_m, res=None, out=None, cres=None, judged=None):
         summary["run_ids"] = storage.run_ranges(res.run_ids)
         summary["trms_nmi"]["monte_carlo"] = res.trms_m / u.NMI
         summary["trms_nmi"]["monte_carlo_stderr"] = res.trms_stderr_m / u.NMI
-        if sc.aiding is not None or sc.filter is not None:
-            summary["filter"] = sc.filter_name
+        summary["filter"] = verdict.filter_description(sc)
         if sc.aiding is not None:
             # per navigation error: its unit in the key (m, m/s, rad); the filter's own sigma
             # is stored for the horizontal position (worker.FILTER_SERIES)

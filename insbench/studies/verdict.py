@@ -22,7 +22,8 @@ An outage is an interval in which any aid is out (``check``'s phases use the sam
 import numpy as np
 
 from insbench import units as u
-from insbench.estimation import errormodel
+from insbench.estimation import errormodel, filters
+from insbench.runs import filter_choice
 
 #: what an IMU error the filter leaves out does to its sigma (other blocks: ``_GENERIC``)
 LEFT_OUT = {
@@ -107,12 +108,21 @@ def by_phase(tests):
     return list(phases.values())
 
 
+def filter_description(sc):
+    """The study's filter as ``summary.json``, ``run --json`` and the verdict say it:
+    {"type": its name, "linearisation": where its model is evaluated, "estimate" (at its own
+    INS, as a real filter) or "truth" (along the true trajectory, the linear covariance's
+    reference), ``filters.linearisation``}."""
+    return {"type": sc.filter_name,
+            "linearisation": filters.linearisation(filter_choice.factory(sc.filter_name))}
+
+
 def verdict(sc, summary, res=None, cres=None, availability=None, check=None):
     """The study's verdict dict (module docstring); check: the study's judgement where it
     was judged (``consistency.verdict``: {"pass", "alpha", "tests"}), or the "check" of a
     verdict written before ({"pass", "alpha", "phases"}: ``insbench record`` keeps it)."""
     aids = [] if sc.aiding is None else list(sc.aiding.present())
-    out = {"scenario": sc.name, "filter": sc.filter_name,
+    out = {"scenario": sc.name, "filter": filter_description(sc),
            "navigation": f"aided by {', '.join(aids)}" if aids else "free inertial after the alignment",
            "runs": summary["runs"], "seed": sc.analysis.seed,
            "headline": headline(sc, summary, res, cres, availability),

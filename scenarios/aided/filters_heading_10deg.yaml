@@ -1,4 +1,4 @@
-# insbench scenario: ES-KF, EKF and UKF on the same runs after a 10 deg heading error at sea
+# insbench scenario: the ES-KFs, EKF and UKF on the same runs after a 10 deg heading error at sea
 name: aided_filters_heading_10deg
 description: >-
   A filter comparison (run it with `insbench compare`, which runs each filter on the same
@@ -9,7 +9,9 @@ description: >-
   10 deg). Fine alignment for 30 min against a 0.05 m/s reference velocity, then 1 h aided
   by GNSS position at 1 Hz. The filters estimate the gyro and accelerometer biases and
   feed them back. With a 10 deg heading error the error model's small-angle form is off
-  by 1.5 per cent (1 - sin(psi)/psi); whether that matters is what the study shows.
+  by 1.5 per cent (1 - sin(psi)/psi); whether that matters is what the study shows
+  (`insbench compare ... --filters eskf,eskf_truth,ekf,examples/filters/ukf.py:NavigationUKF`:
+  the truth-linearised ES-KF knows the true attitude, the others linearise at their own).
 site: {lat_deg: 36.0, lon_deg: 127.0}
 motion:
   speed_kn: 10

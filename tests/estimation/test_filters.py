@@ -6,7 +6,7 @@ import pytest
 
 from insbench import scenario, units as u
 from insbench.estimation import alignment, errormodel, filters, measurements
-from insbench.estimation.filters import ErrorStateKF, fed_back_mask
+from insbench.estimation.filters import ErrorStateKF, TruthLinearisedKF, fed_back_mask
 from insbench.ins import strapdown
 from insbench.runs import run
 from insbench.studies import study
@@ -57,7 +57,8 @@ class PlainKF(MinimalKF):
 
 @pytest.fixture(scope="module")
 def compiled():
-    return _batch()
+    """The truth-linearised ES-KF on the compiled path: its gains shared over the batch."""
+    return _batch(filter_factory=TruthLinearisedKF)
 
 
 def _assert_same_run(a, b, atol_phi):
@@ -76,12 +77,23 @@ def _assert_same_run(a, b, atol_phi):
 
 
 def test_compiled_path_is_the_filter_driven_through_the_interface(compiled):
-    """The compiled shared-gain loop does ErrorStateKF's predict/update/feedback arithmetic on
-    x alone: driving ErrorStateKF objects through the interface (each computing its own P and
-    K) gives the same runs, to rounding (BLAS summation order)."""
-    driven = _batch(filter_factory=filters.driven(ErrorStateKF))
+    """The compiled shared-gain loop does TruthLinearisedKF's predict/update/feedback
+    arithmetic on x alone: driving TruthLinearisedKF objects through the interface (each
+    computing its own P and K) gives the same runs, to rounding (BLAS summation order)."""
+    driven = _batch(filter_factory=filters.driven(TruthLinearisedKF))
     assert np.max(np.abs(compiled.align.phi)) > 1e-5  # the errors compared are not nothing
     _assert_same_run(compiled, driven, atol_phi=1e-11)
+
+
+def test_the_compiled_realizable_filter_is_the_filter_driven_through_the_interface():
+    """The realizable ES-KF's compiled alignment (``navigator._align_estimate_kernel``: its own
+    P per run, its model at its own INS by ``filters.model_at_estimate``) against the same
+    ``ErrorStateKF`` driven through the interface (filterpy; ``Interval.model_at``): the same
+    runs, to rounding (the Joseph update's order of operations), both phases."""
+    own = _batch()
+    driven = _batch(filter_factory=filters.driven(ErrorStateKF))
+    assert np.max(np.abs(own.align.phi)) > 1e-5
+    _assert_same_run(own, driven, atol_phi=1e-11)
 
 
 def test_a_third_party_filter_plugs_in_through_the_interface(compiled):
@@ -100,15 +112,24 @@ def test_a_third_party_filter_plugs_in_through_the_interface(compiled):
 
 
 def test_feedback_reaches_the_imu_compensation():
-    """With feedback_biases the estimated biases are subtracted from the IMU: the driven
-    filter's last x of the bias blocks is zero (reset) and runs without feedback differ."""
+    """With feedback_biases the estimated biases are subtracted from the IMU (the
+    compensation at the end of the alignment holds them, the filter's bias states are reset
+    at every feedback) and runs without feedback keep them in the filter and differ; the
+    compensation holds the estimate).  For the realizable filter, whose model takes the
+    increments less the biases it has not fed back, feeding them back or not is the same
+    estimator up to the INS's own second-order drift within an interval: the attitudes at
+    the end agree within 1e-8 rad (measured 9e-10; each is 1e-4); the truth-linearised
+    filter's model ignores its own estimate, and the two differ by more than 1e-7 rad."""
     no_fb = alignment.AlignmentConfig(duration=900.0, coarse=300.0, position_sigma=3.0,
                                       filter_states=("b_g", "b_a"))
-    a = _batch(filter_factory=filters.driven(ErrorStateKF))
-    b = _batch(config=no_fb, filter_factory=filters.driven(ErrorStateKF))
-    lay = a.seq.layout_f
-    assert np.all(b.align.x_minus[:, -1, lay["b_a"]] != 0.0)
-    assert np.max(np.abs(a.align.phi[:, -1] - b.align.phi[:, -1])) > 1e-7
+    for cls in (ErrorStateKF, TruthLinearisedKF):
+        a = _batch(filter_factory=filters.driven(cls))
+        b = _batch(config=no_fb, filter_factory=filters.driven(cls))
+        lay = a.seq.layout_f
+        assert np.all(b.align.x_minus[:, -1, lay["b_a"]] != 0.0) and np.all(b.align_comp == 0.0)
+        assert np.all(a.align_comp != 0.0)
+        d = np.max(np.abs(a.align.phi[:, -1] - b.align.phi[:, -1]))
+        assert d < 1e-8 if cls is ErrorStateKF else d > 1e-7, (cls.__name__, d)
 
 
 def test_outage_gives_no_measurement_and_the_filter_coasts():
@@ -220,15 +241,21 @@ def test_vertical_channel_reaches_the_integrator():
     assert abs(dh) == pytest.approx(b * 30.0**2, rel=0.01)
 
 
-def test_compiled_aided_navigation_is_the_filter_driven_through_the_interface():
+@pytest.mark.parametrize("filter_class", [ErrorStateKF, TruthLinearisedKF])
+def test_compiled_aided_navigation_is_the_filter_driven_through_the_interface(filter_class):
     """Aided navigation on the compiled path (``navigator._navigate_kernel``: ``filters.kf_predict``,
-    ``kf_update`` and ``measurements.measure_into``) against ``ErrorStateKF`` (filterpy)
+    ``kf_update``, ``model_at_estimate`` for the realizable filter and
+    ``measurements.measure_into``) against the same class (filterpy)
     driven through the interface with the Python models, on the same runs: GNSS position
     and velocity, a speed log and a DVL, each with its lever arm, at different rates and with
     outages, on a ship turning at 10 kn.  The two differ only in the order of floating-point
     operations: states within 1e-6 m and 1e-12 rad, variances within 1e-9 relative."""
+    # the ship makes way while aligning: the inertial coarse method (the analytic one assumes a
+    # ship at rest and leaves 0.7 deg of heading error here, 13 times its sigma in P0: the
+    # truth-linearised filter rides it out on its oracle, a filter linearised at its estimate
+    # does not, and neither is then consistent: innovations 1.8 times their sigma)
     config = alignment.AlignmentConfig(duration=600.0, coarse=300.0, filter_states=("b_g", "b_a"),
-                                       feedback_biases=True)
+                                       feedback_biases=True, method="inertial")
     timing = Timing.for_alignment(config, 0.05, 10.0, 1800.0)
     motion = after_alignment(MotionProfile(lat=LAT, speed=10 * u.KNOT, heading=0.3,
                                            heading_segments=(Turn(rate=0.2 * u.DEG, duration=900.0),)),
@@ -251,7 +278,7 @@ def test_compiled_aided_navigation_is_the_filter_driven_through_the_interface():
                 measurements.DvlVelocity(lay, d, 0.01, dvl.lever_arm, timing.dt)]
 
     out = []
-    for factory in (ErrorStateKF, filters.driven(ErrorStateKF)):
+    for factory in (filter_class, filters.driven(filter_class)):
         ss = np.random.SeedSequence(5).spawn(2)
         imu = [np.random.default_rng(s.spawn(2)[0]) for s in ss]
         aid = [np.random.default_rng(s.spawn(2)[1]) for s in ss]
@@ -275,7 +302,11 @@ def test_compiled_aided_navigation_is_the_filter_driven_through_the_interface():
     k = len(out[0].judged)
     assert out[0].judged_blocks == ("b_g", "b_a") and k == 13
     np.testing.assert_allclose(out[0].nav_x, out[1].nav_x, rtol=0, atol=1e-15)
-    np.testing.assert_allclose(out[0].nav_comp, out[1].nav_comp, rtol=1e-9, atol=1e-15)
+    # the realizable filter's model depends on its INS, so the rounding of the two paths
+    # feeds its model too: its fed-back biases agree to 1e-7 relative (the states above to
+    # 1e-6 m of metres), the truth-linearised one's to 1e-9
+    rtol = 1e-7 if filter_class is ErrorStateKF else 1e-9
+    np.testing.assert_allclose(out[0].nav_comp, out[1].nav_comp, rtol=rtol, atol=1e-15)
     assert np.any(out[0].nav_comp != 0)  # the biases are fed back: the compensation moves
     Pc, Pd = (o.nav_P.reshape(o.nav_P.shape[:2] + (k, k)) for o in out)
     d = np.sqrt(np.einsum("rmii->rmi", Pd))
@@ -383,3 +414,79 @@ def test_the_compiled_path_is_one_property_the_class_declares():
     assert not filters.runs_compiled(lambda layout, P0, fed_back: ErrorStateKF(layout, P0, fed_back))
     _batch(filter_factory=Tweaked, runs=1)
     assert Tweaked.calls == TIMING.n_updates
+
+
+def test_the_model_at_the_estimate_is_the_error_model_at_the_ins():
+    """``filters.model_at_estimate`` (compiled: what ``eskf`` and ``Interval.model_at`` use)
+    at the true state of a ship rolling 5 deg / 10 s and pitching 2 deg / 7 s at 10 kn, fed
+    the exact increments of a 1 s interval at 100 Hz: the truth's model of that interval
+    (``KinematicsStream`` sub-sampled at the IMU's 0.01 s, ``covariance.discretise``), F from
+    one function (``errormodel.system_matrix_into``), with every sensor block and in each
+    vertical mode, to 1e-6 of Phi's largest entry and 1e-6 relative in Q_d (the two take a
+    sample's midpoint attitude by different first-order formulas: O(dtheta^2) = 3e-6 rad).
+    The end's attitude with the mean increments instead (a naive reading) is off by more
+    than 1e-3 of g dt in f_n x phi.  The filter's bias estimates that are not fed back
+    correct the increments (x holding b_g, b_a gives the model of the increments less
+    them)."""
+    from insbench import attitude
+    from insbench.estimation import covariance
+    from insbench.truth.ideal_imu import TruthStream
+    spec = ImuSpec.from_field_units(gyro_bias_dph=0.01, arw_dpsh=0.002, gyro_gm_dph=0.005,
+                                    gyro_sf_ppm=5, gyro_misalignment_arcsec=3, accel_bias_ug=50,
+                                    vrw_ug_rthz=10, accel_gm_ug=20, accel_sf_ppm=40,
+                                    accel_misalignment_arcsec=5)
+    layout = errormodel.StateLayout.from_spec(spec)
+    assert layout.n == 9 + 3 * 6 + 2 * 6  # every block: the compiled model reads them all
+    sea = truth_cols.SeaState(roll=(truth_cols.Sinusoid(5 * u.DEG, 10.0),),
+                              pitch=(truth_cols.Sinusoid(2 * u.DEG, 7.0, 0.3),))
+    traj = Trajectory(MotionProfile(lat=LAT, speed=10 * u.KNOT, heading=0.7, sea=sea))
+    dt, n, t0 = 0.01, 100, 3.0
+    stream = TruthStream(traj, dt)
+    stream.next(int(round(t0 / dt)))
+    dtheta, dv, truth = stream.next(n)
+
+    def state(rec):
+        C = truth_cols.Trajectory.records_dcm(rec[None])[0]
+        return strapdown.initial_state(rec[truth_cols.LAT], rec[truth_cols.LON], rec[truth_cols.H],
+                                       rec[truth_cols.VEL], attitude.dcm_to_quat(C))
+    a, b = state(traj.at([t0])[0]), state(truth[-1])
+    for mode in (strapdown.VERT_HOLD, strapdown.VERT_DAMPED, strapdown.VERT_FREE):
+        vert = strapdown.VerticalChannel(mode, 300.0)
+        interval = filters.Interval(t0 + 1.0, dt, None, None, a, b, dtheta, dv, layout, spec, vert, 0.0, 2.0)
+        kin = errormodel.KinematicsStream(traj, 1.0, t_start=t0, sub_dt=dt).next(1)
+        Phi_t, Qd_t, _ = covariance.discretise(layout, kin, spec, vert, "taylor")
+        Phi, Qd = interval.model_at()
+        np.testing.assert_allclose(Phi, Phi_t[0], rtol=0, atol=1e-6 * np.abs(Phi_t).max())
+        np.testing.assert_allclose(Qd, 2.0 * Qd_t[0], rtol=0, atol=1e-6 * np.abs(Qd_t).max())
+        # the naive reading: C_end times the mean specific force, in f_n x phi (F[VEL, ATT])
+        f_naive = truth_cols.Trajectory.records_dcm(truth[-1:])[0] @ dv.sum(axis=0)
+        assert np.abs(f_naive - kin.f_n[0]).max() > 1e-3 * 9.8
+    # the biases it has not fed back correct the increments
+    bias = np.zeros(layout.n)
+    bias[layout["b_g"]], bias[layout["b_a"]] = [1e-6, -2e-6, 3e-6], [1e-3, 2e-3, -1e-3]
+    interval = filters.Interval(t0 + 1.0, dt, None, None, a, b, dtheta, dv, layout, spec, strapdown.HOLD, 0.0)
+    less = filters.Interval(t0 + 1.0, dt, None, None, a, b, dtheta - bias[layout["b_g"]] * dt,
+                            dv - bias[layout["b_a"]] * dt, layout, spec, strapdown.HOLD, 0.0)
+    np.testing.assert_allclose(interval.model_at(x=bias)[0], less.model_at()[0], rtol=0, atol=1e-14)
+    assert np.abs(interval.model_at(x=bias)[0] - interval.model_at()[0]).max() > 1e-6
+
+
+def test_each_filter_says_where_its_model_is_evaluated():
+    """``filters.linearisation``: the realizable ES-KF at its estimate, the truth-linearised
+    one along the truth, the EKF (it overrides propagate) at its estimate, a user's class that
+    implements predict alone along the truth (it is handed the truth's Phi), one that declares
+    it as it declares; a callable cannot be told.  The names resolve to the classes."""
+    from insbench.estimation import ekf
+    from insbench.runs import filter_choice
+
+    class Declared(MinimalKF):
+        linearisation = filters.AT_ESTIMATE
+    assert filters.linearisation(ErrorStateKF) == filters.AT_ESTIMATE
+    assert filters.linearisation(TruthLinearisedKF) == filters.ALONG_TRUTH
+    assert filters.linearisation(ekf.TotalStateEKF) == filters.AT_ESTIMATE
+    assert filters.linearisation(MinimalKF) == filters.ALONG_TRUTH
+    assert filters.linearisation(Declared) == filters.AT_ESTIMATE
+    assert filters.linearisation(filters.driven(ErrorStateKF)) is None
+    assert [filter_choice.factory(n) for n in ("eskf", "eskf_truth", "ekf")] == [
+        ErrorStateKF, TruthLinearisedKF, ekf.TotalStateEKF]
+    assert TruthLinearisedKF.shares_gains and not ErrorStateKF.shares_gains

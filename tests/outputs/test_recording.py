@@ -81,7 +81,7 @@ def test_the_verdict_panel_says_who_and_the_trms(written):
     (ch,) = [c for c in rr.chunk.RrdReader(str(path)).stream() if c.entity_path == "/verdict"]
     text = ch.to_record_batch().column("TextDocument:text").to_pylist()[0][0]
     assert text.startswith(f"# verdict: {sc.name}")
-    assert f"- **filter**: {sc.filter_name}, free inertial after the alignment" in text
+    assert f"- **filter**: {sc.filter_name} (model at its own estimate), free inertial after the alignment" in text
     assert f"(seed {sc.analysis.seed})" in text
     assert f"covariance {cres.trms / u.NMI:.4f} nmi" in text and "not judged" in text
 

@@ -130,7 +130,7 @@ def test_an_aided_scenario_runs_from_yaml_through_the_cli(tmp_path, capsys):
     out = tmp_path / "out"
     assert cli.main(["run", str(path), "--out", str(out), "--json", "--quiet", "--workers", "1"]) == 0
     s = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
-    assert s["filter"] == "eskf" and s["runs"] == 3 and s["trms_nmi"]["covariance"] > 0
+    assert s["filter"] == {"type": "eskf", "linearisation": "estimate"} and s["runs"] == 3 and s["trms_nmi"]["covariance"] > 0
     for q in ("north", "east"):
         end = s["errors_at_end"][q]
         assert 0.1 < end["filter_sigma_m"] < 10.0 and end["monte_carlo_rms_m"] < 20.0

@@ -17,7 +17,7 @@ import pytest
 import yaml
 
 from insbench.errors import FilterFailure
-from insbench.estimation import alignment
+from insbench.estimation import alignment, filters
 from insbench.runs import filter_contract
 from insbench.sensors import aids
 from insbench.sensors.imu_errors import ImuSpec
@@ -80,11 +80,13 @@ def test_each_breach_is_one_line_that_names_the_filter_run_verb_and_epoch(name, 
 
 
 def test_a_correct_filter_passes_the_contract_and_its_numbers_do_not_change():
-    """The minimal filter through the contract: the same errors as the compiled ES-KF to
-    1e-6 m (as without it, test_navigation_filters) -- the checks read, never alter."""
+    """The minimal filter through the contract: the same errors as the compiled
+    truth-linearised ES-KF (its arithmetic) to 1e-6 m (as without it, test_navigation_filters)
+    -- the checks read, never alter."""
     from minimal_filter import MinimalKF
     a = aided_runs(SPEC, GNSS, 0.05, 2, 5.0, 5.0, seed=1, config=CONFIG, factory=MinimalKF)
-    b = aided_runs(SPEC, GNSS, 0.05, 2, 5.0, 5.0, seed=1, config=CONFIG)
+    b = aided_runs(SPEC, GNSS, 0.05, 2, 5.0, 5.0, seed=1, config=CONFIG,
+                   factory=filters.TruthLinearisedKF)
     np.testing.assert_allclose(a.errors()["radial"], b.errors()["radial"], rtol=0, atol=1e-6)
 
 

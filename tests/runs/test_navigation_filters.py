@@ -52,23 +52,30 @@ def small_errors():
     window = (CONFIG.duration + 600.0, CONFIG.duration + 1200.0)
     gnss = aids.GnssSpec(rate_hz=0.2, sigma_white=(3.0, 3.0, 3.0), outages=aids.Outages((window,)))
     out = {name: _runs(SPEC, gnss, 0.5, runs, 20.0, 5.0, seed=31, factory=fac)
-           for name, fac, runs in (("eskf", filters.ErrorStateKF, 40), ("ekf", ekf.TotalStateEKF, 40),
+           for name, fac, runs in (("eskf_truth", filters.TruthLinearisedKF, 40),
+                                   ("eskf", filters.ErrorStateKF, 40), ("ekf", ekf.TotalStateEKF, 40),
                                    ("ukf", filter_choice.factory(str(ROOT / UKF)), 12))}
     return out, window
 
 
-@pytest.mark.parametrize("name", ["ekf", "ukf"])
-def test_the_ekf_and_ukf_give_the_es_kfs_errors_on_small_errors(small_errors, name):
-    """In the linear regime the three filters are the same estimator: on the same runs the
-    horizontal RMS at the end of the outage and 10 min after differs from the ES-KF's by
-    less than a tenth of its Monte-Carlo standard error (1 / sqrt(4 N) of it), each run's
-    error by less than 5 % of the RMS; their own sigma agrees with the ES-KF's within 2 %.
-    (The ES-KF's model is taken along the truth, the EKF's at its estimate, the UKF's
-    through its sigma points: they differ at second order in the errors.)"""
+@pytest.mark.parametrize("name", ["eskf", "ekf", "ukf"])
+def test_the_filters_give_the_truth_linearised_errors_on_small_errors(small_errors, name):
+    """In the linear regime the four filters are the same estimator: on the same runs the
+    horizontal RMS at the end of the outage and 10 min after differs from the
+    truth-linearised ES-KF's by less than a tenth of its Monte-Carlo standard error
+    (1 / sqrt(4 N) of it), each run's error by less than 5 % of the RMS; their own sigma
+    agrees with its within 2 %.  (``eskf_truth``'s model is taken along the truth, the
+    realizable ES-KF's and the EKF's at their estimate, the UKF's through its sigma points:
+    they differ at second order in the errors.)  The realizable ES-KF differs from it only
+    where its model is evaluated, F(INS) - F(truth) ~ F' (x_true - x_INS): of relative order of
+    the errors themselves (tilt 1e-5 rad, velocity 1e-3 m/s against g and Omega R: 1e-5 to
+    1e-4), so its runs must agree 100 times closer than the bound: each run within 0.05 % of
+    the RMS, its sigma within 0.02 %."""
     res, (a, b) = small_errors
     other = res[name]
     n = other.nav.shape[0]
-    base = res["eskf"]
+    base = res["eskf_truth"]
+    close = 0.01 if name == "eskf" else 1.0
     for t in (b, b + 600.0):
         k = int(np.argmin(np.abs(base.truth[:, 0] - t)))
         e0, e1 = base.errors(), other.errors()
@@ -76,9 +83,9 @@ def test_the_ekf_and_ukf_give_the_es_kfs_errors_on_small_errors(small_errors, na
         rms1 = np.sqrt(np.mean([e1[q][:n, k] ** 2 for q in ("north", "east")]))
         assert abs(rms1 - rms0) < 0.1 * rms0 / np.sqrt(4 * n), (t, rms0, rms1)
         for q in ("north", "east"):
-            assert np.max(np.abs(e1[q][:, k] - e0[q][:n, k])) < 0.05 * rms0, (t, q)
+            assert np.max(np.abs(e1[q][:, k] - e0[q][:n, k])) < close * 0.05 * rms0, (t, q)
         s0, s1 = _rms_vs_sigma(base, t)[1], _rms_vs_sigma(other, t)[1]
-        assert s1 == pytest.approx(s0, rel=0.02)
+        assert s1 == pytest.approx(s0, rel=close * 0.02)
 
 
 @pytest.mark.parametrize("q_scale, r_scale", [(1.0, 4.0), (0.25, 4.0)])
@@ -112,18 +119,24 @@ def _short_heading_study(tmp_path, runs):
 
 def test_a_10_deg_heading_error_through_insbench_compare(tmp_path, capsys, monkeypatch):
     """scenarios/aided/filters_heading_10deg.yaml (navigation shortened to 6 min, 20 Hz, 12
-    runs) through ``insbench compare`` with the ES-KF, the EKF and the UKF from its own file.
-    What the physics supports: every filter brings the 10 deg error down by more than 100
-    times by the end of the 30 min alignment, and there its heading RMS is the linear
-    covariance's sigma within 3 standard errors of an RMS of 12 runs (61 %), the
-    tilt within the same; the table names each filter and holds every column."""
+    runs) through ``insbench compare`` with the realizable ES-KF, the truth-linearised one,
+    the EKF and the UKF from its own file.  What the physics supports: every filter brings the
+    10 deg error down by more than 100 times by the end of the 30 min alignment, and there its
+    heading RMS is the linear covariance's sigma within 3 standard errors of an RMS of 12 runs
+    (61 %), the tilt within the same; in the first minute, while the heading error is degrees,
+    the filters that linearise at their estimate (ES-KF, EKF: the same first-order model,
+    differently parametrised) agree with each other more closely than with the
+    truth-linearised one, which knows the true attitude (measured at 60 s: 2.32, 2.30 and 2.16
+    deg RMS); the table names each filter and holds every column."""
     monkeypatch.chdir(ROOT)
     path = _short_heading_study(tmp_path, 12)
     out = tmp_path / "cmp"
-    assert cli.main(["compare", str(path), "--filters", f"eskf,ekf,{UKF}", "--out", str(out),
+    assert cli.main(["compare", str(path), "--filters", f"eskf,eskf_truth,ekf,{UKF}", "--out", str(out),
                      "--quiet", "--json", "--workers", "1"]) == 0
     table = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
-    assert [r["filter"] for r in table["filters"]] == ["eskf", "ekf", UKF]
+    assert [r["filter"] for r in table["filters"]] == ["eskf", "eskf_truth", "ekf", UKF]
+    early = {r["filter"]: r["heading_rms_deg_at_60s"] for r in table["filters"]}
+    assert abs(early["eskf"] - early["ekf"]) < abs(early["eskf"] - early["eskf_truth"]), early
     c = table["covariance"]
     band = 3.0 / np.sqrt(2 * 12)
     for r in table["filters"]:
@@ -132,27 +145,29 @@ def test_a_10_deg_heading_error_through_insbench_compare(tmp_path, capsys, monke
         assert r["alignment_heading_rms_deg"] == pytest.approx(c["alignment_heading_sigma_deg"], rel=band), r
         assert r["alignment_tilt_rms_deg"] == pytest.approx(c["alignment_tilt_sigma_deg"], rel=band), r
         assert r["heading_rms_deg_at_60s"] > r["heading_rms_deg_at_300s"] > r["alignment_heading_rms_deg"]
-    assert (out / "compare.md").read_text().count("\n| ") == 4
+    assert (out / "compare.md").read_text().count("\n| ") == 5
 
 
 def test_a_user_filter_runs_through_the_cli_by_its_module_name(tmp_path, capsys, monkeypatch):
     """tests/user_filters/minimal_filter.py, named "minimal_filter:MinimalKF" from its own
     directory, runs the shortened heading study through ``insbench run --filter`` with no
     change to insbench; it does the ES-KF's arithmetic (numpy instead of the compiled path),
-    so every run's errors equal the built-in ES-KF's on the same runs to 1e-6 m."""
+    so every run's errors equal the built-in truth-linearised ES-KF's (``eskf_truth``: a filter
+    that implements predict alone is handed the truth's model) on the same runs to 1e-6 m."""
     import pandas as pd
     path = _short_heading_study(tmp_path, 2)
     monkeypatch.chdir(ROOT / "tests/user_filters")
     results = {}
-    for name in ("eskf", "minimal_filter:MinimalKF"):
+    for name in ("eskf_truth", "minimal_filter:MinimalKF"):
         out = tmp_path / name.replace(":", "_")
         assert cli.main(["run", str(path), "--filter", name, "--out", str(out), "--quiet",
                          "--json", "--workers", "1", "--no-recording"]) == 0
         s = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
-        assert s["filter"] == name
+        # a filter that implements predict alone is handed the truth's model: said so
+        assert s["filter"] == {"type": name, "linearisation": "truth"}
         results[name] = pd.read_parquet(out / "runs.parquet")
     np.testing.assert_allclose(results["minimal_filter:MinimalKF"]["final_radial_m"],
-                               results["eskf"]["final_radial_m"], rtol=0, atol=1e-6)
+                               results["eskf_truth"]["final_radial_m"], rtol=0, atol=1e-6)
 
 
 @pytest.mark.parametrize("name, says", [
@@ -160,7 +175,7 @@ def test_a_user_filter_runs_through_the_cli_by_its_module_name(tmp_path, capsys,
     ("minimal_filter:Missing", "has no 'Missing'"),
     ("minimal_filter:NotAFilter", "is not an insbench.estimation.filters.NavigationFilter"),
     ("missing.py:X", "no such file"),
-    ("not a name", "expected eskf, ekf, module:Class or file.py:Class")])
+    ("not a name", "expected eskf, eskf_truth, ekf, module:Class or file.py:Class")])
 def test_a_filter_that_does_not_resolve_is_one_line_and_exit_2(tmp_path, capsys, monkeypatch, name, says):
     path = _short_heading_study(tmp_path, 1)
     monkeypatch.chdir(ROOT / "tests/user_filters")

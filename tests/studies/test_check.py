@@ -208,7 +208,8 @@ def _the_verdict_is_the_judgement_and_the_envelopes(out, path, study):
     import pandas as pd
     import yaml
     v = json.loads((out / "summary.json").read_text())["verdict"]
-    assert (v["scenario"], v["filter"], v["runs"], v["seed"]) == ("check_gnss_outage", "eskf", 40, 23)
+    assert (v["scenario"], v["filter"], v["runs"], v["seed"]) == (
+        "check_gnss_outage", {"type": "eskf", "linearisation": "estimate"}, 40, 23)
     phases = list(dict.fromkeys(t["phase"] for t in study["tests"]))
     assert [p["phase"] for p in v["check"]["phases"]] == phases
     for p in v["check"]["phases"]:
