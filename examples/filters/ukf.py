@@ -142,12 +142,14 @@ class NavigationUKF(NavigationFilter):
         out[:, VEL] = ins[strapdown.V][None] - X[:, strapdown.V]
         out[:, POS] = ins[[strapdown.LAT, strapdown.LON, strapdown.HGT]][None] - X[:, [
             strapdown.LAT, strapdown.LON, strapdown.HGT]]
-        Phi_s = interval.Phi[self._sensors, self._sensors]
+        Phi_s = self._Phi[self._sensors, self._sensors]
         out[:, self._sensors] = sigmas[:, self._sensors] @ Phi_s.T
         return out
 
     def propagate(self, interval):
-        self._ukf.Q = interval.Qd
+        # the sensor states' transition and the process noise from the error model at the
+        # bench's INS (its own estimate), not along the truth: what a real filter has
+        self._Phi, self._ukf.Q = interval.model_at()
         self._ukf.predict(UT=_unscented_transform, fx=self._fx, interval=interval)
 
     def update(self, z, H, R):
