@@ -91,6 +91,16 @@ def quat_mult(p, q):
     return out.reshape(shape + (4,))
 
 
+@njit(cache=True, nogil=True, inline="always")
+def unit_quat_dcm_into(q, C):
+    """C (3, 3) <- C_bn of the unit quaternion q (4,) (scalar first; not normalised here), for
+    compiled code."""
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    C[0, 0], C[0, 1], C[0, 2] = 1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)
+    C[1, 0], C[1, 1], C[1, 2] = 2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)
+    C[2, 0], C[2, 1], C[2, 2] = 2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)
+
+
 @njit(cache=True, nogil=True, error_model="numpy")
 def _dcm_rows(q, C):
     for i in range(q.shape[0]):

@@ -55,7 +55,7 @@ from numba import njit
 import numpy as np
 from filterpy.kalman import KalmanFilter
 
-from insbench import earth
+from insbench import attitude, earth
 from insbench.earth import OMEGA_IE
 from insbench.estimation import covariance, errormodel
 from insbench.estimation.errormodel import N_NAV, StateLayout
@@ -112,15 +112,6 @@ def estimate_model(layout: StateLayout, spec, vertical, process_noise_scale=1.0)
                          float(vertical.tau_s), float(process_noise_scale))
 
 
-@njit(cache=True, nogil=True, inline="always")
-def _dcm_of(q, C):
-    """C (3, 3) <- C_bn of the unit quaternion q (4,) (scalar first)."""
-    w, x, y, z = q[0], q[1], q[2], q[3]
-    C[0, 0], C[0, 1], C[0, 2] = 1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)
-    C[1, 0], C[1, 1], C[1, 2] = 2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)
-    C[2, 0], C[2, 1], C[2, 2] = 2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)
-
-
 @njit(cache=True, nogil=True)
 def model_at_estimate(model, ins_start, ins_end, dtheta, dv, dt, x, Phi, Qd):
     """Phi, Qd (n, n) <- the filter's model (an ``EstimateModel``) over one interval,
@@ -148,7 +139,7 @@ def model_at_estimate(model, ins_start, ins_end, dtheta, dv, dt, x, Phi, Qd):
         v[i] = 0.5 * (ins_start[strapdown.VN + i] + ins_end[strapdown.VN + i])
     b = np.zeros((2, 3))  # the biases it estimates and has not fed back [rad/s, m/s^2]
     for t in range(2):
-        for blk in (4 * t, 4 * t + 1):  # errormodel.S_BG, S_GMG; S_BA, S_GMA
+        for blk in ((errormodel.S_BG, errormodel.S_GMG), (errormodel.S_BA, errormodel.S_GMA))[t]:
             s0 = model.slots[blk]
             if s0 >= 0:
                 for i in range(3):
@@ -164,7 +155,7 @@ def model_at_estimate(model, ins_start, ins_end, dtheta, dv, dt, x, Phi, Qd):
     Cp = np.empty((3, 3))
     Cn = np.empty((3, 3))
     Cm = np.empty((3, 3))
-    _dcm_of(q, Cp)
+    attitude.unit_quat_dcm_into(q, Cp)
     C = np.zeros((3, 3))
     f_n = np.zeros(3)
     W_g = np.zeros((3, 3, 3))
@@ -172,6 +163,9 @@ def model_at_estimate(model, ins_start, ins_end, dtheta, dv, dt, x, Phi, Qd):
     C2 = np.zeros((3, 3, 3))
     w = np.empty(3)
     f = np.empty(3)
+    # W_g, W_a are read only by the scale-factor and misalignment blocks (zero without them)
+    w_read = model.slots[errormodel.S_SFG] >= 0 or model.slots[errormodel.S_MAG] >= 0
+    f_read = model.slots[errormodel.S_SFA] >= 0 or model.slots[errormodel.S_MAA] >= 0
     for s in range(k):
         for i in range(3):
             w[i] = dtheta[s, i] / dt - b[0, i]
@@ -183,7 +177,7 @@ def model_at_estimate(model, ins_start, ins_end, dtheta, dv, dt, x, Phi, Qd):
         q[2] = q2 + q0 * h1 - q1 * h2 + q3 * h0
         q[3] = q3 + q0 * h2 + q1 * h1 - q2 * h0
         q /= np.sqrt(q @ q)
-        _dcm_of(q, Cn)
+        attitude.unit_quat_dcm_into(q, Cn)
         tau = (s + 0.5) * dt  # the sample's midpoint: (C_prev + C_next) / 2, less its n-frame turn
         for c in range(3):
             e0 = 0.5 * (Cp[0, c] + Cn[0, c])
@@ -198,9 +192,11 @@ def model_at_estimate(model, ins_start, ins_end, dtheta, dv, dt, x, Phi, Qd):
             for c in range(3):
                 C[a, c] += Cm[a, c]
                 for l in range(3):
-                    W_g[a, c, l] += Cm[a, c] * w[l]
-                    W_a[a, c, l] += Cm[a, c] * f[l]
                     C2[c, a, l] += Cm[a, c] * Cm[l, c]
+                    if w_read:
+                        W_g[a, c, l] += Cm[a, c] * w[l]
+                    if f_read:
+                        W_a[a, c, l] += Cm[a, c] * f[l]
     C /= k
     f_n /= k
     W_g /= k

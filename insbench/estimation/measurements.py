@@ -18,7 +18,7 @@ from numba import njit
 import numpy as np
 import scipy.linalg
 
-from insbench import earth
+from insbench import attitude, earth
 from insbench.earth import OMEGA_IE
 from insbench.estimation import errormodel
 from insbench.ins import strapdown
@@ -142,15 +142,6 @@ def innovation_names(models):
     return tuple(n for m in models for n in m.names)
 
 
-@njit(cache=True, nogil=True, inline="always")
-def _dcm(ins, C):
-    """C (3, 3) <- C_bn of the INS state (its quaternion, unit by construction)."""
-    w, x, y, z = ins[strapdown.Q0], ins[strapdown.Q0 + 1], ins[strapdown.Q0 + 2], ins[strapdown.Q0 + 3]
-    C[0, 0], C[0, 1], C[0, 2] = 1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)
-    C[1, 0], C[1, 1], C[1, 2] = 2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)
-    C[2, 0], C[2, 1], C[2, 2] = 2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)
-
-
 @njit(cache=True, nogil=True)
 def measure_into(kind, ins, value, lever, dt, z, H):
     """One recorded aid's measurement against the INS state ``ins``: z[:size] and
@@ -159,7 +150,7 @@ def measure_into(kind, ins, value, lever, dt, z, H):
     m]; GNSS velocity: v_n; speed log: speed, 0, 0; DVL: v_b) [SI]; lever (3,) the lever
     arm l_b [m]; dt [s]: the IMU interval (the body rate is the last gyro increment / dt)."""
     C = np.empty((3, 3))
-    _dcm(ins, C)
+    attitude.unit_quat_dcm_into(ins[strapdown.Q0:strapdown.Q0 + 4], C)  # unit by construction
     lat, h = ins[strapdown.LAT], ins[strapdown.HGT]
     if kind == GNSS_POSITION:
         arm = C @ lever
